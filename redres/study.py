@@ -28,7 +28,7 @@ from .simulate import SimulationLog, simulate
 from .tasks import Task
 from .trajectories import Trajectory
 
-__all__ = ["ScenarioInstance", "Scenario", "MethodSpec", "Study", "StudyResult", "run_study", "versions"]
+__all__ = ["ScenarioInstance", "Scenario", "MethodSpec", "Study", "StudyResult", "run_study", "run_method", "versions"]
 
 
 @dataclass
@@ -99,11 +99,23 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _run_one(study: Study, spec: MethodSpec) -> tuple[SimulationLog | str, str]:
-    """One method's run and its status, or the reason it could not start (a message)."""
+def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple[SimulationLog | None, str, str]:
+    """Run one method on a freshly built scenario instance.
+
+    Parameters
+    ----------
+    build : callable returning a :class:`ScenarioInstance` (called once, here).
+    spec : the method to run.
+
+    Returns
+    -------
+    (log, status, message): the log (None when the run could not start), the
+    status ("completed", "failed", ..., "unsupported") and a message ("" when
+    the run completed).
+    """
     try:
         resolver = make_resolver(spec.resolver, **spec.params)
-        inst = study.scenario.build()
+        inst = build()
         log = simulate(
             inst.robot,
             inst.task,
@@ -115,11 +127,11 @@ def _run_one(study: Study, spec: MethodSpec) -> tuple[SimulationLog | str, str]:
             dt=inst.dt,
             duration=inst.duration,
         )
-        return log, log.status
+        return log, log.status, log.error or ""
     except UnsupportedConstraintError as exc:
-        return f"{type(exc).__name__}: {exc}", "unsupported"
+        return None, "unsupported", f"{type(exc).__name__}: {exc}"
     except RedresError as exc:
-        return f"{type(exc).__name__}: {exc}", "failed"
+        return None, "failed", f"{type(exc).__name__}: {exc}"
 
 
 def run_study(
@@ -149,7 +161,8 @@ def run_study(
             result: SimulationLog | str = f"resolver {spec.resolver!r} is not installed"
             status = "unavailable"
         else:
-            result, status = _run_one(study, spec)
+            log, status, message = run_method(study.scenario.build, spec)
+            result = message if log is None else log
         if isinstance(result, str):
             metrics = {"status": status, "iae": np.nan, "satisfied": False, "max_violation": np.nan,
                        "error": result, "n_steps": 0}
