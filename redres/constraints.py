@@ -26,6 +26,7 @@ All blocks are vectorized: a box over n joints is one object.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -467,12 +468,18 @@ class JointBoxes:
     has_velocity: np.ndarray
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
 class ConstraintSet:
     """The stacked constraints of one scenario, ``r`` rows in all.
 
     :meth:`evaluate` fills stacked buffers (views, overwritten next call):
     ``c``, ``A`` (r, n), ``kc``, ``tau``, ``dtau``, and ``v = c + τ``;
-    ``lower`` and ``upper`` (r,) are the stacked thresholds.
+    ``lower`` and ``upper`` (r,) are the stacked thresholds. All of them are
+    read-only views: a resolver cannot change what the next method sees.
     """
 
     def __init__(self, constraints: Sequence[Constraint] = ()):
@@ -497,11 +504,16 @@ class ConstraintSet:
         for b in self.blocks:
             self.slices.append(slice(start, start + b.size))
             start += b.size
-        self.lower = np.concatenate([b.lower for b in self.blocks]) if r else np.zeros(0)
-        self.upper = np.concatenate([b.upper for b in self.blocks]) if r else np.zeros(0)
+        self.lower = _read_only(np.concatenate([b.lower for b in self.blocks]) if r else np.zeros(0))
+        self.upper = _read_only(np.concatenate([b.upper for b in self.blocks]) if r else np.zeros(0))
         self.constant_gradient = all(b.constant_gradient for b in self.blocks)
-        self.c, self.kc, self.tau, self.dtau, self.v = (np.zeros(r) for _ in range(5))
-        self.A = np.zeros((r, n))
+        # Every evaluated term lives in one private buffer (one reduction checks them all,
+        # see terms_finite); the public c, kc, tau, dtau, v, A are read-only views of it.
+        self._terms = np.zeros(r * (5 + n))
+        self._c, self._kc, self._tau, self._dtau, self._v = (self._terms[i * r:(i + 1) * r] for i in range(5))
+        self._A = self._terms[5 * r:].reshape(r, n)
+        self.c, self.kc, self.tau, self.dtau, self.v, self.A = (
+            _read_only(a.view()) for a in (self._c, self._kc, self._tau, self._dtau, self._v, self._A))
         self.row_names = [name for b in self.blocks for name in b.row_names()]
         self.row_families = [b.family for b in self.blocks for _ in range(b.size)]
         return self
@@ -510,13 +522,36 @@ class ConstraintSet:
         robot = self.robot
         for block, s in zip(self.blocks, self.slices):
             terms = block.evaluate(robot, q, dq, t)
-            self.c[s] = terms.c
-            self.A[s] = terms.A
-            self.kc[s] = terms.kc
-            self.tau[s] = terms.tau
-            self.dtau[s] = terms.dtau
-        np.add(self.c, self.tau, out=self.v)
+            self._c[s] = terms.c
+            self._A[s] = terms.A
+            self._kc[s] = terms.kc
+            self._tau[s] = terms.tau
+            self._dtau[s] = terms.dtau
+        np.add(self._c, self._tau, out=self._v)
         return self
+
+    def terms_finite(self) -> bool:
+        """Whether every evaluated term (c, A, kc, τ, τ̇) is finite: one reduction, for loops.
+
+        A sum of huge finite terms may overflow and report False; :meth:`nonfinite_term`
+        then finds nothing.
+        """
+        return math.isfinite(self._terms.sum())
+
+    def nonfinite_term(self) -> str | None:
+        """The first non-finite evaluated term as "term of row (value)", or None."""
+        for name in ("c", "A", "kc", "tau", "dtau"):
+            values = getattr(self, "_" + name)
+            bad = np.argwhere(~np.isfinite(values))
+            if bad.size:
+                row = int(bad[0][0])
+                col = f", column {int(bad[0][1])}" if values.ndim == 2 else ""
+                return (f"constraint term {name} of {self.row_names[row]} (block "
+                        f"{self.blocks[self._block_of(row)].name!r}{col}) is {values[tuple(bad[0])]}")
+        return None
+
+    def _block_of(self, row: int) -> int:
+        return next(i for i, s in enumerate(self.slices) if s.start <= row < s.stop)
 
     def margins(self, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
         """Signed distance to violation of every row (r,), in the user's units."""

@@ -111,3 +111,22 @@ class SimulationError(RedresError):
 
 class ResolverConformanceError(RedresError):
     """A resolver class does not follow the :class:`RedundancyResolver` contract."""
+
+
+class DivergenceError(SimulationError):
+    """A run left the physical bounds (:class:`redres.loop.DivergenceBounds`) or its command
+    became non-finite; ``step`` is the last sample kept, ``reason`` names the quantity."""
+
+    def __init__(self, reason: str, step: int, t: float):
+        super().__init__(reason, step, t)
+        self.reason = reason
+
+
+class PluginError(SimulationError):
+    """User code called by the loop (a resolver, task, trajectory, constraint or observer)
+    raised an exception that is not a redres error, or returned a bad value: a bug in
+    that code, never recorded as an ordinary failed run."""
+
+
+class ResolverUnavailableError(RedresError):
+    """A resolver's plugin, or a package it needs, cannot be loaded."""

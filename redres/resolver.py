@@ -23,7 +23,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .constraints import Constraint, ConstraintSet
-from .errors import InputError, RedresError, UnknownResolverError, UnsupportedConstraintError
+from .errors import (InputError, RedresError, ResolverUnavailableError, UnknownResolverError,
+                     UnsupportedConstraintError)
 from .kinematics import Robot
 from .tasks import Task
 
@@ -183,7 +184,7 @@ def get_resolver_class(name: str) -> type[RedundancyResolver]:
     try:
         cls = eps[name].load()
     except Exception as exc:
-        raise RedresError(
+        raise ResolverUnavailableError(
             f"resolver plugin {name!r} ({eps[name].value}) failed to load: {type(exc).__name__}: {exc}"
         ) from exc
     if not (isinstance(cls, type) and issubclass(cls, RedundancyResolver)):

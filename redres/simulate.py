@@ -1,8 +1,10 @@
-"""Fixed-step simulation of a resolver on the paper's plant.
+"""Fixed-step simulation of a resolver on the paper's plant: the closed loop plus a log.
 
-The robot is a double integrator (the paper's "low-level controller plus
-robot", Section 3.5): with the command held over a step (zero-order hold,
-``integrator="zoh"``, the default and exact for a double integrator),
+The loop itself (kinematics, task, trajectory, constraints, resolver,
+integration, run safety) is :func:`redres.loop.run_loop`. The robot is a
+double integrator (the paper's "low-level controller plus robot", Section
+3.5): with the command held over a step (zero-order hold, ``integrator="zoh"``,
+the default and exact for a double integrator),
 
     q_{k+1} = q_k + dt q̇_k + ½ dt² q̈_k,   q̇_{k+1} = q̇_k + dt q̈_k.
 
@@ -17,26 +19,32 @@ difference quotient of the velocities).
 The log holds one row per sample k = 0..N (t_N = duration): t, q, q̇, q̈ (the
 command computed at that sample, NaN at the last), x, x_d, the constraint
 margins, every diagnostic the resolver returns, and the wall-clock time of
-each resolver call [s].
+each resolver call [s]. A run that ends early (``failed``, ``diverged``)
+keeps the samples 0..``failed_step``, all within the divergence bounds.
 """
 
 from __future__ import annotations
 
-import time
+import numbers
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from .constraints import ConstraintSet
-from .errors import InputError, RedresError, SimulationError
+from .errors import DivergenceError, InputError, PluginError, SimulationError
 from .kinematics import Robot
-from .resolver import Problem, RedundancyResolver, StepInput
+from .loop import DivergenceBounds, LoopObserver, run_loop
+from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task
 from .trajectories import Trajectory
-from .validation import as_vector, check_finite
+from .validation import as_vector
 
-__all__ = ["SimulationLog", "simulate"]
+__all__ = ["SimulationLog", "simulate", "DivergenceBounds", "MAX_STEPS"]
+
+#: Default bound on the number of steps of one run (a 1 kHz loop for 2.8 h);
+#: the log of a 7-joint run that long takes about 5 GB.
+MAX_STEPS = 10**7
 
 
 @dataclass
@@ -44,9 +52,12 @@ class SimulationLog:
     """Arrays over the samples of one run (``N + 1`` rows unless it failed early).
 
     ``diagnostics`` maps each diagnostic name to an array whose first axis is
-    the sample. ``status`` is "completed" or "failed"; on failure ``error``
-    holds the message and ``failed_step`` the sample at which it happened, and
-    the arrays stop at that sample.
+    the sample. ``status`` is "completed", "failed" (a redres error during the
+    run: a back-end failure the method reports, a non-finite term the loop
+    found) or "diverged" (a command or state beyond the divergence bounds, or
+    a non-finite command); then ``error`` holds the message, ``failed_step``
+    the last sample kept and ``failed_time`` its time [s], and the arrays stop
+    at that sample (its q̈ is NaN when the run diverged).
     """
 
     t: np.ndarray
@@ -67,6 +78,7 @@ class SimulationLog:
     status: str = "completed"
     error: str | None = None
     failed_step: int | None = None
+    failed_time: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -110,6 +122,52 @@ def _as_diag_array(value) -> np.ndarray:
     return arr
 
 
+class _Logger(LoopObserver):
+    """The loop observer that fills a :class:`SimulationLog` (preallocated, N + 1 rows)."""
+
+    def __init__(self, log: SimulationLog, constraints: ConstraintSet, resolver: RedundancyResolver, dt: float):
+        self.log, self.cs, self.dt = log, constraints, dt
+        self.second = resolver.order == 2
+        self.who = f"resolver {resolver.name!r}"
+        self.rows = log.t.size
+        self.dq = None
+
+    def on_sample(self, k: int, s: StepInput) -> None:
+        log, cs = self.log, self.cs
+        log.q[k], log.dq[k], log.x[k], log.x_d[k] = s.q, s.dq, s.x, s.x_d
+        log.margins[k] = cs.margins(s.q, s.dq, s.t)
+        log.c[k], log.tau[k] = cs.c, cs.tau
+        self.dq = s.dq
+
+    def on_step(self, k: int, command: Command, wall: float) -> None:
+        log = self.log
+        log.step_time[k] = wall
+        diagnostics = log.diagnostics
+        for key, value in command.diagnostics.items():
+            column = diagnostics.get(key)
+            try:
+                if column is None:  # first sight of this key: check it and allocate its column
+                    column = diagnostics[key] = np.full((self.rows,) + _as_diag_array(value).shape, np.nan)
+                column[k] = value
+            except (InputError, TypeError, ValueError) as exc:
+                raise PluginError(f"{self.who} returned diagnostic {key!r} = {value!r} that cannot be logged "
+                                  f"as a scalar or a vector of fixed size: {exc}", k, k * self.dt) from exc
+        u = command.value
+        log.ddq[k] = u if self.second else (u - self.dq) / self.dt
+
+
+def _time_value(value, what: str, *, allow_none: bool = False) -> float | None:
+    """A time [s] given as a real number (not str, bool or None unless allowed)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(f"{what} must be a number of seconds, got {value!r} ({type(value).__name__})")
+    value = float(value)
+    if not (np.isfinite(value) and value > 0):
+        raise InputError(f"{what} must be a positive finite time [s], got {value}")
+    return value
+
+
 def simulate(
     robot: Robot,
     task: Task,
@@ -123,36 +181,69 @@ def simulate(
     duration: float | None = None,
     record_failure: bool = True,
     integrator: str = "zoh",
+    bounds: DivergenceBounds | None = None,
+    max_steps: int = MAX_STEPS,
+    observers: Sequence[LoopObserver] = (),
 ) -> SimulationLog:
     """Run ``resolver`` on ``robot`` tracking ``trajectory`` with ``task``.
 
-    ``q0`` (n,) [rad], ``dq0`` (n,) [rad/s] (default zero), ``dt`` [s],
-    ``duration`` [s] (default the trajectory's). Raises on bad input before
-    the run; a failure *during* the run (a back-end error, NaN in a command)
-    ends the run with ``status = "failed"`` when ``record_failure`` (else it
-    is raised as :class:`SimulationError`).
+    Parameters
+    ----------
+    robot, task, trajectory, resolver : the set-up; the trajectory's dimension
+        must be the task's.
+    q0 : start configuration (n,) [rad]; ``dq0`` start velocity (n,) [rad/s],
+        default zero.
+    constraints : a :class:`ConstraintSet` or a list of constraints.
+    dt : time step [s]; ``duration`` [s], default the trajectory's. Both real
+        numbers (str, bool are refused); the run has round(duration / dt)
+        steps, at least 1 and at most ``max_steps``.
+    record_failure : a failure during the run ends it with status "failed" or
+        "diverged" (else it is raised).
+    integrator : "zoh" (exact for the double integrator) or "euler".
+    bounds : :class:`DivergenceBounds` (default: the defaults documented there).
+    observers : further :class:`~redres.loop.LoopObserver` objects, called after the log's.
+
+    Returns
+    -------
+    SimulationLog
+
+    Raises
+    ------
+    InputError
+        Bad input, before the run starts (including a start beyond the bounds).
+    PluginError
+        The resolver (or other user code) raised a non-redres exception or
+        returned something that is not a Command of shape (n,); always raised.
+    SimulationError, DivergenceError
+        A failure during the run when ``record_failure`` is False.
     """
     n = robot.n
     q = as_vector(q0, n, "q0")
     dq = np.zeros(n) if dq0 is None else as_vector(dq0, n, "dq0")
-    if not (np.isfinite(dt) and dt > 0):
-        raise InputError(f"dt must be a positive finite time step [s], got {dt}")
-    duration = trajectory.duration if duration is None else float(duration)
-    if not (np.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be positive and finite [s], got {duration}")
+    dt = _time_value(dt, "dt")
+    duration = trajectory.duration if duration is None else _time_value(duration, "duration")
     if trajectory.dim != task.dim:
         raise InputError(f"the trajectory has dimension {trajectory.dim} but the task has {task.dim}")
     if integrator not in ("zoh", "euler"):
         raise InputError(f"integrator must be 'zoh' or 'euler', got {integrator!r}")
-    half_dt2 = 0.5 * dt * dt if integrator == "zoh" else 0.0
     if resolver.order not in (1, 2):
         raise InputError(f"resolver {resolver.name!r} declares order {resolver.order}; expected 1 or 2")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
+        raise InputError(f"max_steps must be a positive integer, got {max_steps!r}")
+    bounds = DivergenceBounds() if bounds is None else bounds
+    if not isinstance(bounds, DivergenceBounds):
+        raise InputError(f"bounds must be a redres.loop.DivergenceBounds, got {type(bounds).__name__}")
+    steps = round(duration / dt)
+    if steps < 1 or steps > max_steps:
+        raise InputError(
+            f"duration {duration:g} s with dt = {dt:g} s makes {steps} steps; expected between 1 and "
+            f"max_steps = {max_steps}" + (" (dt larger than the duration?)" if steps < 1 else "")
+        )
     if not isinstance(constraints, ConstraintSet):
         constraints = ConstraintSet(constraints or [])
     constraints.bind(robot)
     constraints.check_start(q, dq, 0.0)
 
-    steps = int(round(duration / dt))
     N = steps + 1
     m, r = task.dim, constraints.size
     log = SimulationLog(
@@ -170,56 +261,32 @@ def simulate(
         upper=constraints.upper.copy(),
         constraint_names=list(constraints.row_names),
         constraint_families=list(constraints.row_families),
-        settings={"dt": dt, "duration": duration, "integrator": integrator, "resolver": resolver.name, **resolver.get_params()},
+        settings={"dt": dt, "duration": duration, "integrator": integrator, "resolver": resolver.name,
+                  **resolver.get_params()},
     )
-    resolver.reset(Problem(robot, task, constraints, dt))
-    clock = time.perf_counter
-    diagnostics = log.diagnostics
-    k = 0
     try:
-        for k in range(N):
-            t = k * dt
-            robot.update(q, dq)
-            x, J, drift = task.evaluate()
-            x_d, dx_d, ddx_d = trajectory(t)
-            constraints.evaluate(q, dq, t)
-            log.q[k], log.dq[k], log.x[k], log.x_d[k] = q, dq, x, x_d
-            log.margins[k] = constraints.margins(q, dq, t)
-            log.c[k], log.tau[k] = constraints.c, constraints.tau
-            if k == steps:
-                break
-            s = StepInput(t, q, dq, x, J, drift, x_d, dx_d, ddx_d, constraints)
-            start = clock()
-            command = resolver.step(s)
-            log.step_time[k] = clock() - start
-            u = command.value
-            if u.shape != (n,):
-                raise InputError(f"resolver {resolver.name!r} returned shape {u.shape}, expected ({n},)")
-            check_finite(u, f"command of {resolver.name!r}")
-            for key, value in command.diagnostics.items():
-                column = diagnostics.get(key)
-                if column is None:  # first sight of this key: check it and allocate its column
-                    column = diagnostics[key] = np.full((N,) + _as_diag_array(value).shape, np.nan)
-                column[k] = value
-            if resolver.order == 2:
-                log.ddq[k] = u
-                q = q + dt * dq + half_dt2 * u
-                dq = dq + dt * u
-            else:
-                log.ddq[k] = (u - dq) / dt
-                q = q + dt * u
-                dq = u.copy()
-    except (RedresError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-        message = str(exc) if isinstance(exc, RedresError) else f"{type(exc).__name__}: {exc}"
+        run_loop(robot, task, trajectory, resolver, constraints, q, dq, dt, steps, integrator=integrator,
+                 bounds=bounds, observers=(_Logger(log, constraints, resolver, dt), *observers))
+    except PluginError:
+        raise
+    except DivergenceError as exc:
         if not record_failure:
-            raise SimulationError(message, k, k * dt) from exc
-        _truncate(log, k)
-        log.status, log.error, log.failed_step = "failed", f"{type(exc).__name__}: {exc}", k
+            raise
+        _truncate(log, exc.step)
+        log.ddq[exc.step] = np.nan
+        log.status, log.error, log.failed_step, log.failed_time = "diverged", str(exc), exc.step, exc.t
+    except SimulationError as exc:
+        if not record_failure:
+            raise
+        _truncate(log, exc.step)
+        cause = exc.__cause__
+        log.status, log.failed_step, log.failed_time = "failed", exc.step, exc.t
+        log.error = f"{type(cause).__name__}: {cause}" if cause is not None else str(exc)
     return log
 
 
 def _truncate(log: SimulationLog, k: int) -> None:
-    """Keep the samples 0..k of a failed run."""
+    """Keep the samples 0..k of a run that ended early."""
     for name in ("t", "q", "dq", "ddq", "x", "x_d", "margins", "c", "tau", "step_time"):
         setattr(log, name, getattr(log, name)[: k + 1])
     log.diagnostics = {key: arr[: k + 1] for key, arr in log.diagnostics.items()}

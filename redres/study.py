@@ -20,7 +20,9 @@ import numpy as np
 import pandas as pd
 
 from .constraints import Constraint
-from .errors import RedresError, UnknownMethodError, UnsupportedConstraintError
+from .errors import (PluginError, RedresError, ResolverUnavailableError, UnknownMethodError,
+                     UnsupportedConstraintError)
+from .loop import error_location
 from .kinematics import Robot
 from .metrics import run_metrics, timing_metrics
 from .resolver import available_resolvers, make_resolver
@@ -109,9 +111,15 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
 
     Returns
     -------
-    (log, status, message): the log (None when the run could not start), the
-    status ("completed", "failed", ..., "unsupported") and a message ("" when
-    the run completed).
+    (log, status, message): the log (None when there is none), the status
+    and a message ("" when the run completed). Every exception is a status:
+    "completed"; "failed" (a redres error: a back-end failure the method
+    reports, a non-finite term, a set-up redres refuses; the log stops there
+    when the run had started); "diverged" (see :class:`redres.loop.DivergenceBounds`);
+    "unsupported" (the method cannot express a constraint); "unavailable"
+    (its plugin cannot be loaded); "error" (any other exception, e.g. a
+    plugin's KeyError, ValueError or LinAlgError, or a bad return value:
+    the message names the type, the message and the file:line it came from).
     """
     try:
         resolver = make_resolver(spec.resolver, **spec.params)
@@ -130,8 +138,14 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
         return log, log.status, log.error or ""
     except UnsupportedConstraintError as exc:
         return None, "unsupported", f"{type(exc).__name__}: {exc}"
+    except ResolverUnavailableError as exc:
+        return None, "unavailable", f"{type(exc).__name__}: {exc}"
+    except PluginError as exc:
+        return None, "error", f"{type(exc).__name__}: {exc}"
     except RedresError as exc:
         return None, "failed", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # a bug outside the loop (a plugin's constructor, the scenario builder)
+        return None, "error", f"{type(exc).__name__}: {exc} (at {error_location(exc)})"
 
 
 def run_study(
@@ -142,9 +156,9 @@ def run_study(
 ) -> StudyResult:
     """Run ``study`` for every method (or only the ids in ``methods``).
 
-    A method whose resolver is not installed, cannot express a constraint, or
-    fails becomes a row with ``status`` "unavailable", "unsupported" or
-    "failed" and its message.
+    Whatever happens to a method is a row, never an exception that loses the
+    rows already run: ``status`` "unavailable" (not installed), or one of
+    :func:`run_method`'s statuses, with its message in ``error``.
     """
     specs = list(study.methods) if methods is None else [study.method(m) for m in methods]
     installed = set(available_resolvers())

@@ -62,8 +62,8 @@ def test_a_failing_step_is_recorded_not_lost():
         ({"q0": np.zeros(6)}, ShapeError, r"q0 must have shape \(7,\), got shape \(6,\)"),
         ({"q0": np.r_[np.nan, np.zeros(6)]}, NonFiniteError, "q0 must be finite, got nan at index 0"),
         ({"dq0": np.full(7, np.inf)}, NonFiniteError, "dq0 must be finite"),
-        ({"dt": 0.0}, InputError, "dt must be a positive finite time step"),
-        ({"duration": -1.0}, InputError, "duration must be positive"),
+        ({"dt": 0.0}, InputError, "dt must be a positive finite time"),
+        ({"duration": -1.0}, InputError, "duration must be a positive finite time"),
     ],
 )
 def test_bad_input_is_named(kwargs, error, message):

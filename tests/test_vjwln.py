@@ -217,7 +217,8 @@ def test_urdf_robot_with_tight_limits_fails_clearly_or_degrades_the_task_with_da
     ln = simulate(robot, task, circle, make_resolver("ln"), q0, constraints=[JointPositionLimits(lo, hi)])
     assert not run_metrics(ln)["satisfied"]
     paper_damping = simulate(robot, task, circle, make_resolver("vjwln"), q0, constraints=[JointPositionLimits(lo, hi)])
-    assert paper_damping.status == "failed" and "incompatible" in paper_damping.error
+    # the command blows up as J_v W⁻¹ J_vᵀ turns singular: stopped at the first beyond-bound q̈
+    assert paper_damping.status == "diverged" and "max_acceleration" in paper_damping.error
     damped = simulate(robot, task, circle, make_resolver("vjwln", damping=0.05, damping_threshold=1e-3), q0,
                       constraints=[JointPositionLimits(lo, hi)])
     metrics = run_metrics(damped)
