@@ -188,7 +188,7 @@ def get_resolver_class(name: str) -> type[RedundancyResolver]:
             f"resolver plugin {name!r} ({eps[name].value}) failed to load: {type(exc).__name__}: {exc}"
         ) from exc
     if not (isinstance(cls, type) and issubclass(cls, RedundancyResolver)):
-        raise RedresError(f"entry point {name!r} ({eps[name].value}) is not a RedundancyResolver subclass")
+        raise ResolverUnavailableError(f"entry point {name!r} ({eps[name].value}) is not a RedundancyResolver subclass")
     _registered[name] = cls
     return cls
 

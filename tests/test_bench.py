@@ -22,13 +22,13 @@ def test_quick_bench_writes_files_and_columns(tmp_path):
     # every method on every scenario is a row, whatever happened to it
     assert len(df) == df["method"].nunique() * 5
     assert {"ln", "vjwln", "pink"} <= set(df["method"])
-    ok = df[df["status"] == "ok"]
+    ok = df[df["status"] == "completed"]
     assert (ok["us_per_step_min"] <= ok["us_per_step_median"]).all()
     assert (ok["us_per_step_median"] <= ok["us_per_step_p95"]).all()
     # Pink cannot express the sphere: recorded, not dropped
     pink5 = df[(df["method"] == "pink") & (df["scenario"] == "table5")].iloc[0]
     assert pink5["status"] == "unsupported" and "sphere" in pink5["message"]
-    assert df[(df["method"] == "pink") & (df["scenario"] == "table3")].iloc[0]["status"] == "ok"
+    assert df[(df["method"] == "pink") & (df["scenario"] == "table3")].iloc[0]["status"] == "completed"
     text = md.read_text()
     assert "CPU:" in text and "Pinocchio" in text and "step / Pink" in text
     assert "Profile of the vjwln step" in text and "bench_dof.png" in text

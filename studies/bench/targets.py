@@ -1,0 +1,40 @@
+"""The speed targets of the project's issues, each beside the value a run measured."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["targets"]
+
+
+def targets(df: pd.DataFrame, commands: dict[str, float] | None) -> pd.DataFrame:
+    """The speed targets of the issues, each with the value this run measured."""
+    def median(method, scenario, column="us_per_step_median"):
+        sel = df[(df["method"] == method) & (df["scenario"] == scenario) & (df["status"] == "completed")]
+        return float(sel[column].iloc[0]) if len(sel) else np.nan
+
+    rows = []
+
+    def target(what, value, limit, unit=""):
+        ok = "—" if not np.isfinite(value) else ("met" if value <= limit else "NOT met")
+        rows.append({"target": what, "measured": f"{value:.3g}{unit}", "limit": f"{limit:g}{unit}", "": ok})
+
+    pink4 = median("pink", "table4")
+    target("vjwln step on Table 4, median", median("vjwln", "table4"), 50, " µs")
+    target("vjwln step on Table 4 / Pink's", median("vjwln", "table4") / pink4, 0.75)
+    target("ln step on Table 3, median", median("ln", "table3"), 15, " µs")
+    target("hqp task-first (two levels) step on Table 3 / Pink's",
+           median("hqp", "table3") / median("pink", "table3"), 2)
+    target("hqp constraints-first (two levels) step on Table 3 / Pink's",
+           median("hqp-constraints-first", "table3") / median("pink", "table3"), 2)
+    target("vjwln step at 28 DOF / at 7 DOF", median("vjwln", "dof-28") / median("vjwln", "dof-7"), 4)
+    for method in ("vjwln", "ln", "dls"):
+        base = median(method, "table3")
+        growth = max((median(method, sc) / base) / (r / 7)
+                     for sc, r in (("table4", 14), ("cons-28", 28), ("cons-56", 56)))
+        target(f"{method}: cost(r)/cost(7) over r/7, worst of r = 14, 28, 56 (≤ 1: at most linear)", growth, 1)
+    if commands:
+        target("`redres reproduce --study table3 --method ln vjwln`, wall", commands["table3 ln+vjwln"], 10, " s")
+        target("`redres reproduce` (Tables 3-5, every method, figures, report), wall", commands["all"], 60, " s")
+    return pd.DataFrame(rows)

@@ -1,0 +1,199 @@
+"""Timing one resolver on one scenario: recording run, replay of its inputs, closed loop.
+
+See the package docstring for the method; :func:`time_resolver` makes one
+row of ``bench.csv``.
+"""
+
+from __future__ import annotations
+
+import copy
+import gc
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from redres.constraints import ConstraintSet
+from redres.errors import DivergenceError, RedresError, ResolverUnavailableError, UnsupportedConstraintError
+from redres.loop import LoopObserver, error_location, run_loop
+from redres.resolver import Problem, StepInput, make_resolver
+from redres.simulate import simulate
+from redres.study import ScenarioInstance
+
+from .scenarios import BenchScenario
+
+__all__ = ["BenchSettings", "BlockTimer", "frozen_input", "time_resolver"]
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """Repetitions: ``warmup`` untimed steps, then ``blocks`` timed blocks of ``block_steps``."""
+
+    warmup: int
+    blocks: int
+    block_steps: int
+    study_cost: bool
+    profile_steps: int
+
+    @classmethod
+    def for_mode(cls, quick: bool) -> "BenchSettings":
+        """The quick (smoke-test) or the full settings."""
+        if quick:
+            return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100)
+        return cls(warmup=200, blocks=60, block_steps=50, study_cost=True, profile_steps=2000)
+
+
+def _read_only_copy(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+def _frozen(cs: ConstraintSet) -> ConstraintSet:
+    """A shallow copy of an evaluated set whose term buffers are private read-only copies."""
+    snap = copy.copy(cs)
+    for attr in ("c", "A", "kc", "tau", "dtau", "v"):
+        setattr(snap, attr, _read_only_copy(getattr(cs, attr)))
+    return snap
+
+
+def frozen_input(s: StepInput) -> StepInput:
+    """A copy of ``s`` that later steps of its loop cannot change (read-only arrays)."""
+    return StepInput(s.t, *(_read_only_copy(a) for a in (s.q, s.dq, s.x, s.J, s.Jdot_dq, s.x_d, s.dx_d, s.ddx_d)),
+                     _frozen(s.constraints))
+
+
+def _replay_inputs(inst: ScenarioInstance, cs: ConstraintSet, q: np.ndarray, dq: np.ndarray,
+                   t: np.ndarray) -> list[StepInput]:
+    """StepInputs (frozen copies) evaluated at the recorded states; q, dq (N, n), t (N,)."""
+    robot, task, traj = inst.robot, inst.task, inst.trajectory
+    inputs = []
+    for k in range(t.size):
+        qk, dqk, tk = q[k].copy(), dq[k].copy(), float(t[k])
+        robot.update(qk, dqk)
+        x, J, drift = task.evaluate()
+        x_d, dx_d, ddx_d = traj(tk)
+        cs.evaluate(qk, dqk, tk)
+        inputs.append(frozen_input(StepInput(tk, qk, dqk, x, J, drift, x_d, dx_d, ddx_d, cs)))
+    return inputs
+
+
+def _block_stats(samples: Sequence[float]) -> dict[str, float]:
+    a = np.asarray(samples) * 1e6
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "min": float(a.min())}
+
+
+def _time_replay(resolver, problem: Problem, inputs: list[StepInput], warmup: int, blocks: int,
+                 K: int) -> dict[str, float]:
+    """The resolver alone on the recorded inputs, timed in blocks of ``K`` steps [µs per step]."""
+    resolver.reset(problem)
+    for s in inputs[:warmup]:
+        resolver.step(s)
+    clock = time.perf_counter
+    samples = []
+    gc.collect()
+    gc.disable()
+    try:
+        for b in range(blocks):
+            block = inputs[warmup + b * K: warmup + (b + 1) * K]
+            start = clock()
+            for s in block:
+                resolver.step(s)
+            samples.append((clock() - start) / K)
+    finally:
+        gc.enable()
+    return _block_stats(samples)
+
+
+class BlockTimer(LoopObserver):
+    """Times the closed loop in ``blocks`` blocks of ``K`` full steps after ``warmup`` steps.
+
+    A block runs from sample ``warmup + b K`` to sample ``warmup + (b + 1) K``;
+    the garbage collector is off from the first mark to the end of the run.
+    ``samples`` holds the seconds per step of each block.
+    """
+
+    def __init__(self, warmup: int, blocks: int, K: int):
+        self.K, self.next, self.last = K, warmup, warmup + blocks * K
+        self.samples: list[float] = []
+        self.start: float | None = None
+
+    def on_sample(self, k: int, s: StepInput) -> None:
+        """Read the clock at the block marks."""
+        if k == self.next:
+            if self.start is None:
+                gc.collect()
+                gc.disable()
+            now = time.perf_counter()
+            if self.start is not None:
+                self.samples.append((now - self.start) / self.K)
+            self.start = now
+            self.next += self.K
+
+    def on_end(self, k: int, error: BaseException | None) -> None:
+        """Turn the garbage collector back on."""
+        gc.enable()
+
+
+def _time_loop(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int, blocks: int,
+               K: int) -> dict[str, float]:
+    """The closed loop (:func:`redres.loop.run_loop`, no logging) timed in blocks [µs per step]."""
+    n = inst.robot.n
+    q0 = np.array(inst.q0, dtype=float)
+    dq0 = np.zeros(n) if inst.dq0 is None else np.array(inst.dq0, dtype=float)
+    timer = BlockTimer(warmup, blocks, K)
+    run_loop(inst.robot, inst.task, inst.trajectory, resolver, cs, q0, dq0, inst.dt, warmup + blocks * K,
+             observers=(timer,))
+    return _block_stats(timer.samples)
+
+
+def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
+                  params: dict | None = None) -> dict:
+    """One row of ``bench.csv``: the costs of ``method`` on ``scenario`` (see the package docstring).
+
+    ``status`` is "completed", or "unsupported" (the method refuses a
+    constraint type), "unavailable" (its plugin or a package it needs cannot
+    be loaded), "failed" / "diverged" (the recording run ended early, or
+    another redres error), "error" (any other exception), decided by the
+    exception's type; ``message`` says why.
+    """
+    row = {"method": method, "scenario": scenario.name, "n_dof": np.nan, "n_constraints": np.nan,
+           "status": "completed", "message": ""}
+    nan3 = {"median": np.nan, "p95": np.nan, "min": np.nan}
+    step = loop = nan3
+    sim = np.nan
+    W, B, K = settings.warmup, settings.blocks, settings.block_steps
+    try:
+        inst = scenario.build()
+        cs = ConstraintSet(inst.constraints).bind(inst.robot)
+        row["n_dof"], row["n_constraints"] = inst.robot.n, cs.size
+        resolver = make_resolver(method, **(params or {}))
+        steps = W + B * K
+        start = time.perf_counter()
+        log = simulate(inst.robot, inst.task, inst.trajectory, resolver, inst.q0, constraints=cs,
+                       dq0=inst.dq0, dt=inst.dt, duration=steps * inst.dt)
+        sim = (time.perf_counter() - start) / steps * 1e6
+        if log.status != "completed":
+            row["status"], row["message"] = log.status, f"the recording run ended early: {log.error}"
+            sim = np.nan
+        else:
+            inputs = _replay_inputs(inst, cs, log.q[:steps], log.dq[:steps], log.t[:steps])
+            step = _time_replay(resolver, Problem(inst.robot, inst.task, cs, inst.dt), inputs, W, B, K)
+            loop = _time_loop(resolver, inst, cs, W, B, K)
+    except UnsupportedConstraintError as exc:
+        row["status"], row["message"] = "unsupported", str(exc)
+    except ResolverUnavailableError as exc:
+        row["status"], row["message"] = "unavailable", f"{type(exc).__name__}: {exc}"
+    except DivergenceError as exc:
+        row["status"], row["message"] = "diverged", f"{type(exc).__name__}: {exc}"
+    except RedresError as exc:
+        row["status"], row["message"] = "failed", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:
+        row["status"], row["message"] = "error", f"{type(exc).__name__}: {exc} (at {error_location(exc)})"
+    row.update({
+        "us_per_step_median": step["median"], "us_per_step_p95": step["p95"], "us_per_step_min": step["min"],
+        "loop_us_median": loop["median"], "loop_us_p95": loop["p95"], "loop_us_min": loop["min"],
+        "sim_us_per_step": sim, "blocks": B, "block_steps": K,
+    })
+    return row
