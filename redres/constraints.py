@@ -533,10 +533,10 @@ class ConstraintSet:
     def terms_finite(self) -> bool:
         """Whether every evaluated term (c, A, kc, τ, τ̇) is finite: one reduction, for loops.
 
-        A sum of huge finite terms may overflow and report False; :meth:`nonfinite_term`
-        then finds nothing.
+        Huge finite terms (beyond 1e154) may overflow the reduction and report
+        False; :meth:`nonfinite_term` then finds nothing.
         """
-        return math.isfinite(self._terms.sum())
+        return math.isfinite(self._terms @ self._terms)
 
     def nonfinite_term(self) -> str | None:
         """The first non-finite evaluated term as "term of row (value)", or None."""

@@ -32,7 +32,9 @@ Run safety, checked every step at the cost of a few reductions:
   the exception and the file:line where it was raised.
 
 Any other redres error raised during the run is re-raised as
-:class:`SimulationError` (step and time attached, the original chained).
+:class:`SimulationError` (step and time attached, the original chained; its
+``kept`` is the last sample the observers saw: k, or k − 1 when sample k
+itself could not be evaluated).
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .constraints import ConstraintSet
-from .errors import DivergenceError, InputError, NonFiniteError, PluginError, RedresError, SimulationError
+from .errors import (DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError,
+                     SimulationError)
 from .kinematics import Robot
 from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task
@@ -111,13 +114,6 @@ def _hooks(observers: Sequence[LoopObserver], name: str) -> tuple[Callable, ...]
     return tuple(getattr(o, name) for o in observers if getattr(type(o), name) is not base)
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    """A read-only view of ``a`` (``a`` itself stays writable for its owner)."""
-    v = a.view()
-    v.setflags(write=False)
-    return v
-
-
 def error_location(exc: BaseException) -> str:
     """``file:line`` of the innermost frame of ``exc``'s traceback outside numpy."""
     frames = traceback.extract_tb(exc.__traceback__)
@@ -174,7 +170,8 @@ def run_loop(
     names = robot.joint_names
     problem = Problem(robot, task, constraints, dt)
     samplers, steppers = _hooks(observers, "on_sample"), _hooks(observers, "on_step")
-    clock = time.perf_counter
+    clock, concatenate, isfinite = time.perf_counter, np.concatenate, math.isfinite
+    probe = np.empty(task.dim * (n + 3))  # J, J̇q̇, ẋ_d, ẍ_d of one sample: one dot checks them
     start_q = np.array(q0, dtype=float)
     q = start_q.copy()
     dq = np.array(dq0, dtype=float)
@@ -188,7 +185,7 @@ def run_loop(
     except Exception as exc:
         where = error_location(exc)
         raise PluginError(f"{who} raised {type(exc).__name__} in reset(): {exc} (at {where})", 0, 0.0) from exc
-    k, stage, error = 0, "kinematics", None
+    k, kept, stage, error = 0, -1, "kinematics", None
     for o in observers:
         o.on_start(problem, steps)
     try:
@@ -207,13 +204,25 @@ def run_loop(
                 what = constraints.nonfinite_term()
                 if what is not None:
                     raise NonFiniteError(f"{what} at t = {t:.6g} s")
+            if k == 0:
+                _check_shapes(task.dim, n, x, J, drift, x_d, dx_d, ddx_d)
             e = x_d - x
-            if not (e @ e <= emax2) or not math.isfinite(J.sum() + drift.sum() + dx_d.sum() + ddx_d.sum()):
+            concatenate((J.ravel(), drift, dx_d, ddx_d), out=probe)
+            if not (e @ e <= emax2) or not isfinite(probe @ probe):
                 _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax)
-            s = StepInput(t, q, dq, _ro(x), _ro(J), _ro(drift), _ro(x_d), _ro(dx_d), _ro(ddx_d), constraints)
+            # read-only views: x, J... may be views of Pinocchio's own memory
+            x, J, drift, x_d, dx_d, ddx_d = x.view(), J.view(), drift.view(), x_d.view(), dx_d.view(), ddx_d.view()
+            x.setflags(write=False)
+            J.setflags(write=False)
+            drift.setflags(write=False)
+            x_d.setflags(write=False)
+            dx_d.setflags(write=False)
+            ddx_d.setflags(write=False)
+            s = StepInput(t, q, dq, x, J, drift, x_d, dx_d, ddx_d, constraints)
             stage = "observer"
             for hook in samplers:
                 hook(k, s)
+            kept = k
             if k == steps:
                 break
             stage = "resolver"
@@ -249,6 +258,7 @@ def run_loop(
             error = exc
             raise
         error = SimulationError(f"{type(exc).__name__}: {exc}", k, k * dt)
+        error.kept = kept  # type: ignore[attr-defined]  # the last sample the observers saw
         raise error from exc
     except Exception as exc:
         part = who if stage == "resolver" else f"the {stage} stage"
@@ -274,6 +284,16 @@ def _command_value(command, n: int, who: str, k: int, t: float) -> np.ndarray:
         raise PluginError(f"{who}: step() returned diagnostics of type "
                           f"{type(command.diagnostics).__name__}, expected a dict", k, t)
     return u
+
+
+def _check_shapes(m: int, n: int, x, J, drift, x_d, dx_d, ddx_d) -> None:
+    """Once per run: the task's and the trajectory's outputs have the documented shapes."""
+    for name, value, shape in (("task value x", x, (m,)), ("task Jacobian J", J, (m, n)),
+                               ("task drift J̇q̇", drift, (m,)), ("trajectory x_d", x_d, (m,)),
+                               ("trajectory dx_d", dx_d, (m,)), ("trajectory ddx_d", ddx_d, (m,))):
+        if not isinstance(value, np.ndarray) or value.shape != shape:
+            got = value.shape if isinstance(value, np.ndarray) else type(value).__name__
+            raise ShapeError(f"{name} must be an array of shape {shape}, got {got}")
 
 
 def _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax) -> None:

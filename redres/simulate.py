@@ -56,8 +56,10 @@ class SimulationLog:
     run: a back-end failure the method reports, a non-finite term the loop
     found) or "diverged" (a command or state beyond the divergence bounds, or
     a non-finite command); then ``error`` holds the message, ``failed_step``
-    the last sample kept and ``failed_time`` its time [s], and the arrays stop
-    at that sample (its q̈ is NaN when the run diverged).
+    the sample at which the run ended and ``failed_time`` its time [s]. The
+    arrays keep the samples 0..failed_step (its q̈ NaN when the run diverged),
+    or 0..failed_step − 1 when that sample could not be evaluated (a
+    non-finite task, trajectory or constraint term).
     """
 
     t: np.ndarray
@@ -278,7 +280,7 @@ def simulate(
     except SimulationError as exc:
         if not record_failure:
             raise
-        _truncate(log, exc.step)
+        _truncate(log, getattr(exc, "kept", exc.step))
         cause = exc.__cause__
         log.status, log.failed_step, log.failed_time = "failed", exc.step, exc.t
         log.error = f"{type(cause).__name__}: {cause}" if cause is not None else str(exc)
