@@ -3,7 +3,8 @@
 The core: Pinocchio kinematics (:mod:`redres.kinematics`, :mod:`redres.tasks`),
 method-neutral constraints (:mod:`redres.constraints`), the resolver interface
 and registry (:mod:`redres.resolver`), the proposed scheme
-(:mod:`redres.vjwln`), the simulator (:mod:`redres.simulate`) and the study
+(:mod:`redres.vjwln`), the closed loop (:mod:`redres.loop`), the simulator
+(:mod:`redres.simulate`) and the study
 harness (:mod:`redres.study`, :mod:`redres.report`).
 """
 
@@ -19,6 +20,7 @@ from .constraints import (
 )
 from .errors import RedresError
 from .kinematics import Robot, build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
+from .loop import DivergenceBounds
 from .resolver import RedundancyResolver, available_resolvers, make_resolver, register
 from .simulate import SimulationLog, simulate
 from .tasks import FramePositionTask, RelativePositionTask
@@ -33,7 +35,7 @@ __all__ = [
     "ConstraintSet", "FunctionConstraint", "JointPositionLimits", "JointVelocityLimits",
     "PositionConstraint", "SphereConstraint", "RedresError", "Robot", "build_dh_robot",
     "example_robot", "load_urdf", "paper_arm", "paper_dual_arm", "RedundancyResolver",
-    "available_resolvers", "make_resolver", "register", "SimulationLog", "simulate",
+    "available_resolvers", "make_resolver", "register", "SimulationLog", "simulate", "DivergenceBounds",
     "FramePositionTask", "RelativePositionTask", "CallableTrajectory", "QuinticCircle",
     "__version__",
 ]

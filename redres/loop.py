@@ -264,6 +264,9 @@ def run_loop(
         part = who if stage == "resolver" else f"the {stage} stage"
         error = PluginError(f"{part} raised {type(exc).__name__}: {exc} (at {error_location(exc)})", k, k * dt)
         raise error from exc
+    except BaseException as exc:  # KeyboardInterrupt: the observers learn of it, nothing is converted
+        error = exc
+        raise
     finally:
         for o in observers:
             o.on_end(k, error)
@@ -332,8 +335,8 @@ def _check_command(k, t, u, bound, second, names) -> None:
     if i is None:
         return
     what, unit, field = ("q̈", "rad/s²", "max_acceleration") if second else ("q̇", "rad/s", "max_velocity")
-    raise DivergenceError(f"the command {what} of joint {_joint(names, i)} {_value_text(u[i], unit, bound, field)}",
-                          k, t)
+    text = _value_text(u[i], unit, bound, field)
+    raise DivergenceError(f"the command {what} of joint {_joint(names, i)} {text}", k, t)
 
 
 def _check_state(k, t, values, bound, what, unit, field, names) -> None:

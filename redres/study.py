@@ -22,8 +22,8 @@ import pandas as pd
 from .constraints import Constraint
 from .errors import (PluginError, RedresError, ResolverUnavailableError, UnknownMethodError,
                      UnsupportedConstraintError)
-from .loop import error_location
 from .kinematics import Robot
+from .loop import error_location
 from .metrics import run_metrics, timing_metrics
 from .resolver import available_resolvers, make_resolver
 from .simulate import SimulationLog, simulate

@@ -53,7 +53,8 @@ def _timed(fn: Callable, times: np.ndarray, row: list[int], col: int) -> Callabl
     return timed
 
 
-def loop_parts(inst: ScenarioInstance, method: str, steps: int) -> tuple[dict[str, float], list[StepInput], Problem]:
+def loop_parts(inst: ScenarioInstance, method: str,
+               steps: int) -> tuple[dict[str, float], list[StepInput], Problem]:
     """Median µs of each part of a closed-loop step of ``method`` on ``inst``, timed separately.
 
     The loop is :func:`redres.loop.run_loop`; this run's own robot, task,
