@@ -32,7 +32,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .constraints import ConstraintSet
-from .errors import DivergenceError, InputError, PluginError, SimulationError
+from .errors import DivergenceError, InputError, NonFiniteError, PluginError, SimulationError
 from .kinematics import Robot
 from .loop import DivergenceBounds, LoopObserver, run_loop
 from .resolver import Command, Problem, RedundancyResolver, StepInput
@@ -244,6 +244,11 @@ def simulate(
     if not isinstance(constraints, ConstraintSet):
         constraints = ConstraintSet(constraints or [])
     constraints.bind(robot)
+    for side, values in (("lower", constraints.lower), ("upper", constraints.upper)):
+        bad = np.flatnonzero(np.isnan(values))
+        if bad.size:
+            raise NonFiniteError(f"the {side} threshold of {constraints.row_names[bad[0]]} is NaN "
+                                 "(expected a number, or ±inf for no threshold)")
     constraints.check_start(q, dq, 0.0)
 
     N = steps + 1

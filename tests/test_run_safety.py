@@ -7,7 +7,7 @@ import pytest
 
 import redres
 from redres.constraints import ConstraintSet, FunctionConstraint, JointPositionLimits, PositionConstraint
-from redres.errors import (DivergenceError, InputError, PluginError, SimulationError, SolverError,
+from redres.errors import (DivergenceError, InputError, NonFiniteError, PluginError, SimulationError, SolverError,
                            UnsupportedConstraintError)
 from redres.loop import DivergenceBounds
 from redres.resolver import Command, RedundancyResolver, clik_acceleration, make_resolver, register
@@ -153,6 +153,13 @@ def test_a_threshold_turning_nan_mid_run_is_an_error_naming_the_row_and_term():
         assert "tau of moving" in log.error and "NonFiniteError" in log.error
         assert log.failed_step == 31 and log.t.size == 31 and np.isfinite(log.margins).all()
         assert not redres.metrics.run_metrics(log)["satisfied"]
+
+
+def test_a_threshold_set_to_nan_after_construction_is_refused_before_the_run():
+    cons = FunctionConstraint(lambda q, dq: q[:2], [-3.0, -3.0], [3.0, 3.0], size=2, name="pair")
+    cons.upper = np.array([3.0, np.nan])
+    with pytest.raises(NonFiniteError, match=r"upper threshold of pair\[1\] is NaN"):
+        _run(make_resolver("ln"), constraints=[cons])
 
 
 def test_a_nan_gradient_is_named():
