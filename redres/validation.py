@@ -1,19 +1,193 @@
-"""Argument checks shared by the whole package (shapes, finiteness)."""
+"""Argument checks shared by the whole package (numbers, choices, shapes, finiteness).
+
+Every constructor of a resolver, a constraint or a trajectory checks its
+arguments with these helpers, once, at set-up: strings, ``None`` and bools
+given where numbers are expected are rejected (never coerced: ``'1'`` is not
+1.0 and ``True`` is not a gain), as are NaN and, unless allowed, ±inf. Each
+error is an :class:`~redres.errors.InputError` naming the argument, the value
+received and what was expected. Nothing here is meant for a per-step path.
+"""
 
 from __future__ import annotations
 
+import numbers
+from typing import Any, Iterable
+
 import numpy as np
 
-from .errors import NonFiniteError, ShapeError
+from .errors import InputError, NonFiniteError, ShapeError
+
+__all__ = [
+    "as_vector",
+    "check_finite",
+    "real_number",
+    "positive_number",
+    "gain_vector",
+    "check_gain",
+    "choice",
+    "positive_integer",
+    "check_callable",
+]
+
+
+def _is_real_scalar(value: Any) -> bool:
+    """A real number that is not a bool (Python or NumPy)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def real_number(value: Any, what: str, *, allow_inf: bool = False) -> float:
+    """``value`` as a float; it must be a real number (not str, None, bool), never NaN.
+
+    Parameters
+    ----------
+    value : the argument to check.
+    what : its name in the error message, e.g. ``"vjwln: alpha"``.
+    allow_inf : accept ±inf.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputError
+        For anything that is not a real number, NaN, or an infinity not allowed.
+    """
+    if not _is_real_scalar(value):
+        raise InputError(f"{what} must be a real number, got {value!r} ({type(value).__name__})")
+    x = float(value)
+    if np.isnan(x) or (np.isinf(x) and not allow_inf):
+        kind = "a number (not NaN)" if allow_inf else "a finite number"
+        raise InputError(f"{what} must be {kind}, got {value!r}")
+    return x
+
+
+def positive_number(value: Any, what: str, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
+    """``value`` as a float > 0 (``>= 0`` with ``allow_zero``), finite unless ``allow_inf``.
+
+    Parameters
+    ----------
+    value : the argument to check.
+    what : its name in the error message (with units where they help).
+    allow_zero : accept 0.
+    allow_inf : accept +inf.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputError
+        For str, None, bool, NaN, a disallowed infinity, or a value out of range.
+    """
+    x = real_number(value, what, allow_inf=allow_inf)
+    if x < 0 or (x == 0 and not allow_zero):
+        relation = ">= 0" if allow_zero else "> 0"
+        raise InputError(f"{what} must be a number {relation}, got {value!r}")
+    return x
+
+
+def check_gain(value: Any, what: str) -> Any:
+    """Check a diagonal gain given as a scalar or a vector: finite and > 0 entries.
+
+    The size is not known before a run (it is the task's dimension), so this
+    only checks the type and the values; :func:`gain_vector` checks the size
+    at reset. Returns ``value`` unchanged (so a resolver can store it as given).
+
+    Raises
+    ------
+    InputError
+        For str, None, bool, NaN, inf, or an entry <= 0 (a negative K_P
+        makes a CLIK diverge).
+    """
+    if np.ndim(value) == 0 and not isinstance(value, np.ndarray):
+        positive_number(value, what)
+        return value
+    array = as_vector(value, None, what)
+    bad = np.flatnonzero(array <= 0)
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"{what} must have entries > 0, got {array[i]!r} at index {i}")
+    return value
+
+
+def gain_vector(value: Any, size: int, what: str) -> np.ndarray:
+    """A diagonal gain (size,) from a scalar or a (size,) vector, every entry finite and > 0.
+
+    Raises
+    ------
+    InputError
+        As :func:`check_gain`; :class:`ShapeError` for a vector of another size.
+    """
+    check_gain(value, what)
+    return as_vector(value, size, what)
+
+
+def positive_integer(value: Any, what: str) -> int:
+    """``value`` as an int >= 1 (an integer, not a float, str, None or bool).
+
+    Raises
+    ------
+    InputError
+        For anything else.
+    """
+    ok = isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+    if not ok or int(value) < 1:
+        raise InputError(f"{what} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def check_callable(value: Any, what: str, *, optional: bool = False) -> Any:
+    """``value`` if it is callable (or None with ``optional``), else an :class:`InputError`."""
+    if value is None and optional:
+        return None
+    if not callable(value):
+        raise InputError(f"{what} must be a callable, got {value!r}")
+    return value
+
+
+def choice(value: Any, options: Iterable[str], what: str) -> str:
+    """``value`` if it is one of the strings ``options``, else an :class:`InputError` listing them."""
+    options = list(options)
+    if not isinstance(value, str) or value not in options:
+        raise InputError(f"{what} must be one of {options}, got {value!r}")
+    return value
+
+
+def _check_elements(array: np.ndarray, value: Any, name: str) -> None:
+    """Refuse arrays of strings, bools or objects that are not real numbers."""
+    kind = array.dtype.kind
+    if kind in "iuf":
+        return
+    if kind == "O" and all(_is_real_scalar(x) for x in array.flat):
+        return
+    raise ShapeError(f"{name} must be a numeric vector (not strings, None or bools), got {value!r}")
 
 
 def as_vector(value, size: int | None, name: str, *, allow_inf: bool = False) -> np.ndarray:
     """Return ``value`` as a float vector of ``size`` entries, or raise.
 
-    ``allow_inf`` accepts ±inf (thresholds) but never NaN.
+    A scalar is broadcast to ``size`` entries (when ``size`` is given).
+    ``allow_inf`` accepts ±inf (thresholds) but never NaN. Strings, None and
+    bools are refused (not coerced).
+
+    Raises
+    ------
+    ShapeError
+        For non-numeric entries or a wrong shape.
+    NonFiniteError
+        For NaN (or ±inf without ``allow_inf``).
     """
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ShapeError(f"{name} must be a numeric vector, got {value!r}")
     try:
-        array = np.array(value, dtype=float)
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a numeric vector, got {value!r}") from exc
+    _check_elements(raw, value, name)
+    try:
+        array = np.array(raw, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ShapeError(f"{name} must be a numeric vector, got {value!r}") from exc
     if array.ndim == 0 and size is not None:

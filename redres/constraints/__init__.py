@@ -1,0 +1,41 @@
+"""Method-neutral inequality constraints in the paper's general form (34).
+
+Every block holds rows ``lower ≤ v = c(q, q̇) + τ ≤ upper`` and exposes the
+terms of (36)–(38) (:class:`ConstraintTerms`); each method translates these
+terms into its own form. Modules, one job each:
+
+- :mod:`.base`: the :class:`Constraint` interface, its terms, the thresholds
+  and the Proposition-1 gain check;
+- :mod:`.fd`: the one finite-difference helper;
+- :mod:`.joints`: joint position (48) and velocity (49) boxes;
+- :mod:`.sphere`: a frame inside a sphere (50);
+- :mod:`.functions`: user constraints from callables;
+- :mod:`.sets`: :class:`ConstraintSet` (the stacked rows of a scenario) and
+  :class:`JointBoxes`.
+
+All blocks are vectorized: a box over n joints is one object.
+"""
+
+from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
+from .fd import FD_STEP, central_difference, central_jacobian
+from .functions import FunctionConstraint, PositionConstraint
+from .joints import JointPositionLimits, JointVelocityLimits
+from .sets import ConstraintSet, JointBoxes
+from .sphere import SphereConstraint
+
+__all__ = [
+    "ConstraintTerms",
+    "JointBoxes",
+    "Constraint",
+    "JointPositionLimits",
+    "JointVelocityLimits",
+    "SphereConstraint",
+    "PositionConstraint",
+    "FunctionConstraint",
+    "ConstraintSet",
+    "FD_STEP",
+    "central_difference",
+    "central_jacobian",
+    "proposition1_gain",
+    "thresholds",
+]

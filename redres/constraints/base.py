@@ -1,0 +1,143 @@
+"""The constraint interface: :class:`Constraint`, its terms, thresholds and gains.
+
+Each constraint block holds ``size`` scalar constraints
+
+    lower ≤ v = c(q, q̇) + τ(q, t) ≤ upper,                    (34)–(35)
+
+a two-sided box being *one* row with two thresholds (the paper's τ_c; ±inf
+for a one-sided constraint). ``v`` is the paper's virtual joint variable.
+Along a motion its rate is affine in the joint accelerations,
+
+    v̇ = ∂c/∂q̇ · q̈ + ∂c/∂q · q̇ + τ̇ = A q̈ + k_c + k_t,       (36)–(38)
+
+so every block exposes ``c``, ``A = ∂c/∂q̇`` (the rows of T_c), the product
+``k_c = (∂c/∂q) q̇``, ``τ`` and ``τ̇`` (:class:`ConstraintTerms`), the full
+``∂c/∂q`` on demand (:meth:`Constraint.dc_dq`), and the *margin*: the signed
+distance to violating the constraint the user asked for (for a position limit
+handled through Proposition 1, ``q − q_min`` and ``q_max − q``, not the
+virtual variable).
+
+Position constraints ``f(q) ∈ [lower, upper]`` go through Proposition 1 with
+gain k > 0 (:func:`proposition1_gain`): ``c = ḟ = ∇f q̇``, ``τ = k f``,
+thresholds ``k·lower`` and ``k·upper``. (Proposition 1 as printed bounds the
+virtual variable by a "q̇_min"; it is the position bound q_min scaled by k,
+which is what makes ``f`` stay in its range.)
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ThresholdError
+from ..kinematics import Robot
+from ..validation import as_vector, positive_number
+from .fd import central_jacobian
+
+__all__ = ["ConstraintTerms", "Constraint", "thresholds", "proposition1_gain"]
+
+
+@dataclass
+class ConstraintTerms:
+    """What a block contributes at one instant (``r`` rows, ``n`` joints).
+
+    - ``c`` (r,): the constraint function c(q, q̇)
+    - ``A`` (r, n): ∂c/∂q̇, the rows of T_c (30)
+    - ``kc`` (r,): (∂c/∂q) q̇ (31; printed there with the roles of the two
+      gradients swapped: it is the q-gradient that multiplies q̇)
+    - ``tau`` (r,), ``dtau`` (r,): τ and τ̇ (38)
+    """
+
+    c: np.ndarray
+    A: np.ndarray
+    kc: np.ndarray
+    tau: np.ndarray
+    dtau: np.ndarray
+
+
+def thresholds(lower, upper, size: int, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` as (size,) vectors, ±inf allowed (None: no threshold).
+
+    Raises
+    ------
+    ThresholdError
+        When a lower threshold is above its upper one.
+    InputError
+        For non-numeric values, NaN or a wrong size.
+    """
+    lower = as_vector(-np.inf if lower is None else lower, size, f"{name}: lower", allow_inf=True)
+    upper = as_vector(np.inf if upper is None else upper, size, f"{name}: upper", allow_inf=True)
+    bad = np.flatnonzero(lower > upper)
+    if bad.size:
+        i = int(bad[0])
+        raise ThresholdError(
+            f"{name}: lower threshold {lower[i]} is above upper threshold {upper[i]} "
+            f"(row {i}); expected lower <= upper"
+        )
+    return lower, upper
+
+
+def proposition1_gain(gain, name: str) -> float:
+    """The gain k of Proposition 1 as a float: a finite number > 0 [1/s].
+
+    Raises
+    ------
+    InputError
+        For str, None, bool, NaN, inf or k <= 0.
+    """
+    return positive_number(gain, f"{name}: Proposition 1 needs a gain k > 0 [1/s]; gain")
+
+
+class Constraint(ABC):
+    """A block of ``size`` scalar constraints ``lower ≤ c + τ ≤ upper``.
+
+    Subclasses set ``size``, ``lower``, ``upper`` and implement
+    :meth:`evaluate` and :meth:`margin`. ``family`` groups blocks in the
+    metrics ("position", "velocity", "task-space", "custom").
+    """
+
+    family: str = "custom"
+    #: True when ``A`` does not depend on the state (lets methods cache T_c)
+    constant_gradient: bool = False
+
+    name: str
+    size: int
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def bind(self, robot: Robot) -> None:
+        """Resolve frames or joint names against ``robot`` (called once per run)."""
+        self.n = robot.n
+
+    @abstractmethod
+    def evaluate(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintTerms:
+        """Terms at (q, q̇, t); ``robot`` has been updated at (q, q̇)."""
+
+    @abstractmethod
+    def margin(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
+        """Signed distance (size,) to violating the user's constraint (< 0: violated)."""
+
+    def dc_dq(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
+        """∂c/∂q (size, n), by central differences unless a subclass knows it.
+
+        Slow (2n kinematics updates): for tests and analysis, not control loops.
+        Leaves ``robot`` updated at (q, q̇).
+        """
+
+        def c_at(x):
+            robot.update(x, dq)
+            return self.evaluate(robot, x, dq, t).c.copy()
+
+        out = central_jacobian(c_at, q, self.size)
+        robot.update(q, dq)
+        return out
+
+    def row_names(self) -> list[str]:
+        """One name per row, ``name[i]``."""
+        return [f"{self.name}[{i}]" for i in range(self.size)]
+
+    def describe(self) -> dict:
+        """The block's settings as plain data (for run records)."""
+        return {"name": self.name, "type": type(self).__name__, "size": self.size}

@@ -1,0 +1,168 @@
+"""Joint boxes: :class:`JointPositionLimits` (48) and :class:`JointVelocityLimits` (49).
+
+Rows are joint selections, so ``A`` is constant (methods may cache T_c). A box
+over n joints is one block of n rows; ``joints`` selects a subset by index or
+name. ``bounds`` keeps the raw limits (rad, rad/s); ``lower``/``upper`` are the
+thresholds of the virtual variable (scaled by the Proposition-1 gain for
+positions).
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InputError, ShapeError
+from ..kinematics import Robot
+from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
+
+__all__ = ["JointPositionLimits", "JointVelocityLimits"]
+
+
+def _check_joints(joints, owner: str):
+    """``joints`` as a list of ints / names (or None), refusing a bare string or number."""
+    if joints is None:
+        return None
+    if isinstance(joints, (str, bytes)) or np.ndim(joints) != 1:
+        raise InputError(f"{owner}: joints must be a list of joint indices or names, got {joints!r}")
+    out = list(joints)
+    for j in out:
+        ok = isinstance(j, str) or (isinstance(j, numbers.Integral) and not isinstance(j, (bool, np.bool_)))
+        if not ok:
+            raise InputError(f"{owner}: joints must be integer indices or joint names, got {j!r}")
+    return out
+
+
+def _joint_indices(joints, n: int, robot: Robot | None, owner: str) -> np.ndarray:
+    if joints is None:
+        return np.arange(n)
+    names = robot.joint_names if robot is not None else []
+    out = []
+    for j in joints:
+        if isinstance(j, str):
+            if j not in names:
+                raise InputError(f"{owner}: unknown joint {j!r} (available: {names})")
+            out.append(names.index(j))
+        else:
+            if not 0 <= int(j) < n:
+                raise InputError(f"{owner}: joint index {j} is outside 0..{n - 1}")
+            out.append(int(j))
+    return np.array(out, dtype=int)
+
+
+class _JointBox(Constraint):
+    """Shared part of the joint boxes: rows are joint selections (constant A)."""
+
+    constant_gradient = True
+
+    def __init__(self, lower, upper, joints: Sequence[int | str] | None, name: str):
+        if not isinstance(name, str):
+            raise InputError(f"a constraint name must be a string, got {name!r}")
+        self.name = name
+        self._lower_raw, self._upper_raw = lower, upper
+        self._joints = _check_joints(joints, name)
+        if self._joints is not None:
+            self.size = len(self._joints)
+        elif np.ndim(lower) or np.ndim(upper):
+            self.size = max(np.size(lower), np.size(upper))
+        else:  # two scalars: one box per joint, sized when bound to a robot
+            self.size = None
+            thresholds(lower, upper, 1, name)  # refuse bad types now, not at bind
+        if self.size is not None:
+            self._set_thresholds()
+
+    def _set_thresholds(self) -> None:
+        self.bounds = thresholds(self._lower_raw, self._upper_raw, self.size, self.name)
+        self.lower, self.upper = self._scaled_bounds()
+
+    def _scaled_bounds(self):
+        return self.bounds
+
+    def bind(self, robot: Robot) -> None:
+        super().bind(robot)
+        if self.size is None:
+            self.size = robot.n
+            self._set_thresholds()
+        if self._joints is None and self.size != robot.n:
+            raise ShapeError(
+                f"{self.name}: {self.size} limits given for a robot with {robot.n} joints"
+            )
+        self.index = _joint_indices(self._joints, robot.n, robot, self.name)
+        self.A = np.zeros((self.size, robot.n))
+        self.A[np.arange(self.size), self.index] = 1.0
+        self._zeros = np.zeros(self.size)
+        self._joint_names = [robot.joint_names[i] for i in self.index]
+
+    def row_names(self) -> list[str]:
+        names = getattr(self, "_joint_names", None) or [str(i) for i in range(self.size)]
+        return [f"{self.name}[{j}]" for j in names]
+
+    def dc_dq(self, robot, q, dq, t):
+        return np.zeros((self.size, q.size))
+
+    def describe(self) -> dict:
+        lo, hi = self.bounds
+        return {**super().describe(), "lower": lo.tolist(), "upper": hi.tolist()}
+
+
+class JointPositionLimits(_JointBox):
+    """``q_min ≤ q ≤ q_max`` through Proposition 1 with gain ``k`` (48).
+
+    Virtual joint ``v = q̇ + k q`` with thresholds ``k q_min``, ``k q_max``:
+    ``c = q̇``, ``τ = k q``, ``τ̇ = k q̇``, ``A`` = joint selection, ``k_c = 0``.
+
+    Parameters
+    ----------
+    q_min, q_max : scalars or (size,) [rad], ±inf for no limit.
+    gain : k > 0 [1/s].
+    joints : indices or names of the limited joints (default: all, in order).
+    name : the block's name (unique within a set).
+
+    Raises
+    ------
+    InputError, ThresholdError
+        For a bad gain, non-numeric or NaN bounds, or q_min > q_max.
+    """
+
+    family = "position"
+
+    def __init__(self, q_min, q_max, *, gain: float = 1.0, joints=None, name="position"):
+        self.gain = proposition1_gain(gain, name)
+        super().__init__(q_min, q_max, joints, name)
+
+    def _scaled_bounds(self):
+        return self.gain * self.bounds[0], self.gain * self.bounds[1]
+
+    def evaluate(self, robot, q, dq, t):
+        dqs = dq[self.index]
+        return ConstraintTerms(dqs, self.A, self._zeros, self.gain * q[self.index], self.gain * dqs)
+
+    def margin(self, robot, q, dq, t):
+        qs = q[self.index]
+        return np.minimum(qs - self.bounds[0], self.bounds[1] - qs)
+
+    def describe(self):
+        return {**super().describe(), "gain": self.gain}
+
+
+class JointVelocityLimits(_JointBox):
+    """``q̇_min ≤ q̇ ≤ q̇_max`` (49): ``c = q̇``, ``τ = 0``, ``k_c = k_t = 0``.
+
+    ``dq_min``, ``dq_max``: scalars or (size,) [rad/s]; ``joints`` and ``name``
+    as for :class:`JointPositionLimits`.
+    """
+
+    family = "velocity"
+
+    def __init__(self, dq_min, dq_max, *, joints=None, name="velocity"):
+        super().__init__(dq_min, dq_max, joints, name)
+
+    def evaluate(self, robot, q, dq, t):
+        z = self._zeros
+        return ConstraintTerms(dq[self.index], self.A, z, z, z)
+
+    def margin(self, robot, q, dq, t):
+        dqs = dq[self.index]
+        return np.minimum(dqs - self.bounds[0], self.bounds[1] - dqs)

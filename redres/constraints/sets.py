@@ -1,0 +1,151 @@
+"""The stacked constraints of a scenario (:class:`ConstraintSet`) and their joint boxes."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InfeasibleStartError, InputError, ThresholdError
+from ..kinematics import Robot
+from ..validation import check_finite
+from .base import Constraint
+from .joints import JointPositionLimits, JointVelocityLimits
+
+__all__ = ["JointBoxes", "ConstraintSet"]
+
+
+@dataclass
+class JointBoxes:
+    """The joint boxes of a constraint set, intersected per joint (n,) arrays.
+
+    ±inf where a joint has no such limit; ``has_position`` / ``has_velocity``
+    say which joints have one. For methods that work on joint boxes directly
+    (GPM, SNS, Pink) instead of the virtual variables.
+    """
+
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    dq_lower: np.ndarray
+    dq_upper: np.ndarray
+    has_position: np.ndarray
+    has_velocity: np.ndarray
+
+
+class ConstraintSet:
+    """The stacked constraints of one scenario, ``r`` rows in all.
+
+    :meth:`evaluate` fills stacked buffers (views, overwritten next call):
+    ``c``, ``A`` (r, n), ``kc``, ``tau``, ``dtau``, and ``v = c + τ``;
+    ``lower`` and ``upper`` (r,) are the stacked thresholds.
+    """
+
+    def __init__(self, constraints: Sequence[Constraint] = ()):
+        if isinstance(constraints, Constraint):
+            raise InputError(
+                f"expected a list of Constraint objects, got the single constraint "
+                f"{constraints.name!r} ({type(constraints).__name__}): wrap it in a list"
+            )
+        if isinstance(constraints, (str, bytes, dict)) or not isinstance(constraints, Iterable):
+            raise InputError(f"expected a list of Constraint objects, got {constraints!r}")
+        self.blocks = list(constraints)
+        for block in self.blocks:
+            if not isinstance(block, Constraint):
+                raise InputError(f"expected Constraint objects, got {type(block).__name__}: {block!r}")
+        names = [b.name for b in self.blocks]
+        dup = {x for x in names if names.count(x) > 1}
+        if dup:
+            raise InputError(f"constraint names must be unique, got {sorted(dup)} twice")
+        self.robot: Robot | None = None
+
+    def bind(self, robot: Robot) -> "ConstraintSet":
+        self.robot = robot
+        for block in self.blocks:
+            block.bind(robot)
+        self.size = r = sum(b.size for b in self.blocks)
+        self.n = n = robot.n
+        self.slices = []
+        start = 0
+        for b in self.blocks:
+            self.slices.append(slice(start, start + b.size))
+            start += b.size
+        self.lower = np.concatenate([b.lower for b in self.blocks]) if r else np.zeros(0)
+        self.upper = np.concatenate([b.upper for b in self.blocks]) if r else np.zeros(0)
+        self.constant_gradient = all(b.constant_gradient for b in self.blocks)
+        self.c, self.kc, self.tau, self.dtau, self.v = (np.zeros(r) for _ in range(5))
+        self.A = np.zeros((r, n))
+        self.row_names = [name for b in self.blocks for name in b.row_names()]
+        self.row_families = [b.family for b in self.blocks for _ in range(b.size)]
+        return self
+
+    def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> "ConstraintSet":
+        robot = self.robot
+        for block, s in zip(self.blocks, self.slices):
+            terms = block.evaluate(robot, q, dq, t)
+            self.c[s] = terms.c
+            self.A[s] = terms.A
+            self.kc[s] = terms.kc
+            self.tau[s] = terms.tau
+            self.dtau[s] = terms.dtau
+        np.add(self.c, self.tau, out=self.v)
+        return self
+
+    def margins(self, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
+        """Signed distance to violation of every row (r,), in the user's units."""
+        if not self.blocks:
+            return np.zeros(0)
+        return np.concatenate([b.margin(self.robot, q, dq, t) for b in self.blocks])
+
+    def check_start(self, q: np.ndarray, dq: np.ndarray, t: float) -> None:
+        """Raise :class:`InfeasibleStartError` if the start violates a row.
+
+        Both the user's constraint (its margin) and the virtual variable of
+        (34) must be inside: Proposition 1 and Theorem 1 start from there.
+        """
+        self.robot.update(q, dq)
+        margins = self.margins(q, dq, t)
+        check_finite(margins, "constraint margins at the start")
+        for i in np.flatnonzero(margins < 0):
+            raise InfeasibleStartError(
+                f"the start violates {self.row_names[i]} by {-margins[i]:.6g} "
+                f"(expected the initial state inside every constraint)"
+            )
+        self.evaluate(q, dq, t)
+        for i in np.flatnonzero((self.v < self.lower) | (self.v > self.upper)):
+            raise InfeasibleStartError(
+                f"the start puts the virtual variable of {self.row_names[i]} at {self.v[i]:.6g}, "
+                f"outside [{self.lower[i]:.6g}, {self.upper[i]:.6g}] (34): the initial "
+                f"velocity already heads out faster than Proposition 1 allows"
+            )
+
+    def joint_boxes(self) -> JointBoxes:
+        """Every :class:`JointPositionLimits` and :class:`JointVelocityLimits` block,
+        intersected per joint (raw bounds: rad and rad/s, no Proposition-1 gain)."""
+        n = self.n
+        boxes = JointBoxes(np.full(n, -np.inf), np.full(n, np.inf), np.full(n, -np.inf),
+                           np.full(n, np.inf), np.zeros(n, bool), np.zeros(n, bool))
+        for block in self.blocks:
+            if isinstance(block, JointPositionLimits):
+                lo, hi, has = boxes.q_lower, boxes.q_upper, boxes.has_position
+            elif isinstance(block, JointVelocityLimits):
+                lo, hi, has = boxes.dq_lower, boxes.dq_upper, boxes.has_velocity
+            else:
+                continue
+            np.maximum.at(lo, block.index, block.bounds[0])
+            np.minimum.at(hi, block.index, block.bounds[1])
+            has[block.index] = True
+        for kind, lo, hi in (("position", boxes.q_lower, boxes.q_upper),
+                             ("velocity", boxes.dq_lower, boxes.dq_upper)):
+            bad = np.flatnonzero(lo > hi)
+            if bad.size:
+                j = int(bad[0])
+                raise ThresholdError(
+                    f"the {kind} limits on joint {self.robot.joint_names[j]!r} intersect to the "
+                    f"empty box [{lo[j]}, {hi[j]}]"
+                )
+        return boxes
+
+    def describe(self) -> list[dict]:
+        return [b.describe() for b in self.blocks]

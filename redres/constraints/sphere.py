@@ -1,0 +1,97 @@
+"""A task-space constraint: a frame's origin inside a sphere (the paper's (50))."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..kinematics import Robot
+from ..validation import as_vector, positive_number
+from .base import Constraint, ConstraintTerms, proposition1_gain
+
+__all__ = ["SphereConstraint"]
+
+
+class SphereConstraint(Constraint):
+    """A frame's origin stays inside a sphere: ``d(q) = ‖p(q) − centre‖ ≤ radius`` (50).
+
+    Written as ``f = radius − ‖p − centre‖ ≥ 0``, the paper's distance form,
+    then through Proposition 1 with gain k. With ``δ = p − centre``, the unit
+    direction ``u = δ/‖δ‖``, ``ṗ = J_p q̇`` and the drift ``a₀ = J̇_p q̇``:
+
+    - ``c = ḟ = −uᵀ ṗ``,  ``A = −uᵀ J_p`` (1, n): a unit direction through J_p,
+      so the row is as well scaled as a joint box;
+    - ``k_c = (∂c/∂q) q̇ = −(‖ṗ‖² − (uᵀṗ)²)/‖δ‖ − uᵀ a₀``;
+    - ``τ = k f``, ``τ̇ = k ḟ``; thresholds ``[0, +inf)``.
+
+    The direction is undefined at the centre, and there ``k_c`` grows like
+    1/‖δ‖. Within ``center_tolerance`` of the centre (default 2 % of the
+    radius, where the margin is at least 98 % of the radius) the constraint
+    reports ``c = A = k_c = 0``: it cannot be steered there and needs no
+    steering. The squared distance was the alternative: smooth, but its
+    gradient −2δᵀJ_p shrinks to zero near the centre, so T_c's row (and
+    ‖T_c⁻¹‖ ∝ 1/‖δ‖) degenerates over a whole neighbourhood of the start.
+    ``margin`` is ``radius − ‖δ‖`` [m].
+    """
+
+    family = "task-space"
+
+    def __init__(self, frame: str, center, radius: float, *, gain: float = 1.0,
+                 center_tolerance: float | None = None, name=None):
+        name = name or f"sphere[{frame}]"
+        if not isinstance(frame, str):
+            raise InputError(f"{name}: frame must be a frame name (str), got {frame!r}")
+        radius = positive_number(radius, f"{name}: radius [m]")
+        gain = proposition1_gain(gain, name)
+        if center_tolerance is None:
+            tol = 0.02 * radius
+        else:
+            tol = positive_number(center_tolerance, f"{name}: center_tolerance [m]")
+        if not tol < radius:
+            raise InputError(f"{name}: center_tolerance must be in (0, radius={radius}), got {center_tolerance}")
+        self.frame = frame
+        self.center = as_vector(center, 3, f"{name}: centre [m]")
+        self.radius = float(radius)
+        self.gain = float(gain)
+        self.center_tolerance = tol
+        self.name = name
+        self.size = 1
+        self.lower, self.upper = np.zeros(1), np.full(1, np.inf)
+
+    def bind(self, robot: Robot) -> None:
+        super().bind(robot)
+        self.frame_id = robot.frame_id(self.frame)
+        self._zero_row = np.zeros((1, robot.n))
+
+    def evaluate(self, robot, q, dq, t):
+        delta = robot.frame_position(self.frame_id) - self.center
+        dist = np.sqrt(delta @ delta)
+        tau = np.array([self.gain * (self.radius - dist)])
+        if dist < self.center_tolerance:
+            zero = np.zeros(1)
+            return ConstraintTerms(zero, self._zero_row, zero, tau, zero)
+        u = delta / dist
+        Jp = robot.frame_jacobian(self.frame_id)[:3]
+        A = -(u @ Jp)
+        pdot = Jp @ dq
+        radial = u @ pdot
+        c = -radial
+        kc = -(pdot @ pdot - radial * radial) / dist - u @ robot.frame_drift(self.frame_id).linear
+        return ConstraintTerms(np.array([c]), A[None, :], np.array([kc]), tau, np.array([self.gain * c]))
+
+    def margin(self, robot, q, dq, t):
+        delta = robot.frame_position(self.frame_id) - self.center
+        return np.array([self.radius - np.sqrt(delta @ delta)])
+
+    def row_names(self):
+        return [self.name]
+
+    def describe(self):
+        return {
+            **super().describe(),
+            "frame": self.frame,
+            "center": self.center.tolist(),
+            "radius": self.radius,
+            "gain": self.gain,
+            "center_tolerance": self.center_tolerance,
+        }
