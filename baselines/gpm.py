@@ -75,10 +75,10 @@ from __future__ import annotations
 import numpy as np
 
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits
-from redres.errors import ConstraintError, InputError
+from redres.errors import ConstraintError
+from redres.linalg import damped_least_norm
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
-from redres.validation import as_vector
-from redres.damping import damp_gram
+from redres.validation import check_gain, gain_vector, positive_number
 
 __all__ = ["GPMResolver", "joint_limit_index", "shaped_velocity_bounds"]
 
@@ -113,17 +113,6 @@ def shaped_velocity_bounds(q, dq_min, dq_max, q_min, q_max, horizon: float, max_
     return lo, hi
 
 
-def _number(value, what: str, *, positive: bool = True) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"gpm: {what} must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or (x <= 0 if positive else x < 0):
-        kind = "positive" if positive else "non-negative"
-        raise InputError(f"gpm: {what} must be a {kind} finite number, got {value!r}")
-    return x
-
-
 class GPMResolver(RedundancyResolver):
     """Acceleration-level gradient projection with the joint-limit index (10).
 
@@ -149,15 +138,15 @@ class GPMResolver(RedundancyResolver):
     def __init__(self, *, kp=15.0, kd=7.0, gain: float = 10.0, null_damping: float = 5.0,
                  velocity_gain: float = 10.0, horizon: float = 0.1, max_acceleration: float = 10.0,
                  distance_floor: float = 1e-4, damping: float = 0.0, damping_threshold: float = 1e-6):
-        _number(gain, "gain (K_GPM)", positive=False)
-        _number(null_damping, "null_damping (K_N)", positive=False)
-        _number(velocity_gain, "velocity_gain (K_V)", positive=False)
-        _number(horizon, "horizon [s]")
-        _number(max_acceleration, "max_acceleration [rad/s^2]")
-        _number(distance_floor, "distance_floor")
-        _number(damping, "damping (lambda_max)", positive=False)
-        _number(damping_threshold, "damping_threshold")
-        self.kp, self.kd = kp, kd
+        positive_number(gain, "gpm: gain (K_GPM)", allow_zero=True)
+        positive_number(null_damping, "gpm: null_damping (K_N)", allow_zero=True)
+        positive_number(velocity_gain, "gpm: velocity_gain (K_V)", allow_zero=True)
+        positive_number(horizon, "gpm: horizon [s]")
+        positive_number(max_acceleration, "gpm: max_acceleration [rad/s^2]")
+        positive_number(distance_floor, "gpm: distance_floor")
+        positive_number(damping, "gpm: damping (lambda_max)", allow_zero=True)
+        positive_number(damping_threshold, "gpm: damping_threshold")
+        self.kp, self.kd = check_gain(kp, "gpm: kp"), check_gain(kd, "gpm: kd")
         self.gain, self.null_damping, self.velocity_gain = float(gain), float(null_damping), float(velocity_gain)
         self.horizon, self.max_acceleration = float(horizon), float(max_acceleration)
         self.distance_floor = float(distance_floor)
@@ -169,8 +158,8 @@ class GPMResolver(RedundancyResolver):
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
         m, _n = problem.task.dim, problem.robot.n
-        self._kp = as_vector(self.kp, m, "gpm: kp")
-        self._kd = as_vector(self.kd, m, "gpm: kd")
+        self._kp = gain_vector(self.kp, m, "gpm: kp")
+        self._kd = gain_vector(self.kd, m, "gpm: kd")
         boxes = problem.constraints.joint_boxes()
         qlo, qhi, vlo, vhi = boxes.q_lower, boxes.q_upper, boxes.dq_lower, boxes.dq_upper
         has_q, has_v = boxes.has_position, boxes.has_velocity
@@ -211,10 +200,11 @@ class GPMResolver(RedundancyResolver):
 
     def step(self, s: StepInput) -> Command:
         J = s.J
-        M, sigma, lam2 = damp_gram(J @ J.T, self.damping_threshold, self.damping)
         ddq0, H, Hv = self.null_acceleration(s.q, s.dq)
         b = clik_acceleration(s, self._kp, self._kd)
-        ddq = ddq0 + J.T @ np.linalg.solve(M, b - J @ ddq0)  # = J⁺b + (I − J⁺J) q̈₀
+        correction, sigma, lam2 = damped_least_norm(J, b - J @ ddq0, threshold=self.damping_threshold,
+                                                    damping_max=self.damping)
+        ddq = ddq0 + correction  # = J⁺b + (I − J⁺J) q̈₀
         return Command(ddq, {
             "sigma_min": sigma, "damping": lam2, "index": H, "velocity_index": Hv,
             "null_accel_norm": float(np.sqrt(ddq0 @ ddq0)),

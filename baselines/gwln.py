@@ -77,12 +77,12 @@ import numpy as np
 
 from redres.constraints import (Constraint, JointPositionLimits, JointVelocityLimits, PositionConstraint,
                                 SphereConstraint)
-from redres.errors import ConstraintError, DependentConstraintsError, InputError
+from redres.errors import ConstraintError, DependentConstraintsError
+from redres.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity
-from redres.validation import as_vector
-from redres.damping import damp_gram
+from redres.validation import check_gain, choice, gain_vector, positive_number
 
-__all__ = ["GWLNResolver", "chan_dubey_gradient", "transformation", "wln_step"]
+__all__ = ["GWLNResolver", "chan_dubey_gradient", "transformation"]
 
 _POSITION_TYPES = (JointPositionLimits, SphereConstraint, PositionConstraint)
 
@@ -114,37 +114,14 @@ def transformation(G: np.ndarray, names=None) -> tuple[np.ndarray, np.ndarray]:
     r, n = G.shape
     if r == 0:
         return np.eye(n), np.eye(n)
-    U, S, Vt = np.linalg.svd(G)
-    tol = max(r, n) * np.finfo(float).eps * S[0] * 1e3
-    rank = int(np.sum(S > tol))
+    Gpinv, null, rank, _ = pinv_null(G)
     if rank < r:
         who = f" ({names})" if names is not None else ""
         raise DependentConstraintsError(
             f"gwln: the gradients of the virtual joints{who} are linearly dependent "
             f"(rank {rank} < {r}); T(q) of (16) would be singular"
         )
-    Gpinv = Vt[:r].T @ (U.T / S[:, None])
-    K = Vt[r:]
-    return np.vstack([G, K]), np.hstack([Gpinv, K.T])
-
-
-def wln_step(Jv: np.ndarray, winv: np.ndarray, y: np.ndarray, lam2: float = 0.0) -> np.ndarray:
-    """``W⁻¹ J_vᵀ (J_v W⁻¹ J_vᵀ + λ² I)⁻¹ y`` (18)/(12); Jv (m, n), winv (n,), y (m,)."""
-    JW = Jv * winv
-    M = JW @ Jv.T
-    if lam2:
-        M = M + lam2 * np.eye(M.shape[0])
-    return JW.T @ np.linalg.solve(M, y)
-
-
-def _num(value, what, *, zero_ok=False):
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"gwln: {what} must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or x < 0 or (x == 0 and not zero_ok):
-        raise InputError(f"gwln: {what} must be {'non-negative' if zero_ok else 'positive'} and finite, got {value!r}")
-    return x
+    return np.vstack([G, null.T]), np.hstack([Gpinv, null])
 
 
 class GWLNResolver(RedundancyResolver):
@@ -164,15 +141,14 @@ class GWLNResolver(RedundancyResolver):
     def __init__(self, *, kp=15.0, damping: float = 1e-6, damping_threshold: float = 1e-6,
                  grad_tol: float = 1e-9, distance_floor: float = 1e-9, one_sided_range: float | None = None,
                  velocity_limits: str = "raise"):
-        _num(damping, "damping (lambda_max)", zero_ok=True)
-        _num(damping_threshold, "damping_threshold")
-        _num(grad_tol, "grad_tol")
-        _num(distance_floor, "distance_floor")
+        positive_number(damping, "gwln: damping (lambda_max)", allow_zero=True)
+        positive_number(damping_threshold, "gwln: damping_threshold (epsilon, on sigma = lambda_min)")
+        positive_number(grad_tol, "gwln: grad_tol")
+        positive_number(distance_floor, "gwln: distance_floor")
         if one_sided_range is not None:
-            _num(one_sided_range, "one_sided_range")
-        if velocity_limits not in ("raise", "scale"):
-            raise InputError(f"gwln: velocity_limits must be 'raise' or 'scale', got {velocity_limits!r}")
-        self.kp = kp
+            positive_number(one_sided_range, "gwln: one_sided_range")
+        choice(velocity_limits, ("raise", "scale"), "gwln: velocity_limits")
+        self.kp = check_gain(kp, "gwln: kp")
         self.damping, self.damping_threshold = float(damping), float(damping_threshold)
         self.grad_tol, self.distance_floor = float(grad_tol), float(distance_floor)
         self.one_sided_range = None if one_sided_range is None else float(one_sided_range)
@@ -186,7 +162,7 @@ class GWLNResolver(RedundancyResolver):
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
         cs, n = problem.constraints, problem.robot.n
-        self._kp = as_vector(self.kp, problem.task.dim, "gwln: kp")
+        self._kp = gain_vector(self.kp, problem.task.dim, "gwln: kp")
         rows, lo, hi, gains, names = [], [], [], [], []
         boxes = cs.joint_boxes()
         self._vel_lo, self._vel_hi = boxes.dq_lower, boxes.dq_upper
@@ -244,10 +220,8 @@ class GWLNResolver(RedundancyResolver):
         self._g_prev = g
         rk = int(keep.sum())
         winv = np.concatenate([1.0 / w[keep], np.ones(n - rk)])
-        Jv = s.J @ Tinv
-        JW = Jv * winv
-        M, sigma, lam2 = damp_gram(JW @ Jv.T, self.damping_threshold, self.damping)
-        dqv = JW.T @ np.linalg.solve(M, clik_velocity(s, self._kp))
+        dqv, sigma, lam2 = damped_least_norm(s.J @ Tinv, clik_velocity(s, self._kp), winv=winv,
+                                             threshold=self.damping_threshold, damping_max=self.damping)
         dq = Tinv @ dqv
         kappa = 1.0
         if self._has_vel:

@@ -10,10 +10,9 @@ the damped variant is ``dls``.
 
 from __future__ import annotations
 
-import numpy as np
-
+from redres.linalg import damped_least_norm
 from redres.resolver import Command, RedundancyResolver, StepInput, clik_acceleration
-from redres.validation import as_vector
+from redres.validation import check_gain, gain_vector
 
 
 class LNResolver(RedundancyResolver):
@@ -25,17 +24,14 @@ class LNResolver(RedundancyResolver):
     enforces_constraints = False
 
     def __init__(self, *, kp=15.0, kd=7.0):
-        self.kp, self.kd = kp, kd
+        self.kp, self.kd = check_gain(kp, "ln: kp"), check_gain(kd, "ln: kd")
 
     def reset(self, problem):
         super().reset(problem)
         m = problem.task.dim
-        self._kp = as_vector(self.kp, m, "ln: kp")
-        self._kd = as_vector(self.kd, m, "ln: kd")
+        self._kp = gain_vector(self.kp, m, "ln: kp")
+        self._kd = gain_vector(self.kd, m, "ln: kd")
 
     def step(self, s: StepInput) -> Command:
-        J = s.J
-        M = J @ J.T
-        sigma = float(np.linalg.eigvalsh(M)[0])
-        ddq = J.T @ np.linalg.solve(M, clik_acceleration(s, self._kp, self._kd))
+        ddq, sigma, _ = damped_least_norm(s.J, clik_acceleration(s, self._kp, self._kd))
         return Command(ddq, {"sigma_min": sigma})

@@ -57,7 +57,8 @@ Constraint translation
 
 QP back-end and tolerances
 --------------------------
-``solver`` (default "proxqp") is any qpsolvers back-end; ``solver_options``
+``solver`` (default "proxqp") is any back-end of :data:`redres.qp.SOLVERS`
+that is installed (checked by :func:`redres.qp.check_solver`, as for ``hqp``); ``solver_options``
 are passed to it unchanged (default: the back-end's own settings, i.e. Pink
 as it ships). The QP variable is the displacement Δq = dt q̇, about 1e-3 rad
 at dt = 1 ms, so a back-end's absolute tolerance on Δq is amplified by 1/dt
@@ -77,14 +78,15 @@ from typing import Any
 import numpy as np
 
 from redres.constraints import JointPositionLimits, JointVelocityLimits
-from redres.errors import InputError, RedresError, SolverError, UnknownSolverError
+from redres.errors import InputError, RedresError, SolverError
+from redres.qp import check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
 from redres.tasks import FramePositionTask, RelativePositionTask
+from redres.validation import choice, positive_number
 
 try:  # pin-pink is a core dependency; report a broken install as a redres error
     import pink as _pink
     import pinocchio as _pin
-    import qpsolvers as _qpsolvers
     from pink.limits import ConfigurationLimit as _ConfigurationLimit
     from pink.limits import Limit as _PinkLimit
     from pink.limits import VelocityLimit as _VelocityLimit
@@ -145,20 +147,16 @@ class PinkResolver(RedundancyResolver):
     ):
         if _IMPORT_ERROR is not None:
             raise RedresError(f"pink: the package pin-pink cannot be imported ({_IMPORT_ERROR})")
-        if not (np.isfinite(kp) and kp > 0):
-            raise InputError(f"pink: kp must be a positive finite gain [1/s], got {kp}")
-        if solver not in _qpsolvers.available_solvers:
-            raise UnknownSolverError(solver, _qpsolvers.available_solvers)
-        if not (np.isfinite(damping) and damping >= 0):
-            raise InputError(f"pink: damping must be a finite number >= 0, got {damping}")
-        if not (np.isfinite(lm_damping) and lm_damping >= 0):
-            raise InputError(f"pink: lm_damping must be a finite number >= 0, got {lm_damping}")
-        if not (0.0 < config_limit_gain <= 1.0):
+        positive_number(kp, "pink: kp (task gain) [1/s]")
+        if not isinstance(feedforward, (bool, np.bool_)) or not isinstance(safety_break, (bool, np.bool_)):
+            raise InputError(f"pink: feedforward and safety_break must be True or False, got "
+                             f"{feedforward!r} and {safety_break!r}")
+        check_solver(solver)
+        positive_number(damping, "pink: damping (Tikhonov)", allow_zero=True)
+        positive_number(lm_damping, "pink: lm_damping", allow_zero=True)
+        if positive_number(config_limit_gain, "pink: config_limit_gain") > 1.0:
             raise InputError(f"pink: config_limit_gain must lie in (0, 1] (Pink's range), got {config_limit_gain}")
-        if asymmetric_velocity not in ("exact", "symmetric"):
-            raise InputError(
-                f"pink: asymmetric_velocity must be 'exact' or 'symmetric', got {asymmetric_velocity!r}"
-            )
+        choice(asymmetric_velocity, ("exact", "symmetric"), "pink: asymmetric_velocity")
         if solver_options is not None and not isinstance(solver_options, dict):
             raise InputError(f"pink: solver_options must be a dict of back-end options, got {solver_options!r}")
         self.kp, self.feedforward, self.solver = float(kp), bool(feedforward), solver

@@ -75,9 +75,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits
-from redres.errors import InputError
-from redres.resolver import Command, Problem, RedundancyResolver, StepInput
-from redres.validation import as_vector
+from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from redres.validation import check_gain, gain_vector, positive_number
 
 __all__ = ["SNSResolver", "SNSResult", "sns_solve", "acceleration_bounds", "task_scaling"]
 
@@ -214,17 +213,11 @@ class SNSResolver(RedundancyResolver):
 
     def __init__(self, *, kp=15.0, kd=7.0, max_acceleration: float = 10.0, null_damping: float = 0.0,
                  rank_tol: float = 1e-10, tol: float = 1e-9):
-        for pname, value, inf_ok, zero_ok in (("max_acceleration", max_acceleration, True, False),
-                                               ("null_damping", null_damping, False, True),
-                                               ("rank_tol", rank_tol, False, False), ("tol", tol, False, False)):
-            try:
-                x = float(value)
-            except (TypeError, ValueError) as exc:
-                raise InputError(f"sns: {pname} must be a number, got {value!r}") from exc
-            if np.isnan(x) or (np.isinf(x) and not inf_ok) or x < 0 or (x == 0 and not zero_ok):
-                raise InputError(f"sns: {pname} must be {'non-negative' if zero_ok else 'positive'}"
-                                 f"{'' if inf_ok else ' and finite'}, got {value!r}")
-        self.kp, self.kd = kp, kd
+        positive_number(max_acceleration, "sns: max_acceleration [rad/s^2]", allow_inf=True)
+        positive_number(null_damping, "sns: null_damping (K_N) [1/s]", allow_zero=True)
+        positive_number(rank_tol, "sns: rank_tol")
+        positive_number(tol, "sns: tol [rad/s^2]")
+        self.kp, self.kd = check_gain(kp, "sns: kp"), check_gain(kd, "sns: kd")
         self.max_acceleration, self.null_damping = float(max_acceleration), float(null_damping)
         self.rank_tol, self.tol = float(rank_tol), float(tol)
 
@@ -234,8 +227,8 @@ class SNSResolver(RedundancyResolver):
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
         m, _n = problem.task.dim, problem.robot.n
-        self._kp = as_vector(self.kp, m, "sns: kp")
-        self._kd = as_vector(self.kd, m, "sns: kd")
+        self._kp = gain_vector(self.kp, m, "sns: kp")
+        self._kd = gain_vector(self.kd, m, "sns: kd")
         boxes = problem.constraints.joint_boxes()
         self._qlo, self._qhi = boxes.q_lower, boxes.q_upper
         self._vlo, self._vhi = boxes.dq_lower, boxes.dq_upper
@@ -244,8 +237,8 @@ class SNSResolver(RedundancyResolver):
     def step(self, s: StepInput) -> Command:
         lower, upper, conflict = acceleration_bounds(
             s.q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt, self.max_acceleration)
-        e = s.x_d - s.x
-        ref = s.ddx_d + self._kd * (s.dx_d - s.J @ s.dq) + self._kp * e
+        full = clik_acceleration(s, self._kp, self._kd)  # ẍ_r − J̇q̇
+        ref = full + s.Jdot_dq  # ẍ_r: the part that is scaled
         ddq0 = -self.null_damping * s.dq if self.null_damping else None
         res = sns_solve(s.J, ref, lower, upper, offset=-s.Jdot_dq, ddq0=ddq0, rank_tol=self.rank_tol, tol=self.tol)
         fallback = 0
@@ -253,7 +246,7 @@ class SNSResolver(RedundancyResolver):
             # even s = 0 (only the drift J̇q̇ compensated) fits no saturation set:
             # scale the drift with the task, J q̈ = s (ẍ_r − J̇q̇)
             fallback = 1
-            res = sns_solve(s.J, ref - s.Jdot_dq, lower, upper, ddq0=ddq0, rank_tol=self.rank_tol, tol=self.tol)
+            res = sns_solve(s.J, full, lower, upper, ddq0=ddq0, rank_tol=self.rank_tol, tol=self.tol)
             if not res.feasible:
                 # the bounds are hard, the task is lost for this step: the last
                 # iterate projected on the box (reported as fallback 2)

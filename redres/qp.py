@@ -1,6 +1,7 @@
 """The one front door to quadratic-programming back-ends (through qpsolvers).
 
-Every QP redres solves goes through :func:`solve_qp`:
+Every QP redres solves goes through :func:`solve_qp` (built on qpsolvers'
+public ``Problem`` / ``solve_problem``):
 
     minimize    ½ xᵀ P x + qᵀ x
     subject to  G x ≤ h,   A x = b,   lb ≤ x ≤ ub
@@ -20,13 +21,28 @@ is the single place that says how close two back-ends' solutions ``x`` must be
 (max-abs difference, on well-conditioned problems with O(1) data); the tests
 read it from here.
 
+Answer. :func:`solve_qp` returns a :class:`QPSolution`: the primal ``x``,
+the duals of the inequality rows ``z`` (p,) (≥ 0, > 0 on an active row), of
+the equalities ``y`` and of the box ``z_box``, the status, the back-end's name
+and its iteration count when it reports one.
+
+Limits. No call can hang: every back-end runs under an iteration limit
+(:data:`DEFAULT_SETTINGS`: ProxQP ``max_iter``, OSQP ``max_iter`` and
+``time_limit``, DAQP ``iter_limit``, Clarabel ``max_iter`` and ``time_limit``,
+PIQP ``max_iter``; quadprog's Goldfarb–Idnani method is finite by
+construction), and non-finite data never reach a back-end: NaN anywhere in
+P, q, G, h, A, b (or in lb/ub) raises :class:`~redres.errors.NonFiniteError`
+naming the array and the entry, before the call.
+
 Unconstrained QPs (no G, A, lb, ub) with P ≻ 0 are solved exactly by a
 Cholesky factorization for every back-end name: qpsolvers sends some
 back-ends' unconstrained problems to SciPy's LSQR with a cost check that can
 reject well-posed problems, and the answer is the same linear solve.
 
 Failures. An unknown or not-installed name raises
-:class:`~redres.errors.UnknownSolverError` listing the installed back-ends. A
+:class:`~redres.errors.UnknownSolverError` listing the installed back-ends
+(:func:`check_solver`, the one solver-name check of redres: ``hqp`` and
+``pink`` use it too). A
 back-end that raises, reports no solution, or returns a non-finite ``x`` raises
 :class:`~redres.errors.SolverError` whose ``problem`` is the
 :class:`qpsolvers.Problem` handed to it and whose ``detail`` is the
@@ -34,19 +50,18 @@ back-end that raises, reports no solution, or returns a non-finite ``x`` raises
 
 Cost. This sits inside 1 kHz control loops: matrices stay dense (only
 ``osqp`` and ``clarabel``, whose interfaces need CSC, get converted here), the :class:`qpsolvers.Problem` is built directly from the caller's arrays
-(no copies) and the back-end function is called without re-validating the
-problem (callers in redres build consistent shapes).
+(no copies); the finiteness check is one reduction per array.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import qpsolvers
-from qpsolvers.solvers import solve_function as _solve_function
 
-from .errors import SolverError, UnknownSolverError
+from .errors import NonFiniteError, SolverError, UnknownSolverError
 
 __all__ = [
     "SOLVERS",
@@ -54,6 +69,8 @@ __all__ = [
     "DEFAULT_SETTINGS",
     "CROSS_CHECK_TOLERANCE",
     "available_solvers",
+    "check_solver",
+    "QPSolution",
     "solve_qp",
 ]
 
@@ -65,18 +82,22 @@ DEFAULT_SOLVER = "proxqp"
 #: Per-back-end settings passed unless overridden (names are the back-ends' own).
 DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
     # ProxQP: augmented Lagrangian; dense back-end (problems here are tiny).
-    "proxqp": {"backend": "dense", "eps_abs": 1e-9, "eps_rel": 0.0, "compute_preconditioner": False},
+    "proxqp": {"backend": "dense", "eps_abs": 1e-9, "eps_rel": 0.0, "compute_preconditioner": False,
+               "max_iter": 10000},
     # OSQP: ADMM; tight tolerance plus solution polishing (an active-set
     # refinement that usually recovers ~1e-9 when it succeeds).
-    "osqp": {"eps_abs": 1e-8, "eps_rel": 0.0, "polishing": True, "max_iter": 20000, "raise_error": False},
+    "osqp": {"eps_abs": 1e-8, "eps_rel": 0.0, "polishing": True, "max_iter": 20000, "time_limit": 1.0,
+             "raise_error": False},
     # DAQP: dual active set, exact up to round-off.
-    "daqp": {},
+    "daqp": {"iter_limit": 10000},
     # quadprog: Goldfarb–Idnani dual active set, exact; needs P ≻ 0.
     "quadprog": {},
     # Clarabel: interior point.
-    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200,
+                 "time_limit": 1.0},
     # PIQP: proximal interior point.
-    "piqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0},
+    "piqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0,
+             "max_iter": 250},
 }
 
 #: Max-abs difference allowed between a back-end's x and an independent
@@ -113,11 +134,61 @@ def available_solvers() -> list[str]:
     return list(_available)
 
 
-def _check_solver(solver: str) -> None:
-    if _available is None:
-        available_solvers()
-    if solver not in _available:  # type: ignore[operator]
+def check_solver(solver: Any) -> str:
+    """``solver`` if it names an installed back-end among :data:`SOLVERS`.
+
+    Parameters
+    ----------
+    solver : the back-end name.
+
+    Raises
+    ------
+    UnknownSolverError
+        Listing the installed back-ends.
+    """
+    if not isinstance(solver, str) or solver not in available_solvers():
         raise UnknownSolverError(solver, available_solvers())
+    return solver
+
+
+@dataclass
+class QPSolution:
+    """What :func:`solve_qp` returns.
+
+    - ``x`` (n,): the primal solution;
+    - ``z`` (p,) or None: duals of ``G x ≤ h`` (≥ 0; > 0 only on active rows);
+    - ``y`` (m,) or None: duals of ``A x = b``;
+    - ``z_box`` (n,) or None: duals of ``lb ≤ x ≤ ub`` (< 0 on lb, > 0 on ub);
+    - ``status``: "solved", or "closed-form" for the exact unconstrained solve;
+    - ``solver``: the back-end's name; ``iterations``: its count, None if unknown.
+    """
+
+    x: np.ndarray
+    z: np.ndarray | None
+    y: np.ndarray | None
+    z_box: np.ndarray | None
+    status: str
+    solver: str
+    iterations: int | None = None
+
+
+def _check_data(arrays: tuple) -> None:
+    """Refuse NaN (and inf outside the bounds) before it reaches a back-end (one sum per array)."""
+    for name, M, inf_ok in arrays:
+        if M is None:
+            continue
+        total = M.sum()
+        if np.isfinite(total) or (inf_ok and not np.isnan(total)):
+            continue
+        dense = M.toarray() if hasattr(M, "toarray") else np.asarray(M)
+        bad = np.isnan(dense) if inf_ok else ~np.isfinite(dense)
+        if not bad.any():  # ±inf in a bound vector summing to NaN: only the mix is harmless
+            continue
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise NonFiniteError(
+            f"QP data {name} must be {'free of NaN' if inf_ok else 'finite'}, got {dense[where]} at index "
+            f"{where[0] if len(where) == 1 else where}; a NaN in a task or constraint term reached the QP"
+        )
 
 
 def solve_qp(
@@ -132,26 +203,42 @@ def solve_qp(
     *,
     solver: str = DEFAULT_SOLVER,
     **settings: Any,
-) -> np.ndarray:
-    """Solve ``min ½xᵀPx + qᵀx  s.t.  Gx ≤ h, Ax = b, lb ≤ x ≤ ub``; return x (n,).
+) -> QPSolution:
+    """Solve ``min ½xᵀPx + qᵀx  s.t.  Gx ≤ h, Ax = b, lb ≤ x ≤ ub``.
 
-    ``solver`` is a name from :func:`available_solvers`; ``settings`` override
-    :data:`DEFAULT_SETTINGS` for that back-end. Empty constraint blocks may be
-    given as ``None`` (or arrays with zero rows, which are dropped).
+    Parameters
+    ----------
+    P (n, n), q (n,), G (p, n), h (p,), A (m, n), b (m,), lb (n,), ub (n,) :
+        the problem; empty constraint blocks may be ``None`` (or arrays with
+        zero rows, which are dropped). ``h``, ``lb``, ``ub`` may hold ±inf.
+    solver : a name from :func:`available_solvers`.
+    settings : override :data:`DEFAULT_SETTINGS` for that back-end.
 
-    Raises :class:`UnknownSolverError` for a name that is not installed and
-    :class:`SolverError` (with the problem data and the back-end's answer)
-    when the back-end fails.
+    Returns
+    -------
+    QPSolution
+        x, the duals, the status, the back-end's name and iteration count.
+
+    Raises
+    ------
+    UnknownSolverError
+        For a name that is not installed.
+    NonFiniteError
+        For NaN in the data (nothing is sent to the back-end).
+    SolverError
+        With the problem data and the back-end's answer, when the back-end fails.
     """
-    _check_solver(solver)
+    check_solver(solver)
     if G is not None and G.shape[0] == 0:
         G = h = None
     if A is not None and A.shape[0] == 0:
         A = b = None
+    _check_data((("P", P, False), ("q", q, False), ("G", G, False), ("h", h, True), ("A", A, False),
+                 ("b", b, False), ("lb", lb, True), ("ub", ub, True)))
     if G is None and A is None and lb is None and ub is None:
         x = _unconstrained(P, q)
         if x is not None:
-            return x
+            return QPSolution(x, None, None, None, "closed-form", solver, None)
     if solver in _SPARSE_ONLY:  # they need CSC matrices: convert here, not with a warning
         P = _csc(P)
         G = None if G is None else _csc(G)
@@ -161,7 +248,7 @@ def solve_qp(
     if settings:
         kwargs = {**kwargs, **settings}
     try:
-        solution = _solve_function[solver](problem, initvals=None, verbose=False, **kwargs)
+        solution = qpsolvers.solve_problem(problem, solver, initvals=None, verbose=False, **kwargs)
     except Exception as exc:
         raise SolverError(
             f"QP back-end {solver!r} raised {type(exc).__name__}: {exc}",
@@ -183,7 +270,24 @@ def solve_qp(
             problem=problem,
             detail=solution,
         )
-    return x
+    return QPSolution(x, _dual(solution.z), _dual(solution.y), _dual(solution.z_box), "solved", solver,
+                      _iterations(solution))
+
+
+def _dual(v) -> np.ndarray | None:
+    return None if v is None or np.size(v) == 0 else np.asarray(v, dtype=float)
+
+
+def _iterations(solution) -> int | None:
+    """The back-end's iteration count, when it reports one."""
+    extras = getattr(solution, "extras", None) or {}
+    info = extras.get("info")
+    count = getattr(info, "iter", None)
+    if count is None:
+        count = extras.get("iterations")
+        if count is not None:
+            count = np.ravel(count)[0]
+    return None if count is None else int(count)
 
 
 def _unconstrained(P, q) -> np.ndarray | None:

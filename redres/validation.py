@@ -81,10 +81,15 @@ def positive_number(value: Any, what: str, *, allow_zero: bool = False, allow_in
     InputError
         For str, None, bool, NaN, a disallowed infinity, or a value out of range.
     """
-    x = real_number(value, what, allow_inf=allow_inf)
-    if x < 0 or (x == 0 and not allow_zero):
-        relation = ">= 0" if allow_zero else "> 0"
-        raise InputError(f"{what} must be a number {relation}, got {value!r}")
+    if allow_zero:
+        desc = "number >= 0" if allow_inf else "finite number >= 0"
+    else:
+        desc = "positive number" if allow_inf else "positive finite number"
+    if not _is_real_scalar(value):
+        raise InputError(f"{what} must be a {desc}, got {value!r} ({type(value).__name__})")
+    x = float(value)
+    if np.isnan(x) or (np.isinf(x) and not allow_inf) or x < 0 or (x == 0 and not allow_zero):
+        raise InputError(f"{what} must be a {desc}, got {value!r}")
     return x
 
 

@@ -68,9 +68,10 @@ from typing import NamedTuple
 import numpy as np
 
 from .damping import damp_gram
-from .errors import DependentConstraintsError, InputError, SolverError
+from .errors import DependentConstraintsError, SolverError
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
-from .validation import as_vector
+from .linalg import pinv_null
+from .validation import check_gain, choice, gain_vector, positive_number
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
@@ -120,12 +121,12 @@ class VirtualJointWLNResolver(RedundancyResolver):
     ):
         for pname, value in (("alpha", alpha), ("damping", damping),
                              ("wp_regularization", wp_regularization), ("grad_tol", grad_tol)):
-            if not (np.isfinite(value) and value > 0):
-                raise InputError(f"vjwln: {pname} must be a positive finite number, got {value}")
-        if damping_threshold is not None and not (np.isfinite(damping_threshold) and damping_threshold > 0):
-            raise InputError(f"vjwln: damping_threshold must be positive, got {damping_threshold}")
-        if inverse not in ("auto", "exact", "weighted"):
-            raise InputError(f"vjwln: inverse must be 'auto', 'exact' or 'weighted', got {inverse!r}")
+            positive_number(value, f"vjwln: {pname}")
+        if damping_threshold is not None:
+            positive_number(damping_threshold, "vjwln: damping_threshold (epsilon, on sigma = lambda_min)")
+        choice(inverse, ("auto", "exact", "weighted"), "vjwln: inverse")
+        check_gain(kp, "vjwln: kp")
+        check_gain(kd, "vjwln: kd")
         self.kp, self.kd = kp, kd
         self.alpha, self.damping, self.damping_threshold = alpha, damping, damping_threshold
         self.wp_regularization, self.grad_tol, self.inverse = wp_regularization, grad_tol, inverse
@@ -134,8 +135,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
         m = problem.task.dim
-        self._kp = as_vector(self.kp, m, "vjwln: kp")
-        self._kd = as_vector(self.kd, m, "vjwln: kd")
+        self._kp = gain_vector(self.kp, m, "vjwln: kp")
+        self._kd = gain_vector(self.kd, m, "vjwln: kd")
         self._eps = self.damping if self.damping_threshold is None else self.damping_threshold
         self._nu_prev = None  # ν of the previous step (r,), for the directions in (43)
         cs = problem.constraints
@@ -160,9 +161,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
         else:
-            U, S, Vt = np.linalg.svd(Ak)
-            tol = max(rk, n) * np.finfo(float).eps * S[0] * 1e3
-            rank = int(np.sum(S > tol))
+            pinv, null, rank, U = pinv_null(Ak)
             if rank < rk and not self._weighted:
                 kept_names = [nm for nm, k in zip(names, keep) if k]
                 involved = [kept_names[i] for i in np.flatnonzero(np.abs(U[:, rank:]).sum(axis=1) > 1e-9)]
@@ -171,8 +170,6 @@ class VirtualJointWLNResolver(RedundancyResolver):
                     f"(rank {rank} < {rk} rows); with r ≤ n the scheme needs them independent "
                     f"(Remark 1). Remove the duplicate, or use inverse='weighted' (eq. 45)."
                 )
-            pinv = Vt[:rank].T @ (U[:, :rank].T / S[:rank, None])
-            null = Vt[rank:].T
         n_free = null.shape[1]
         rows = None if keep.all() else np.flatnonzero(keep)
         T = np.concatenate((Ak, null.T), axis=0)

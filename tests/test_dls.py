@@ -10,7 +10,7 @@ from redres.resolver import Problem, StepInput, make_resolver
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle
-from redres_baselines.dls import DLSResolver, dls_solve
+from redres_baselines.dls import DLSResolver
 
 QMIN = np.array([-2.50, -1.70, -3.05, -1.57, -1.57, -1.05, -3.05])
 QMAX = np.array([2.50, 1.70, 3.05, 2.61, 1.57, 3.05, 3.05])
@@ -35,7 +35,7 @@ def arm():
 def test_registry_and_params():
     res = make_resolver("dls", damping=0.1)
     assert isinstance(res, DLSResolver)
-    assert res.get_params() == {"kp": 15.0, "kd": 7.0, "damping": 0.1, "singular_threshold": 0.05}
+    assert res.get_params() == {"kp": 15.0, "kd": 7.0, "damping": 0.1, "damping_threshold": 0.0025}
     assert res.enforces_constraints is False
 
 
@@ -47,35 +47,6 @@ def test_table3_runs_to_the_end(arm):
     assert log.status == "completed", log.error
     assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.ddq[:-1]))
     assert {"sigma_min", "sigma_min_J", "damping"} <= set(log.diagnostics)
-
-
-def _kkt_least_norm(J, b):
-    """min ½‖u‖² s.t. J u = b by its KKT system [[I, Jᵀ], [J, 0]] solved with lstsq."""
-    m, n = J.shape
-    K = np.block([[np.eye(n), J.T], [J, np.zeros((m, m))]])
-    sol = np.linalg.lstsq(K, np.concatenate([np.zeros(n), b]), rcond=None)[0]
-    return sol[:n]
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_zero_damping_is_least_norm_qp(seed):
-    rng = np.random.default_rng(seed)
-    J = rng.normal(size=(3, 7))
-    b = rng.normal(size=3)
-    u = dls_solve(J, b, 0.0)
-    np.testing.assert_allclose(u, _kkt_least_norm(J, b), atol=1e-10)
-    np.testing.assert_allclose(J @ u, b, atol=1e-10)
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_damped_step_is_regularised_least_squares(seed):
-    rng = np.random.default_rng(seed)
-    J = rng.normal(size=(3, 7))
-    b = rng.normal(size=3)
-    lam = 0.3
-    # min ‖J u − b‖² + λ²‖u‖²  ⇔  lstsq on [J; λ I] u = [b; 0]  (5)
-    ref = np.linalg.lstsq(np.vstack([J, lam * np.eye(7)]), np.concatenate([b, np.zeros(7)]), rcond=None)[0]
-    np.testing.assert_allclose(dls_solve(J, b, lam**2), ref, atol=1e-10)
 
 
 def test_resolver_step_matches_ln_when_undamped(arm):
@@ -101,25 +72,29 @@ def test_variable_damping_follows_eq13(arm):
     s = _step_input(robot, task, Q0, np.zeros(7), np.zeros(3), np.zeros(3), np.zeros(3), cs)
     sig = np.linalg.svd(s.J, compute_uv=False)[-1]
     # threshold below σ_min: no damping
-    res = DLSResolver(damping=0.2, singular_threshold=0.5 * sig)
+    res = DLSResolver(damping=0.2, damping_threshold=(0.5 * sig) ** 2)
     res.reset(Problem(robot, task, cs, 1e-3))
     out = res.step(s)
     assert out.diagnostics["damping"] == 0.0
     assert out.diagnostics["sigma_min_J"] == pytest.approx(sig, rel=1e-9)
     # threshold above σ_min: λ² = (1 − (σ/ε)²) λ_max²
     eps = 2.0 * sig
-    res = DLSResolver(damping=0.2, singular_threshold=eps)
+    res = DLSResolver(damping=0.2, damping_threshold=eps**2)
     res.reset(Problem(robot, task, cs, 1e-3))
     out = res.step(s)
     assert out.diagnostics["damping"] == pytest.approx((1 - (sig / eps) ** 2) * 0.04, rel=1e-8)
     b = 15 * (np.zeros(3) - s.x) + 0 - s.Jdot_dq
-    np.testing.assert_allclose(out.value, dls_solve(s.J, b, out.diagnostics["damping"]), atol=1e-10)
+    lam = np.sqrt(out.diagnostics["damping"])  # min ‖J q̈ − b‖² + λ²‖q̈‖² (5), solved independently
+    ref = np.linalg.lstsq(np.vstack([s.J, lam * np.eye(7)]), np.concatenate([b, np.zeros(7)]), rcond=None)[0]
+    np.testing.assert_allclose(out.value, ref, atol=1e-10)
 
 
 @pytest.mark.parametrize(
     "kwargs, text",
     [({"damping": -0.1}, "-0.1"), ({"damping": float("nan")}, "nan"),
-     ({"singular_threshold": 0.0}, "0.0"), ({"singular_threshold": "abc"}, "abc")],
+     ({"damping_threshold": 0.0}, "0.0"), ({"damping_threshold": "abc"}, "abc"),
+     ({"damping": None}, "None"), ({"damping": True}, "True"), ({"kp": "15"}, "'15'"), ({"kp": -15.0}, "-15"),
+     ({"kd": [1.0, float("nan"), 1.0]}, "nan")],
 )
 def test_bad_parameters(kwargs, text):
     with pytest.raises(InputError, match=text):

@@ -11,7 +11,7 @@ from redres.resolver import Problem, StepInput, make_resolver
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle
-from redres_baselines.gwln import GWLNResolver, chan_dubey_gradient, transformation, wln_step
+from redres_baselines.gwln import GWLNResolver, chan_dubey_gradient, transformation
 
 QMIN = np.array([-2.50, -1.70, -3.05, -1.57, -1.57, -1.05, -3.05])
 QMAX = np.array([2.50, 1.70, 3.05, 2.61, 1.57, 3.05, 3.05])
@@ -95,15 +95,6 @@ def _kkt(Q, A, y):
     return np.linalg.lstsq(K, np.concatenate([np.zeros(n), y]), rcond=None)[0][:n]
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_wln_step_is_equality_constrained_qp(seed):
-    rng = np.random.default_rng(seed)
-    Jv = rng.normal(size=(3, 7))
-    winv = rng.uniform(0.05, 1.0, 7)
-    y = rng.normal(size=3)
-    np.testing.assert_allclose(wln_step(Jv, winv, y), _kkt(np.diag(1 / winv), Jv, y), atol=1e-9)
-
-
 def test_resolver_step_is_weighted_qp_in_joint_space():
     """q̇ = T⁻¹ q̇_v minimises ½ q̇ᵀ Tᵀ W T q̇ subject to J q̇ = ẋ_d + K_P e."""
     sphere, pc = _sphere_and_function(Q0 + 0.2)
@@ -173,7 +164,8 @@ def test_function_constraint_refused():
 @pytest.mark.parametrize(
     "kwargs, text",
     [({"damping": -1.0}, "-1.0"), ({"grad_tol": 0}, "grad_tol"), ({"velocity_limits": "clip"}, "'clip'"),
-     ({"one_sided_range": float("nan")}, "nan"), ({"damping_threshold": "z"}, "'z'")],
+     ({"one_sided_range": float("nan")}, "nan"), ({"damping_threshold": "z"}, "'z'"),
+     ({"damping": None}, "None"), ({"kp": -15}, "-15"), ({"kp": "1"}, "'1'"), ({"grad_tol": False}, "False")],
 )
 def test_bad_parameters(kwargs, text):
     with pytest.raises(InputError, match=text):

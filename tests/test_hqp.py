@@ -299,7 +299,7 @@ def test_back_end_failure_is_recorded_by_simulate(monkeypatch):
         solution.found = False
         return solution
 
-    monkeypatch.setitem(rq._solve_function, "proxqp", broken)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "proxqp", broken)
     robot, task, traj, cons = _case1()
     log = simulate(robot, task, traj, make_resolver("hqp"), Q0, constraints=cons, duration=0.05)
     assert log.status == "failed"
@@ -311,7 +311,7 @@ def test_back_end_failure_raises_from_step(monkeypatch):
     def broken(problem, **kwargs):
         raise ValueError("bad matrix")
 
-    monkeypatch.setitem(rq._solve_function, "daqp", broken)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "daqp", broken)
     robot, task, traj, cons = _case1()
     resolver = make_resolver("hqp", priority="constraints-first", solver="daqp")
     from redres.errors import SimulationError

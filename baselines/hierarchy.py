@@ -1,0 +1,382 @@
+"""The lexicographic cascade of QPs behind ``hqp`` (Kanoun, Lamiraux, Wieber 2011).
+
+The cascade (:func:`solve_hierarchy`)
+-------------------------------------
+A hierarchy is a list of levels k = 1..p (highest priority first); each level
+holds equality rows ``A_k x = b_k`` and/or inequality rows
+``l_k ≤ C_k x ≤ u_k`` (±inf for a missing side). Level k's *slack* is
+
+    w_k(x) = [ A_k x − b_k ;  C_k x − Π_[l_k, u_k](C_k x) ],
+
+the residual of its equalities and the amount by which each inequality row is
+outside its interval (> 0 above u, < 0 below l, 0 inside). Level k solves
+
+    min_{x, w}  ½‖A_k x − b_k‖² + ½‖w‖² + ½ρ²‖x‖²                       (QP_k)
+    s.t.        l_k ≤ C_k x − w ≤ u_k                   (its own inequality rows)
+                the levels j < k kept at their optimal slacks w_j*
+
+(the equality slack is eliminated into the cost, an inequality row gets one
+slack variable). **How ρ² enters:** the same Tikhonov term ½ρ²‖x‖² =
+½ρ²‖q̈‖² is added to the cost of *every* level (Proietti Pagnotta et al. give
+only the value, ρ² = 0.01; putting it at every level, rather than only at the
+last, is our reading of Kanoun et al.'s regularized cascade); it makes each QP_k strictly convex in (x, w) — a unique
+solution at every level — and, on the task level, it is the damping of a
+damped least-squares inverse: alone, the task level gives
+``q̈ = Jᵀ(JJᵀ + ρ² I)⁻¹ b``. The optimal slacks w_k* are those of the
+regularized problems; the lower levels then search among all x (not only the
+regularized x_k) that reproduce w_k* (below). Consequence: even a
+satisfiable inequality level ends with a small nonzero slack when keeping it
+would cost ‖q̈‖ (for the paper's ρ² = 0.01: about 1e-2 rad/s² on the virtual
+rates in Case I), and the task level is tracked with a damped residual.
+
+"Kept at their optimal slacks" follows Kanoun et al.'s lexicographic
+constraints, written row by row with x_k the solution of QP_k and
+w_k* = w_k(x_k):
+
+- an equality row of a higher level becomes the hard equality
+  ``A_k x = A_k x_k`` (= b_k + w_k*: fixed at its optimal residual);
+- an inequality row that had to be violated, |w_k,i*| > 1e-7·(1 + |bound|),
+  becomes the hard equality ``C_k,i x = C_k,i x_k``: it stays at its optimal
+  violated value u_i + w_i* (or l_i + w_i*);
+- a satisfied row (w_k,i* = 0 up to round-off, active or not) stays an
+  inequality with its own bounds, ``min(l_i, r_i) ≤ C_k,i x ≤ max(u_i, r_i)``
+  (r = C_k x_k; this only absorbs the back-end's round-off).
+
+This is Kanoun et al.'s ``A_j x ≤ b_j + w_j*`` made explicit row by row. With
+ρ² = 0 the two readings coincide (a violated row of the optimal set is
+necessarily at its violated value). With ρ² > 0, w_i* is a trade-off with
+½ρ²‖x‖², and the inequality reading would let a lower level *reduce* an
+accepted violation; we fix it instead, which also keeps the cascaded QPs
+non-degenerate: in Kanoun's inequality form every violated row is tight at
+x_k, and on random hierarchies the back-ends (ProxQP, quadprog, OSQP) then
+regularly report feasible QPs as infeasible (seen while writing the tests).
+
+So a lower level can never degrade a higher one (lexicographic order). The
+accumulated hard equalities are kept as an orthonormal basis N of their row
+space (SVD, rank-revealing) with right-hand side N x_k: dependent or
+duplicated rows (two levels constraining the same direction, a singular task
+Jacobian) never reach a back-end as an inconsistent or rank-deficient
+equality system. Inherited inequality rows that vanish (the sphere's gradient
+at its centre) constrain nothing and are not passed on. A row with one
+infinite bound is one-sided (one G row); a row with two infinite bounds has a
+free slack (0 at the optimum).
+
+Active rows. :func:`solve_hierarchy_detailed` also says which inequality
+rows are active at the returned x, from the duals the back-end returns
+(:class:`redres.qp.QPSolution`), not from distances to the bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from redres.errors import InputError, ShapeError, ThresholdError
+from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
+from redres.validation import positive_number
+
+__all__ = ["Level", "level_slack", "HierarchySolution", "solve_hierarchy", "solve_hierarchy_detailed"]
+
+
+#: Relative singular-value threshold of the accumulated hard equalities.
+_RANK_TOL = 1e-9
+#: Squared norm under which an inherited inequality row counts as zero (dropped).
+_ZERO_ROW = 1e-24
+#: Relative slack above which an inequality row counts as violated (kept as an equality).
+_VIOLATED = 1e-7
+
+
+@dataclass
+class Level:
+    """One priority level: equalities ``A x = b`` and/or inequalities ``lower ≤ C x ≤ upper``.
+
+    ``A`` (m_e, n), ``b`` (m_e,); ``C`` (m_i, n), ``lower``/``upper`` (m_i,)
+    with ±inf for a missing side (``lower=None``: −inf, ``upper=None``: +inf).
+    Either part may be ``None``. Arrays are used as given (no copies): a
+    resolver may refill them in place every step.
+    """
+
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    C: np.ndarray | None = None
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    name: str = ""
+    # filled by check(): sizes and the rows with a finite upper / lower bound
+    m_eq: int = field(default=0, init=False, repr=False)
+    m_in: int = field(default=0, init=False, repr=False)
+    iu: np.ndarray | None = field(default=None, init=False, repr=False)
+    il: np.ndarray | None = field(default=None, init=False, repr=False)
+
+    @classmethod
+    def equality(cls, A, b, name: str = "") -> "Level":
+        return cls(A=A, b=b, name=name)
+
+    @classmethod
+    def inequality(cls, C, lower=None, upper=None, name: str = "") -> "Level":
+        return cls(C=C, lower=lower, upper=upper, name=name)
+
+    def check(self, n: int) -> "Level":
+        """Validate against ``n`` variables; fill missing bounds with ±inf.
+
+        Also records which bounds are finite: call it again after changing
+        shapes or the finiteness of a bound (values may change freely).
+        """
+        label = f"level {self.name!r}" if self.name else "level"
+        if (self.A is None) != (self.b is None):
+            raise InputError(f"{label}: give both A and b (or neither)")
+        if self.A is not None:
+            if self.A.ndim != 2 or self.A.shape[1] != n or self.b.shape != (self.A.shape[0],):
+                raise ShapeError(
+                    f"{label}: A must be (m, {n}) and b (m,), got A {self.A.shape}, b {self.b.shape}"
+                )
+            self.m_eq = self.A.shape[0]
+        if self.C is not None:
+            if self.C.ndim != 2 or self.C.shape[1] != n:
+                raise ShapeError(f"{label}: C must be (m, {n}), got {self.C.shape}")
+            m = self.C.shape[0]
+            if self.lower is None:
+                self.lower = np.full(m, -np.inf)
+            if self.upper is None:
+                self.upper = np.full(m, np.inf)
+            if self.lower.shape != (m,) or self.upper.shape != (m,):
+                raise ShapeError(
+                    f"{label}: lower and upper must be ({m},), got {self.lower.shape}, {self.upper.shape}"
+                )
+            bad = np.flatnonzero(~(self.lower <= self.upper))
+            if bad.size:
+                i = int(bad[0])
+                raise ThresholdError(
+                    f"{label}: row {i} has lower {self.lower[i]} > upper {self.upper[i]} "
+                    f"(or NaN); expected lower <= upper"
+                )
+            self.m_in = m
+            self.iu = np.flatnonzero(self.upper < np.inf)
+            self.il = np.flatnonzero(self.lower > -np.inf)
+        elif self.lower is not None or self.upper is not None:
+            raise InputError(f"{label}: bounds given without C")
+        return self
+
+
+def level_slack(level: Level, x: np.ndarray) -> np.ndarray:
+    """w(x) = [A x − b ; C x − Π_[lower, upper](C x)] of one level, shape (m_e + m_i,)."""
+    parts = []
+    if level.A is not None:
+        parts.append(level.A @ x - level.b)
+    if level.C is not None:
+        r = level.C @ x
+        parts.append(r - np.clip(r, level.lower, level.upper))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+@dataclass
+class HierarchySolution:
+    """What :func:`solve_hierarchy_detailed` returns.
+
+    ``x`` (n,); ``slacks``: per level, w_k(x) (:func:`level_slack`); ``active``:
+    per level, a bool mask (m_in,) of its inequality rows that are active at
+    x — read from the back-end's duals (a dual above ``active_tol`` relative
+    to the largest dual of that QP) in the last QP where the row took part,
+    and True for a row kept at its violated value (beyond its bound).
+    """
+
+    x: np.ndarray
+    slacks: list[np.ndarray]
+    active: list[np.ndarray]
+
+
+def solve_hierarchy(levels: Sequence[Level], n: int, **options) -> tuple[np.ndarray, list[np.ndarray]]:
+    """``(x, slacks)`` of :func:`solve_hierarchy_detailed` (same parameters)."""
+    sol = solve_hierarchy_detailed(levels, n, **options)
+    return sol.x, sol.slacks
+
+
+def solve_hierarchy_detailed(
+    levels: Sequence[Level],
+    n: int,
+    *,
+    rho2: float = 0.01,
+    solver: str = DEFAULT_SOLVER,
+    settings: dict | None = None,
+    validate: bool = True,
+    closed_form: bool = True,
+    margin: float = 1e-9,
+    active_tol: float = 1e-6,
+) -> HierarchySolution:
+    """Solve the lexicographic cascade of QPs (module docstring) over x ∈ Rⁿ.
+
+    ``levels``: highest priority first. ``rho2``: the regularization ρ² ≥ 0
+    added as ½ρ²‖x‖² to every level (ρ² = 0 leaves x non-unique wherever the
+    levels do not fix it; ``quadprog`` then refuses the QP, P must be ≻ 0).
+    ``solver``: a back-end from :func:`redres.qp.available_solvers`;
+    ``settings`` override its defaults. ``validate=False`` skips the shape/threshold checks (for callers that
+    build consistent levels every step). ``closed_form``: a QP_k with no
+    inequality at all (its own or inherited) — an equality-constrained least
+    squares — is solved exactly from its KKT system with NumPy instead of by
+    the back-end (the task level of "task-first"); ``False`` sends every level
+    to the back-end. ``margin``: every inherited inequality bound is widened
+    by ``margin·(1 + |bound|)`` — the back-ends' own accuracy — so that the
+    accumulated round-off of the levels above cannot make a QP infeasible.
+
+    Each QP_k has the variables z = (x, w_k), w_k one slack per inequality row
+    of level k (a row with two infinite bounds keeps a free slack, 0 at the
+    optimum), and is handed to :func:`redres.qp.solve_qp` as
+
+        P = [[AᵀA + ρ²I, 0], [0, I]],  q = [−Aᵀb, 0],
+        G = [[C_u, −I_u], [−C_l, I_l], [G_fix, 0]],  h = [u, −l, h_fix],
+        [N, 0] z = N x_{k−1}
+
+    (C_u / C_l: the rows with a finite upper / lower bound; G_fix, h_fix and
+    N: the constraints inherited from the levels above).
+
+    Returns a :class:`HierarchySolution`: x (n,), per level w_k(x) at the
+    returned x (:func:`level_slack`, which equals each level's optimal slack
+    w_k*) and the active inequality rows (from the duals, ``active_tol``).
+    Raises :class:`~redres.errors.SolverError` if a back-end fails and
+    :class:`~redres.errors.NonFiniteError` if NaN reaches the QP data.
+    """
+    if validate:
+        positive_number(rho2, "rho2", allow_zero=True)
+        if not levels:
+            raise InputError("solve_hierarchy needs at least one level")
+        check_solver(solver)
+        for level in levels:
+            level.check(n)
+    settings = settings or {}
+    N = None  # orthonormal rows spanning the inherited equalities
+    G_fix = None  # inherited inequalities G_fix x ≤ h_fix
+    h_fix = None
+    x = None
+    last = len(levels) - 1
+    active = [np.zeros(level.m_in, dtype=bool) for level in levels]
+    fix_level = fix_row = None  # owner (level, row) of each inherited inequality row
+    for k, level in enumerate(levels):
+        if N is not None and N.shape[0] == n:
+            break  # the levels above fix x completely: nothing is left to choose
+        nw = level.m_in
+        nz = n + nw
+        nf = 0 if G_fix is None else G_fix.shape[0]
+        P = np.zeros((nz, nz))
+        P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
+        qv = np.zeros(nz)
+        if level.m_eq:
+            A, b = level.A, level.b
+            P[:n, :n] += A.T @ A
+            np.matmul(b, A, out=qv[:n])
+            np.negative(qv[:n], out=qv[:n])
+        if nw:
+            C, lo, up, iu, il = level.C, level.lower, level.upper, level.iu, level.il
+            P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
+            nu, nl = iu.size, il.size
+            nb = nu + nl
+            G = np.zeros((nb + nf, nz))
+            Gx = G[:nb, :n]  # this level's rows [C_u; −C_l], reused below
+            if nu == nw:
+                Gx[:nu] = C
+            else:
+                Gx[:nu] = C[iu]
+            if nl == nw:
+                np.negative(C, out=Gx[nu:])
+            else:
+                np.negative(C[il], out=Gx[nu:])
+            G[np.arange(nu), n + iu] = -1.0
+            G[np.arange(nu, nb), n + il] = 1.0
+            if nf:
+                G[nb:, :n] = G_fix
+                h = np.concatenate((up[iu], -lo[il], h_fix))
+            else:
+                h = np.concatenate((up[iu], -lo[il]))
+        elif nf:
+            G, h = G_fix, h_fix
+        else:
+            G = h = None
+        if N is not None:
+            if nw:
+                Aeq = np.zeros((N.shape[0], nz))
+                Aeq[:, :n] = N
+            else:
+                Aeq = N
+            beq = N @ x
+        else:
+            Aeq = beq = None
+        z = None
+        if closed_form and G is None and rho2 > 0:
+            # min ½xᵀPx + qᵀx s.t. N x = d: KKT [[P, Nᵀ], [N, 0]] [x; λ] = [−q; d]
+            if Aeq is None:
+                z = np.linalg.solve(P, -qv)
+            else:
+                p_eq = N.shape[0]
+                K = np.zeros((n + p_eq, n + p_eq))
+                K[:n, :n] = P
+                K[:n, n:] = N.T
+                K[n:, :n] = N
+                z = np.linalg.solve(K, np.concatenate((-qv, beq)))
+        if z is None:
+            sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, **settings)
+            z = sol.x
+            if sol.z is not None:
+                _read_active(active, sol.z, k if nw else None, level, fix_level, fix_row, active_tol)
+        x = z[:n]
+        if k == last:
+            break
+        # ---- keep this level at its optimal slack in the levels below
+        new_eq = [N] if N is not None else []
+        if level.m_eq:  # equalities fixed at their optimal residual A x = A x_k
+            new_eq.append(level.A)
+        if nw:
+            r = C @ x
+            proj = np.minimum(np.maximum(r, lo), up)
+            violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
+            # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
+            hk = np.concatenate((np.maximum(up[iu], r[iu]), -np.minimum(lo[il], r[il])))
+            hk += margin * (1.0 + np.abs(hk))
+            live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
+            if violated.any():  # violated rows: kept at their optimal violated value C x = r
+                new_eq.append(C[violated])
+                live &= ~np.concatenate((violated[iu], violated[il]))
+                active[k] |= violated  # beyond a bound: active for good
+            owners = np.concatenate((iu, il))
+            if live.all():
+                Gk = Gx
+            else:
+                Gk, hk, owners = Gx[live], hk[live], owners[live]
+            if Gk.shape[0]:
+                G_fix = Gk if G_fix is None else np.concatenate((G_fix, Gk), axis=0)
+                h_fix = hk if h_fix is None else np.concatenate((h_fix, hk))
+                lv = np.full(owners.size, k)
+                fix_level = lv if fix_level is None else np.concatenate((fix_level, lv))
+                fix_row = owners if fix_row is None else np.concatenate((fix_row, owners))
+        if len(new_eq) > (N is not None):
+            # re-orthonormalize the whole set of hard equalities
+            E = np.concatenate(new_eq, axis=0) if len(new_eq) > 1 else new_eq[0]
+            _, S, Vt = np.linalg.svd(E, full_matrices=False)
+            rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
+            N = Vt[:rank] if rank else None
+    return HierarchySolution(x, [level_slack(level, x) for level in levels], active)
+
+
+def _read_active(active, z, k, level, fix_level, fix_row, tol) -> None:
+    """Update the active masks from the duals z of one QP_k's rows [own upper; own lower; inherited].
+
+    A row is active when its dual exceeds ``tol·(1 + max z)``: exact for the
+    active-set back-ends (inactive duals are 0), and above the round-off of
+    the interior-point ones (inactive duals ~1e-12).
+    """
+    on = z > tol * (1.0 + float(np.max(z)))
+    start = 0
+    if k is not None:
+        nu, nl = level.iu.size, level.il.size
+        own = np.zeros(level.m_in, dtype=bool)
+        own[level.iu] |= on[:nu]
+        own[level.il] |= on[nu:nu + nl]
+        active[k] = own
+        start = nu + nl
+    if fix_level is not None and z.size > start:
+        inherited = on[start:start + fix_level.size]
+        for j in np.unique(fix_level):  # recomputed at this x; violated rows stay active
+            mine = fix_level == j
+            rows = fix_row[mine]
+            active[j][rows] = False
+            np.logical_or.at(active[j], rows, inherited[mine])
