@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, UnknownFrameError, UnknownRobotError
-from .validation import as_vector
+from .validation import as_vector, real_number
 
 __all__ = [
     "DHJoint",
@@ -90,8 +90,15 @@ def build_dh_chain(
     Joint ``i`` rotates about the z axis of DH frame ``i-1``; the tool frame
     is the origin of the last DH frame. Returns the tool frame's id.
     """
+    if isinstance(joints, (str, bytes)) or not hasattr(joints, "__len__"):
+        raise InputError(f"a DH chain needs a sequence of DHJoint rows, got {joints!r}")
     if len(joints) == 0:
         raise InputError("a DH chain needs at least one joint, got an empty table")
+    for i, joint in enumerate(joints):
+        if not isinstance(joint, DHJoint):
+            raise InputError(f"DH row {i} must be a DHJoint, got {joint!r}")
+        for field_name in ("d", "a", "alpha", "offset"):
+            real_number(getattr(joint, field_name), f"DH row {i}: {field_name}")
     placement = pin.SE3.Identity() if base is None else base
     parent = 0
     inertia = pin.Inertia(1.0, np.zeros(3), np.eye(3) * 1e-2)  # kinematics only
@@ -142,11 +149,31 @@ def paper_dual_arm() -> "Robot":
 
 
 def load_urdf(path: str | Path) -> "Robot":
-    """Any fixed-base URDF; pass tool frames by name to the task maps."""
+    """Any fixed-base URDF; pass tool frames by name to the task maps.
+
+    Parameters
+    ----------
+    path : the URDF file.
+
+    Raises
+    ------
+    InputError
+        When ``path`` is not a path, does not exist, cannot be parsed by
+        Pinocchio (the parser's message is kept), or describes a robot with
+        no joints or with joints whose configuration is not a vector of angles.
+    """
+    if not isinstance(path, (str, Path)):
+        raise InputError(f"URDF path must be a str or pathlib.Path, got {path!r}")
     path = Path(path)
     if not path.is_file():
         raise InputError(f"URDF file {str(path)!r} does not exist")
-    model = pin.buildModelFromUrdf(str(path))
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio's parser raises ValueError/RuntimeError on bad XML
+        raise InputError(
+            f"URDF file {str(path)!r} cannot be read by Pinocchio ({type(exc).__name__}: {exc}); "
+            f"expected a well-formed URDF of a fixed-base robot"
+        ) from exc
     return Robot(model)
 
 
@@ -176,10 +203,18 @@ class Robot:
     """A Pinocchio model with its data, updated once per control step.
 
     Only models whose configuration is a vector of ``nv`` joint angles or
-    positions (``nq == nv``: revolute and prismatic joints) are supported.
+    positions (``nq == nv``: revolute and prismatic joints) with at least one
+    joint are supported; others raise :class:`~redres.errors.InputError`.
     """
 
     def __init__(self, model: pin.Model):
+        if not isinstance(model, pin.Model):
+            raise InputError(f"Robot needs a pinocchio.Model, got {type(model).__name__}")
+        if model.nv == 0:
+            raise InputError(
+                f"robot model {model.name!r} has no joints (nv = 0); expected at least one "
+                f"revolute or prismatic joint"
+            )
         if model.nq != model.nv:
             raise InputError(
                 f"only models with nq == nv are supported, got nq={model.nq}, nv={model.nv}"

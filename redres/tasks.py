@@ -11,10 +11,17 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from .errors import InputError
 from .kinematics import Robot
 from .validation import as_vector
 
 __all__ = ["Task", "FramePositionTask", "RelativePositionTask"]
+
+
+def _frame_name(frame, what: str) -> str:
+    if not isinstance(frame, str):
+        raise InputError(f"{what} must be a frame name (str), got {frame!r}")
+    return frame
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -29,6 +36,8 @@ class Task(ABC):
     dim: int
 
     def __init__(self, robot: Robot):
+        if not isinstance(robot, Robot):
+            raise InputError(f"{type(self).__name__} needs a redres Robot, got {type(robot).__name__}")
         self.robot = robot
 
     @abstractmethod
@@ -51,7 +60,7 @@ class FramePositionTask(Task):
 
     def __init__(self, robot: Robot, frame: str):
         super().__init__(robot)
-        self.frame = frame
+        self.frame = _frame_name(frame, "FramePositionTask: frame")
         self.frame_id = robot.frame_id(frame)
 
     def evaluate(self):
@@ -81,7 +90,8 @@ class RelativePositionTask(Task):
 
     def __init__(self, robot: Robot, frame_a: str, frame_b: str):
         super().__init__(robot)
-        self.frame_a, self.frame_b = frame_a, frame_b
+        self.frame_a = _frame_name(frame_a, "RelativePositionTask: frame_a")
+        self.frame_b = _frame_name(frame_b, "RelativePositionTask: frame_b")
         self.id_a = robot.frame_id(frame_a)
         self.id_b = robot.frame_id(frame_b)
 

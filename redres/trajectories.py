@@ -8,9 +8,12 @@ from typing import Callable
 import numpy as np
 
 from .errors import InputError, ShapeError
-from .validation import as_vector, check_finite
+from .validation import as_vector, check_callable, check_finite, positive_integer, positive_number, real_number
 
-__all__ = ["Trajectory", "QuinticCircle", "CallableTrajectory", "quintic"]
+__all__ = ["Trajectory", "QuinticCircle", "CallableTrajectory", "quintic", "AXES_TOLERANCE"]
+
+#: How far from orthonormal the axes of a :class:`QuinticCircle` may be (entries of UᵀU − I).
+AXES_TOLERANCE = 1e-9
 
 
 def quintic(t: float, duration: float) -> tuple[float, float, float]:
@@ -41,6 +44,11 @@ class QuinticCircle(Trajectory):
     orthonormal ``axes`` (u, w), timed by :func:`quintic`:
     ``x = center + radius (cos θ u + sin θ w)``, θ from ``start_angle`` through
     ``turns·2π`` (counter-clockwise about u × w for positive turns).
+
+    Raises :class:`~redres.errors.InputError` for a radius or duration that is
+    not a positive finite number, a NaN/inf/zero ``turns`` or a NaN/inf
+    ``start_angle``, and axes that are not orthonormal (within
+    :data:`AXES_TOLERANCE`) or hold NaN.
     """
 
     def __init__(self, center, radius: float, *, duration: float = 10.0,
@@ -48,23 +56,38 @@ class QuinticCircle(Trajectory):
                  axes=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))):
         self.center = as_vector(center, None, "circle centre")
         self.dim = self.center.size
-        if not (np.isfinite(radius) and radius > 0):
-            raise InputError(f"circle radius must be positive and finite, got {radius}")
-        if not (np.isfinite(duration) and duration > 0):
-            raise InputError(f"duration must be positive and finite, got {duration}")
+        radius = positive_number(radius, "circle radius")
+        duration = positive_number(duration, "circle duration [s]")
+        start_angle = real_number(start_angle, "circle start_angle [rad]")
+        turns = real_number(turns, "circle turns")
+        if turns == 0.0:
+            raise InputError("circle turns must be nonzero (a signed number of turns), got 0")
+        if isinstance(axes, (str, bytes)) or np.ndim(axes) < 1 or len(axes) != 2:
+            raise InputError(f"circle axes must be two vectors (u, w), got {axes!r}")
         self.u = as_vector(axes[0], self.dim, "circle axis u")
         self.w = as_vector(axes[1], self.dim, "circle axis w")
-        self.radius, self.duration = float(radius), float(duration)
-        self.start_angle, self.turns = float(start_angle), float(turns)
+        gram = np.array([[self.u @ self.u, self.u @ self.w], [self.w @ self.u, self.w @ self.w]])
+        if not np.allclose(gram, np.eye(2), rtol=0.0, atol=AXES_TOLERANCE):
+            raise InputError(
+                f"circle axes must be orthonormal (|u| = |w| = 1, u·w = 0 within {AXES_TOLERANCE:g}), "
+                f"got |u| = {np.sqrt(gram[0, 0]):.6g}, |w| = {np.sqrt(gram[1, 1]):.6g}, u·w = {gram[0, 1]:.6g}"
+            )
+        self.radius, self.duration = radius, duration
+        self.start_angle, self.turns = start_angle, turns
         self._basis = np.stack((self.u, self.w))  # (2, dim)
 
     @classmethod
     def through(cls, start, radius: float, **kwargs) -> "QuinticCircle":
         """The circle whose point at ``start_angle`` is ``start``."""
         start = as_vector(start, None, "circle start")
-        angle = kwargs.get("start_angle", np.pi / 2)
+        radius = positive_number(radius, "circle radius")
+        angle = real_number(kwargs.get("start_angle", np.pi / 2), "circle start_angle [rad]")
         axes = kwargs.get("axes", ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)))
-        offset = radius * (np.cos(angle) * np.asarray(axes[0]) + np.sin(angle) * np.asarray(axes[1]))
+        if isinstance(axes, (str, bytes)) or np.ndim(axes) < 1 or len(axes) != 2:
+            raise InputError(f"circle axes must be two vectors (u, w), got {axes!r}")
+        u = as_vector(axes[0], start.size, "circle axis u")
+        w = as_vector(axes[1], start.size, "circle axis w")
+        offset = radius * (np.cos(angle) * u + np.sin(angle) * w)
         return cls(start - offset, radius, **kwargs)
 
     def __call__(self, t):
@@ -99,9 +122,9 @@ class CallableTrajectory(Trajectory):
     """A user trajectory: ``fn(t) -> (x_d, ẋ_d, ẍ_d)``, each of shape (dim,)."""
 
     def __init__(self, fn: Callable[[float], tuple], dim: int, duration: float):
-        if not (np.isfinite(duration) and duration > 0):
-            raise InputError(f"duration must be positive and finite, got {duration}")
-        self.fn, self.dim, self.duration = fn, int(dim), float(duration)
+        self.fn = check_callable(fn, "trajectory fn")
+        self.dim = positive_integer(dim, "trajectory dim")
+        self.duration = positive_number(duration, "trajectory duration [s]")
 
     def __call__(self, t):
         try:

@@ -49,6 +49,14 @@ def test_table3_runs_to_the_end(arm):
     assert {"sigma_min", "sigma_min_J", "damping"} <= set(log.diagnostics)
 
 
+def _kkt_least_norm(J, b):
+    """min ½‖u‖² s.t. J u = b by its KKT system [[I, Jᵀ], [J, 0]] solved with lstsq."""
+    m, n = J.shape
+    K = np.block([[np.eye(n), J.T], [J, np.zeros((m, m))]])
+    sol = np.linalg.lstsq(K, np.concatenate([np.zeros(n), b]), rcond=None)[0]
+    return sol[:n]
+
+
 def test_resolver_step_matches_ln_when_undamped(arm):
     robot, task, cs = arm
     rng = np.random.default_rng(1)
