@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from redres.errors import InputError, UnknownFrameError, UnknownRobotError
-from redres.kinematics import DHJoint, build_dh_robot, example_robot, paper_arm, paper_dual_arm
+from redres.kinematics import DHJoint, Robot, build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres_studies.paper import Q0_CASE_I, Q0_CASE_II_A, Q0_CASE_II_B
 
@@ -109,3 +109,52 @@ def test_task_value_checks_its_input():
     robot = paper_arm()
     with pytest.raises(InputError, match=r"q must have shape \(7,\), got shape \(6,\)"):
         FramePositionTask(robot, "tool").value(np.zeros(6))
+
+
+@pytest.mark.parametrize("text", [
+    "",  # empty file
+    "<robot name='x'><link name='a'/>",  # truncated XML
+    "not xml at all {",
+    "<robot name='x'><link name='a'/><link name='b'/><joint name='j' type='revolute'>"
+    "<parent link='a'/><child link='nowhere'/><axis xyz='0 0 1'/></joint></robot>",
+])
+def test_malformed_urdf_is_a_redres_error(tmp_path, text):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(InputError, match="bad.urdf"):
+        load_urdf(path)
+
+
+def test_urdf_without_joints_is_refused_not_a_segfault(tmp_path):
+    path = tmp_path / "static.urdf"
+    path.write_text("<robot name='static'><link name='base'/></robot>")
+    with pytest.raises(InputError, match="no joints"):
+        load_urdf(path)
+    with pytest.raises(InputError, match="URDF path"):
+        load_urdf(None)
+
+
+def test_robot_without_joints_is_refused():
+    import pinocchio as pin
+
+    with pytest.raises(InputError, match="no joints"):
+        Robot(pin.Model())
+    with pytest.raises(InputError, match="pinocchio.Model"):
+        Robot("panda")
+    with pytest.raises(InputError, match="at least one joint"):
+        build_dh_robot([])
+
+
+@pytest.mark.parametrize("rows", ["abc", [DHJoint(0.1, 0.0, 0.0), (0.1, 0.0, 0.0)],
+                                  [DHJoint("0.1", 0.0, 0.0)], [DHJoint(0.1, float("nan"), 0.0)], None])
+def test_dh_rows_are_checked(rows):
+    with pytest.raises(InputError, match="DH"):
+        build_dh_robot(rows)
+
+
+@pytest.mark.parametrize("frame", [None, 3, ["tool"]])
+def test_task_frames_must_be_names(frame):
+    with pytest.raises(InputError, match="frame"):
+        FramePositionTask(paper_arm(), frame)
+    with pytest.raises(InputError, match="Robot"):
+        FramePositionTask("robot", "tool")
