@@ -183,3 +183,48 @@ def test_joint_boxes_intersect_every_block_per_joint():
                            JointPositionLimits([2.8], [2.9], joints=[3], name="apart")]).bind(robot)
     with pytest.raises(ThresholdError, match="joint4"):
         empty.joint_boxes()
+
+
+def test_finite_difference_helper_against_closed_forms(rng):
+    from redres.constraints import central_difference, central_jacobian
+
+    A = rng.normal(size=(3, 4))
+
+    def f(x):
+        return np.sin(A @ x) + x[0] * x[1]
+
+    def jac(x):
+        J = np.cos(A @ x)[:, None] * A
+        J[:, 0] += x[1]
+        J[:, 1] += x[0]
+        return J
+
+    x, d = rng.normal(size=4), rng.normal(size=4)
+    np.testing.assert_allclose(central_jacobian(f, x, 3), jac(x), atol=1e-9)
+    np.testing.assert_allclose(central_difference(f, x, d), jac(x) @ d, atol=1e-9)
+    assert central_difference(np.exp, 0.3, 1.0) == pytest.approx(np.exp(0.3), rel=1e-9)
+    # a matrix-valued function along a direction (k_c of PositionConstraint)
+    np.testing.assert_allclose(central_difference(lambda y: np.outer(y, y), x, d),
+                               np.outer(d, x) + np.outer(x, d), atol=1e-8)
+
+
+def test_user_gradient_and_finite_differences_agree(rng):
+    robot = paper_arm()
+    f = lambda q: np.array([np.sin(q[0]) * q[3], q[1] ** 2])  # noqa: E731
+    grad = lambda q: np.array([[np.cos(q[0]) * q[3], 0, 0, np.sin(q[0]), 0, 0, 0],  # noqa: E731
+                               [0, 2 * q[1], 0, 0, 0, 0, 0]])
+    exact = PositionConstraint(f, -5, 5, size=2, gradient=grad, name="exact")
+    fd = PositionConstraint(f, -5, 5, size=2, name="fd")
+    q, dq = Q0_CASE_I + rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.5, 0.5, 7)
+    for a, b in zip(_terms(exact, robot, q, dq, 0.0), _terms(fd, robot, q, dq, 0.0)):
+        np.testing.assert_allclose(a, b, atol=1e-7)
+
+
+def test_user_callables_that_fail_are_named():
+    robot = paper_arm()
+    broken = PositionConstraint(lambda q: q[:2], -5, 5, size=2, gradient=lambda q: 1 / 0, name="mine")
+    with pytest.raises(InputError, match="mine: gradient\\(q\\) raised ZeroDivisionError"):
+        _terms(broken, robot, Q0_CASE_I, np.zeros(7), 0.0)
+    wrong = FunctionConstraint(lambda q, dq: dq[:1], -1, 1, size=1, dc_ddq=lambda q, dq: np.zeros((2, 7)))
+    with pytest.raises(ShapeError, match=r"must return shape \(1, 7\)"):
+        _terms(wrong, robot, Q0_CASE_I, np.zeros(7), 0.0)

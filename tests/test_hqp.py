@@ -320,3 +320,55 @@ def test_back_end_failure_raises_from_step(monkeypatch):
         simulate(robot, task, traj, resolver, Q0, constraints=cons, duration=0.01, record_failure=False)
     assert isinstance(info.value.__cause__, SolverError)
     assert isinstance(info.value.__cause__.problem, qpsolvers.Problem)
+
+
+# ------------------------------------------------------------ active rows from the duals
+
+@pytest.mark.parametrize("seed", range(20))
+def test_active_rows_from_duals_match_the_geometry(seed):
+    """A row reported active sits on its bound (or beyond it); a row far inside is never active."""
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    levels, n = random_hierarchy(seed)
+    sol = solve_hierarchy_detailed(levels, n, rho2=RHO2, solver="quadprog")
+    x_ref, _ = reference(seed)  # the independent cvxpy cascade
+    for level, active in zip(levels, sol.active):
+        if level.C is None:
+            continue
+        r = level.C @ x_ref
+        gap = np.minimum(r - level.lower, level.upper - r)  # < 0 outside, 0 on a bound
+        assert np.all(gap[active] < 1e-5), (gap, active)
+        assert not np.any(active[gap > 1e-4])
+
+
+def test_active_rows_of_a_simple_box():
+    """min ‖x − (2, −3, 0.5)‖ in the box [−1, 1]³ below an empty task: rows 0 and 1 active, 2 not."""
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    target = np.array([2.0, -3.0, 0.5])
+    task = Level.equality(np.eye(3), target)
+    box = Level.inequality(np.eye(3), -np.ones(3), np.ones(3))
+    for solver in SOLVER_NAMES:
+        sol = solve_hierarchy_detailed([box, task], 3, rho2=0.01, solver=solver)
+        np.testing.assert_allclose(sol.x, [1.0, -1.0, 0.5 / 1.01], atol=CROSS_CHECK_TOLERANCE[solver])
+        np.testing.assert_array_equal(sol.active[0], [True, True, False])
+
+
+@pytest.mark.parametrize("solver", SOLVER_NAMES)
+@pytest.mark.parametrize("priority", ["task-first", "constraints-first"])
+def test_nan_gradient_is_an_error_not_a_hang(solver, priority):
+    import time
+
+    from redres.errors import NonFiniteError
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    rng = np.random.default_rng(3)
+    task = Level.equality(rng.standard_normal((3, 7)), rng.standard_normal(3))
+    C = rng.standard_normal((7, 7))
+    C[2, 4] = np.nan
+    cons = Level.inequality(C, -np.ones(7), np.ones(7))
+    levels = [task, cons] if priority == "task-first" else [cons, task]
+    start = time.perf_counter()
+    with pytest.raises(NonFiniteError, match="QP data G"):
+        solve_hierarchy_detailed(levels, 7, solver=solver)
+    assert time.perf_counter() - start < 1.0
