@@ -216,8 +216,10 @@ def test_user_gradient_and_finite_differences_agree(rng):
     exact = PositionConstraint(f, -5, 5, size=2, gradient=grad, name="exact")
     fd = PositionConstraint(f, -5, 5, size=2, name="fd")
     q, dq = Q0_CASE_I + rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.5, 0.5, 7)
-    for a, b in zip(_terms(exact, robot, q, dq, 0.0), _terms(fd, robot, q, dq, 0.0)):
-        np.testing.assert_allclose(a, b, atol=1e-7)
+    # k_c without a gradient is a difference of differences: round-off ~ ε/h² ≈ 1e-4 relative
+    for name, a, b in zip(("c", "A", "kc", "tau", "dtau"), _terms(exact, robot, q, dq, 0.0),
+                          _terms(fd, robot, q, dq, 0.0)):
+        np.testing.assert_allclose(a, b, atol=5e-5 if name == "kc" else 1e-7, err_msg=name)
 
 
 def test_user_callables_that_fail_are_named():
