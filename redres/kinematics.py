@@ -62,8 +62,12 @@ def _yaw_mount(xyz: Sequence[float], yaw: float) -> pin.SE3:
     return pin.SE3(pin.utils.rotate("z", yaw), np.asarray(xyz, dtype=float))
 
 
-#: Baxter-style base placements (NOTES.md): the +y arm ("left", arm A of Case
-#: II) and the −y arm ("right", arm B).
+#: Baxter-style base placements: translation [0.064, ±0.259, 0.130] m and a yaw
+#: of ±π/4 ("left", the +y arm: arm A of Case II and the arm of Case I;
+#: "right", the −y arm: arm B). The paper does not print the mount; with this
+#: one, the forward kinematics of Table 2's joint vectors give Table 2's tool
+#: positions to about 1 mm (Case I) and 5 mm (Case II, whose joint values are
+#: rounded to 0.01 rad).
 BAXTER_MOUNTS: dict[str, pin.SE3] = {
     "left": _yaw_mount([0.064, 0.259, 0.130], np.pi / 4),
     "right": _yaw_mount([0.064, -0.259, 0.130], -np.pi / 4),

@@ -76,7 +76,9 @@ class FramePositionTask(Task):
 class RelativePositionTask(Task):
     """Position of frame B relative to frame A, expressed in A: ``p = R_Aᵀ (p_B − p_A)``.
 
-    With ``d = p_B − p_A`` and ω_A the angular velocity of A (NOTES.md):
+    Expressed in A's frame, as the paper's Case II needs (its relative start
+    ``[0, −0.5, 0]`` holds in A's frame, not in the world frame). With
+    ``d = p_B − p_A`` and ω_A the angular velocity of A:
 
     - ``J = R_Aᵀ (J_pB − J_pA + S(d) J_ωA)``
     - ``J̇q̇ = R_Aᵀ (d̈₀ − α₀ × d − 2 ω × ḋ + ω × (ω × d))`` with the drift
