@@ -68,17 +68,20 @@ rows are active at the returned x, from the duals the back-end returns
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
-from redres.errors import InputError, ShapeError, ThresholdError
+from redres.errors import InputError, NonFiniteError, ShapeError, ThresholdError
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
 
 __all__ = ["Level", "level_slack", "HierarchySolution", "solve_hierarchy", "solve_hierarchy_detailed"]
 
+
+_sum = np.add.reduce  # a sum without the method-call overhead of ndarray.sum (per-step checks)
 
 #: Relative singular-value threshold of the accumulated hard equalities.
 _RANK_TOL = 1e-9
@@ -177,9 +180,10 @@ class HierarchySolution:
 
     ``x`` (n,); ``slacks``: per level, w_k(x) (:func:`level_slack`); ``active``:
     per level, a bool mask (m_in,) of its inequality rows that are active at
-    x — read from the back-end's duals (a dual above ``active_tol`` relative
-    to the largest dual of that QP) in the last QP where the row took part,
-    and True for a row kept at its violated value (beyond its bound).
+    x — read from the duals of the latest QP sent to a back-end (a dual above
+    ``active_tol`` relative to the largest one; every row still constraining x
+    takes part in it), and True for a row kept at its violated value (beyond
+    its bound).
     """
 
     x: np.ndarray
@@ -250,8 +254,14 @@ def solve_hierarchy_detailed(
     h_fix = None
     x = None
     last = len(levels) - 1
-    active = [np.zeros(level.m_in, dtype=bool) for level in levels]
-    fix_level = fix_row = None  # owner (level, row) of each inherited inequality row
+    _check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
+    # activity of every inequality row of every level, flat; offsets[k] = first row of level k
+    offsets = [0]
+    for level in levels:
+        offsets.append(offsets[-1] + level.m_in)
+    active_flat = np.zeros(offsets[-1], dtype=bool)
+    fix_owner = None  # flat index (into active_flat) of each inherited inequality row
+    last_duals = None
     for k, level in enumerate(levels):
         if N is not None and N.shape[0] == n:
             break  # the levels above fix x completely: nothing is left to choose
@@ -314,10 +324,10 @@ def solve_hierarchy_detailed(
                 K[n:, :n] = N
                 z = np.linalg.solve(K, np.concatenate((-qv, beq)))
         if z is None:
-            sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, **settings)
+            sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
             z = sol.x
-            if sol.z is not None:
-                _read_active(active, sol.z, k if nw else None, level, fix_level, fix_row, active_tol)
+            if sol.z is not None:  # the duals of the latest back-end QP (read once, below)
+                last_duals = (sol.z, offsets[k], level if nw else None, fix_owner)
         x = z[:n]
         if k == last:
             break
@@ -336,7 +346,7 @@ def solve_hierarchy_detailed(
             if violated.any():  # violated rows: kept at their optimal violated value C x = r
                 new_eq.append(C[violated])
                 live &= ~np.concatenate((violated[iu], violated[il]))
-                active[k] |= violated  # beyond a bound: active for good
+                active_flat[offsets[k]:offsets[k + 1]] |= violated  # beyond a bound: active for good
             owners = np.concatenate((iu, il))
             if live.all():
                 Gk = Gx
@@ -345,38 +355,66 @@ def solve_hierarchy_detailed(
             if Gk.shape[0]:
                 G_fix = Gk if G_fix is None else np.concatenate((G_fix, Gk), axis=0)
                 h_fix = hk if h_fix is None else np.concatenate((h_fix, hk))
-                lv = np.full(owners.size, k)
-                fix_level = lv if fix_level is None else np.concatenate((fix_level, lv))
-                fix_row = owners if fix_row is None else np.concatenate((fix_row, owners))
+                owners = owners + offsets[k]
+                fix_owner = owners if fix_owner is None else np.concatenate((fix_owner, owners))
         if len(new_eq) > (N is not None):
             # re-orthonormalize the whole set of hard equalities
             E = np.concatenate(new_eq, axis=0) if len(new_eq) > 1 else new_eq[0]
             _, S, Vt = np.linalg.svd(E, full_matrices=False)
             rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
             N = Vt[:rank] if rank else None
+    if last_duals is not None:
+        _read_active(active_flat, *last_duals, active_tol)
+    active = [active_flat[offsets[k]:offsets[k + 1]] for k in range(len(levels))]
     return HierarchySolution(x, [level_slack(level, x) for level in levels], active)
 
 
-def _read_active(active, z, k, level, fix_level, fix_row, tol) -> None:
-    """Update the active masks from the duals z of one QP_k's rows [own upper; own lower; inherited].
+def _read_active(active, z, offset, level, fix_owner, tol) -> None:
+    """Update the flat activity mask from the duals z of one QP's rows [own upper; own lower; inherited].
 
     A row is active when its dual exceeds ``tol·(1 + max z)``: exact for the
     active-set back-ends (inactive duals are 0), and above the round-off of
-    the interior-point ones (inactive duals ~1e-12).
+    the interior-point ones (inactive duals ~1e-12). ``level`` is None when
+    the QP has no inequality rows of its own.
     """
-    on = z > tol * (1.0 + float(np.max(z)))
+    on = z > tol * (1.0 + float(np.maximum.reduce(z)))
     start = 0
-    if k is not None:
+    if level is not None:
         nu, nl = level.iu.size, level.il.size
-        own = np.zeros(level.m_in, dtype=bool)
-        own[level.iu] |= on[:nu]
-        own[level.il] |= on[nu:nu + nl]
-        active[k] = own
+        active[offset:offset + level.m_in] = False
+        active[offset + level.iu[on[:nu]]] = True
+        active[offset + level.il[on[nu:nu + nl]]] = True
         start = nu + nl
-    if fix_level is not None and z.size > start:
-        inherited = on[start:start + fix_level.size]
-        for j in np.unique(fix_level):  # recomputed at this x; violated rows stay active
-            mine = fix_level == j
-            rows = fix_row[mine]
-            active[j][rows] = False
-            np.logical_or.at(active[j], rows, inherited[mine])
+    if fix_owner is not None:  # inherited rows, recomputed at this x (violated rows are not among them)
+        active[fix_owner] = False
+        active[fix_owner[on[start:start + fix_owner.size]]] = True
+
+
+def _check_finite_levels(levels: Sequence[Level]) -> None:
+    """NaN (or inf outside the bounds) in a level's data raises :class:`NonFiniteError` naming it.
+
+    One sum per array (NaN and inf propagate through a sum); the entry is
+    looked for only when a sum is not finite.
+    """
+    for k, level in enumerate(levels):
+        total = 0.0
+        bounds = 0.0
+        if level.A is not None:
+            total += float(_sum(level.A, None)) + float(_sum(level.b))
+        if level.C is not None:
+            total += float(_sum(level.C, None))
+            bounds = float(_sum(level.lower)) + float(_sum(level.upper))
+        if math.isfinite(total) and not math.isnan(bounds):
+            continue
+        for what, M, inf_ok in (("A", level.A, False), ("b", level.b, False), ("C", level.C, False),
+                                ("lower", level.lower, True), ("upper", level.upper, True)):
+            if M is None:
+                continue
+            bad = np.isnan(M) if inf_ok else ~np.isfinite(M)
+            if bad.any():
+                where = tuple(int(i) for i in np.argwhere(bad)[0])
+                label = level.name or f"level {k}"
+                raise NonFiniteError(
+                    f"hqp: {label} {what} holds {M[where]} at index {where[0] if len(where) == 1 else where}; "
+                    f"a NaN in a task or constraint term never reaches the QP back-end"
+                )

@@ -78,7 +78,7 @@ from typing import Any
 import numpy as np
 
 from redres.constraints import JointPositionLimits, JointVelocityLimits
-from redres.errors import InputError, RedresError, SolverError
+from redres.errors import InputError, NonFiniteError, RedresError, SolverError
 from redres.qp import check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
 from redres.tasks import FramePositionTask, RelativePositionTask
@@ -245,8 +245,12 @@ class PinkResolver(RedundancyResolver):
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
         conf = self._configuration
-        conf.update(s.q)  # Pink's own kinematics on its copy of the model
         target = s.x_d + s.dx_d / self.kp if self.feedforward else s.x_d
+        if not (np.isfinite(np.add.reduce(s.q)) and np.isfinite(np.add.reduce(target))):
+            raise NonFiniteError(  # never hand NaN to Pink's QP back-end
+                f"pink: non-finite input at t = {s.t:.4f} s: q = {s.q}, target = {target}"
+            )
+        conf.update(s.q)  # Pink's own kinematics on its copy of the model
         if self._relative:
             current = conf.get_transform(self._task.frame, self._task.root)
             self._task.set_target(_pin.SE3(current.rotation, target))

@@ -49,8 +49,11 @@ back-end that raises, reports no solution, or returns a non-finite ``x`` raises
 :class:`qpsolvers.Solution` (or the exception, also chained with ``from``).
 
 Cost. This sits inside 1 kHz control loops: matrices stay dense (only
-``osqp`` and ``clarabel``, whose interfaces need CSC, get converted here), the :class:`qpsolvers.Problem` is built directly from the caller's arrays
-(no copies); the finiteness check is one reduction per array.
+``osqp`` and ``clarabel``, whose interfaces need CSC, get converted here),
+the :class:`qpsolvers.Problem` is built directly from the caller's arrays
+(no copies), and the finiteness check is one reduction per array (callers
+that check their own data once per step, like the ``hqp`` cascade, pass
+``check_finite=False``).
 """
 
 from __future__ import annotations
@@ -177,7 +180,7 @@ def _check_data(arrays: tuple) -> None:
     for name, M, inf_ok in arrays:
         if M is None:
             continue
-        total = M.sum()
+        total = np.add.reduce(M, None) if isinstance(M, np.ndarray) else M.sum()
         if np.isfinite(total) or (inf_ok and not np.isnan(total)):
             continue
         dense = M.toarray() if hasattr(M, "toarray") else np.asarray(M)
@@ -202,6 +205,7 @@ def solve_qp(
     ub: np.ndarray | None = None,
     *,
     solver: str = DEFAULT_SOLVER,
+    check_finite: bool = True,
     **settings: Any,
 ) -> QPSolution:
     """Solve ``min ½xᵀPx + qᵀx  s.t.  Gx ≤ h, Ax = b, lb ≤ x ≤ ub``.
@@ -212,6 +216,9 @@ def solve_qp(
         the problem; empty constraint blocks may be ``None`` (or arrays with
         zero rows, which are dropped). ``h``, ``lb``, ``ub`` may hold ±inf.
     solver : a name from :func:`available_solvers`.
+    check_finite : refuse NaN in the data (default). ``False`` only for a
+        caller that has checked the data it builds the problem from (the
+        ``hqp`` cascade checks its levels once per step).
     settings : override :data:`DEFAULT_SETTINGS` for that back-end.
 
     Returns
@@ -233,8 +240,9 @@ def solve_qp(
         G = h = None
     if A is not None and A.shape[0] == 0:
         A = b = None
-    _check_data((("P", P, False), ("q", q, False), ("G", G, False), ("h", h, True), ("A", A, False),
-                 ("b", b, False), ("lb", lb, True), ("ub", ub, True)))
+    if check_finite:
+        _check_data((("P", P, False), ("q", q, False), ("G", G, False), ("h", h, True), ("A", A, False),
+                     ("b", b, False), ("lb", lb, True), ("ub", ub, True)))
     if G is None and A is None and lb is None and ub is None:
         x = _unconstrained(P, q)
         if x is not None:

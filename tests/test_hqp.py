@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-import redres.qp as rq
+import qpsolvers.solvers
 from redres.constraints import JointPositionLimits, JointVelocityLimits
 from redres.errors import InputError, SolverError, UnknownSolverError
 from redres.kinematics import paper_arm
@@ -369,6 +369,6 @@ def test_nan_gradient_is_an_error_not_a_hang(solver, priority):
     cons = Level.inequality(C, -np.ones(7), np.ones(7))
     levels = [task, cons] if priority == "task-first" else [cons, task]
     start = time.perf_counter()
-    with pytest.raises(NonFiniteError, match="QP data G"):
+    with pytest.raises(NonFiniteError, match="holds nan"):
         solve_hierarchy_detailed(levels, 7, solver=solver)
     assert time.perf_counter() - start < 1.0

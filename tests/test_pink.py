@@ -160,3 +160,28 @@ def test_step_equals_an_independent_solution_of_pinks_qp_with_active_limits():
     g = res.config_limit_gain
     np.testing.assert_allclose(lower, np.maximum(dt * paper.DQ_MIN, g * (paper.Q_MIN - q)), atol=1e-12)
     np.testing.assert_allclose(upper, np.minimum(dt * paper.DQ_MAX, g * (paper.Q_MAX - q)), atol=1e-12)
+
+
+@pytest.mark.parametrize("where", ["q", "x_d"])
+def test_nan_input_never_reaches_pinks_back_end(where):
+    import dataclasses
+
+    from redres.constraints import ConstraintSet
+    from redres.errors import NonFiniteError
+    from redres.resolver import Problem, StepInput
+
+    inst = paper.case_one()
+    robot, task = inst.robot, inst.task
+    cs = ConstraintSet(inst.constraints).bind(robot)
+    res = make_resolver("pink")
+    res.reset(Problem(robot, task, cs, 1e-3))
+    q, dq = np.array(inst.q0, dtype=float), np.zeros(robot.n)
+    robot.update(q, dq)
+    cs.evaluate(q, dq, 0.0)
+    x, J, drift = task.evaluate()
+    s = StepInput(0.0, q, dq, x.copy(), J.copy(), drift.copy(), x.copy(), np.zeros(3), np.zeros(3), cs)
+    assert np.all(np.isfinite(res.step(s).value))
+    bad = getattr(s, where).copy()
+    bad[1] = np.nan
+    with pytest.raises(NonFiniteError, match="pink: non-finite input"):
+        res.step(dataclasses.replace(s, **{where: bad}))
