@@ -186,7 +186,7 @@ def _example_robot_data_dir() -> Path:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError as exc:  # pragma: no cover - a core dependency
         raise InputError("example-robot-data is not installed") from exc
-    return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
 
 
 #: URDFs of example-robot-data usable with :func:`example_robot`.

@@ -68,7 +68,7 @@ class _JointBox(Constraint):
         elif np.ndim(lower) or np.ndim(upper):
             self.size = max(np.size(lower), np.size(upper))
         else:  # two scalars: one box per joint, sized when bound to a robot
-            self.size = None
+            self.size = None  # type: ignore[assignment]  # set by bind()
             thresholds(lower, upper, 1, name)  # refuse bad types now, not at bind
         if self.size is not None:
             self._set_thresholds()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Sequence, cast
 
 import numpy as np
 
@@ -81,7 +81,7 @@ class ConstraintSet:
         return self
 
     def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> "ConstraintSet":
-        robot = self.robot
+        robot = cast(Robot, self.robot)
         for block, s in zip(self.blocks, self.slices):
             terms = block.evaluate(robot, q, dq, t)
             self.c[s] = terms.c
@@ -96,7 +96,8 @@ class ConstraintSet:
         """Signed distance to violation of every row (r,), in the user's units."""
         if not self.blocks:
             return np.zeros(0)
-        return np.concatenate([b.margin(self.robot, q, dq, t) for b in self.blocks])
+        robot = cast(Robot, self.robot)
+        return np.concatenate([b.margin(robot, q, dq, t) for b in self.blocks])
 
     def check_start(self, q: np.ndarray, dq: np.ndarray, t: float) -> None:
         """Raise :class:`InfeasibleStartError` if the start violates a row.
@@ -104,7 +105,7 @@ class ConstraintSet:
         Both the user's constraint (its margin) and the virtual variable of
         (34) must be inside: Proposition 1 and Theorem 1 start from there.
         """
-        self.robot.update(q, dq)
+        cast(Robot, self.robot).update(q, dq)
         margins = self.margins(q, dq, t)
         check_finite(margins, "constraint margins at the start")
         for i in np.flatnonzero(margins < 0):
@@ -142,7 +143,7 @@ class ConstraintSet:
             if bad.size:
                 j = int(bad[0])
                 raise ThresholdError(
-                    f"the {kind} limits on joint {self.robot.joint_names[j]!r} intersect to the "
+                    f"the {kind} limits on joint {cast(Robot, self.robot).joint_names[j]!r} intersect to the "
                     f"empty box [{lo[j]}, {hi[j]}]"
                 )
         return boxes
