@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, UnknownFrameError, UnknownRobotError
-from .validation import as_vector
+from .validation import as_vector, real_number
 
 __all__ = [
     "DHJoint",
@@ -62,8 +62,12 @@ def _yaw_mount(xyz: Sequence[float], yaw: float) -> pin.SE3:
     return pin.SE3(pin.utils.rotate("z", yaw), np.asarray(xyz, dtype=float))
 
 
-#: Baxter-style base placements (NOTES.md): the +y arm ("left", arm A of Case
-#: II) and the −y arm ("right", arm B).
+#: Baxter-style base placements: translation [0.064, ±0.259, 0.130] m and a yaw
+#: of ±π/4 ("left", the +y arm: arm A of Case II and the arm of Case I;
+#: "right", the −y arm: arm B). The paper does not print the mount; with this
+#: one, the forward kinematics of Table 2's joint vectors give Table 2's tool
+#: positions to about 1 mm (Case I) and 5 mm (Case II, whose joint values are
+#: rounded to 0.01 rad).
 BAXTER_MOUNTS: dict[str, pin.SE3] = {
     "left": _yaw_mount([0.064, 0.259, 0.130], np.pi / 4),
     "right": _yaw_mount([0.064, -0.259, 0.130], -np.pi / 4),
@@ -90,8 +94,15 @@ def build_dh_chain(
     Joint ``i`` rotates about the z axis of DH frame ``i-1``; the tool frame
     is the origin of the last DH frame. Returns the tool frame's id.
     """
+    if isinstance(joints, (str, bytes)) or not hasattr(joints, "__len__"):
+        raise InputError(f"a DH chain needs a sequence of DHJoint rows, got {joints!r}")
     if len(joints) == 0:
         raise InputError("a DH chain needs at least one joint, got an empty table")
+    for i, joint in enumerate(joints):
+        if not isinstance(joint, DHJoint):
+            raise InputError(f"DH row {i} must be a DHJoint, got {joint!r}")
+        for field_name in ("d", "a", "alpha", "offset"):
+            real_number(getattr(joint, field_name), f"DH row {i}: {field_name}")
     placement = pin.SE3.Identity() if base is None else base
     parent = 0
     inertia = pin.Inertia(1.0, np.zeros(3), np.eye(3) * 1e-2)  # kinematics only
@@ -142,11 +153,31 @@ def paper_dual_arm() -> "Robot":
 
 
 def load_urdf(path: str | Path) -> "Robot":
-    """Any fixed-base URDF; pass tool frames by name to the task maps."""
+    """Any fixed-base URDF; pass tool frames by name to the task maps.
+
+    Parameters
+    ----------
+    path : the URDF file.
+
+    Raises
+    ------
+    InputError
+        When ``path`` is not a path, does not exist, cannot be parsed by
+        Pinocchio (the parser's message is kept), or describes a robot with
+        no joints or with joints whose configuration is not a vector of angles.
+    """
+    if not isinstance(path, (str, Path)):
+        raise InputError(f"URDF path must be a str or pathlib.Path, got {path!r}")
     path = Path(path)
     if not path.is_file():
         raise InputError(f"URDF file {str(path)!r} does not exist")
-    model = pin.buildModelFromUrdf(str(path))
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # Pinocchio's parser raises ValueError/RuntimeError on bad XML
+        raise InputError(
+            f"URDF file {str(path)!r} cannot be read by Pinocchio ({type(exc).__name__}: {exc}); "
+            f"expected a well-formed URDF of a fixed-base robot"
+        ) from exc
     return Robot(model)
 
 
@@ -155,7 +186,7 @@ def _example_robot_data_dir() -> Path:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError as exc:  # pragma: no cover - a core dependency
         raise InputError("example-robot-data is not installed") from exc
-    return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
 
 
 #: URDFs of example-robot-data usable with :func:`example_robot`.
@@ -176,10 +207,18 @@ class Robot:
     """A Pinocchio model with its data, updated once per control step.
 
     Only models whose configuration is a vector of ``nv`` joint angles or
-    positions (``nq == nv``: revolute and prismatic joints) are supported.
+    positions (``nq == nv``: revolute and prismatic joints) with at least one
+    joint are supported; others raise :class:`~redres.errors.InputError`.
     """
 
     def __init__(self, model: pin.Model):
+        if not isinstance(model, pin.Model):
+            raise InputError(f"Robot needs a pinocchio.Model, got {type(model).__name__}")
+        if model.nv == 0:
+            raise InputError(
+                f"robot model {model.name!r} has no joints (nv = 0); expected at least one "
+                f"revolute or prismatic joint"
+            )
         if model.nq != model.nv:
             raise InputError(
                 f"only models with nq == nv are supported, got nq={model.nq}, nv={model.nv}"
