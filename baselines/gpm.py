@@ -145,6 +145,7 @@ class GPMResolver(RedundancyResolver):
     name = "gpm"
     order = 2
     description = "Gradient projection (Liegeois) of the joint-limit index (10), acceleration level"
+    enforces_constraints = False  # steers away from the limits by a gradient; nothing stops a joint
 
     def __init__(self, *, kp=15.0, kd=7.0, gain: float = 10.0, null_damping: float = 5.0,
                  velocity_gain: float = 10.0, horizon: float = 0.1, max_acceleration: float = 10.0,

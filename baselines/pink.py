@@ -129,6 +129,7 @@ class PinkResolver(RedundancyResolver):
     name = "pink"
     order = 1
     description = "Pink: QP differential IK (pink.solve_ik) with configuration and velocity limits"
+    constraint_tolerance = 1e-2  # ProxQP's default tolerance on the one-step displacement, per dt
 
     def __init__(
         self,

@@ -7,12 +7,47 @@ PNG files (matplotlib, Agg backend); they return the path written.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .atomic import atomic_path
+from .constraints import Constraint, ConstraintSet, JointPositionLimits, JointVelocityLimits
+from .kinematics import Robot
 from .simulate import SimulationLog
 
-__all__ = ["plot_method_detail", "plot_error_comparison", "plot_cartesian_path"]
+__all__ = ["joint_limits", "plot_method_detail", "plot_error_comparison", "plot_cartesian_path"]
+
+
+def joint_limits(constraints: list[Constraint], robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The joint boxes among ``constraints`` as arrays over all of ``robot``'s joints.
+
+    Parameters
+    ----------
+    constraints : a scenario's constraints (bound to ``robot`` here; build
+        fresh ones, e.g. from the scenario, not those of a running simulation).
+    robot : the robot they apply to, with ``n`` joints.
+
+    Returns
+    -------
+    {"q": (lower, upper)} [rad] when there are position boxes and
+    {"dq": (lower, upper)} [rad/s] when there are velocity boxes, each of
+    shape (n,), ±inf for the joints a box does not cover: the ``limits`` of
+    :func:`plot_method_detail`.
+    """
+    cs = ConstraintSet(constraints).bind(robot)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for key, kind in (("q", JointPositionLimits), ("dq", JointVelocityLimits)):
+        boxes = [b for b in cs.blocks if isinstance(b, kind)]
+        if not boxes:
+            continue
+        lower, upper = np.full(robot.n, -np.inf), np.full(robot.n, np.inf)
+        for box in boxes:  # several boxes on one joint: the tightest bound shows
+            lo, hi = box.bounds
+            lower[box.index] = np.maximum(lower[box.index], lo)
+            upper[box.index] = np.minimum(upper[box.index], hi)
+        out[key] = (lower, upper)
+    return out
 
 
 def _pyplot():
@@ -30,11 +65,11 @@ def _every(samples: int, points: int = 2500) -> slice:
     return slice(None, None, max(1, samples // points))
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Any, path: Path) -> Path:
     plt = _pyplot()
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
     plt.close(fig)
     return path
 
@@ -43,7 +78,8 @@ def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: di
     """Panels like Fig. 3 / 5 / 8: joints against limits, error, σ_min, virtual
     velocities, weights, each constraint function against its threshold.
 
-    ``limits``: optional {"q": (lo, hi), "dq": (lo, hi)} arrays (n,) drawn dashed.
+    ``limits``: optional {"q": (lo, hi), "dq": (lo, hi)} arrays (n,) drawn dashed
+    (e.g. from :func:`joint_limits`); a joint beyond the arrays has no bound drawn.
     """
     plt = _pyplot()
     limits = limits or {}
@@ -58,7 +94,7 @@ def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: di
         for j in range(data.shape[1]):
             color = colors[j % len(colors)]
             ax.plot(t, data[:, j], color=color, lw=1, label=f"{j + 1}")
-            if lim is not None:
+            if lim is not None and j < len(lim[0]):
                 for bound in (lim[0][j], lim[1][j]):
                     if np.isfinite(bound):
                         ax.axhline(bound, color=color, ls="--", lw=0.6)

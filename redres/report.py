@@ -1,33 +1,38 @@
 """Writing a study's results: CSV (deterministic), Markdown and LaTeX tables.
 
-Tables are laid out like the paper's: methods as columns, the IAE and
-constraint rows, the paper's values beside ours. Everything is generated
-from the results table (never edited by hand).
+Tables have the methods as columns and the IAE and constraint rows
+(:func:`method_layout`); an application passes its own layout (e.g. with
+reference values beside the results) to :func:`write_study`. Everything is
+generated from the results table (never edited by hand), and every file is
+written to a temporary name and renamed (:mod:`redres.atomic`).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from .atomic import atomic_path, write_text
 from .study import StudyResult
 
-__all__ = ["write_study", "paper_layout", "verdict_mark"]
+__all__ = ["write_study", "method_layout", "column_label", "format_number", "verdict_mark"]
 
 FLOAT_FORMAT = "%.9g"
 
 
-def verdict_mark(value) -> str:
+def verdict_mark(value: Any) -> str:
     """✓ / × for a constraint verdict, — when there is none."""
     if value is None or (isinstance(value, float) and np.isnan(value)):
         return "—"
     return "✓" if bool(value) else "×"
 
 
-def _number(value) -> str:
+def format_number(value: Any) -> str:
     """Two significant digits, positional like the paper's (0.0017), scientific below 1e-4."""
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "—"
@@ -38,32 +43,32 @@ def _number(value) -> str:
     return np.format_float_positional(value, precision=2, unique=False, fractional=False, trim="-")
 
 
-def _paper_number(value) -> str:
-    """The paper's value as the paper prints it."""
-    if value is None or (isinstance(value, float) and not np.isfinite(value)):
-        return "—"
-    return f"{value:g}"
+def method_layout(table: pd.DataFrame) -> pd.DataFrame:
+    """Methods as columns (their labels); rows: IAE [m], constraints kept, max. violation.
 
+    Parameters
+    ----------
+    table : a study's results table (:attr:`StudyResult.table`).
 
-def paper_layout(table: pd.DataFrame) -> pd.DataFrame:
-    """Methods as columns; IAE and constraint rows, ours beside the paper's
-    (the paper's rows only when some method has a paper value)."""
-    with_paper = table["paper_iae"].notna().any() or table["paper_satisfied"].notna().any()
+    Returns
+    -------
+    A DataFrame of display strings; a method that did not complete shows its status.
+    """
     body = {}
     for rec in table.to_dict("records"):
         ok = rec["status"] == "completed"
-        cells = {
-            "IAE [m], ours": _number(rec["iae"]) if ok else rec["status"],
-            "IAE [m], paper": _paper_number(rec["paper_iae"]),
-            "Constraints, ours": verdict_mark(rec["satisfied"]) if ok else rec["status"],
-            "Constraints, paper": verdict_mark(rec["paper_satisfied"]),
-            "Max. violation, ours": _number(rec["max_violation"]) if ok else "—",
+        body[column_label(rec)] = {
+            "IAE [m]": format_number(rec["iae"]) if ok else rec["status"],
+            "Constraints": verdict_mark(rec["satisfied"]) if ok else rec["status"],
+            "Max. violation": format_number(rec["max_violation"]) if ok else "—",
         }
-        if not with_paper:
-            cells = {k: v for k, v in cells.items() if not k.endswith("paper")}
-        label = rec["label"] if isinstance(rec["label"], str) and rec["label"] else rec["method"]
-        body[label] = cells
     return pd.DataFrame(body)
+
+
+def column_label(rec: dict) -> str:
+    """A results row's column heading: its label, or its method id when it has none."""
+    label = rec.get("label")
+    return label if isinstance(label, str) and label else str(rec["method"])
 
 
 def _latex(layout: pd.DataFrame, caption: str, label: str) -> str:
@@ -91,8 +96,20 @@ def _notes(result: StudyResult) -> list[str]:
     return lines
 
 
-def write_study(result: StudyResult, out: str | Path) -> dict[str, Path]:
+def write_study(result: StudyResult, out: str | Path, *,
+                layout: Callable[[pd.DataFrame], pd.DataFrame] = method_layout) -> dict[str, Path]:
     """Write ``<study>.csv``, ``.md``, ``.tex``, ``.timing.csv``, ``.json`` and the runs.
+
+    Parameters
+    ----------
+    result : the study's results.
+    out : the output directory (created if missing).
+    layout : turns the results table into the displayed table of the
+        Markdown and LaTeX files (default :func:`method_layout`).
+
+    Returns
+    -------
+    The paths written, by kind ("csv", "md", "tex", "timing", "json").
 
     ``<study>.csv`` and ``runs/<study>/<method>.csv`` are deterministic;
     the timing file and the JSON (versions, settings) are not.
@@ -108,20 +125,21 @@ def write_study(result: StudyResult, out: str | Path) -> dict[str, Path]:
         "timing": out / f"{name}.timing.csv",
         "json": out / f"{name}.json",
     }
-    result.table.to_csv(paths["csv"], index=False, float_format=FLOAT_FORMAT)
-    result.timing.to_csv(paths["timing"], index=False, float_format="%.1f")
     for method, log in result.logs.items():
         frame = log.to_frame(timing=False)  # numpy's writer: 4× faster than DataFrame.to_csv here
-        np.savetxt(runs / f"{method}.csv", frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
-                   header=",".join(frame.columns), comments="")
-    layout = paper_layout(result.table)
+        with atomic_path(runs / f"{method}.csv") as tmp:
+            np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
+                       header=",".join(frame.columns), comments="")
+    with atomic_path(paths["timing"]) as tmp:
+        result.timing.to_csv(tmp, index=False, float_format="%.1f")
+    shown = layout(result.table)
     timing = result.timing.set_index("method")[["us_per_step_median", "us_per_step_p95"]]
     md = [
         f"# {result.study.title}",
         "",
         f"Scenario: {result.study.scenario.description}.",
         "",
-        layout.to_markdown(),
+        shown.to_markdown(),
         "",
         *(_notes(result) or ["- no failures and no violations beyond the table"]),
         "",
@@ -134,10 +152,9 @@ def write_study(result: StudyResult, out: str | Path) -> dict[str, Path]:
         "Generated by `redres reproduce`; do not edit.",
         "",
     ]
-    paths["md"].write_text("\n".join(md), encoding="utf-8")
-    paths["tex"].write_text(
-        _latex(layout, result.study.title, f"tab:{name}"), encoding="utf-8"
-    )
-    paths["json"].write_text(json.dumps(result.metadata, indent=2, sort_keys=True, default=str) + "\n",
-                             encoding="utf-8")
+    write_text(paths["md"], "\n".join(md))
+    write_text(paths["tex"], _latex(shown, result.study.title, f"tab:{name}"))
+    write_text(paths["json"], json.dumps(result.metadata, indent=2, sort_keys=True, default=str) + "\n")
+    with atomic_path(paths["csv"]) as tmp:  # last: the table stands for a complete set of files
+        result.table.to_csv(tmp, index=False, float_format=FLOAT_FORMAT)
     return paths

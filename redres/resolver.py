@@ -93,9 +93,15 @@ class RedundancyResolver(ABC):
     name: ClassVar[str] = ""
     order: ClassVar[int] = 2
     description: ClassVar[str] = ""
-    #: False for reference methods (LN, DLS) that measure constraints but
-    #: by design do not enforce them; shown by ``redres list`` and in results.
+    #: False for methods that carry no guarantee of keeping the constraints
+    #: (LN and DLS measure them by design, GPM only steers away from them);
+    #: shown by ``redres list``. The conformance check
+    #: (:mod:`redres.testing`) holds a method that declares True to it.
     enforces_constraints: ClassVar[bool] = True
+    #: The largest violation of a binding constraint the method promises to
+    #: stay within, in the constraint's units (rad, rad/s, m), e.g. a QP
+    #: back-end's tolerance; used by the conformance check's binding test.
+    constraint_tolerance: ClassVar[float] = 1e-6
 
     problem: Problem
 

@@ -3,7 +3,8 @@
 A :class:`Scenario` builds a fresh, identical set-up for each run (robot,
 task, trajectory, constraints, start). A :class:`Study` pairs one scenario
 with the methods to compare (:class:`MethodSpec`: a row id, a registry name,
-keyword parameters, the paper's column label and values). :func:`run_study`
+keyword parameters, a column label and reference values to print beside
+the results, e.g. a publication's numbers). :func:`run_study`
 runs each method, records a failure as a row with its message instead of
 stopping, and returns the results as a pandas DataFrame plus the logs.
 """
@@ -47,6 +48,12 @@ class ScenarioInstance:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A named recipe for identical runs.
+
+    ``build`` returns a fresh :class:`ScenarioInstance` each call;
+    ``settings`` (JSON-able) is recorded with the results.
+    """
+
     name: str
     description: str
     build: Callable[[], ScenarioInstance]
@@ -55,24 +62,33 @@ class Scenario:
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """One column of a study: ``method`` is the unique row id, ``resolver`` the registry name."""
+    """One column of a study.
+
+    ``method`` is the unique row id, ``resolver`` the registry name,
+    ``params`` its keyword parameters and ``label`` the column heading.
+    ``reference`` maps column names to values written beside the results in
+    the study's table, one column each (e.g. ``{"paper_iae": 0.0017,
+    "paper_satisfied": False}``); the core gives them no meaning.
+    """
 
     method: str
     resolver: str
     params: dict = field(default_factory=dict)
     label: str = ""
-    paper_iae: float | None = None
-    paper_satisfied: bool | None = None
+    reference: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Study:
+    """One scenario and the methods compared on it; ``name`` names the output files."""
+
     name: str
     title: str
     scenario: Scenario
     methods: tuple[MethodSpec, ...]
 
     def method(self, method_id: str) -> MethodSpec:
+        """The spec with row id ``method_id``; lists the study's ids if unknown."""
         for spec in self.methods:
             if spec.method == method_id:
                 return spec
@@ -81,6 +97,8 @@ class Study:
 
 @dataclass
 class StudyResult:
+    """A study's results: the tidy table, per-step timing, the logs and the metadata."""
+
     study: Study
     table: pd.DataFrame  # one row per method, deterministic columns
     timing: pd.DataFrame  # one row per method, per-step compute times [µs]
@@ -156,7 +174,6 @@ def run_study(
             "resolver": spec.resolver,
             "label": spec.label,
         }
-        paper = {"paper_iae": spec.paper_iae, "paper_satisfied": spec.paper_satisfied}
         if spec.resolver not in installed:
             result: SimulationLog | str = f"resolver {spec.resolver!r} is not installed"
             status = "unavailable"
@@ -172,15 +189,15 @@ def run_study(
             metrics = run_metrics(result)
             timing = timing_metrics(result)
         params = json.dumps(spec.params, sort_keys=True)
-        rows.append({**base, **metrics, **paper, "params": params})
+        rows.append({**base, **metrics, **spec.reference, "params": params})
         timing_rows.append({**base, **timing, "n_steps": metrics.get("n_steps", 0)})
         if progress:
             shown = f"IAE {metrics['iae']:.4g} m, satisfied: {metrics['satisfied']}" \
                 if metrics["status"] == "completed" else metrics.get("error", "")
             progress(f"{study.name}: {spec.method:<22} {metrics['status']:<11} {shown}")
     table = pd.DataFrame(rows)
-    first = ["study", "method", "resolver", "label", "status", "iae", "satisfied", "max_violation",
-             "paper_iae", "paper_satisfied"]
+    reference = list(dict.fromkeys(k for spec in specs for k in spec.reference))
+    first = ["study", "method", "resolver", "label", "status", "iae", "satisfied", "max_violation", *reference]
     table = table[first + [c for c in table.columns if c not in first]]
     meta = {
         "study": study.name,

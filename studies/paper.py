@@ -4,15 +4,38 @@ Parameters are the paper's (Section 4): dt = 1 ms, 10 s, K_P = 15 I,
 K_D = 7 I, α = 0.1, λ = 1e-6, K_GPM = 10 I, ρ² = 0.01, the limits (48) and
 (49), the sphere of radius 0.05 m about tool A's initial position. Every
 method runs with its defaults, which are these values; nothing is tuned per
-table. The paper's values are kept here only to be printed beside ours.
+table. The paper's values are kept here only to be printed beside ours:
+each method spec carries them as its ``reference`` (the columns
+``paper_iae`` and ``paper_satisfied`` of the tables), and
+:func:`paper_layout` prints them beside ours.
+
+Set-up facts the paper leaves implicit (checked numerically against its
+Table 2 and its reported verdicts):
+
+- Table 1's arm is a Baxter arm (standard DH); each base sits on a Baxter
+  mount (see :data:`redres.kinematics.BAXTER_MOUNTS`). Case I uses the +y
+  arm; in Case II arm A is the +y arm and arm B the −y arm.
+- Every circle starts at the forward kinematics of Table 2's joint vector
+  (zero initial error; Table 2's rounded poses are off by up to 5 mm), at
+  the circle's point at angle π/2 from its centre, and runs
+  counter-clockwise seen from +z with quintic timing over 10 s (zero
+  velocity and acceleration at both ends). With this direction the plain
+  pseudoinverse exceeds exactly the limits of q4, q5 and q6, as the paper
+  reports for LN.
+- Case II's task is tool B's position relative to tool A expressed in tool
+  A's frame, ``R_Aᵀ (p_B − p_A)`` (Table 2's relative row ``[0, −0.5, 0]``
+  holds in that frame, not in the world frame); its circle lies in that
+  frame's x–y plane. Only positions are controlled (m = 3) in both cases.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.kinematics import paper_arm, paper_dual_arm
+from redres.report import column_label, format_number, verdict_mark
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
@@ -36,7 +59,7 @@ SPHERE_RADIUS = 0.05  # [m]
 
 
 def case_one(with_velocity_limits: bool = False) -> ScenarioInstance:
-    """Case I: the +y arm draws a 0.3 m circle in a horizontal plane (NOTES.md)."""
+    """Case I: the +y arm draws a 0.3 m circle in a horizontal plane (see the module docstring)."""
     robot = paper_arm("left")
     task = FramePositionTask(robot, "tool")
     trajectory = QuinticCircle.through(task.value(Q0_CASE_I), CIRCLE_RADIUS_I, duration=DURATION)
@@ -113,7 +136,8 @@ def _methods(table: str, skip: tuple[str, ...] = ()) -> tuple[MethodSpec, ...]:
         if method in skip:
             continue
         iae, ok = PAPER[table].get(method, (None, None))
-        specs.append(MethodSpec(method, resolver, params, label, iae, ok))
+        specs.append(MethodSpec(method, resolver, params, label,
+                                reference={"paper_iae": iae, "paper_satisfied": ok}))
     return tuple(specs)
 
 
@@ -126,3 +150,40 @@ STUDIES = {
     "table5": Study("table5", "Table 5. Case II: methods comparison", CASE_II,
                     _methods("table5", skip=("gpm",))),
 }
+
+
+def _paper_number(value: object) -> str:
+    """The paper's value as the paper prints it."""
+    if not isinstance(value, (int, float)) or not np.isfinite(value):
+        return "—"
+    return f"{value:g}"
+
+
+def paper_layout(table: pd.DataFrame) -> pd.DataFrame:
+    """Methods as columns; the IAE and constraint rows, ours beside the paper's.
+
+    Parameters
+    ----------
+    table : a study's results table with the reference columns ``paper_iae``
+        and ``paper_satisfied`` (missing or empty: the paper's rows are left out).
+
+    Returns
+    -------
+    A DataFrame of display strings, for :func:`redres.report.write_study`.
+    """
+    paper_cols = [c for c in ("paper_iae", "paper_satisfied") if c in table.columns]
+    with_paper = any(table[c].notna().any() for c in paper_cols)
+    body = {}
+    for rec in table.to_dict("records"):
+        ok = rec["status"] == "completed"
+        cells = {
+            "IAE [m], ours": format_number(rec["iae"]) if ok else rec["status"],
+            "IAE [m], paper": _paper_number(rec.get("paper_iae")),
+            "Constraints, ours": verdict_mark(rec["satisfied"]) if ok else rec["status"],
+            "Constraints, paper": verdict_mark(rec.get("paper_satisfied")),
+            "Max. violation, ours": format_number(rec["max_violation"]) if ok else "—",
+        }
+        if not with_paper:
+            cells = {k: v for k, v in cells.items() if not k.endswith("paper")}
+        body[column_label(rec)] = cells
+    return pd.DataFrame(body)

@@ -1,0 +1,195 @@
+"""The application layer's commands, ``redres reproduce`` and ``redres bench``.
+
+Registered in the entry-point group ``redres.commands`` (see
+:mod:`redres.cli`). Both check every argument and the output directory
+before computing anything: a bad ``--add`` (unknown resolver, parameters
+that are not a JSON object or that the resolver refuses) or two methods
+with the same id end the command with exit status 2 before the first run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import signal
+import sys
+import time
+
+from redres.cli import output_directory
+from redres.errors import InputError, RedresError, UnknownMethodError, UnknownStudyError
+from redres.resolver import make_resolver
+from redres.study import MethodSpec, Study, StudyResult
+
+__all__ = ["register_reproduce", "register_bench", "parse_added"]
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _studies() -> dict[str, Study]:
+    from .paper import STUDIES
+
+    return STUDIES
+
+
+def parse_added(text: str) -> MethodSpec:
+    """``RESOLVER``, ``ID=RESOLVER`` or ``ID=RESOLVER:{json}`` → a :class:`MethodSpec`.
+
+    The resolver is constructed once with the parameters, so that an unknown
+    name or a parameter it refuses is reported now, not mid-study.
+
+    Raises
+    ------
+    InputError
+        The parameters are not a JSON object, or the resolver is unknown or
+        refuses them (the message names the ``--add`` value).
+    """
+    head, sep, tail = text.partition("=")
+    method, spec = (head, tail) if sep and ":" not in head else ("", text)
+    resolver, _, raw = spec.partition(":")
+    method = method or resolver
+    if not resolver or not method:
+        raise InputError(f"--add {text!r}: expected [ID=]RESOLVER[:JSON]")
+    try:
+        params = json.loads(raw) if raw else {}
+    except json.JSONDecodeError as exc:
+        raise InputError(f"--add {text!r}: the parameters after ':' must be a JSON object ({exc})") from exc
+    if not isinstance(params, dict):
+        raise InputError(f"--add {text!r}: the parameters after ':' must be a JSON object, got {raw}")
+    try:
+        make_resolver(resolver, **params)
+    except RedresError as exc:
+        raise InputError(f"--add {text!r}: {exc}") from exc
+    except Exception as exc:  # a plugin constructor's own error, reported before any run
+        raise InputError(f"--add {text!r}: resolver {resolver!r} refused {params}: "
+                         f"{type(exc).__name__}: {exc}") from exc
+    return MethodSpec(method, resolver, params, method)
+
+
+def _with_extra(study: Study, extra: tuple[MethodSpec, ...]) -> Study:
+    """``study`` with the ``--add`` methods appended."""
+    return dataclasses.replace(study, methods=study.methods + extra) if extra else study
+
+
+def _study_job(name: str, methods: list[str] | None, extra: tuple[MethodSpec, ...]) -> tuple:
+    """Run one study (possibly in a worker process): its results without the Study object."""
+    from redres.study import run_study
+
+    result = run_study(_with_extra(_studies()[name], extra), methods, progress=_progress)
+    return result.table, result.timing, result.logs, result.metadata
+
+
+def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]], tuple[MethodSpec, ...]]:
+    """Check every argument; the (study, method ids) jobs to run and the added methods."""
+    studies = _studies()
+    names = list(studies) if args.study == "all" else [args.study]
+    for name in names:
+        if name not in studies:
+            raise UnknownStudyError(name, [*studies, "all"])
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    extra = tuple(parse_added(spec) for spec in args.add or ())
+    ids = [spec.method for spec in extra]
+    twice = sorted({m for m in ids if ids.count(m) > 1})
+    if twice:
+        raise InputError(f"--add: method id {twice[0]!r} given twice; name each with ID=RESOLVER[:JSON]")
+    known = {s.method for st in names for s in studies[st].methods}
+    if args.method:
+        unknown = set(args.method) - known
+        if unknown:
+            raise UnknownMethodError(sorted(unknown)[0], sorted(known))
+    jobs = []
+    for name in names:
+        study = studies[name]
+        clash = set(ids) & {spec.method for spec in study.methods}
+        if clash:
+            raise InputError(f"--add: method id {sorted(clash)[0]!r} is already in {name}; "
+                             "name it with ID=RESOLVER[:JSON]")
+        methods = None
+        if args.method:
+            methods = [m for m in args.method if m in {s.method for s in study.methods}] + ids
+            if not methods:
+                continue
+        jobs.append((name, methods))
+    return jobs, extra
+
+
+def _ignore_sigint() -> None:
+    """Worker processes leave Ctrl-C to the parent, which terminates them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from redres.report import write_study
+
+    from . import reproduction
+    from .figures import write_figures
+    from .paper import paper_layout
+
+    jobs, extra = _plan(args)
+    out = output_directory(args.out)
+    report = args.study == "all" and not args.method and not extra
+    start = time.perf_counter()
+    if args.jobs > 1 and len(jobs) > 1:
+        # one process per study, the report's extra runs beside them; every run
+        # is the same computation as in one process (the CSVs do not change)
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(args.jobs, initializer=_ignore_sigint) as pool:  # terminated on leaving
+            study_futures = [pool.apply_async(_study_job, (name, methods, extra)) for name, methods in jobs]
+            sens_futures = {key: pool.apply_async(reproduction.sensitivity_run, (key,))
+                            for key in (reproduction.SENSITIVITY_RUNS if report else ())}
+            outputs = [f.get() for f in study_futures]
+            sens = {key: f.get() for key, f in sens_futures.items()}
+    else:
+        outputs = [_study_job(name, methods, extra) for name, methods in jobs]
+        sens = None
+    results = []
+    for (name, _), (table, timing, logs, meta) in zip(jobs, outputs):
+        study = _with_extra(_studies()[name], extra)
+        result = StudyResult(study, table, timing, logs, {**meta, "jobs": args.jobs})
+        paths = write_study(result, out, layout=paper_layout)
+        figures = write_figures(result, out)
+        results.append(result)
+        _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']} and {len(figures)} figures")
+    if report:
+        _progress("writing the reproduction report...")
+        path = reproduction.write_reproduction_report(results, out, sens)
+        _progress(f"wrote {path}")
+    _progress(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``redres reproduce`` (the paper's studies, the reproduction report)."""
+    names = list(_studies())
+    p = subparsers.add_parser("reproduce", help=f"recompute the paper's studies ({', '.join(names)})")
+    p.add_argument("--study", default="all", help=f"{', '.join(names)} or all (default)")
+    p.add_argument("--out", default="reports", help="output directory (default: reports/)")
+    p.add_argument("--method", nargs="+", help="only these method ids (e.g. ln vjwln)")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="studies run in parallel processes (default: up to 2; 1 = in this process, "
+                        "which resolvers registered at run time need)")
+    p.add_argument("--add", action="append", metavar="[ID=]RESOLVER[:JSON]",
+                   help="also run a registered resolver (e.g. a plugin) on the same scenarios, "
+                        "e.g. --add mymethod or --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench
+
+    run_bench(output_directory(args.out), quick=args.quick)
+    return 0
+
+
+def register_bench(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``redres bench`` (per-step cost of every resolver beside Pink)."""
+    p = subparsers.add_parser("bench", help="per-step cost of every resolver beside Pink")
+    p.add_argument("--out", default="reports", help="output directory (default: reports/)")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
+    p.set_defaults(func=_cmd_bench)
