@@ -37,6 +37,8 @@ __all__ = [
     "get_resolver_class",
     "make_resolver",
     "ENTRY_POINT_GROUP",
+    "clik_acceleration",
+    "clik_velocity",
 ]
 
 ENTRY_POINT_GROUP = "redres.resolvers"

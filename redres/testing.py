@@ -54,7 +54,11 @@ from .simulate import SimulationLog, simulate
 from .tasks import FramePositionTask
 from .trajectories import QuinticCircle
 
-__all__ = ["check_resolver", "resolver_checks", "parametrize_with_checks", "CHECKS"]
+__all__ = [
+    "check_resolver", "resolver_checks", "parametrize_with_checks", "CHECKS", "binding_box",
+    "check_class_attributes", "check_parameters", "check_commands", "check_reset_determinism",
+    "check_tracking", "check_inputs_unchanged", "check_supports_refusal", "check_binding_constraints",
+]
 
 #: The check's own start [rad]: away from singularities and from every joint limit.
 Q0 = np.array([0.25, -0.55, 0.35, 1.25, -0.40, 0.85, 0.20])

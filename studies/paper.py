@@ -40,6 +40,12 @@ from redres.study import MethodSpec, Scenario, ScenarioInstance, Study
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
 
+__all__ = [
+    "STUDIES", "PAPER", "SETUP_NOTES", "CASE_I", "CASE_I_VELOCITY", "CASE_II", "case_one", "case_two",
+    "paper_layout", "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
+    "DURATION", "DT", "CIRCLE_RADIUS_I", "CIRCLE_RADIUS_II", "SPHERE_RADIUS",
+]
+
 # Table 2 initial joint vectors [rad]
 Q0_CASE_I = np.array([-0.08, -1.00, -1.19, 1.94, 0.67, 1.03, -0.50])
 Q0_CASE_II_A = np.array([0.03, -1.01, -1.12, 1.91, 0.62, 1.03, -0.59])
@@ -124,10 +130,21 @@ _METHODS = (
     ("gwln", "gwln", {}, "GWLN"),
     ("dls", "dls", {}, "DLS"),
     ("pink", "pink", {}, "Pink"),
-    # Pink's QP variable is the displacement over one step: ProxQP's default
-    # tolerance becomes about 1e-2 rad/s on the velocities; quadprog is exact.
     ("pink-quadprog", "pink", {"solver": "quadprog"}, "Pink (quadprog)"),
 )
+
+
+#: Set-up notes of this study's method columns (why a column exists or is set
+#: up so); what a method does is told by its resolver class.
+SETUP_NOTES = {
+    "hqp-task-first": "The task level is above the constraint level ([23]†); every level carries the "
+                      "regularization ρ²‖q̈‖², so the constraints are met only where the task leaves room.",
+    "hqp-constraints-first": "The constraint level is first ([23]‡): the one-step discretization of (34) "
+                             "is kept whenever it is feasible, and the task gets what is left.",
+    "pink-quadprog": "Pink's QP variable is the displacement over one step, so ProxQP's default "
+                     "tolerance becomes about 1e-2 rad/s on the joint velocities; quadprog, an "
+                     "active-set back-end, meets the limits exactly.",
+}
 
 
 def _methods(table: str, skip: tuple[str, ...] = ()) -> tuple[MethodSpec, ...]:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from redres.figures import plot_cartesian_path, plot_error_comparison, plot_method_detail
+from redres.atomic import write_text
 from redres.metrics import iae
 from redres.report import verdict_mark
 from redres.resolver import make_resolver
@@ -21,94 +21,10 @@ from redres.simulate import simulate
 from redres.study import StudyResult, versions
 
 from . import paper
+from .figures import DETAIL_METHODS
+from .report_text import DIFFERENCE_NOTES, NOTATION, choices, method_notes
 
-__all__ = ["write_figures", "write_reproduction_report", "sensitivity_runs", "SENSITIVITY_RUNS"]
-
-
-def _limits(study_name: str) -> dict:
-    if study_name == "table5":
-        return {}
-    out = {"q": (paper.Q_MIN, paper.Q_MAX)}
-    if study_name == "table4":
-        out["dq"] = (paper.DQ_MIN, paper.DQ_MAX)
-    return out
-
-
-def write_figures(result: StudyResult, out: Path) -> list[Path]:
-    """Figures of one study under ``out/figures/``; returns the paths written."""
-    figures = out / "figures"
-    name = result.study.name
-    paths = []
-    completed = {m: log for m, log in result.logs.items() if log.status == "completed"}
-    if completed:
-        paths.append(plot_error_comparison(completed, figures / f"{name}_error.png",
-                                           f"{result.study.title}: tracking error"))
-    for method in ("vjwln", "ln"):
-        if method in result.logs:
-            label = result.study.method(method).label
-            paths.append(plot_method_detail(result.logs[method], figures / f"{name}_{method}.png",
-                                            f"{result.study.title}: {label} ({method})",
-                                            limits=_limits(name)))
-    if name == "table5":
-        inst = paper.case_two()
-        sphere = inst.constraints[0]
-        for method in ("vjwln", "ln"):
-            if method not in result.logs:
-                continue
-            log = result.logs[method]
-            tool_a = np.array([inst.robot.forward_position(q, "A_tool") for q in log.q[::20]])
-            paths.append(plot_cartesian_path(log, figures / f"{name}_{method}_paths.png",
-                                             f"Case II, {method}: relative path and tool A in its sphere",
-                                             points=tool_a, sphere=(sphere.center, sphere.radius)))
-    return paths
-
-
-# Why a verdict can differ, for the cells where it did in our runs; a cell that
-# starts to differ without a note here is still listed, with no explanation.
-DIFFERENCE_NOTES: dict[tuple[str, str], str] = {
-    ("table5", "hqp-task-first"): (
-        "The relative task can be met by arm B alone, so with the task first the constraint level "
-        "still finds room to keep tool A in its sphere; the paper's [23]† lost both the sphere and "
-        "the task (IAE .397 m), which our cascade does not reproduce. The paper does not say how it "
-        "translated the sphere for [23]; ours is the one-step discretization of (34)."),
-}
-
-
-# Where the paper is silent: the choices, stated once (the code docstrings cite them).
-CHOICES = [
-    ("Plant and discretization",
-     "A double integrator with the command held over each 1 ms step (exact zero-order hold); "
-     "first-order methods (GWLN, Pink) command the velocity over the step. The paper's Simulink "
-     "solver is not named; see the IAE section for what this changes."),
-    ("IAE", "∫‖x_d − x‖ dt over the 10 s, trapezoidal rule on the 1 ms samples [m·s, quoted as m "
-     "like the paper]."),
-    ("Trajectories", "Every circle starts at the forward kinematics of Table 2's joint vector (zero "
-     "initial error), at angle π/2, counter-clockwise, quintic timing over 10 s (NOTES.md). Case II's "
-     "relative position is expressed in tool A's frame."),
-    ("Satisfied", "A method satisfies the constraints when every sample of every row has a margin "
-     "of at least −1e-9 (rad, rad/s or m): QP back-ends stop at a bound up to their round-off. The "
-     "raw maximum violation is in every table."),
-    ("Proposition 1 gain", "k = 1 for every position-type constraint (the paper's choice)."),
-    ("Direction in the weights (43)", "The sign of the previous step's ν = J_vᵀ(J_vW⁻¹J_vᵀ)⁻¹b "
-     "(Theorem 1 writes v̇_i = w_i ν_i); the first step uses a predictor pass with unit weights. "
-     "The previous step's v̇ chatters at a stopped limit (w = 0 ⇒ v̇ = 0 ⇒ next w = 1)."),
-    ("Two-sided rows", "A box is one virtual joint with two thresholds; the distance in (44) is to "
-     "the threshold the row is heading for."),
-    ("W_p for r > n (46)", "W_p + 1e-3·I: with every w_i = 1, (46) gives W_p = 0 and T_cᵀW_pT_c is "
-     "singular; the regularized weights make T_c^# the plain left pseudoinverse far from the limits."),
-    ("Damping (Remark 4, eq. 13)", "λ² = (1 − σ/ε)λ_max² when σ = σ_min(J_vW⁻¹J_vᵀ) < ε, with "
-     "ε = λ_max = 1e-6 (the paper's single 'λ = 1e-6', compared with σ_m in its text)."),
-    ("Sphere (50)", "The paper's distance form r − ‖p_A − c_S‖ ≥ 0 through Proposition 1. Its "
-     "direction is undefined at the centre, where the run starts: within 2 % of the radius of the "
-     "centre the row reports a zero gradient and the proposed scheme sets it aside for that step "
-     "(its margin is then ≥ 98 % of the radius). The squared distance, smooth everywhere, was the "
-     "alternative; its gradient −2(p_A − c_S)ᵀJ shrinks to zero near the centre, so T_c's row and "
-     "‖T_c⁻¹‖ ∝ 1/‖p_A − c_S‖ degenerate over a whole neighbourhood of the start (while developing, "
-     "that run ended on a singular J_vW⁻¹J_vᵀ within the first steps)."),
-    ("Constraint translation for QP methods", "The one-step discretization of (34): "
-     "lower ≤ v + dt(Aq̈ + k_c + k_t) ≤ upper, identical for joint positions (through Proposition 1), "
-     "velocities and the sphere (see each baseline's module docstring)."),
-]
+__all__ = ["write_reproduction_report", "sensitivity_run", "sensitivity_runs", "SENSITIVITY_RUNS"]
 
 
 def _cell_table(results: list[StudyResult]) -> pd.DataFrame:
@@ -153,6 +69,7 @@ def sensitivity_run(key: str) -> dict:
 
 
 def sensitivity_runs() -> dict[str, dict]:
+    """Every run of :data:`SENSITIVITY_RUNS`, by key (see :func:`sensitivity_run`)."""
     return {key: sensitivity_run(key) for key in SENSITIVITY_RUNS}
 
 
@@ -252,13 +169,20 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
         "paper value are our extra baselines.",
         "",
         "Figures: `figures/<table>_error.png` (tracking error of every method), "
-        "`figures/<table>_vjwln.png` and `figures/<table>_ln.png` (joints against limits, error, "
+        + " and ".join(f"`figures/<table>_{m}.png`" for m in DETAIL_METHODS) + " (joints against limits, error, "
         "σ_min, virtual velocities, weights, each c_i against its threshold), "
         "`figures/table5_<method>_paths.png` (relative path, tool A in its sphere).",
         "",
         "## Choices where the paper is silent",
         "",
-        *[f"- **{title}.** {text}" for title, text in CHOICES],
+        *[f"- **{title}.** {text}" for title, text in choices()],
+        "",
+        "## The paper's notation, corrected",
+        "",
+        *[f"- {text}" for text in NOTATION],
+        "",
+        "The set-up facts the paper leaves implicit (the arms' mounts, the circles' start and direction, "
+        "the frame of Case II's task) are in the docstring of `redres_studies.paper`.",
         "",
         "## Differences from the paper, explained",
         "",
@@ -303,7 +227,7 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
         "",
         "### How each method meets the constraints",
         "",
-        *[f"- `{m}`: {text}" for m, text in METHOD_NOTES.items()],
+        *method_notes(results),
         "",
         "### Case II (Table 5)",
         "",
@@ -316,9 +240,7 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
         _sns_text(results, sens),
         "",
     ]
-    path = out / "REPRODUCTION.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
-    return path
+    return write_text(Path(out) / "REPRODUCTION.md", "\n".join(lines))
 
 
 def _constraints_first_text(results: list[StudyResult]) -> str:
@@ -410,44 +332,11 @@ def _table5_text(results: list[StudyResult]) -> str:
         "inside the sphere and LN does not, as in the paper." + reach + " The paper's Case II IAE values are much "
         "larger than Case I's for the same gains, which a discretization effect alone does not "
         "explain: the paper does not give the circle's direction, whether its relative Jacobian "
-        "includes the rotation of tool A's frame (NOTES.md: ours does, and is checked against finite "
+        "includes the rotation of tool A's frame (ours does, and is checked against finite "
         "differences), nor whether it started from Table 2's rounded pose (a 5 mm initial error "
         "would add an IAE of the order of millimetre-seconds). We cannot tell which; our numbers are "
         "what our kinematics, checked against finite differences, give."
     )
-
-
-# How each method meets the constraints, in one paragraph (the module docstrings
-# of redres.vjwln and redres_baselines.* give the details).
-METHOD_NOTES: dict[str, str] = {
-    "ln": "Second-order pseudoinverse CLIK; measures the constraints, never enforces them.",
-    "dls": "Damped least squares with the variable damping (13); a reference like LN: it measures "
-           "the constraints and does not enforce them.",
-    "vjwln": "The proposed scheme: each constraint row is a virtual joint, suppressed by the weights "
-             "(43) when it heads for a threshold; eq. (42) for r ≤ n, (47) for r > n.",
-    "gpm": "Projects −K_GPM∇H of the joint-limit index (10) (K_GPM = 10) and a self-motion damping "
-           "into the null space of J; for velocity limits, Flacco's shaped bounds folded into an "
-           "index of the same form. Nothing stops a joint: there is no guarantee, and the outcome "
-           "depends on the index and the gains, which the paper does not give beyond K_GPM.",
-    "hqp-task-first": "Kanoun et al.'s cascade with the task level above the constraint level ([23]†); "
-                      "every level carries the regularization ρ²‖q̈‖² (ρ² = 0.01). The constraints "
-                      "are met only where the task leaves room for them.",
-    "hqp-constraints-first": "Kanoun et al.'s cascade with the constraint level first ([23]‡): the "
-                             "one-step discretization of (34) is kept whenever it is feasible, and the "
-                             "task gets what is left.",
-    "sns": "Saturation in the null space (Flacco et al.) at the acceleration level: position, velocity "
-           "and acceleration limits shaped into one box on q̈ each step, the basic iterative "
-           "saturation and a task scale factor; joint boxes only.",
-    "gwln": "General weighted least norm (Xiang et al.), first order: position-type rows as virtual "
-            "joints with the Chan–Dubey weights; velocity limits are refused by default (a first-order "
-            "method commands q̇ directly; `velocity_limits='scale'` is its documented option).",
-    "pink": "Pink's solve_ik (a first-order QP over the displacement in one step) with our position "
-            "limits as its ConfigurationLimit and our velocity limits as a velocity box; its back-end "
-            "runs with our wrapper's default back-end, ProxQP, at its default tolerances.",
-    "pink-quadprog": "The same Pink set-up with quadprog, an active-set back-end that meets the "
-                     "limits exactly: Pink's QP variable is the displacement over one step, so "
-                     "ProxQP's default tolerance becomes about 1e-2 rad/s on the joint velocities.",
-}
 
 
 def _rho_sensitivity(results: list[StudyResult], sens: dict) -> pd.DataFrame:

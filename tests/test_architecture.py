@@ -1,0 +1,107 @@
+"""The shape of the code: layers point down, files stay small, ``__all__`` tells the truth."""
+
+import ast
+import importlib
+import inspect
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: source directory → import name (see [tool.setuptools] package-dir)
+PACKAGES = {"redres": "redres", "baselines": "redres_baselines", "studies": "redres_studies"}
+MAX_LINES = 480
+
+
+def _sources(directory: str) -> list[Path]:
+    return sorted((ROOT / directory).rglob("*.py"))
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT)
+    parts = [PACKAGES[rel.parts[0]], *rel.with_suffix("").parts[1:]]
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module an import statement of ``path`` names, at any depth (function-level too)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = _module_name(path).rsplit(".", 1)[0] if path.name != "__init__.py" else _module_name(path)
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: resolve against the package
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                out.add(".".join([*base, node.module] if node.module else base))
+            else:
+                out.add(node.module or "")
+    return out
+
+
+def test_the_import_walk_sees_relative_and_nested_imports(tmp_path):
+    names = _imports(ROOT / "redres" / "cli.py")
+    assert "redres.errors" in names and "redres.resolver" in names and "argparse" in names
+
+
+@pytest.mark.parametrize("path", _sources("redres"), ids=lambda p: p.name)
+def test_the_core_never_imports_the_application_layers(path):
+    upward = {name for name in _imports(path)
+              if name.split(".")[0] in {"redres_studies", "redres_baselines", "studies", "baselines"}}
+    assert not upward, f"{path.relative_to(ROOT)} imports {sorted(upward)}"
+
+
+def test_the_core_loads_without_the_application_layers():
+    """Importing every core module loads nothing of redres_studies/redres_baselines."""
+    import subprocess
+    import sys
+
+    modules = [_module_name(p) for p in _sources("redres") if p.name != "__main__.py"]
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in modules)
+            + "bad = sorted(m for m in sys.modules if m.startswith(('redres_studies', 'redres_baselines')))\n"
+            + "print(bad)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("path", [p for d in PACKAGES for p in _sources(d)],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_source_file_is_too_long(path):
+    lines = len(path.read_text(encoding="utf-8").splitlines())
+    assert lines <= MAX_LINES, f"{path.relative_to(ROOT)} has {lines} lines (at most {MAX_LINES})"
+
+
+def _with_all() -> list[str]:
+    return [_module_name(p) for d in PACKAGES for p in _sources(d)
+            if p.name != "__main__.py" and "__all__" in p.read_text(encoding="utf-8")]
+
+
+@pytest.mark.parametrize("name", _with_all())
+def test_all_names_what_the_module_defines(name):
+    module = importlib.import_module(name)
+    missing = [n for n in module.__all__ if not hasattr(module, n)]
+    assert not missing, f"{name}.__all__ names what it does not have: {missing}"
+    assert len(set(module.__all__)) == len(module.__all__), f"{name}.__all__ repeats a name"
+    if name.count(".") == 0 or module.__file__.endswith("__init__.py"):
+        return  # a package's __all__ re-exports; its own definitions are the submodules'
+    defined = [n for n, obj in vars(module).items()
+               if not n.startswith("_") and (inspect.isclass(obj) or inspect.isfunction(obj))
+               and getattr(obj, "__module__", None) == name]
+    unlisted = sorted(set(defined) - set(module.__all__))
+    assert not unlisted, f"{name} defines public {unlisted} without listing them in __all__"
+
+
+def test_every_command_plugin_loads_and_adds_one_subcommand():
+    import argparse
+
+    eps = {ep.name: ep for ep in metadata.entry_points(group="redres.commands")}
+    assert {"reproduce", "bench"} <= set(eps)
+    for name, ep in eps.items():
+        sub = argparse.ArgumentParser().add_subparsers()
+        ep.load()(sub)
+        assert list(sub.choices) == [name], f"entry point {name!r} added {list(sub.choices)}"
+        assert callable(sub.choices[name].get_default("func"))
