@@ -48,9 +48,10 @@ def parse_added(text: str) -> MethodSpec:
         refuses them (the message names the ``--add`` value).
     """
     head, sep, tail = text.partition("=")
-    method, spec = (head, tail) if sep and ":" not in head else ("", text)
+    named = bool(sep) and ":" not in head
+    method, spec = (head, tail) if named else ("", text)
     resolver, _, raw = spec.partition(":")
-    method = method or resolver
+    method = method if named else resolver
     if not resolver or not method:
         raise InputError(f"--add {text!r}: expected [ID=]RESOLVER[:JSON]")
     try:

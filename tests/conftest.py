@@ -16,3 +16,17 @@ def table3_logs():
 
     result = run_study(paper.STUDIES["table3"], ["ln", "vjwln"])
     return result
+
+
+@pytest.fixture(scope="session")
+def reproduced(tmp_path_factory):
+    """``redres reproduce --study all`` once per test session: its output directory.
+
+    The command runs as a user runs it (default --jobs); tests that need the
+    full set of tables, figures or the report read them from here.
+    """
+    from redres.cli import main
+
+    out = tmp_path_factory.mktemp("reproduce-all")
+    assert main(["reproduce", "--study", "all", "--out", str(out)]) == 0
+    return out

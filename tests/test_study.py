@@ -112,3 +112,36 @@ def test_parallel_jobs_write_the_same_csv_files(tmp_path):
         assert main(args) == 0
     for name in ("table3.csv", "table4.csv", "table5.csv", "runs/table5/ln.csv"):
         assert (tmp_path / "1" / name).read_bytes() == (tmp_path / "2" / name).read_bytes()
+
+
+def test_reference_values_become_columns_after_the_verdict():
+    study = _short_study([
+        MethodSpec("ln", "ln", reference={"book_iae": 0.5, "book_ok": False}),
+        MethodSpec("vjwln", "vjwln", reference={"book_ok": True}),
+        MethodSpec("plain", "ln"),
+    ])
+    table = run_study(study).table
+    assert list(table.columns[:10]) == ["study", "method", "resolver", "label", "status", "iae", "satisfied",
+                                        "max_violation", "book_iae", "book_ok"]
+    assert table["book_iae"].iloc[0] == 0.5 and np.isnan(table["book_iae"].iloc[1])
+    assert list(table["book_ok"].iloc[:2]) == [False, True] and pd.isna(table["book_ok"].iloc[2])
+    assert "paper_iae" not in table.columns  # the core knows no paper
+
+
+def test_the_paper_studies_carry_the_paper_values_as_reference():
+    spec = paper.STUDIES["table4"].method("hqp-constraints-first")
+    assert spec.reference == {"paper_iae": 7.46, "paper_satisfied": True}
+    assert paper.STUDIES["table3"].method("sns").reference == {"paper_iae": None, "paper_satisfied": None}
+
+
+def test_the_generic_layout_and_the_papers(tmp_path):
+    from redres.report import method_layout
+
+    result = run_study(_short_study([MethodSpec("ln", "ln", label="LN")]))
+    assert list(method_layout(result.table).index) == ["IAE [m]", "Constraints", "Max. violation"]
+    paths = write_study(result, tmp_path)  # the default layout: no paper rows
+    assert "paper" not in paths["md"].read_text()
+    shown = paper.paper_layout(run_study(_short_study([paper.STUDIES["table3"].method("ln")])).table)
+    assert list(shown.index) == ["IAE [m], ours", "IAE [m], paper", "Constraints, ours", "Constraints, paper",
+                                 "Max. violation, ours"]
+    assert shown.loc["IAE [m], paper", "LN"] == "0.0017"
