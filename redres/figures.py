@@ -60,8 +60,10 @@ def _pyplot():
 
 
 def _every(samples: int, points: int = 2500) -> slice:
-    """A stride that keeps about ``points`` samples of a long run (1 ms steps are
-    far finer than a figure shows; switching bands stay visible)."""
+    """A stride that keeps about ``points`` samples of a long run.
+
+    1 ms steps are far finer than a figure shows; switching bands stay visible.
+    """
     return slice(None, None, max(1, samples // points))
 
 
@@ -75,11 +77,22 @@ def _save(fig: Any, path: Path) -> Path:
 
 
 def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: dict | None = None) -> Path:
-    """Panels like Fig. 3 / 5 / 8: joints against limits, error, σ_min, virtual
-    velocities, weights, each constraint function against its threshold.
+    """Draw panels like the paper's Figs. 3, 5 and 8 from one run's log.
 
-    ``limits``: optional {"q": (lo, hi), "dq": (lo, hi)} arrays (n,) drawn dashed
-    (e.g. from :func:`joint_limits`); a joint beyond the arrays has no bound drawn.
+    Joints against limits, error, σ_min, virtual velocities, weights, and each
+    constraint function against its threshold.
+
+    Parameters
+    ----------
+    log : the run.
+    path : the PNG file to write (atomically).
+    title : the figure's title.
+    limits : optional {"q": (lo, hi), "dq": (lo, hi)} arrays (n,) drawn dashed
+        (e.g. from :func:`joint_limits`); a joint beyond the arrays has no bound drawn.
+
+    Returns
+    -------
+    ``path``.
     """
     plt = _pyplot()
     limits = limits or {}
@@ -90,7 +103,7 @@ def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: di
     fig, axes = plt.subplots(3, 3, figsize=(14, 10))
     axes = axes.ravel()
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for ax, (label, data, lim) in zip(axes[:2], panels):
+    for ax, (label, data, lim) in zip(axes[:2], panels, strict=True):
         for j in range(data.shape[1]):
             color = colors[j % len(colors)]
             ax.plot(t, data[:, j], color=color, lw=1, label=f"{j + 1}")
@@ -155,8 +168,21 @@ def plot_error_comparison(logs: dict[str, SimulationLog], path: Path, title: str
 
 def plot_cartesian_path(log: SimulationLog, path: Path, title: str, *, points: np.ndarray | None = None,
                         sphere: tuple[np.ndarray, float] | None = None) -> Path:
-    """Task path against its reference (x–y view), and optionally a point's path
-    (e.g. tool A) against a sphere (three projections)."""
+    """Draw the task path against its reference (x–y view), and a point's path.
+
+    Parameters
+    ----------
+    log : the run.
+    path : the PNG file to write (atomically).
+    title : the figure's title.
+    points : optional (k, 3) positions [m] of a frame (e.g. tool A), drawn in
+        three projections.
+    sphere : optional (centre (3,), radius) [m] drawn around ``points``.
+
+    Returns
+    -------
+    ``path``.
+    """
     plt = _pyplot()
     ncols = 1 + (3 if points is not None else 0)
     fig, axes = plt.subplots(1, ncols, figsize=(4.2 * ncols, 4.2))
@@ -167,7 +193,7 @@ def plot_cartesian_path(log: SimulationLog, path: Path, title: str, *, points: n
     axes[0].axis("equal")
     axes[0].legend(fontsize=8)
     if points is not None:
-        for ax, (i, j, name) in zip(axes[1:], ((0, 1, "x–y"), (0, 2, "x–z"), (1, 2, "y–z"))):
+        for ax, (i, j, name) in zip(axes[1:], ((0, 1, "x–y"), (0, 2, "x–z"), (1, 2, "y–z")), strict=True):
             ax.plot(points[:, i], points[:, j], lw=1)
             if sphere is not None:
                 centre, radius = sphere

@@ -133,6 +133,10 @@ def check_class_attributes(cls: type[RedundancyResolver], params: dict | None = 
         _fail(cls, name, f"`constraint_tolerance` must be a finite number ≥ 0, got {tol!r}")
 
 
+def _same(a: Any, b: Any) -> bool:
+    return bool(np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object)))
+
+
 def check_parameters(cls: type[RedundancyResolver], params: dict | None = None) -> None:
     """Keyword-only constructor parameters, each stored under its own name."""
     name = "check_parameters"
@@ -149,8 +153,7 @@ def check_parameters(cls: type[RedundancyResolver], params: dict | None = None) 
     for key, given in (params or {}).items():
         if key not in recorded:
             _fail(cls, name, f"get_params() does not record {key!r}")
-        ok = _guarded(cls, name, lambda: bool(np.array_equal(np.asarray(recorded[key], dtype=object),
-                                                             np.asarray(given, dtype=object))))
+        ok = _guarded(cls, name, functools.partial(_same, recorded[key], given))
         if not ok:
             _fail(cls, name, f"get_params()[{key!r}] is {recorded[key]!r}, but {given!r} was given")
 
@@ -174,7 +177,7 @@ def check_commands(cls: type[RedundancyResolver], params: dict | None = None) ->
                 _fail(cls, name, f"diagnostic {key!r} has shape {np.shape(diag)}; scalars or vectors only")
         return cmd
 
-    resolver.step = step  # type: ignore[method-assign]
+    resolver.step = step
     log = _guarded(cls, name, lambda: _run(resolver, _loose_box(), steps=200))
     if not np.all(np.isfinite(log.q)):
         _fail(cls, name, "the run produced non-finite joint positions")
@@ -222,7 +225,7 @@ def check_inputs_unchanged(cls: type[RedundancyResolver], params: dict | None = 
                 _fail(cls, name, f"step() wrote into {key} at t = {s.t:.3f} s; inputs are read-only")
         return cmd
 
-    resolver.step = step  # type: ignore[method-assign]
+    resolver.step = step
     constraints = [*_loose_box(), JointVelocityLimits(np.full(7, -2.0), np.full(7, 2.0))]
     if not all(_guarded(cls, name, lambda: [resolver.supports(c) for c in constraints])):
         constraints = _loose_box()
@@ -249,7 +252,7 @@ def check_supports_refusal(cls: type[RedundancyResolver], params: dict | None = 
     resolver = _guarded(cls, name, lambda: _make(cls, params))
     s = _setup()
     for constraint in _candidate_constraints():
-        supported = _guarded(cls, name, lambda: resolver.supports(constraint))
+        supported = _guarded(cls, name, functools.partial(resolver.supports, constraint))
         if supported:
             continue
         problem = Problem(s.robot, s.task, ConstraintSet([constraint]).bind(s.robot), DT)

@@ -150,7 +150,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         outputs = [_study_job(name, methods, extra) for name, methods in jobs]
         sens = None
     results = []
-    for (name, _), (table, timing, logs, meta) in zip(jobs, outputs):
+    for (name, _), (table, timing, logs, meta) in zip(jobs, outputs, strict=True):
         study = _with_extra(_studies()[name], extra)
         result = StudyResult(study, table, timing, logs, {**meta, "jobs": args.jobs})
         paths = write_study(result, out, layout=paper_layout)

@@ -30,10 +30,12 @@ Table 2 and its reported verdicts):
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pandas as pd
 
-from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.kinematics import paper_arm, paper_dual_arm
 from redres.report import column_label, format_number, verdict_mark
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study
@@ -69,7 +71,7 @@ def case_one(with_velocity_limits: bool = False) -> ScenarioInstance:
     robot = paper_arm("left")
     task = FramePositionTask(robot, "tool")
     trajectory = QuinticCircle.through(task.value(Q0_CASE_I), CIRCLE_RADIUS_I, duration=DURATION)
-    constraints = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
+    constraints: list[Constraint] = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
     if with_velocity_limits:
         constraints.append(JointVelocityLimits(DQ_MIN, DQ_MAX))
     return ScenarioInstance(robot, task, trajectory, constraints, Q0_CASE_I.copy(), dt=DT)
@@ -83,7 +85,7 @@ def case_two() -> ScenarioInstance:
     q0 = np.concatenate((Q0_CASE_II_A, Q0_CASE_II_B))
     trajectory = QuinticCircle.through(task.value(q0), CIRCLE_RADIUS_II, duration=DURATION)
     centre = robot.forward_position(q0, "A_tool")
-    constraints = [SphereConstraint("A_tool", centre, SPHERE_RADIUS, gain=1.0, name="sphere[A_tool]")]
+    constraints: list[Constraint] = [SphereConstraint("A_tool", centre, SPHERE_RADIUS, gain=1.0, name="sphere[A_tool]")]
     return ScenarioInstance(robot, task, trajectory, constraints, q0, dt=DT)
 
 
@@ -120,7 +122,7 @@ PAPER = {
 }
 
 # (row id, registry name, parameters, the paper's column label)
-_METHODS = (
+_METHODS: tuple[tuple[str, str, dict[str, Any], str], ...] = (
     ("ln", "ln", {}, "LN"),
     ("vjwln", "vjwln", {}, "Proposed"),
     ("gpm", "gpm", {}, "GPM"),

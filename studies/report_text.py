@@ -13,7 +13,7 @@ import inspect
 
 import numpy as np
 
-from redres.constraints import SphereConstraint
+from redres.constraints import JointPositionLimits, SphereConstraint
 from redres.metrics import SATISFIED_TOL
 from redres.resolver import get_resolver_class, make_resolver
 from redres.study import StudyResult
@@ -37,8 +37,8 @@ DIFFERENCE_NOTES: dict[tuple[str, str], str] = {
 def choices() -> list[tuple[str, str]]:
     """Where the paper is silent: the choices, stated once, with the values the code uses."""
     vj = make_resolver("vjwln").get_params()
-    case_one = paper.case_one()
-    gain = case_one.constraints[0].gain
+    box = paper.case_one().constraints[0]
+    gain = box.gain if isinstance(box, JointPositionLimits) else float("nan")
     tol = SphereConstraint("tool", np.zeros(3), 1.0).center_tolerance  # as a fraction of the radius
     return [
         ("Plant and discretization",

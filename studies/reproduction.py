@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -47,7 +48,7 @@ def _cell_table(results: list[StudyResult]) -> pd.DataFrame:
 
 #: The report's extra runs, all on Table 3's scenario:
 #: key → (resolver, parameters, integrator, dt [s]).
-SENSITIVITY_RUNS = {
+SENSITIVITY_RUNS: dict[str, tuple[str, dict[str, Any], str, float]] = {
     "ln-euler": ("ln", {}, "euler", 1e-3),
     "ln-euler-half": ("ln", {}, "euler", 5e-4),
     "vjwln-euler": ("vjwln", {}, "euler", 1e-3),

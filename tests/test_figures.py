@@ -34,7 +34,8 @@ def test_joint_limits_cover_every_joint_of_a_9_dof_robot():
 
 def test_the_reproduction_figures_draw_a_9_dof_panda_study(tmp_path):
     study = Study("panda", "Panda, 5 cm circle", Scenario("panda-circle", "Panda circle", _panda),
-                  (MethodSpec("ln", "ln", label="LN"), MethodSpec("vjwln", "vjwln", {"damping": 0.05, "damping_threshold": 1e-3}, label="Proposed")))
+                  (MethodSpec("ln", "ln", label="LN"),
+                   MethodSpec("vjwln", "vjwln", {"damping": 0.05, "damping_threshold": 1e-3}, label="Proposed")))
     result = run_study(study)
     assert set(result.table["status"]) == {"completed"}
     paths = write_figures(result, tmp_path)
