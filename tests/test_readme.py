@@ -18,3 +18,15 @@ def test_readme_python_block_runs(index, tmp_path, monkeypatch, capsys):
 
 def test_readme_has_the_examples():
     assert len(BLOCKS) >= 2
+
+
+def test_the_architecture_section_names_every_core_module_and_every_kind_of_change():
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## Architecture"):text.index("## Development")]
+    core = README.parent / "redres"
+    modules = {p.stem for p in core.glob("*.py") if not p.stem.startswith("_")}
+    modules |= {p.name for p in core.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    missing = sorted(m for m in modules if not re.search(rf"\b{m}\b", section))
+    assert not missing, f"the README's architecture section does not name {missing}"
+    for change in ("A new constraint", "A new method", "A new study", "A new campaign family"):
+        assert change in section
