@@ -25,7 +25,7 @@ class's ``constraint_tolerance``.
 
 The set-up is the check's own, not any study's: the 7-joint arm of
 :func:`redres.kinematics.paper_arm` from a start of its own, a 4 cm circle in
-1 s at 1 ms steps, and boxes placed from the method's own free motion. A
+2 s at 1 ms steps, and boxes placed from the method's own free motion. A
 failing check raises :class:`ResolverConformanceError` naming the check, with
 the resolver's own exception (if any) chained as its cause.
 """
@@ -63,7 +63,7 @@ __all__ = [
 #: The check's own start [rad]: away from singularities and from every joint limit.
 Q0 = np.array([0.25, -0.55, 0.35, 1.25, -0.40, 0.85, 0.20])
 RADIUS = 0.04  # [m] of the slow circle
-DURATION = 1.0  # [s] of the circle
+DURATION = 2.0  # [s] of the circle
 DT = 1e-3  # [s]
 MAX_DRIFT = 0.02  # [m] tracking error allowed on the slow circle
 #: The box is placed at this fraction of the joint's free excursion.

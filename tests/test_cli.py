@@ -134,8 +134,10 @@ def test_bad_arguments_are_refused_up_front(args, match, tmp_path, capsys):
 
 def _interrupt(args, tmp_path, wait_for):
     """Start ``python -m redres ARGS``, SIGINT it once ``wait_for`` shows on stderr."""
+    # a shell's background job inherits SIGINT ignored; give the child the default, as a terminal would
     proc = subprocess.Popen([sys.executable, "-m", "redres", *args, "--out", str(tmp_path)],
-                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = []
     for line in proc.stderr:
         seen.append(line)
