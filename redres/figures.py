@@ -7,12 +7,47 @@ PNG files (matplotlib, Agg backend); they return the path written.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .atomic import atomic_path
+from .constraints import Constraint, ConstraintSet, JointPositionLimits, JointVelocityLimits
+from .kinematics import Robot
 from .simulate import SimulationLog
 
-__all__ = ["plot_method_detail", "plot_error_comparison", "plot_cartesian_path"]
+__all__ = ["joint_limits", "plot_method_detail", "plot_error_comparison", "plot_cartesian_path"]
+
+
+def joint_limits(constraints: list[Constraint], robot: Robot) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The joint boxes among ``constraints`` as arrays over all of ``robot``'s joints.
+
+    Parameters
+    ----------
+    constraints : a scenario's constraints (bound to ``robot`` here; build
+        fresh ones, e.g. from the scenario, not those of a running simulation).
+    robot : the robot they apply to, with ``n`` joints.
+
+    Returns
+    -------
+    {"q": (lower, upper)} [rad] when there are position boxes and
+    {"dq": (lower, upper)} [rad/s] when there are velocity boxes, each of
+    shape (n,), ±inf for the joints a box does not cover: the ``limits`` of
+    :func:`plot_method_detail`.
+    """
+    cs = ConstraintSet(constraints).bind(robot)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for key, kind in (("q", JointPositionLimits), ("dq", JointVelocityLimits)):
+        boxes = [b for b in cs.blocks if isinstance(b, kind)]
+        if not boxes:
+            continue
+        lower, upper = np.full(robot.n, -np.inf), np.full(robot.n, np.inf)
+        for box in boxes:  # several boxes on one joint: the tightest bound shows
+            lo, hi = box.bounds
+            lower[box.index] = np.maximum(lower[box.index], lo)
+            upper[box.index] = np.minimum(upper[box.index], hi)
+        out[key] = (lower, upper)
+    return out
 
 
 def _pyplot():
@@ -25,25 +60,39 @@ def _pyplot():
 
 
 def _every(samples: int, points: int = 2500) -> slice:
-    """A stride that keeps about ``points`` samples of a long run (1 ms steps are
-    far finer than a figure shows; switching bands stay visible)."""
+    """A stride that keeps about ``points`` samples of a long run.
+
+    1 ms steps are far finer than a figure shows; switching bands stay visible.
+    """
     return slice(None, None, max(1, samples // points))
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Any, path: Path) -> Path:
     plt = _pyplot()
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
     plt.close(fig)
     return path
 
 
 def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: dict | None = None) -> Path:
-    """Panels like Fig. 3 / 5 / 8: joints against limits, error, σ_min, virtual
-    velocities, weights, each constraint function against its threshold.
+    """Draw panels like the paper's Figs. 3, 5 and 8 from one run's log.
 
-    ``limits``: optional {"q": (lo, hi), "dq": (lo, hi)} arrays (n,) drawn dashed.
+    Joints against limits, error, σ_min, virtual velocities, weights, and each
+    constraint function against its threshold.
+
+    Parameters
+    ----------
+    log : the run.
+    path : the PNG file to write (atomically).
+    title : the figure's title.
+    limits : optional {"q": (lo, hi), "dq": (lo, hi)} arrays (n,) drawn dashed
+        (e.g. from :func:`joint_limits`); a joint beyond the arrays has no bound drawn.
+
+    Returns
+    -------
+    ``path``.
     """
     plt = _pyplot()
     limits = limits or {}
@@ -54,11 +103,11 @@ def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: di
     fig, axes = plt.subplots(3, 3, figsize=(14, 10))
     axes = axes.ravel()
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for ax, (label, data, lim) in zip(axes[:2], panels):
+    for ax, (label, data, lim) in zip(axes[:2], panels, strict=True):
         for j in range(data.shape[1]):
             color = colors[j % len(colors)]
             ax.plot(t, data[:, j], color=color, lw=1, label=f"{j + 1}")
-            if lim is not None:
+            if lim is not None and j < len(lim[0]):
                 for bound in (lim[0][j], lim[1][j]):
                     if np.isfinite(bound):
                         ax.axhline(bound, color=color, ls="--", lw=0.6)
@@ -119,8 +168,21 @@ def plot_error_comparison(logs: dict[str, SimulationLog], path: Path, title: str
 
 def plot_cartesian_path(log: SimulationLog, path: Path, title: str, *, points: np.ndarray | None = None,
                         sphere: tuple[np.ndarray, float] | None = None) -> Path:
-    """Task path against its reference (x–y view), and optionally a point's path
-    (e.g. tool A) against a sphere (three projections)."""
+    """Draw the task path against its reference (x–y view), and a point's path.
+
+    Parameters
+    ----------
+    log : the run.
+    path : the PNG file to write (atomically).
+    title : the figure's title.
+    points : optional (k, 3) positions [m] of a frame (e.g. tool A), drawn in
+        three projections.
+    sphere : optional (centre (3,), radius) [m] drawn around ``points``.
+
+    Returns
+    -------
+    ``path``.
+    """
     plt = _pyplot()
     ncols = 1 + (3 if points is not None else 0)
     fig, axes = plt.subplots(1, ncols, figsize=(4.2 * ncols, 4.2))
@@ -131,7 +193,7 @@ def plot_cartesian_path(log: SimulationLog, path: Path, title: str, *, points: n
     axes[0].axis("equal")
     axes[0].legend(fontsize=8)
     if points is not None:
-        for ax, (i, j, name) in zip(axes[1:], ((0, 1, "x–y"), (0, 2, "x–z"), (1, 2, "y–z"))):
+        for ax, (i, j, name) in zip(axes[1:], ((0, 1, "x–y"), (0, 2, "x–z"), (1, 2, "y–z")), strict=True):
             ax.plot(points[:, i], points[:, j], lw=1)
             if sphere is not None:
                 centre, radius = sphere

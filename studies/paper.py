@@ -4,18 +4,49 @@ Parameters are the paper's (Section 4): dt = 1 ms, 10 s, K_P = 15 I,
 K_D = 7 I, α = 0.1, λ = 1e-6, K_GPM = 10 I, ρ² = 0.01, the limits (48) and
 (49), the sphere of radius 0.05 m about tool A's initial position. Every
 method runs with its defaults, which are these values; nothing is tuned per
-table. The paper's values are kept here only to be printed beside ours.
+table. The paper's values are kept here only to be printed beside ours:
+each method spec carries them as its ``reference`` (the columns
+``paper_iae`` and ``paper_satisfied`` of the tables), and
+:func:`paper_layout` prints them beside ours.
+
+Set-up facts the paper leaves implicit (checked numerically against its
+Table 2 and its reported verdicts):
+
+- Table 1's arm is a Baxter arm (standard DH); each base sits on a Baxter
+  mount (see :data:`redres.kinematics.BAXTER_MOUNTS`). Case I uses the +y
+  arm; in Case II arm A is the +y arm and arm B the −y arm.
+- Every circle starts at the forward kinematics of Table 2's joint vector
+  (zero initial error; Table 2's rounded poses are off by up to 5 mm), at
+  the circle's point at angle π/2 from its centre, and runs
+  counter-clockwise seen from +z with quintic timing over 10 s (zero
+  velocity and acceleration at both ends). With this direction the plain
+  pseudoinverse exceeds exactly the limits of q4, q5 and q6, as the paper
+  reports for LN.
+- Case II's task is tool B's position relative to tool A expressed in tool
+  A's frame, ``R_Aᵀ (p_B − p_A)`` (Table 2's relative row ``[0, −0.5, 0]``
+  holds in that frame, not in the world frame); its circle lies in that
+  frame's x–y plane. Only positions are controlled (m = 3) in both cases.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
+import numpy as np
+import pandas as pd
+
+from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.kinematics import paper_arm, paper_dual_arm
+from redres.report import column_label, format_number, verdict_mark
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
+
+__all__ = [
+    "STUDIES", "PAPER", "SETUP_NOTES", "CASE_I", "CASE_I_VELOCITY", "CASE_II", "case_one", "case_two",
+    "paper_layout", "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
+    "DURATION", "DT", "CIRCLE_RADIUS_I", "CIRCLE_RADIUS_II", "SPHERE_RADIUS",
+]
 
 # Table 2 initial joint vectors [rad]
 Q0_CASE_I = np.array([-0.08, -1.00, -1.19, 1.94, 0.67, 1.03, -0.50])
@@ -36,11 +67,11 @@ SPHERE_RADIUS = 0.05  # [m]
 
 
 def case_one(with_velocity_limits: bool = False) -> ScenarioInstance:
-    """Case I: the +y arm draws a 0.3 m circle in a horizontal plane (NOTES.md)."""
+    """Case I: the +y arm draws a 0.3 m circle in a horizontal plane (see the module docstring)."""
     robot = paper_arm("left")
     task = FramePositionTask(robot, "tool")
     trajectory = QuinticCircle.through(task.value(Q0_CASE_I), CIRCLE_RADIUS_I, duration=DURATION)
-    constraints = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
+    constraints: list[Constraint] = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
     if with_velocity_limits:
         constraints.append(JointVelocityLimits(DQ_MIN, DQ_MAX))
     return ScenarioInstance(robot, task, trajectory, constraints, Q0_CASE_I.copy(), dt=DT)
@@ -54,7 +85,7 @@ def case_two() -> ScenarioInstance:
     q0 = np.concatenate((Q0_CASE_II_A, Q0_CASE_II_B))
     trajectory = QuinticCircle.through(task.value(q0), CIRCLE_RADIUS_II, duration=DURATION)
     centre = robot.forward_position(q0, "A_tool")
-    constraints = [SphereConstraint("A_tool", centre, SPHERE_RADIUS, gain=1.0, name="sphere[A_tool]")]
+    constraints: list[Constraint] = [SphereConstraint("A_tool", centre, SPHERE_RADIUS, gain=1.0, name="sphere[A_tool]")]
     return ScenarioInstance(robot, task, trajectory, constraints, q0, dt=DT)
 
 
@@ -91,7 +122,7 @@ PAPER = {
 }
 
 # (row id, registry name, parameters, the paper's column label)
-_METHODS = (
+_METHODS: tuple[tuple[str, str, dict[str, Any], str], ...] = (
     ("ln", "ln", {}, "LN"),
     ("vjwln", "vjwln", {}, "Proposed"),
     ("gpm", "gpm", {}, "GPM"),
@@ -101,10 +132,21 @@ _METHODS = (
     ("gwln", "gwln", {}, "GWLN"),
     ("dls", "dls", {}, "DLS"),
     ("pink", "pink", {}, "Pink"),
-    # Pink's QP variable is the displacement over one step: ProxQP's default
-    # tolerance becomes about 1e-2 rad/s on the velocities; quadprog is exact.
     ("pink-quadprog", "pink", {"solver": "quadprog"}, "Pink (quadprog)"),
 )
+
+
+#: Set-up notes of this study's method columns (why a column exists or is set
+#: up so); what a method does is told by its resolver class.
+SETUP_NOTES = {
+    "hqp-task-first": "The task level is above the constraint level ([23]†); every level carries the "
+                      "regularization ρ²‖q̈‖², so the constraints are met only where the task leaves room.",
+    "hqp-constraints-first": "The constraint level is first ([23]‡): the one-step discretization of (34) "
+                             "is kept whenever it is feasible, and the task gets what is left.",
+    "pink-quadprog": "Pink's QP variable is the displacement over one step, so ProxQP's default "
+                     "tolerance becomes about 1e-2 rad/s on the joint velocities; quadprog, an "
+                     "active-set back-end, meets the limits exactly.",
+}
 
 
 def _methods(table: str, skip: tuple[str, ...] = ()) -> tuple[MethodSpec, ...]:
@@ -113,7 +155,8 @@ def _methods(table: str, skip: tuple[str, ...] = ()) -> tuple[MethodSpec, ...]:
         if method in skip:
             continue
         iae, ok = PAPER[table].get(method, (None, None))
-        specs.append(MethodSpec(method, resolver, params, label, iae, ok))
+        specs.append(MethodSpec(method, resolver, params, label,
+                                reference={"paper_iae": iae, "paper_satisfied": ok}))
     return tuple(specs)
 
 
@@ -126,3 +169,40 @@ STUDIES = {
     "table5": Study("table5", "Table 5. Case II: methods comparison", CASE_II,
                     _methods("table5", skip=("gpm",))),
 }
+
+
+def _paper_number(value: object) -> str:
+    """The paper's value as the paper prints it."""
+    if not isinstance(value, (int, float)) or not np.isfinite(value):
+        return "—"
+    return f"{value:g}"
+
+
+def paper_layout(table: pd.DataFrame) -> pd.DataFrame:
+    """Methods as columns; the IAE and constraint rows, ours beside the paper's.
+
+    Parameters
+    ----------
+    table : a study's results table with the reference columns ``paper_iae``
+        and ``paper_satisfied`` (missing or empty: the paper's rows are left out).
+
+    Returns
+    -------
+    A DataFrame of display strings, for :func:`redres.report.write_study`.
+    """
+    paper_cols = [c for c in ("paper_iae", "paper_satisfied") if c in table.columns]
+    with_paper = any(table[c].notna().any() for c in paper_cols)
+    body = {}
+    for rec in table.to_dict("records"):
+        ok = rec["status"] == "completed"
+        cells = {
+            "IAE [m], ours": format_number(rec["iae"]) if ok else rec["status"],
+            "IAE [m], paper": _paper_number(rec.get("paper_iae")),
+            "Constraints, ours": verdict_mark(rec["satisfied"]) if ok else rec["status"],
+            "Constraints, paper": verdict_mark(rec.get("paper_satisfied")),
+            "Max. violation, ours": format_number(rec["max_violation"]) if ok else "—",
+        }
+        if not with_paper:
+            cells = {k: v for k, v in cells.items() if not k.endswith("paper")}
+        body[column_label(rec)] = cells
+    return pd.DataFrame(body)
