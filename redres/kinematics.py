@@ -162,11 +162,12 @@ def _example_robot_data_dir() -> Path:
 EXAMPLE_ROBOTS = {
     "panda": "panda_description/urdf/panda.urdf",
     "baxter": "baxter_description/urdf/baxter.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
 }
 
 
 def example_robot(name: str) -> "Robot":
-    """A robot shipped by the ``example-robot-data`` package ("panda", "baxter")."""
+    """A robot shipped by the ``example-robot-data`` package ("panda", "baxter", "xarm7")."""
     if name not in EXAMPLE_ROBOTS:
         raise UnknownRobotError(name, EXAMPLE_ROBOTS)
     return load_urdf(_example_robot_data_dir() / EXAMPLE_ROBOTS[name])

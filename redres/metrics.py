@@ -1,4 +1,15 @@
-"""Metrics of one run, computed from its :class:`~redres.simulate.SimulationLog` only."""
+"""Metrics of one run, computed from its :class:`~redres.simulate.SimulationLog` only.
+
+A margin is ``c − threshold`` per constraint row (in the row's units: rad,
+rad/s, m); a row is violated at a sample when its margin is below
+−:data:`SATISFIED_TOL` *or NaN* (a margin that cannot be evaluated is never
+counted as kept). Only the samples the simulator recorded count: a run that
+failed at sample k has k + 1 of them.
+
+:func:`run_metrics` gives the columns of the study tables (``redres
+reproduce``); :func:`campaign_metrics` the extra columns of a campaign's
+``runs.parquet`` (kept apart so that the study CSVs keep their columns).
+"""
 
 from __future__ import annotations
 
@@ -6,13 +17,27 @@ import numpy as np
 
 from .simulate import SimulationLog
 
-__all__ = ["iae", "max_violation_by_family", "run_metrics", "timing_metrics"]
+__all__ = [
+    "SATISFIED_TOL",
+    "TASK_SCALE_KEYS",
+    "iae",
+    "max_violation_by_family",
+    "violated_rows",
+    "run_metrics",
+    "campaign_metrics",
+    "timing_metrics",
+]
 
 #: A margin below −SATISFIED_TOL (in the constraint's units: rad, rad/s, m)
 #: counts as a violation. 1e-9 is far below anything physical and above the
 #: feasibility tolerance of the QP back-ends, which stop *at* a bound up to
 #: their own round-off. The raw ``max_violation`` is reported beside it.
 SATISFIED_TOL = 1e-9
+
+#: Diagnostics read as "the fraction of the task kept" (1 = full task), in
+#: order of preference: ``task_scale`` (the name for new methods), ``scale``
+#: (SNS's task scale s), ``velocity_scale`` (GWLN's κ with its velocity box).
+TASK_SCALE_KEYS = ("task_scale", "scale", "velocity_scale")
 
 
 def iae(log: SimulationLog) -> float:
@@ -26,30 +51,60 @@ def iae(log: SimulationLog) -> float:
     return float(np.trapezoid(e, log.t))
 
 
+def _recorded_margins(log: SimulationLog) -> np.ndarray:
+    """Margins (k, r) of the samples the simulator recorded (q is written at each)."""
+    if log.margins.size == 0:
+        return log.margins
+    if log.q.size == 0:
+        return log.margins
+    recorded = ~np.isnan(log.q).all(axis=1)
+    return log.margins[recorded]
+
+
+def _worst_margins(log: SimulationLog) -> np.ndarray:
+    """Smallest margin per row (r,); −inf for a row with a NaN margin at any sample."""
+    margins = _recorded_margins(log)
+    if margins.shape[0] == 0:
+        return np.zeros(margins.shape[1])
+    worst = margins.min(axis=0)  # NaN propagates: a NaN sample makes the row NaN
+    return np.where(np.isnan(worst), -np.inf, worst)
+
+
 def max_violation_by_family(log: SimulationLog) -> dict[str, float]:
-    """Largest violation (≥ 0, in the constraint's units) per constraint family."""
+    """Largest violation (≥ 0, in the constraint's units) per constraint family.
+
+    A NaN margin counts as a violation of unknown size: ``inf``.
+    """
     out: dict[str, float] = {}
     if log.margins.size == 0:
         return out
-    worst = np.nanmin(log.margins, axis=0)
-    for family, value in zip(log.constraint_families, worst):
+    for family, value in zip(log.constraint_families, _worst_margins(log)):
         out[family] = max(out.get(family, 0.0), float(max(0.0, -value)))
     return out
 
 
 def violated_rows(log: SimulationLog) -> list[str]:
-    """Names of the constraint rows that had at least one sample beyond a limit."""
+    """Names of the constraint rows with at least one sample beyond a limit (or NaN)."""
     if log.margins.size == 0:
         return []
-    worst = np.nanmin(log.margins, axis=0)
+    worst = _worst_margins(log)
     return [name for name, value in zip(log.constraint_names, worst) if value < -SATISFIED_TOL]
 
 
+def _diagnostic_min(log: SimulationLog, key: str) -> float:
+    values = log.diagnostics.get(key)
+    if values is None or not np.isfinite(values).any():
+        return np.nan
+    return float(np.nanmin(values))
+
+
 def run_metrics(log: SimulationLog) -> dict:
-    """The deterministic metrics of a run (no timings): IAE, violations, σ_min, steps."""
+    """The deterministic metrics of a run (no timings): IAE, violations, σ_min, steps.
+
+    ``satisfied`` is True only for a completed run with no violated row.
+    """
     by_family = max_violation_by_family(log)
     violated = violated_rows(log)
-    sigma = log.diagnostics.get("sigma_min")
     return {
         "status": log.status,
         "iae": iae(log),
@@ -57,11 +112,40 @@ def run_metrics(log: SimulationLog) -> dict:
         "max_violation": max(by_family.values(), default=0.0),
         **{f"max_violation_{family}": value for family, value in by_family.items()},
         "violated": " ".join(violated),
-        "sigma_min": float(np.nanmin(sigma)) if sigma is not None and np.isfinite(sigma).any() else np.nan,
+        "sigma_min": _diagnostic_min(log, "sigma_min"),
         "max_error": float(np.nanmax(log.error_norm)) if log.t.size else np.nan,
         "n_steps": log.n_steps,
         "failed_step": log.failed_step,
         "error": log.error or "",
+    }
+
+
+def campaign_metrics(log: SimulationLog) -> dict:
+    """The campaign's extra per-run metrics (deterministic, no timings).
+
+    Returns
+    -------
+    dict with
+        ``time_violated`` [s]: time during which at least one margin was below
+        −SATISFIED_TOL or NaN (samples × dt);
+        ``violated_rows``: number of constraint rows violated at least once;
+        ``min_sigma``: the smallest ``sigma_min`` diagnostic (NaN if none);
+        ``min_task_scale``: the smallest task scale the method logged (the
+        first of :data:`TASK_SCALE_KEYS` it logs; NaN if it scales no task).
+    """
+    margins = _recorded_margins(log)
+    if margins.size:
+        bad = (np.isnan(margins) | (margins < -SATISFIED_TOL)).any(axis=1)
+        dt = float(log.settings.get("dt", log.t[1] - log.t[0] if log.t.size > 1 else 0.0))
+        time_violated = float(bad.sum()) * dt
+    else:
+        time_violated = 0.0
+    scale_key = next((key for key in TASK_SCALE_KEYS if key in log.diagnostics), None)
+    return {
+        "time_violated": time_violated,
+        "violated_rows": len(violated_rows(log)),
+        "min_sigma": _diagnostic_min(log, "sigma_min"),
+        "min_task_scale": np.nan if scale_key is None else _diagnostic_min(log, scale_key),
     }
 
 

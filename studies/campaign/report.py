@@ -1,0 +1,265 @@
+"""A campaign's report: summary tables, paired comparisons, unsolved scenarios, figures, CAMPAIGN.md.
+
+Everything is generated from ``runs.parquet`` and ``campaign.json`` (never
+edited by hand). Files under ``DIR``: ``summary.csv`` / ``.md`` / ``.tex``,
+``paired.csv``, ``unsolved.csv``, ``figures/success_rate.png``,
+``figures/iae.png``, ``figures/max_violation.png`` and ``CAMPAIGN.md``.
+"""
+
+from __future__ import annotations
+
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from redres.atomic import atomic_path, write_text
+from redres.metrics import SATISFIED_TOL
+from redres.study import versions
+
+from .stats import outcome, paired_comparison, summarize, unsolved_scenarios
+
+__all__ = ["write_report", "seed_ranges"]
+
+CSV_FORMAT = "%.6g"
+
+
+def seed_ranges(seeds) -> str:
+    """Seeds as compact ranges: [0, 1, 2, 5, 7, 8] → "0–2, 5, 7–8"."""
+    values = sorted({int(s) for s in seeds})
+    parts, start = [], None
+    for i, s in enumerate(values):
+        if start is None:
+            start = s
+        if i + 1 == len(values) or values[i + 1] != s + 1:
+            parts.append(f"{start}" if start == s else f"{start}–{s}")
+            start = None
+    return ", ".join(parts)
+
+
+def _fmt(value, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return "—"
+    return f"{value:.{digits}g}"
+
+
+def _rate(rate, low, high) -> str:
+    if np.isnan(rate):
+        return "—"
+    return f"{rate:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def display_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The summary as text cells, one row per method (for Markdown and LaTeX)."""
+    rows = []
+    for rec in summary.to_dict("records"):
+        rows.append({
+            "family": rec["family"], "robot": rec["robot"], "method": rec["method"],
+            "n": rec["n"],
+            "success [95 % CI]": "unsupported" if rec["n_unsupported"] == rec["n"] else
+            _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"]),
+            "violation": _fmt(rec["violation_rate"]),
+            "failure": _fmt(rec["failure_rate"]),
+            "success, solvable [95 % CI]": _rate(rec["solvable_success_rate"], rec["solvable_ci_low"],
+                                                 rec["solvable_ci_high"]),
+            "IAE median [m·s]": _fmt(rec["iae_median"]),
+            "IAE p90 [m·s]": _fmt(rec["iae_p90"]),
+            "max viol. p95": _fmt(rec["max_violation_p95"]),
+            "µs/step": _fmt(rec["us_per_step_median"], 3),
+        })
+    return pd.DataFrame(rows)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _groups(frame: pd.DataFrame) -> list[tuple[str, str]]:
+    return sorted({(f, r) for f, r in frame[["family", "robot"]].itertuples(index=False)})
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
+    _pyplot().close(fig)
+    return path
+
+
+def plot_success(summary: pd.DataFrame, order: list[str], path: Path) -> Path:
+    """Success rate with its 95 % Wilson interval, per method, one panel per (family, robot)."""
+    plt = _pyplot()
+    groups = _groups(summary)
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
+                             squeeze=False, sharey=True)
+    for ax, (family, robot) in zip(axes[0], groups):
+        sub = summary[(summary["family"] == family) & (summary["robot"] == robot)].set_index("method")
+        y = np.arange(len(order))
+        rate = np.array([sub["success_rate"].get(m, np.nan) for m in order], dtype=float)
+        low = np.array([sub["success_ci_low"].get(m, np.nan) for m in order], dtype=float)
+        high = np.array([sub["success_ci_high"].get(m, np.nan) for m in order], dtype=float)
+        ax.errorbar(rate, y, xerr=[rate - low, high - rate], fmt="o", capsize=3)
+        ax.set_yticks(y, order)
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_ylim(len(order) - 0.5, -0.5)  # first method on top (shared axis: set, not toggled)
+        ax.set_xlabel("success rate (95 % Wilson interval)")
+        ax.set_title(f"{family} / {robot}", fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: Path, *,
+                      successes_only: bool, label: str, symlog: float | None = None) -> Path:
+    """Box plots of ``column`` per method, one panel per (family, robot)."""
+    plt = _pyplot()
+    result = outcome(runs)
+    keep = result.eq("success") if successes_only else ~result.eq("unsupported")
+    frame = runs[keep]
+    groups = _groups(runs)
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
+                             squeeze=False, sharey=True)
+    for ax, (family, robot) in zip(axes[0], groups):
+        sub = frame[(frame["family"] == family) & (frame["robot"] == robot)]
+        data, hidden = [], 0
+        for m in order:
+            values = sub.loc[sub["method"] == m, column].to_numpy(dtype=float)
+            hidden += int((~np.isfinite(values)).sum())
+            data.append(values[np.isfinite(values)])
+        positions = [i for i, d in enumerate(data) if d.size]
+        if positions:
+            ax.boxplot([data[i] for i in positions], positions=positions, vert=False, widths=0.6)
+        ax.set_yticks(range(len(order)), order)
+        ax.set_ylim(len(order) - 0.5, -0.5)
+        if symlog is not None:
+            ax.set_xscale("symlog", linthresh=symlog)
+        elif any(d.size and (d > 0).all() for d in data):
+            ax.set_xscale("log")
+        ax.set_xlabel(label)
+        note = f" ({hidden} non-finite not shown)" if hidden else ""
+        ax.set_title(f"{family} / {robot}{note}", fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    return _save(fig, path)
+
+
+def _hardware() -> str:
+    from redres_studies.bench import hardware_line
+
+    return hardware_line()
+
+
+def _versions() -> dict[str, str]:
+    out = versions()
+    for dist in ("dask", "distributed", "pyarrow", "tqdm"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:  # pragma: no cover - dependencies
+            out[dist] = "not installed"
+    return out
+
+
+def _md(frame: pd.DataFrame) -> str:
+    return frame.to_markdown(index=False) if len(frame) else "(none)"
+
+
+def _pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """Cell (A, B): seeds where A succeeded and B did not."""
+    present = [m for m in order if m in set(paired["method_a"]) | set(paired["method_b"])]
+    cells = pd.DataFrame("", index=present, columns=present)
+    for rec in paired.to_dict("records"):
+        cells.loc[rec["method_a"], rec["method_b"]] = str(rec["a_only"])
+        cells.loc[rec["method_b"], rec["method_a"]] = str(rec["b_only"])
+    for m in present:
+        cells.loc[m, m] = "·"
+    return cells.rename_axis("A \\ B").reset_index()
+
+
+def _campaign_md(runs, summary, paired, unsolved, settings, order, figures) -> str:
+    result = outcome(runs)
+    counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
+    sessions = settings.get("sessions", [])
+    command = next((s["command"] for s in reversed(sessions) if s.get("command")), None)
+    lines = ["# Campaign report", "",
+             "Generated by `redres campaign` from `runs.parquet`; do not edit.", ""]
+    if command:
+        lines += ["Regenerate (resumes: only missing runs are computed):", "", f"    {command}", ""]
+    lines += [f"{len(runs)} runs: {runs.groupby(['family', 'robot', 'seed']).ngroups} scenarios × "
+              f"{runs['method'].nunique()} methods.", "",
+              "## Outcomes per method", "", counts.rename_axis("method").reset_index().to_markdown(index=False), "",
+              "## Summary", "",
+              "Success = completed with every constraint kept (margin ≥ −"
+              f"{SATISFIED_TOL:g}). Rates are over the runs a method accepted (not `unsupported`); "
+              "'solvable' restricts them to the scenarios at least one method succeeded on. "
+              "IAE over successful runs; max. violation p95 over accepted runs (inf: a margin "
+              "that could not be evaluated).", "", _md(display_table(summary)), ""]
+    lines += ["## Paired comparison (same seeds)", "",
+              "Cell (A, B): seeds on which A succeeded and B did not. Counts, McNemar p-values and "
+              "the IAE of both on the seeds both succeeded are in `paired.csv`.", ""]
+    for family, robot in _groups(runs):
+        sub = paired[(paired["family"] == family) & (paired["robot"] == robot)] if len(paired) else paired
+        if len(sub):
+            lines += [f"### {family} / {robot}", "", _md(_pair_matrix(sub, order)), ""]
+    lines += ["## Scenarios no method solved", "",
+              f"{len(unsolved)} scenario(s), listed in `unsolved.csv` (not held against any method "
+              "in the 'solvable' columns).", ""]
+    if len(unsolved):
+        shown = unsolved.head(30)
+        lines += [_md(shown), "" if len(unsolved) <= 30 else f"\n… and {len(unsolved) - 30} more.", ""]
+    lines += ["## Figures", ""] + [f"- [{name}]({path.relative_to(path.parents[1]).as_posix()})"
+                                   for name, path in figures.items()] + [""]
+    lines += ["## Scenario families", ""]
+    for name, fam in sorted(settings.get("families", {}).items()):
+        lines += [f"### `{name}`: {fam.get('description', '')}", "",
+                  f"Robots: {', '.join(fam.get('robots', []))}.", ""]
+        lines += [f"- {key}: {text}" for key, text in fam.get("ranges", {}).items()] + [""]
+    lines += ["## Seeds", ""]
+    for (family, robot), group in runs.groupby(["family", "robot"]):
+        lines.append(f"- {family} / {robot}: {group['seed'].nunique()} seeds ({seed_ranges(group['seed'])})")
+    duration = settings.get("duration")
+    lines += ["", "Each scenario is drawn from numpy's `default_rng(SeedSequence(seed))` alone.",
+              f"Simulated time: {'each scenario its own duration' if duration is None else f'{duration} s'}.",
+              "", "## Methods", "",
+              _md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
+                                if m in order])), "",
+              "## Machine and versions", "", _hardware(), "",
+              ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions:", ""]
+    lines += [f"- {s.get('scheduler')} ({s.get('workers')} workers): {s.get('computed')} runs computed, "
+              f"{s.get('skipped')} already there, {s.get('wall_s')} s" for s in sessions] + [""]
+    return "\n".join(lines)
+
+
+def write_report(out: str | Path, runs: pd.DataFrame, settings: dict) -> tuple[pd.DataFrame, dict]:
+    """Write every report file of a campaign into ``out``; return (summary, paths)."""
+    out = Path(out)
+    known = settings.get("method_order", [])
+    order = [m for m in known if m in set(runs["method"])] + sorted(set(runs["method"]) - set(known))
+    summary = summarize(runs, order)
+    paired = paired_comparison(runs, order)
+    unsolved = unsolved_scenarios(runs, order)
+    paths = {name: out / name for name in ("summary.csv", "summary.md", "summary.tex", "paired.csv",
+                                             "unsolved.csv", "CAMPAIGN.md")}
+    for name, frame in (("summary.csv", summary), ("paired.csv", paired), ("unsolved.csv", unsolved)):
+        with atomic_path(paths[name]) as tmp:
+            frame.to_csv(tmp, index=False, float_format=CSV_FORMAT)
+    table = display_table(summary)
+    write_text(paths["summary.md"], "# Campaign summary\n\n" + _md(table) + "\n")
+    tex = table.rename(columns=lambda c: c.replace("%", r"\%").replace("µ", r"$\mu$"))
+    write_text(paths["summary.tex"], tex.style.hide(axis="index").to_latex(
+        hrules=True, caption="Campaign summary", label="tab:campaign", position="t"))
+    figdir = out / "figures"
+    figures = {
+        "success rate": plot_success(summary, order, figdir / "success_rate.png"),
+        "IAE of successful runs": plot_distribution(runs, "iae", order, figdir / "iae.png",
+                                                    successes_only=True, label="IAE [m·s]"),
+        "max. violation": plot_distribution(runs, "max_violation", order, figdir / "max_violation.png",
+                                            successes_only=False, label="max. violation",
+                                            symlog=SATISFIED_TOL),
+    }
+    paths.update({f"figure: {k}": v for k, v in figures.items()})
+    write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures))
+    return summary, paths

@@ -1,0 +1,306 @@
+"""Running a campaign on Dask: plan the runs, compute the missing ones, stream them to disk.
+
+:func:`run_campaign` is the Python API of ``redres campaign``. Steps:
+
+1. validate every argument (families, robots, seeds, methods, duration,
+   workers or scheduler, the output directory) before Dask starts;
+2. plan the runs, every (family, robot, seed, method), and drop those the
+   directory already holds (whatever workers or scheduler computed them);
+3. submit the rest in batches of short runs (one task per batch, so that
+   the scheduling cost stays far below the compute) and write each batch's
+   rows the moment it arrives (``as_completed``; see :mod:`.store`);
+4. a batch whose worker died (``KilledWorker``) is resubmitted run by run; a
+   run that kills its worker again is recorded as ``error``;
+5. fold the parts into ``runs.parquet`` and write the report.
+
+The rows do not depend on the number of workers, the scheduler or the order
+in which results arrive (every column except :data:`~.store.TIMING_COLUMNS`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from redres.errors import InputError
+from redres.resolver import get_resolver_class
+
+from .client import check_address, dask_client, default_workers
+from .families import Family, get_family
+from .methods import resolve_methods
+from .store import CampaignStore
+from .worker import CampaignContext, error_row, run_batch
+
+__all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size"]
+
+#: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
+TARGET_STEPS_PER_TASK = 20_000
+#: A single run whose worker dies this many times is recorded as ``error``.
+SINGLE_ATTEMPTS = 2
+#: Fold the parts into runs.parquet at least this often [s] while running.
+CONSOLIDATE_EVERY = 120.0
+
+
+@dataclass
+class CampaignResult:
+    """What :func:`run_campaign` returns.
+
+    ``runs``: every row of the directory (not only this call's); ``computed``:
+    runs computed by this call; ``skipped``: planned runs already there;
+    ``summary``: per (family, robot, method) statistics (None without
+    report); ``paths``: the files written; ``timing``: wall and compute
+    seconds of the Dask phase, tasks, workers.
+    """
+
+    out: Path
+    runs: pd.DataFrame
+    computed: int
+    skipped: int
+    summary: pd.DataFrame | None = None
+    paths: dict = field(default_factory=dict)
+    timing: dict = field(default_factory=dict)
+
+
+def parse_seeds(seeds) -> list[int]:
+    """``N`` → seeds 0 … N−1; ``"A:B"`` → A … B−1; an iterable → those seeds (sorted, unique)."""
+    if isinstance(seeds, str):
+        head, sep, tail = seeds.partition(":")
+        try:
+            a, b = int(head), int(tail)
+        except ValueError:
+            raise InputError(f"a seed range must be A:B with integers 0 ≤ A < B, got {seeds!r}") from None
+        if not sep or a < 0 or b <= a:
+            raise InputError(f"a seed range must be A:B with integers 0 ≤ A < B, got {seeds!r}")
+        return list(range(a, b))
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
+        if seeds < 1:
+            raise InputError(f"the number of seeds must be ≥ 1, got {seeds}")
+        return list(range(int(seeds)))
+    try:
+        values = list(seeds)
+    except TypeError:
+        raise InputError(f"seeds must be a count, 'A:B' or integers, got {seeds!r}") from None
+    for s in values:
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
+            raise InputError(f"every seed must be an integer ≥ 0, got {s!r}")
+    if not values:
+        raise InputError("at least one seed is needed")
+    return sorted({int(s) for s in values})
+
+
+def _family_robots(families: list[Family], robots: Sequence[str] | None) -> list[tuple[Family, str]]:
+    """(family, robot) pairs: the requested robots a family takes, or its default one."""
+    requested = list(robots or [])
+    accepted = {r for f in families for r in f.robots}
+    unknown = [r for r in requested if r not in accepted]
+    if unknown:
+        raise InputError(f"robot {unknown[0]!r} is taken by none of the families "
+                         f"{[f.name for f in families]} (robots: {sorted(accepted)})")
+    pairs = []
+    for fam in families:
+        mine = [r for r in requested if r in fam.robots]
+        pairs += [(fam, r) for r in (mine or [fam.robots[0]])]
+    return pairs
+
+
+def plan_runs(pairs: list[tuple[Family, str]], seeds: list[int], methods: list[str]) -> list[tuple]:
+    """Every (family, robot, seed, method) key, in a fixed order."""
+    return [(fam.name, robot, seed, m) for fam, robot in pairs for seed in seeds for m in methods]
+
+
+def default_batch_size(n_runs: int, workers: int, duration: float | None) -> int:
+    """Runs per task: about :data:`TARGET_STEPS_PER_TASK` steps (1 ms steps; 5 s per
+    run unless ``duration`` is given), yet at least 4 tasks per worker."""
+    steps = (duration if duration is not None else 5.0) / 1e-3
+    target = max(1, math.ceil(TARGET_STEPS_PER_TASK / steps))
+    balance = max(1, n_runs // (4 * max(1, workers)))
+    return max(1, min(target, balance))
+
+
+def _is_killed_worker(exc: BaseException) -> bool:
+    return type(exc).__name__ == "KilledWorker"
+
+
+def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignStore,
+             batch_size: int, progress: bool) -> dict:
+    """Compute ``todo`` on ``client``; every finished batch becomes a part file at once."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
+    pending: dict = {}
+
+    def submit(batch: list[tuple], attempt: int):
+        # ctx goes with every task (a few kB): a scattered copy would die with its worker
+        fut = client.submit(run_batch, batch, ctx, pure=False)
+        pending[fut] = (batch, attempt)
+        return fut
+
+    start = time.perf_counter()
+    ac = as_completed([submit(b, 0) for b in batches], loop=client.loop)
+    compute, failures, last_fold = 0.0, 0, time.monotonic()
+    bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
+               desc="campaign")
+    try:
+        for fut in ac:
+            batch, attempt = pending.pop(fut)
+            try:
+                result = fut.result()
+            except Exception as exc:  # the batch never returned: its worker died, or it could not run
+                if len(batch) > 1:
+                    for key in batch:
+                        ac.add(submit([key], 1))
+                    continue
+                if _is_killed_worker(exc) and attempt < SINGLE_ATTEMPTS:
+                    ac.add(submit(batch, attempt + 1))
+                    continue
+                what = ("the worker process died running this method" if _is_killed_worker(exc)
+                        else "the task could not run")
+                rows = [error_row(batch[0], ctx, f"{what} ({type(exc).__name__}: {exc})")]
+            else:
+                rows, compute = result["rows"], compute + result["compute_s"]
+            finally:
+                fut.release()
+            store.write_part(rows)
+            failures += sum(r["status"] != "completed" for r in rows)
+            bar.update(len(rows))
+            bar.set_postfix(failed=failures, refresh=False)
+            if time.monotonic() - last_fold > CONSOLIDATE_EVERY:
+                store.consolidate()
+                last_fold = time.monotonic()
+    finally:
+        bar.close()
+        if pending:
+            client.cancel(list(pending), force=True)
+    n_workers = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+    wall = time.perf_counter() - start
+    return {"wall_s": wall, "compute_s": compute, "tasks": len(batches), "workers": n_workers,
+            "overhead": 1.0 - compute / (wall * n_workers) if wall > 0 and n_workers else float("nan")}
+
+
+def run_campaign(
+    out: str | Path,
+    *,
+    families: Iterable = ("case1",),
+    robots: Sequence[str] | None = None,
+    seeds=10,
+    methods: Sequence | None = None,
+    add: Iterable[str] = (),
+    duration: float | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    fresh: bool = False,
+    save_runs: bool = False,
+    batch_size: int | None = None,
+    progress: bool = False,
+    report: bool = True,
+    command: str | None = None,
+) -> CampaignResult:
+    """Run (or complete) a campaign into ``out``.
+
+    Parameters
+    ----------
+    out : directory of the results (created; resumed if it holds some).
+    families : family names or :class:`Family` objects (default ``case1``).
+    robots : robots for the families that take several (``urdf``: panda, xarm7).
+    seeds : ``N`` (seeds 0 … N−1), ``"A:B"`` (A … B−1) or an iterable of seeds.
+    methods : method ids (see :mod:`.methods`) or MethodSpecs; default every
+        installed method of :data:`~.methods.DEFAULT_METHOD_IDS`.
+    add : extra ``[ID=]RESOLVER[:JSON]`` specs.
+    duration : simulate only the first ``duration`` seconds of each scenario
+        (default: the scenario's own duration).
+    workers : local-cluster worker processes (default: the number of cores).
+    scheduler : address of a running Dask scheduler instead (``tcp://HOST:PORT``).
+    fresh : delete the directory's previous results first.
+    save_runs : also write each run's log to ``out/runs/<family>/<robot>/<seed>/<method>.csv``
+        (the columns of ``redres reproduce``'s run logs; the workers write
+        them, so ``out`` must be on a file system they share).
+    batch_size : runs per Dask task (default :func:`default_batch_size`).
+    progress : show a progress bar (runs done, failures, time left) on stderr.
+    report : write summary.csv/.md/.tex, paired.csv, unsolved.csv, figures, CAMPAIGN.md.
+    command : the command line to quote in CAMPAIGN.md.
+
+    Returns
+    -------
+    CampaignResult
+
+    Raises
+    ------
+    InputError, UnknownNameError
+        Any bad argument, found before Dask starts.
+    """
+    fams = [get_family(f) for f in families]
+    if not fams:
+        raise InputError("a campaign needs at least one family")
+    if len({f.name for f in fams}) != len(fams):
+        raise InputError(f"a family is given twice: {[f.name for f in fams]}")
+    pairs = _family_robots(fams, robots)
+    seed_list = parse_seeds(seeds)
+    specs = resolve_methods(methods, add)
+    if duration is not None:
+        if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
+                or not (np.isfinite(duration) and duration > 0):
+            raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
+        duration = float(duration)
+    if scheduler is not None:
+        check_address(scheduler)
+    elif workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError(f"workers must be an integer ≥ 1, got {workers!r}")
+    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int)
+                                   or batch_size < 1):
+        raise InputError(f"batch_size must be an integer ≥ 1, got {batch_size!r}")
+
+    settings = {
+        "duration": duration,
+        "methods": {s.method: {"resolver": s.resolver, "params": s.params} for s in specs},
+        "families": {f.name: {"description": f.description, "robots": list(f.robots), "ranges": dict(f.ranges)}
+                     for f in fams},
+        "method_order": [s.method for s in specs],
+    }
+    store = CampaignStore(out)
+    store.open(settings, fresh=fresh)
+    try:
+        plan = plan_runs(pairs, seed_list, [s.method for s in specs])
+        done = store.done_keys()
+        todo = [key for key in plan if key not in done]
+        timing: dict = {"wall_s": 0.0, "compute_s": 0.0, "tasks": 0, "workers": 0}
+        if todo:
+            ctx = CampaignContext(
+                families={f.name: f for f in fams},
+                methods={s.method: s for s in specs},
+                classes={s.resolver: get_resolver_class(s.resolver) for s in specs},
+                duration=duration,
+                save_dir=str(Path(out).resolve()) if save_runs else None,
+            )
+            n_workers = workers or default_workers()
+            size = batch_size or default_batch_size(len(todo), n_workers, duration)
+            try:
+                with dask_client(workers=n_workers, scheduler=scheduler) as client:
+                    if scheduler is not None:
+                        n_workers = len(client.scheduler_info()["workers"])
+                        size = batch_size or default_batch_size(len(todo), n_workers, duration)
+                    timing = _execute(client, todo, ctx, store, size, progress)
+            except KeyboardInterrupt:
+                store.consolidate()  # what finished is kept; the next call computes the rest
+                raise
+            timing["batch_size"] = size
+        runs = store.consolidate()
+        store.record_session({"scheduler": scheduler or "local", "workers": timing["workers"],
+                              "computed": len(todo), "skipped": len(plan) - len(todo),
+                              "wall_s": round(timing["wall_s"], 3), "command": command})
+        result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
+        if report:
+            from .report import write_report
+
+            result.summary, result.paths = write_report(store.out, runs, store.settings)
+        return result
+    finally:
+        store.close()
+

@@ -1,0 +1,189 @@
+"""Statistics of a campaign's runs: per-method summaries, paired comparisons, unsolved scenarios.
+
+Definitions (one row of ``runs.parquet`` is one run):
+
+- a run is a **success** when it completed with every constraint kept
+  (``status == "completed"`` and ``satisfied``), a **violation** when it
+  completed but left a limit, a **failure** when it did not complete
+  (failed, diverged, error); ``unsupported`` runs (the method cannot express
+  a constraint of the scenario) are counted apart, and the rates are over
+  the runs the method accepted (n − n_unsupported), so they add up to 1;
+- a **scenario** is (family, robot, seed); it is **solvable** when at least
+  one method of the campaign succeeded on it. The ``solvable_*`` columns
+  restrict a method's runs to those scenarios, so that a method is not
+  blamed for a scenario no method could do (with one method in the campaign
+  they are its successes only: read them beside the others);
+- confidence intervals are 95 % Wilson score intervals;
+- IAE quantiles are over the successful runs (linear interpolation); the
+  ``max_violation`` 95th percentile is over every accepted run with a log,
+  as an observed value (inverted CDF: a violation that could not be
+  measured is inf, and stays so).
+"""
+
+from __future__ import annotations
+
+import math
+from itertools import combinations
+
+import numpy as np
+import pandas as pd
+
+from redres.errors import InputError
+
+__all__ = ["Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
+           "mcnemar_exact"]
+
+#: Two-sided 95 % standard-normal quantile.
+Z95 = 1.959963984540054
+SCENARIO = ["family", "robot", "seed"]
+GROUP = ["family", "robot"]
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``successes / n``.
+
+    Returns (low, high) within [0, 1]; (NaN, NaN) when ``n == 0``.
+
+    Raises
+    ------
+    InputError
+        ``successes`` outside [0, n] or a negative ``n``.
+    """
+    if n < 0 or not 0 <= successes <= max(n, 0):
+        raise InputError(f"wilson_interval needs 0 ≤ successes ≤ n, got successes={successes}, n={n}")
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mcnemar_exact(a_only: int, b_only: int) -> float:
+    """Two-sided exact McNemar p-value on the discordant pairs (binomial, p = ½)."""
+    n = a_only + b_only
+    if n == 0:
+        return 1.0
+    k = min(a_only, b_only)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def outcome(runs: pd.DataFrame) -> pd.Series:
+    """Per run: "success", "violation", "unsupported" or the status of a failure."""
+    completed = runs["status"] == "completed"
+    satisfied = runs["satisfied"].astype(bool)
+    out = runs["status"].astype(str).copy()
+    out[completed & satisfied] = "success"
+    out[completed & ~satisfied] = "violation"
+    return out
+
+
+def _solvable(runs: pd.DataFrame, result: pd.Series) -> pd.Series:
+    solved = result.eq("success").groupby([runs[c] for c in SCENARIO]).transform("any")
+    return solved.astype(bool)
+
+
+def _method_order(runs: pd.DataFrame, order) -> list[str]:
+    present = list(dict.fromkeys(runs["method"]))
+    order = [m for m in (order or []) if m in present]
+    return order + sorted(m for m in present if m not in order)
+
+
+def _quantile(values: pd.Series, q: float, method: str = "linear") -> float:
+    values = values.to_numpy(dtype=float)
+    values = values[~np.isnan(values)]
+    return float(np.quantile(values, q, method=method)) if values.size else math.nan
+
+
+def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
+    """One row per (family, robot, method); see the module docstring for the definitions."""
+    if runs.empty:
+        return pd.DataFrame()
+    result = outcome(runs)
+    solvable = _solvable(runs, result)
+    rows = []
+    methods = _method_order(runs, method_order)
+    for (family, robot), group in runs.groupby(GROUP, sort=True):
+        for method in methods:
+            mine = group[group["method"] == method]
+            if mine.empty:
+                continue
+            res = result.loc[mine.index]
+            accepted = mine[res != "unsupported"]
+            m = len(accepted)
+            k = int((res == "success").sum())
+            violations = int((res == "violation").sum())
+            low, high = wilson_interval(k, m)
+            solv = accepted[solvable.loc[accepted.index]]
+            ks = int((result.loc[solv.index] == "success").sum())
+            s_low, s_high = wilson_interval(ks, len(solv))
+            ok = accepted[res.loc[accepted.index] == "success"]
+            rows.append({
+                "family": family, "robot": robot, "method": method,
+                "n": len(mine), "n_unsupported": len(mine) - m, "n_success": k,
+                "success_rate": k / m if m else math.nan, "success_ci_low": low, "success_ci_high": high,
+                "violation_rate": violations / m if m else math.nan,
+                "failure_rate": (m - k - violations) / m if m else math.nan,
+                "n_solvable": len(solv),
+                "solvable_success_rate": ks / len(solv) if len(solv) else math.nan,
+                "solvable_ci_low": s_low, "solvable_ci_high": s_high,
+                "iae_median": _quantile(ok["iae"], 0.5), "iae_p90": _quantile(ok["iae"], 0.9),
+                "max_violation_p95": _quantile(accepted["max_violation"], 0.95, "inverted_cdf"),
+                "us_per_step_median": _quantile(accepted["us_per_step_median"], 0.5)
+                if "us_per_step_median" in accepted else math.nan,
+            })
+    return pd.DataFrame(rows)
+
+
+def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
+    """For each pair of methods (A before B) and each (family, robot), on the seeds both ran
+    (and both accepted): on how many A succeeded where B did not (``a_only``), the
+    reverse (``b_only``), both, neither, the exact McNemar p-value, and the median
+    IAE of each over the seeds where both succeeded."""
+    if runs.empty:
+        return pd.DataFrame()
+    frame = runs.assign(outcome=outcome(runs))
+    methods = _method_order(runs, method_order)
+    rows = []
+    for (family, robot), group in frame.groupby(GROUP, sort=True):
+        by_method = {m: g.set_index("seed") for m, g in group.groupby("method")}
+        present = [m for m in methods if m in by_method]
+        for a, b in combinations(present, 2):
+            ga, gb = by_method[a], by_method[b]
+            seeds = ga.index.intersection(gb.index)
+            seeds = seeds[(ga.loc[seeds, "outcome"] != "unsupported").to_numpy()
+                          & (gb.loc[seeds, "outcome"] != "unsupported").to_numpy()]
+            sa = ga.loc[seeds, "outcome"].eq("success").to_numpy()
+            sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
+            both = seeds[sa & sb]
+            a_only, b_only = int((sa & ~sb).sum()), int((~sa & sb).sum())
+            rows.append({
+                "family": family, "robot": robot, "method_a": a, "method_b": b,
+                "n_pairs": len(seeds), "a_only": a_only, "b_only": b_only,
+                "both": len(both), "neither": int((~sa & ~sb).sum()),
+                "mcnemar_p": mcnemar_exact(a_only, b_only),
+                "iae_median_a": _quantile(ga.loc[both, "iae"], 0.5),
+                "iae_median_b": _quantile(gb.loc[both, "iae"], 0.5),
+            })
+    return pd.DataFrame(rows)
+
+
+def unsolved_scenarios(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
+    """The scenarios (family, robot, seed) no method succeeded on, with each method's outcome."""
+    if runs.empty:
+        return pd.DataFrame()
+    result = outcome(runs)
+    frame = runs.assign(outcome=result)[~_solvable(runs, result)]
+    methods = _method_order(runs, method_order)
+    rows = []
+    for (family, robot, seed), group in frame.groupby(SCENARIO, sort=True):
+        got = dict(zip(group["method"], group["outcome"]))
+        first = group.iloc[0]
+        rows.append({
+            "family": family, "robot": robot, "seed": int(seed),
+            "radius": first.get("radius", math.nan), "duration": first.get("duration", math.nan),
+            "outcomes": "; ".join(f"{m}: {got[m]}" for m in methods if m in got),
+        })
+    return pd.DataFrame(rows)
