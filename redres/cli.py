@@ -176,6 +176,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="reports", help="output directory (default: reports/)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
     p.set_defaults(func=_cmd_bench)
+    from importlib.metadata import entry_points  # TEMPORARY (campaign branch): plugin commands
+
+    for ep in entry_points(group="redres.commands"):
+        ep.load()(sub)
     return parser
 
 

@@ -9,9 +9,9 @@ campaigns and (later) ``redres reproduce`` share it::
         ...
 
 Local workers are processes with one thread each (the runs are CPU-bound
-Python and numpy), no dashboard, and distributed's logs at ERROR (a worker
-killed by a crashing plugin is reported by the campaign as a row, not as a
-page of warnings).
+Python and numpy) that take one task at a time, no dashboard, and
+distributed's logs silenced (a worker killed by a crashing plugin is reported
+by the campaign as a row, not as a page of log lines).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def _quiet(enabled: bool) -> Iterator[None]:
     levels = [lg.level for lg in loggers]
     if enabled:
         for lg in loggers:
-            lg.setLevel(logging.ERROR)
+            lg.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
@@ -68,7 +68,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, *, qui
     scheduler : str, optional
         Address of a running scheduler (``tcp://HOST:PORT``).
     quiet : bool
-        Keep distributed's logs at ERROR (client, scheduler, local workers).
+        Silence distributed's logs (client, scheduler, local workers).
     allowed_failures : int
         Local cluster only: how many times the scheduler reruns a task whose
         worker died before it gives up with ``KilledWorker`` (distributed's
@@ -101,10 +101,12 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, *, qui
             except (OSError, TimeoutError) as exc:
                 raise InputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
         else:
-            stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}))
+            # one task at a time per worker (saturation 1): a worker that dies takes no other task with it
+            stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures,
+                                                 "distributed.scheduler.worker-saturation": 1.0}))
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None,
-                                   silence_logs=logging.ERROR if quiet else logging.WARNING)
+                                   silence_logs=logging.CRITICAL if quiet else logging.WARNING)
             stack.callback(cluster.close)
             client = Client(cluster, set_as_default=False)
             client.wait_for_workers(workers, timeout=timeout)

@@ -133,7 +133,7 @@ def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: P
             data.append(values[np.isfinite(values)])
         positions = [i for i, d in enumerate(data) if d.size]
         if positions:
-            ax.boxplot([data[i] for i in positions], positions=positions, vert=False, widths=0.6)
+            ax.boxplot([data[i] for i in positions], positions=positions, orientation="horizontal", widths=0.6)
         ax.set_yticks(range(len(order)), order)
         ax.set_ylim(len(order) - 0.5, -0.5)
         if symlog is not None:

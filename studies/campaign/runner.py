@@ -19,6 +19,7 @@ in which results arrive (every column except :data:`~.store.TIMING_COLUMNS`).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -42,8 +43,11 @@ __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "defaul
 
 #: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
 TARGET_STEPS_PER_TASK = 20_000
-#: A single run whose worker dies this many times is recorded as ``error``.
-SINGLE_ATTEMPTS = 2
+#: A single run whose worker dies this many times is recorded as ``error``. One is
+#: enough: a local worker runs one task at a time (so the task that was running
+#: is the one that killed it), and a remote scheduler has already retried it on
+#: other workers (its ``allowed-failures``).
+SINGLE_ATTEMPTS = 1
 #: Fold the parts into runs.parquet at least this often [s] while running.
 CONSOLIDATE_EVERY = 120.0
 
@@ -146,6 +150,7 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
     start = time.perf_counter()
     ac = as_completed([submit(b, 0) for b in batches], loop=client.loop)
     compute, failures, last_fold = 0.0, 0, time.monotonic()
+    spans: dict[str, list] = {}  # worker → [first start, last end, busy seconds]
     bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
                desc="campaign")
     try:
@@ -166,6 +171,9 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
                 rows = [error_row(batch[0], ctx, f"{what} ({type(exc).__name__}: {exc})")]
             else:
                 rows, compute = result["rows"], compute + result["compute_s"]
+                span = spans.setdefault(result["worker"], [result["start"], result["end"], 0.0])
+                span[0], span[1] = min(span[0], result["start"]), max(span[1], result["end"])
+                span[2] += result["compute_s"]
             finally:
                 fut.release()
             store.write_part(rows)
@@ -179,10 +187,15 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
         bar.close()
         if pending:
             client.cancel(list(pending), force=True)
-    n_workers = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+    n_workers = sum(client.nthreads().values())
     wall = time.perf_counter() - start
+    busy = sum(s[2] for s in spans.values())
+    gaps = sum(s[1] - s[0] - s[2] for s in spans.values())
     return {"wall_s": wall, "compute_s": compute, "tasks": len(batches), "workers": n_workers,
-            "overhead": 1.0 - compute / (wall * n_workers) if wall > 0 and n_workers else float("nan")}
+            # between a worker's first and last task, the time not spent in runs
+            "overhead": gaps / busy if busy > 0 else float("nan"),
+            # the workers' whole time not spent in runs (adds start-up and the last tasks' imbalance)
+            "idle_fraction": 1.0 - compute / (wall * n_workers) if wall > 0 and n_workers else float("nan")}
 
 
 def run_campaign(
@@ -196,6 +209,7 @@ def run_campaign(
     duration: float | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    client=None,
     fresh: bool = False,
     save_runs: bool = False,
     batch_size: int | None = None,
@@ -218,6 +232,8 @@ def run_campaign(
         (default: the scenario's own duration).
     workers : local-cluster worker processes (default: the number of cores).
     scheduler : address of a running Dask scheduler instead (``tcp://HOST:PORT``).
+    client : a ``distributed.Client`` to use as it is (left open), instead of
+        ``workers`` / ``scheduler``.
     fresh : delete the directory's previous results first.
     save_runs : also write each run's log to ``out/runs/<family>/<robot>/<seed>/<method>.csv``
         (the columns of ``redres reproduce``'s run logs; the workers write
@@ -236,6 +252,7 @@ def run_campaign(
     InputError, UnknownNameError
         Any bad argument, found before Dask starts.
     """
+    given_client = client is not None
     fams = [get_family(f) for f in families]
     if not fams:
         raise InputError("a campaign needs at least one family")
@@ -279,20 +296,21 @@ def run_campaign(
                 duration=duration,
                 save_dir=str(Path(out).resolve()) if save_runs else None,
             )
-            n_workers = workers or default_workers()
-            size = batch_size or default_batch_size(len(todo), n_workers, duration)
             try:
-                with dask_client(workers=n_workers, scheduler=scheduler) as client:
-                    if scheduler is not None:
-                        n_workers = len(client.scheduler_info()["workers"])
-                        size = batch_size or default_batch_size(len(todo), n_workers, duration)
+                with contextlib.ExitStack() as stack:
+                    if client is None:
+                        client = stack.enter_context(dask_client(workers=workers or default_workers(),
+                                                                 scheduler=scheduler))
+                    n_workers = sum(client.nthreads().values())
+                    size = batch_size or default_batch_size(len(todo), n_workers, duration)
                     timing = _execute(client, todo, ctx, store, size, progress)
             except KeyboardInterrupt:
                 store.consolidate()  # what finished is kept; the next call computes the rest
                 raise
             timing["batch_size"] = size
         runs = store.consolidate()
-        store.record_session({"scheduler": scheduler or "local", "workers": timing["workers"],
+        where = scheduler or ("given client" if given_client else "local cluster")
+        store.record_session({"scheduler": where, "workers": timing["workers"],
                               "computed": len(todo), "skipped": len(plan) - len(todo),
                               "wall_s": round(timing["wall_s"], 3), "command": command})
         result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)

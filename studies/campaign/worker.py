@@ -118,20 +118,32 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
     return {**row, **metrics, **params, "run_s": time.perf_counter() - start}
 
 
-def run_batch(keys: list[tuple], ctx: CampaignContext) -> dict:
-    """Run every key of a batch; returns ``{"rows": [...], "compute_s": float}``.
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
 
-    ``compute_s`` is the wall time spent in the runs on the worker (to measure
-    the scheduling overhead against).
+        return get_worker().address
+    except (ImportError, ValueError):  # not on a Dask worker
+        return "local"
+
+
+def run_batch(keys: list[tuple], ctx: CampaignContext) -> dict:
+    """Run every key of a batch.
+
+    Returns ``{"rows": [...], "compute_s", "start", "end", "worker"}``:
+    ``compute_s`` is the time spent in the runs, ``start``/``end`` the
+    worker's clock (``time.time()``) around them, to measure the scheduling
+    overhead (the gaps between a worker's tasks) against.
     """
     installed = set(available_resolvers())
     for name, cls in ctx.classes.items():
         if name not in installed:
             register(cls, name)
-    start = time.perf_counter()
+    start, wall_start = time.perf_counter(), time.time()
     rows = []
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # a diverging run says so in its row
         for key in keys:
             rows.append(_row(key, ctx))
-    return {"rows": rows, "compute_s": time.perf_counter() - start}
+    return {"rows": rows, "compute_s": time.perf_counter() - start, "start": wall_start,
+            "end": time.time(), "worker": _worker_name()}

@@ -1,0 +1,82 @@
+"""``redres campaign``: the command, registered as a ``redres.commands`` plugin.
+
+    redres campaign [--family F ...] [--robot R ...] [--seeds N | --seed-range A:B]
+                    [--method M ...] [--add SPEC ...] [--duration S] [--workers K]
+                    [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs]
+
+Every argument (and the output directory) is checked before Dask starts; a
+bad one exits with status 2 and one line, an interrupt with 130 (what
+finished is kept; the same command completes the campaign).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from redres.errors import RedresError
+
+__all__ = ["register", "handler"]
+
+
+def register(subparsers) -> None:
+    """Add the ``campaign`` subcommand to ``subparsers`` (an argparse sub-parsers action)."""
+    p = subparsers.add_parser(
+        "campaign", help="seeded Monte-Carlo comparison of methods over random scenarios (Dask)",
+        description="Run every method on seeded random scenarios, on a local Dask cluster or an "
+                    "existing one; results stream into DIR/runs.parquet and a run already there is "
+                    "never computed again.")
+    p.add_argument("--family", nargs="+", default=["case1"], metavar="F",
+                   help="scenario families: case1, case1-vel, dual-arm, urdf (default: case1)")
+    p.add_argument("--robot", nargs="+", metavar="R",
+                   help="robots for the families that take several (urdf: panda, xarm7; default: panda)")
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", type=int, metavar="N", help="seeds 0 … N−1 (default: 10)")
+    seeds.add_argument("--seed-range", metavar="A:B", help="seeds A … B−1")
+    p.add_argument("--method", nargs="+", metavar="M",
+                   help="method ids (default: every installed one of ln vjwln vjwln-robust gpm "
+                        "hqp-task-first hqp-constraints-first sns gwln dls pink pink-quadprog)")
+    p.add_argument("--add", action="append", default=[], metavar="[ID=]RESOLVER[:JSON]",
+                   help="also run a registered resolver, e.g. --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="simulate only the first S seconds of every scenario (quick looks)")
+    p.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: the cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="use a running Dask scheduler (tcp://HOST:PORT) instead of a local cluster")
+    p.add_argument("--out", default="campaign", metavar="DIR", help="results directory (default: campaign/)")
+    p.add_argument("--fresh", action="store_true", help="delete DIR's previous results first")
+    p.add_argument("--save-runs", action="store_true",
+                   help="also write every run's log to DIR/runs/<family>/<robot>/<seed>/<method>.csv")
+    p.add_argument("--batch-size", type=int, metavar="B", help="runs per Dask task (default: automatic)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    """Run the campaign of ``args``; 0 on success, 2 on bad input, 130 on interrupt."""
+    from .runner import run_campaign
+
+    if args.workers is not None and args.scheduler is not None:
+        print("redres campaign: error: give --workers or --scheduler, not both", file=sys.stderr)
+        return 2
+    seeds = args.seed_range if args.seed_range is not None else (10 if args.seeds is None else args.seeds)
+    argv = [a for a in sys.argv[1:] if a != "--fresh"]  # the command that completes this campaign
+    command = "redres " + " ".join(shlex.quote(a) for a in argv) if argv[:1] == ["campaign"] else None
+    try:
+        result = run_campaign(
+            args.out, families=args.family, robots=args.robot, seeds=seeds, methods=args.method,
+            add=args.add, duration=args.duration, workers=args.workers, scheduler=args.scheduler,
+            fresh=args.fresh, save_runs=args.save_runs, batch_size=args.batch_size,
+            progress=not args.no_progress, command=command)
+    except RedresError as exc:
+        print(f"redres campaign: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"redres campaign: interrupted; the finished runs are in {args.out} "
+              "(run the same command to complete it)", file=sys.stderr)
+        return 130
+    print(f"redres campaign: {result.computed} runs computed, {result.skipped} already in {args.out}; "
+          f"{len(result.runs)} rows in {result.out / 'runs.parquet'}; report: {result.out / 'CAMPAIGN.md'}",
+          file=sys.stderr)
+    return 0

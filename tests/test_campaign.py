@@ -1,0 +1,256 @@
+"""Campaigns on Dask: same numbers on 1 and 2 workers and on a hand-started cluster,
+resume after SIGINT and SIGKILL, a crashing plugin, --save-runs, the README example.
+
+Every campaign here is tiny (runs of 0.2 s of simulated time); the costly part
+is starting Dask, so one 2-worker local cluster serves several tests.
+"""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import redres
+from redres.metrics import iae
+from redres.resolver import RedundancyResolver
+from redres.study import run_method
+from redres_studies.campaign import TIMING_COLUMNS, dask_client, run_campaign
+from redres_studies.campaign.families import get_family
+from redres_studies.campaign.methods import catalogue
+from redres_studies.campaign.store import KEY, CampaignStore
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+METHODS = ["ln", "vjwln", "sns"]
+SEEDS = 8
+DURATION = 0.2  # [s] of each scenario simulated
+
+
+def values(frame: pd.DataFrame) -> pd.DataFrame:
+    """Every non-timing column."""
+    return frame.drop(columns=[c for c in TIMING_COLUMNS if c in frame.columns])
+
+
+@pytest.fixture(scope="module")
+def client2():
+    with dask_client(workers=2) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The campaign on a one-worker local cluster, with the run logs saved."""
+    out = tmp_path_factory.mktemp("one-worker")
+    result = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=DURATION,
+                          workers=1, save_runs=True)
+    return result
+
+
+def test_reference_campaign_is_complete(reference):
+    runs = reference.runs
+    assert reference.computed == SEEDS * len(METHODS) and reference.skipped == 0
+    assert len(runs) == SEEDS * len(METHODS) and not runs.duplicated(list(KEY)).any()
+    assert set(runs["status"]) == {"completed"}
+    assert runs["n_steps"].eq(200).all() and runs["sim_duration"].eq(DURATION).all()
+    for column in ("family", "robot", "seed", "method", "resolver", "params", "status", "iae", "max_error",
+                   "satisfied", "max_violation", "time_violated", "violated_rows", "min_sigma",
+                   "min_task_scale", "us_per_step_median", "error", "radius", "duration", "q0"):
+        assert column in runs.columns, column
+    assert runs.loc[runs["method"] == "sns", "min_task_scale"].notna().all()
+    out = reference.out
+    for name in ("summary.csv", "summary.md", "summary.tex", "paired.csv", "unsolved.csv", "CAMPAIGN.md",
+                 "figures/success_rate.png", "figures/iae.png", "figures/max_violation.png"):
+        assert (out / name).stat().st_size > 0, name
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary["n"].tolist() == [SEEDS] * len(METHODS)
+    text = (out / "CAMPAIGN.md").read_text()
+    assert "0–7" in text and "U(0.05, 0.3) m" in text and "CPU" in text
+
+
+def test_two_workers_give_the_same_values(reference, client2, tmp_path):
+    result = run_campaign(tmp_path, families=["case1"], seeds=SEEDS, methods=METHODS, duration=DURATION,
+                          client=client2, batch_size=2, report=False)
+    pd.testing.assert_frame_equal(values(result.runs), values(reference.runs))
+
+
+def test_saved_run_logs_match_an_in_process_run(reference):
+    key = ("case1", "paper-arm", 3, "vjwln")
+    path = reference.out / "runs" / "case1" / "paper-arm" / "3" / "vjwln.csv"
+    saved = pd.read_csv(path)
+    inst, _ = get_family("case1").build(3)
+    inst.duration = DURATION
+    log, status, _ = run_method(lambda: inst, catalogue()["vjwln"])
+    here = log.to_frame(timing=False)
+    assert list(saved.columns) == list(here.columns)
+    np.testing.assert_allclose(saved.to_numpy(), here.to_numpy(), rtol=1e-8, atol=1e-12, equal_nan=True)
+    row = reference.runs.set_index(list(KEY)).loc[key]
+    assert row["iae"] == iae(log)  # the worker's number is this process' number
+
+
+def test_a_hand_started_scheduler_gives_the_same_values(reference, tmp_path):
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(sched_file)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)]
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = re.search(r'"address": "([^"]+)"', sched_file.read_text()).group(1)
+        procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1",
+                                       "--nworkers", "1", "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
+        from distributed import Client
+
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(1, timeout=60)
+        result = run_campaign(tmp_path / "out", families=["case1"], seeds=SEEDS, methods=METHODS,
+                              duration=DURATION, scheduler=address, report=False)
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            proc.wait(timeout=30)
+    pd.testing.assert_frame_equal(values(result.runs), values(reference.runs))
+
+
+def _cli(out: Path) -> list[str]:
+    return [str(BIN / "redres"), "campaign", "--family", "case1", "--seeds", str(SEEDS), "--method", *METHODS,
+            "--duration", "1.0", "--workers", "2", "--batch-size", "1", "--no-progress", "--out", str(out)]
+
+
+def _kill_after_rows(out: Path, sig: int, rows: int) -> int:
+    """Start the CLI campaign, send ``sig`` once ``rows`` more runs are on disk; its exit code."""
+    parts = out / "parts"
+    before = len(CampaignStore(out).load()) if (out / "campaign.json").exists() else 0
+    proc = subprocess.Popen(_cli(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None:
+            if parts.exists() and len(CampaignStore(out).load()) >= before + rows:
+                break
+            time.sleep(0.25)
+        assert proc.poll() is None, "the campaign ended before it could be interrupted"
+        proc.send_signal(sig)
+        proc.wait(timeout=60)
+        return proc.returncode
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        try:  # a SIGKILLed client leaves its worker processes to notice alone: end them now
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def _no_half_files(out: Path) -> None:
+    assert not [p for p in out.rglob("*.tmp")], "a temporary file was left behind"
+
+
+def test_resume_after_sigint_and_sigkill(client2, tmp_path):
+    out = tmp_path / "killed"
+    total = SEEDS * len(METHODS)
+    assert _kill_after_rows(out, signal.SIGINT, 3) == 130
+    first = CampaignStore(out).load()
+    assert 3 <= len(first) < total and not first.duplicated(list(KEY)).any()
+    assert (out / "runs.parquet").exists()  # consolidated on the interrupt
+    assert _kill_after_rows(out, signal.SIGKILL, 3) == -signal.SIGKILL
+    second = CampaignStore(out).load()
+    assert len(second) >= len(first) + 3 and not second.duplicated(list(KEY)).any()
+    # the rows of the first session are untouched, timings included (not recomputed)
+    pd.testing.assert_frame_equal(second.merge(first[list(KEY)]).reset_index(drop=True),
+                                  first.reset_index(drop=True), check_like=True)
+    result = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=1.0,
+                          client=client2, report=False)
+    assert result.computed == total - len(second) and result.skipped == len(second)
+    final = result.runs
+    assert len(final) == total and not final.duplicated(list(KEY)).any()
+    pd.testing.assert_frame_equal(final.merge(second[list(KEY)]).reset_index(drop=True),
+                                  second.reset_index(drop=True), check_like=True)
+    assert not list((out / "parts").glob("*")) and not (out / ".campaign.lock").exists()
+    _no_half_files(out)
+    again = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=1.0,
+                         client=client2, report=False)
+    assert again.computed == 0
+
+
+class CrashingResolver(RedundancyResolver):
+    """A plugin whose step kills its process (as a segfault in an extension would)."""
+
+    name = "test-crasher"
+    order = 2
+    description = "kills its worker process"
+
+    def step(self, s):  # pragma: no cover - runs in a worker that dies
+        os._exit(13)
+
+
+class RaisingResolver(RedundancyResolver):
+    name = "test-raiser"
+    order = 2
+    description = "a plugin bug"
+
+    def step(self, s):
+        raise KeyError("missing")
+
+
+def test_a_crashing_plugin_is_an_error_row_and_the_campaign_goes_on(client2, tmp_path):
+    redres.register(CrashingResolver)
+    redres.register(RaisingResolver)
+    result = run_campaign(tmp_path, families=["case1"], seeds=2, methods=["ln", "test-crasher", "test-raiser"],
+                          duration=DURATION, client=client2, batch_size=6, report=True)
+    runs = result.runs.set_index(["seed", "method"])
+    for seed in (0, 1):
+        assert runs.loc[(seed, "ln"), "status"] == "completed"
+        crash = runs.loc[(seed, "test-crasher")]
+        assert crash["status"] == "error" and "worker process died" in crash["error"]
+        raised = runs.loc[(seed, "test-raiser")]
+        assert raised["status"] == "error" and "KeyError" in raised["error"] and "missing" in raised["error"]
+    summary = result.summary.set_index("method")
+    assert summary.loc["test-crasher", "failure_rate"] == 1.0
+
+
+def test_unsupported_is_a_row_with_its_message(client2, tmp_path):
+    result = run_campaign(tmp_path, families=["dual-arm"], seeds=1, methods=["sns", "ln"], duration=0.05,
+                          client=client2, report=False)
+    sns = result.runs.set_index("method").loc["sns"]
+    assert sns["status"] == "unsupported" and "sphere" in sns["error"].lower()
+
+
+def test_cli_rejects_bad_input_before_starting_dask(tmp_path, capsys, monkeypatch):
+    from redres.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file").write_text("x")
+    for argv, needle in ((["--family", "nope"], "scenario family"), (["--seeds", "0"], "seeds"),
+                         (["--out", str(tmp_path / "file")], "is a file"),
+                         (["--duration", "-1"], "duration"), (["--scheduler", "nowhere"], "tcp://"),
+                         (["--method", "ln", "--add", "ln"], "twice")):
+        assert main(["campaign", *argv]) == 2
+        assert needle in capsys.readouterr().err
+    assert not (tmp_path / "campaign").exists()
+
+
+def test_readme_campaign_example_runs(tmp_path):
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Campaigns", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```py\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 1
+    script = tmp_path / "example.py"
+    script.write_text(blocks[0], encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=180, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "small-circles" in done.stdout
+    runs = pd.read_parquet(tmp_path / "my-campaign" / "runs.parquet")
+    assert len(runs) == 8 and set(runs["note"]) == {"small"}

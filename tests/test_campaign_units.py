@@ -1,0 +1,276 @@
+"""Campaign building blocks without Dask: families, methods, seeds, statistics, the store."""
+
+import json
+import os
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from redres.errors import InputError, UnknownNameError
+from redres.study import ScenarioInstance, run_method
+from redres_studies.campaign import families as fam
+from redres_studies.campaign.methods import catalogue, default_methods, parse_method, resolve_methods
+from redres_studies.campaign.runner import _family_robots, default_batch_size, parse_seeds, plan_runs
+from redres_studies.campaign.stats import (mcnemar_exact, outcome, paired_comparison, summarize,
+                                           unsolved_scenarios, wilson_interval)
+from redres_studies.campaign.store import CampaignStore, merge_settings
+from redres_studies.paper import DQ_MAX, Q_MAX, Q_MIN
+
+# --- families ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name,robot", [("case1", None), ("case1-vel", None), ("dual-arm", None),
+                                        ("urdf", "panda"), ("urdf", "xarm7")])
+def test_families_are_deterministic_and_seed_dependent(name, robot):
+    family = fam.get_family(name)
+    a, pa = family.build(7, robot)
+    b, pb = family.build(7, robot)
+    c, pc = family.build(8, robot)
+    assert pa == pb and pa != pc
+    np.testing.assert_array_equal(a.q0, b.q0)
+    for t in (0.0, 1.3, pa["duration"]):
+        np.testing.assert_array_equal(a.trajectory(t)[0], b.trajectory(t)[0])
+    assert a.robot is not b.robot  # a fresh instance per build
+    assert isinstance(a, ScenarioInstance) and a.dt == 1e-3
+    assert a.robot.n == (14 if name == "dual-arm" else 7)
+    assert family.ranges and family.description  # documented
+
+
+def test_no_global_random_state_is_used():
+    np.random.seed(1)
+    first = fam.get_family("case1").build(3)[1]
+    np.random.seed(2)
+    np.random.random(10)
+    assert fam.get_family("case1").build(3)[1] == first
+
+
+def test_case1_draws_lie_in_their_documented_ranges():
+    family = fam.get_family("case1")
+    for seed in range(30):
+        inst, p = family.build(seed)
+        assert np.all(inst.q0 >= Q_MIN + fam.START_MARGIN) and np.all(inst.q0 <= Q_MAX - fam.START_MARGIN)
+        assert fam.CASE1_RADIUS[0] <= p["radius"] <= fam.CASE1_RADIUS[1]
+        assert fam.CASE1_DURATION[0] <= p["duration"] <= fam.CASE1_DURATION[1]
+        u, w = np.array(json.loads(p["plane_u"])), np.array(json.loads(p["plane_w"]))
+        np.testing.assert_allclose([u @ u, w @ w, u @ w], [1, 1, 0], atol=1e-12)
+        # the circle starts at the start's tool position
+        np.testing.assert_allclose(inst.trajectory(0.0)[0], inst.task.value(inst.q0), atol=1e-12)
+        assert [c.family for c in inst.constraints] == ["position"]
+
+
+def test_case1_vel_shares_the_draws_and_adds_the_velocity_limits():
+    a, pa = fam.get_family("case1").build(5)
+    b, pb = fam.get_family("case1-vel").build(5)
+    assert pa == pb
+    assert [c.family for c in b.constraints] == ["position", "velocity"]
+    np.testing.assert_array_equal(b.constraints[1].bounds[1], DQ_MAX)
+
+
+def test_dual_arm_sphere_and_limits():
+    inst, p = fam.get_family("dual-arm").build(2)
+    assert fam.DUAL_SPHERE[0] <= p["sphere_radius"] <= fam.DUAL_SPHERE[1]
+    limits, sphere = inst.constraints
+    assert limits.bounds[0].shape == (14,)
+    np.testing.assert_allclose(sphere.center, inst.robot.forward_position(inst.q0, "A_tool"))
+    assert sphere.radius == p["sphere_radius"]
+
+
+def test_urdf_limits_are_shrunk_and_panda_has_its_fingers_locked():
+    inst, p = fam.get_family("urdf").build(4, "panda")
+    assert inst.robot.n == 7 and "panda_finger_joint1" not in inst.robot.joint_names
+    lo, hi = inst.robot.position_limits()
+    box, vel = inst.constraints
+    np.testing.assert_allclose(box.bounds[1] - box.bounds[0], 0.75 * (hi - lo))
+    np.testing.assert_allclose(box.bounds[0] + box.bounds[1], lo + hi)
+    np.testing.assert_allclose(vel.bounds[1], 0.75 * inst.robot.velocity_limits())
+    assert np.all(inst.q0 > box.bounds[0]) and np.all(inst.q0 < box.bounds[1])
+    half = fam.urdf_family(0.5).build(4, "panda")[0].constraints[0].bounds
+    np.testing.assert_allclose(half[1] - half[0], 0.5 * (hi - lo))
+    with pytest.raises(InputError, match="shrink"):
+        fam.urdf_family(1.5)
+
+
+def test_a_family_runs_end_to_end():
+    inst, _ = fam.get_family("urdf").build(0, "xarm7")
+    inst.duration = 0.05
+    log, status, message = run_method(lambda: inst, catalogue()["vjwln"])
+    assert status == "completed", message
+    assert log.n_steps == 50
+
+
+def test_family_errors():
+    with pytest.raises(UnknownNameError, match="scenario family.*case1"):
+        fam.get_family("nope")
+    with pytest.raises(InputError, match="seed"):
+        fam.get_family("case1").build(-1)
+    with pytest.raises(InputError, match="seed"):
+        fam.get_family("case1").build(1.5)
+    with pytest.raises(InputError, match="robots"):
+        fam.get_family("urdf").build(0, "kuka")
+    bad = fam.Family("bad", lambda rng, robot: 42)
+    with pytest.raises(InputError, match="ScenarioInstance"):
+        bad.build(0)
+    with pytest.raises(InputError, match="callable"):
+        fam.Family("x", 3)
+
+
+# --- methods, seeds, plan -------------------------------------------------------------
+
+
+def test_method_catalogue_and_specs():
+    cat = catalogue()
+    assert cat["hqp-constraints-first"].params == {"priority": "constraints-first"}
+    ids = [s.method for s in default_methods()]
+    assert ids[:2] == ["ln", "vjwln"] and "sns" in ids
+    spec = parse_method('slow=vjwln:{"alpha": 0.5}')
+    assert (spec.method, spec.resolver, spec.params) == ("slow", "vjwln", {"alpha": 0.5})
+    assert parse_method("dls").method == "dls"
+    with pytest.raises(InputError, match="JSON object"):
+        parse_method("x=vjwln:[1]")
+    with pytest.raises(InputError, match="twice"):
+        resolve_methods(["ln", "ln"])
+    with pytest.raises(UnknownNameError):
+        resolve_methods(["no-such-method"])
+    with pytest.raises(InputError, match="alpah"):
+        resolve_methods(["ln"], ['x=vjwln:{"alpah": 1}'])
+    assert [s.method for s in resolve_methods(["ln"], ["slow=vjwln"])] == ["ln", "slow"]
+
+
+def test_seeds():
+    assert parse_seeds(3) == [0, 1, 2]
+    assert parse_seeds("5:8") == [5, 6, 7]
+    assert parse_seeds([4, 2, 2]) == [2, 4]
+    for bad in (0, -1, "8:5", "a:b", "3", [1, -2], [True], 1.5):
+        with pytest.raises(InputError):
+            parse_seeds(bad)
+
+
+def test_plan_and_robots():
+    case1, urdf = fam.get_family("case1"), fam.get_family("urdf")
+    pairs = _family_robots([case1, urdf], ["xarm7"])
+    assert [(f.name, r) for f, r in pairs] == [("case1", "paper-arm"), ("urdf", "xarm7")]
+    assert [(f.name, r) for f, r in _family_robots([urdf], None)] == [("urdf", "panda")]
+    with pytest.raises(InputError, match="kuka"):
+        _family_robots([case1], ["kuka"])
+    plan = plan_runs(pairs, [0, 1], ["ln", "sns"])
+    assert len(plan) == 8 and len(set(plan)) == 8 and plan[0] == ("case1", "paper-arm", 0, "ln")
+
+
+def test_batch_size():
+    assert default_batch_size(1000, 2, None) == 4  # 4 × 5000 steps
+    assert default_batch_size(1000, 2, 0.1) == 125  # short runs: many per task, 4 tasks per worker
+    assert default_batch_size(3, 2, 0.1) == 1
+
+
+# --- statistics -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("k,n,low,high", [
+    # Newcombe (1998), Table I, method 3 (Wilson score, no continuity correction)
+    (81, 263, 0.2553, 0.3662), (15, 148, 0.0624, 0.1605), (0, 20, 0.0, 0.1611), (1, 29, 0.0061, 0.1718),
+])
+def test_wilson_interval_known_values(k, n, low, high):
+    lo, hi = wilson_interval(k, n)
+    assert lo == pytest.approx(low, abs=5e-5) and hi == pytest.approx(high, abs=5e-5)
+
+
+def test_wilson_interval_against_scipy():
+    stats = pytest.importorskip("scipy.stats")
+    for k, n in [(0, 1), (1, 1), (3, 7), (50, 100), (99, 100), (1000, 1000)]:
+        ci = stats.binomtest(k, n).proportion_ci(method="wilson")
+        np.testing.assert_allclose(wilson_interval(k, n), (ci.low, ci.high), atol=1e-12)
+    assert all(np.isnan(wilson_interval(0, 0)))
+    with pytest.raises(InputError):
+        wilson_interval(3, 2)
+
+
+def test_mcnemar_exact_against_scipy():
+    stats = pytest.importorskip("scipy.stats")
+    for b, c in [(0, 5), (3, 9), (7, 7), (1, 0), (12, 30)]:
+        assert mcnemar_exact(b, c) == pytest.approx(stats.binomtest(b, b + c, 0.5).pvalue)
+    assert mcnemar_exact(0, 0) == 1.0
+
+
+def _runs(records):
+    """Rows of a synthetic campaign: (seed, method, status, satisfied, iae, max_violation)."""
+    return pd.DataFrame([{"family": "f", "robot": "r", "seed": s, "method": m, "status": st,
+                          "satisfied": sat, "iae": iae, "max_violation": mv, "us_per_step_median": 10.0,
+                          "radius": 0.1, "duration": 5.0}
+                         for s, m, st, sat, iae, mv in records])
+
+
+SYNTH = _runs([
+    (0, "a", "completed", True, 1.0, 0.0), (0, "b", "completed", False, 2.0, 0.5), (0, "c", "unsupported", False, np.nan, np.nan),
+    (1, "a", "completed", True, 3.0, 0.0), (1, "b", "completed", True, 4.0, 0.0), (1, "c", "unsupported", False, np.nan, np.nan),
+    (2, "a", "failed", False, np.nan, 0.1), (2, "b", "completed", False, 5.0, 2.0), (2, "c", "unsupported", False, np.nan, np.nan),
+    (3, "a", "completed", True, 5.0, 0.0), (3, "b", "error", False, np.nan, np.nan), (3, "c", "unsupported", False, np.nan, np.nan),
+])
+
+
+def test_summary_definitions():
+    s = summarize(SYNTH, ["a", "b", "c"]).set_index("method")
+    a, b, c = s.loc["a"], s.loc["b"], s.loc["c"]
+    assert (a["n"], a["n_success"], a["success_rate"], a["failure_rate"]) == (4, 3, 0.75, 0.25)
+    assert (a["success_ci_low"], a["success_ci_high"]) == pytest.approx(wilson_interval(3, 4))
+    assert a["iae_median"] == 3.0 and a["iae_p90"] == pytest.approx(4.6)
+    assert (b["success_rate"], b["violation_rate"], b["failure_rate"]) == (0.25, 0.5, 0.25)
+    assert b["max_violation_p95"] == 2.0  # an observed value
+    # seed 2: nobody succeeded, so it is not held against a or b in the solvable columns
+    assert a["n_solvable"] == 3 and a["solvable_success_rate"] == 1.0
+    assert b["solvable_success_rate"] == pytest.approx(1 / 3)
+    assert c["n_unsupported"] == 4 and np.isnan(c["success_rate"])
+    for m in "ab":
+        assert s.loc[m, ["success_rate", "violation_rate", "failure_rate"]].sum() == pytest.approx(1.0)
+
+
+def test_paired_and_unsolved():
+    p = paired_comparison(SYNTH, ["a", "b", "c"]).set_index(["method_a", "method_b"])
+    ab = p.loc[("a", "b")]
+    assert (ab["n_pairs"], ab["a_only"], ab["b_only"], ab["both"], ab["neither"]) == (4, 2, 0, 1, 1)
+    assert ab["iae_median_a"] == 3.0 and ab["iae_median_b"] == 4.0  # seed 1, both succeeded
+    assert p.loc[("a", "c"), "n_pairs"] == 0  # c accepted nothing
+    u = unsolved_scenarios(SYNTH, ["a", "b", "c"])
+    assert u["seed"].tolist() == [2]
+    assert u["outcomes"].iloc[0] == "a: failed; b: violation; c: unsupported"
+    assert outcome(SYNTH).tolist()[:3] == ["success", "violation", "unsupported"]
+
+
+# --- the store ------------------------------------------------------------------------
+
+
+def test_store_parts_consolidate_and_settings(tmp_path):
+    settings = {"duration": None, "methods": {"ln": {"resolver": "ln", "params": {}}}, "families": {}}
+    store = CampaignStore(tmp_path / "d")
+    store.open(settings)
+    row = {"family": "f", "robot": "r", "seed": 1, "method": "ln", "status": "completed"}
+    store.write_part([row, {**row, "seed": 0}])
+    store.write_part([{**row, "seed": 0, "status": "failed"}])  # a duplicate key is kept once
+    assert store.done_keys() == {("f", "r", 0, "ln"), ("f", "r", 1, "ln")}
+    frame = store.consolidate()
+    assert frame["seed"].tolist() == [0, 1] and not list(store.parts.glob("*.parquet"))
+    assert pd.read_parquet(store.runs_path)["seed"].tolist() == [0, 1]
+    store.close()
+    assert not store.lock_path.exists()
+    store.lock_path.write_text(str(os.getppid()))  # a live process holds the directory
+    with pytest.raises(InputError, match="another campaign"):
+        CampaignStore(tmp_path / "d").open(settings)
+    store.lock_path.write_text("999999999")  # a dead one: its lock is stale
+    CampaignStore(tmp_path / "d").open(settings)
+    store.close()
+    other = {**settings, "methods": {"ln": {"resolver": "ln", "params": {"damping": 1}}}}
+    with pytest.raises(InputError, match="another id"):
+        CampaignStore(tmp_path / "d").open(other)
+    with pytest.raises(InputError, match="--duration"):
+        CampaignStore(tmp_path / "d").open({**settings, "duration": 1.0})
+    again = CampaignStore(tmp_path / "d")
+    again.open(other, fresh=True)  # starts over
+    assert again.done_keys() == set()
+    again.close()
+
+
+def test_merge_settings_extends():
+    a = {"duration": 1.0, "methods": {"ln": {"resolver": "ln", "params": {}}}, "families": {"x": {}}}
+    b = {"duration": 1.0, "methods": {"sns": {"resolver": "sns", "params": {}}}, "families": {"y": {}}}
+    merged = merge_settings(a, b, "d")
+    assert set(merged["methods"]) == {"ln", "sns"} and set(merged["families"]) == {"x", "y"}
