@@ -254,3 +254,13 @@ def test_readme_campaign_example_runs(tmp_path):
     assert "small-circles" in done.stdout
     runs = pd.read_parquet(tmp_path / "my-campaign" / "runs.parquet")
     assert len(runs) == 8 and set(runs["note"]) == {"small"}
+
+
+def test_throughput_measurement_runs():
+    """The benchmark's hook (the 1 vs 2 worker speed-up is measured there, not timed here)."""
+    from redres_studies.campaign.throughput import measure_throughput
+
+    frame = measure_throughput(workers=(1,), seeds=2, methods=("ln",), duration=0.05)
+    row = frame.iloc[0]
+    assert (row["workers"], row["runs"], row["speedup"]) == (1, 2, 1.0)
+    assert row["wall_s"] > 0 and 0 < row["compute_s"] and 0 <= row["overhead"] < 1

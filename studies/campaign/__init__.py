@@ -22,10 +22,11 @@ from .methods import DEFAULT_METHOD_IDS, default_methods, parse_method, resolve_
 from .runner import CampaignResult, parse_seeds, run_campaign
 from .stats import paired_comparison, summarize, unsolved_scenarios, wilson_interval
 from .store import KEY, TIMING_COLUMNS
+from .throughput import measure_throughput
 
 __all__ = [
     "dask_client", "FAMILIES", "Family", "get_family", "random_plane", "register_family", "urdf_family",
     "DEFAULT_METHOD_IDS", "default_methods", "parse_method", "resolve_methods", "CampaignResult",
     "parse_seeds", "run_campaign", "paired_comparison", "summarize", "unsolved_scenarios",
-    "wilson_interval", "KEY", "TIMING_COLUMNS",
+    "wilson_interval", "KEY", "TIMING_COLUMNS", "measure_throughput",
 ]

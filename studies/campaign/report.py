@@ -115,8 +115,9 @@ def plot_success(summary: pd.DataFrame, order: list[str], path: Path) -> Path:
 
 
 def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: Path, *,
-                      successes_only: bool, label: str, symlog: float | None = None) -> Path:
-    """Box plots of ``column`` per method, one panel per (family, robot)."""
+                      successes_only: bool, label: str, floor: float, mark: float | None = None) -> Path:
+    """Box plots of ``column`` per method (log axis, values below ``floor`` drawn at it),
+    one panel per (family, robot); ``mark`` draws a dashed line (e.g. the tolerance)."""
     plt = _pyplot()
     result = outcome(runs)
     keep = result.eq("success") if successes_only else ~result.eq("unsupported")
@@ -126,22 +127,21 @@ def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: P
                              squeeze=False, sharey=True)
     for ax, (family, robot) in zip(axes[0], groups):
         sub = frame[(frame["family"] == family) & (frame["robot"] == robot)]
-        data, hidden = [], 0
+        data, infinite = [], 0
         for m in order:
             values = sub.loc[sub["method"] == m, column].to_numpy(dtype=float)
-            hidden += int((~np.isfinite(values)).sum())
-            data.append(values[np.isfinite(values)])
+            infinite += int(np.isinf(values).sum())
+            data.append(np.maximum(values[np.isfinite(values)], floor))  # NaN: no log (failed early)
         positions = [i for i, d in enumerate(data) if d.size]
         if positions:
             ax.boxplot([data[i] for i in positions], positions=positions, orientation="horizontal", widths=0.6)
+        if mark is not None:
+            ax.axvline(mark, color="k", ls="--", lw=0.8)
+        ax.set_xscale("log")
         ax.set_yticks(range(len(order)), order)
         ax.set_ylim(len(order) - 0.5, -0.5)
-        if symlog is not None:
-            ax.set_xscale("symlog", linthresh=symlog)
-        elif any(d.size and (d > 0).all() for d in data):
-            ax.set_xscale("log")
-        ax.set_xlabel(label)
-        note = f" ({hidden} non-finite not shown)" if hidden else ""
+        ax.set_xlabel(f"{label} (≤ {floor:g} drawn at {floor:g})")
+        note = f" ({infinite} unmeasurable, not shown)" if infinite else ""
         ax.set_title(f"{family} / {robot}{note}", fontsize=9)
         ax.grid(axis="x", alpha=0.3)
     return _save(fig, path)
@@ -182,6 +182,8 @@ def _pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
 def _campaign_md(runs, summary, paired, unsolved, settings, order, figures) -> str:
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
+    first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported") if c in counts]
+    counts = counts[first + sorted(c for c in counts.columns if c not in first)]
     sessions = settings.get("sessions", [])
     command = next((s["command"] for s in reversed(sessions) if s.get("command")), None)
     lines = ["# Campaign report", "",
@@ -255,10 +257,10 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict) -> tuple[p
     figures = {
         "success rate": plot_success(summary, order, figdir / "success_rate.png"),
         "IAE of successful runs": plot_distribution(runs, "iae", order, figdir / "iae.png",
-                                                    successes_only=True, label="IAE [m·s]"),
-        "max. violation": plot_distribution(runs, "max_violation", order, figdir / "max_violation.png",
-                                            successes_only=False, label="max. violation",
-                                            symlog=SATISFIED_TOL),
+                                                    successes_only=True, label="IAE [m·s]", floor=1e-9),
+        "max. violation (dashed: the tolerance)": plot_distribution(
+            runs, "max_violation", order, figdir / "max_violation.png", successes_only=False,
+            label="max. violation", floor=1e-12, mark=SATISFIED_TOL),
     }
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures))

@@ -128,14 +128,10 @@ def default_batch_size(n_runs: int, workers: int, duration: float | None) -> int
     return max(1, min(target, balance))
 
 
-def _is_killed_worker(exc: BaseException) -> bool:
-    return type(exc).__name__ == "KilledWorker"
-
-
 def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignStore,
              batch_size: int, progress: bool) -> dict:
     """Compute ``todo`` on ``client``; every finished batch becomes a part file at once."""
-    from distributed import as_completed
+    from distributed import KilledWorker, as_completed
     from tqdm import tqdm
 
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
@@ -149,7 +145,7 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
 
     start = time.perf_counter()
     ac = as_completed([submit(b, 0) for b in batches], loop=client.loop)
-    compute, failures, last_fold = 0.0, 0, time.monotonic()
+    compute, failures, violating, last_fold = 0.0, 0, 0, time.monotonic()
     spans: dict[str, list] = {}  # worker → [first start, last end, busy seconds]
     bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
                desc="campaign")
@@ -163,10 +159,10 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
                     for key in batch:
                         ac.add(submit([key], 1))
                     continue
-                if _is_killed_worker(exc) and attempt < SINGLE_ATTEMPTS:
+                if isinstance(exc, KilledWorker) and attempt < SINGLE_ATTEMPTS:
                     ac.add(submit(batch, attempt + 1))
                     continue
-                what = ("the worker process died running this method" if _is_killed_worker(exc)
+                what = ("the worker process died running this method" if isinstance(exc, KilledWorker)
                         else "the task could not run")
                 rows = [error_row(batch[0], ctx, f"{what} ({type(exc).__name__}: {exc})")]
             else:
@@ -178,8 +174,9 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
                 fut.release()
             store.write_part(rows)
             failures += sum(r["status"] != "completed" for r in rows)
+            violating += sum(r["status"] == "completed" and not r["satisfied"] for r in rows)
             bar.update(len(rows))
-            bar.set_postfix(failed=failures, refresh=False)
+            bar.set_postfix(failed=failures, violating=violating, refresh=False)
             if time.monotonic() - last_fold > CONSOLIDATE_EVERY:
                 store.consolidate()
                 last_fold = time.monotonic()
@@ -235,9 +232,10 @@ def run_campaign(
     client : a ``distributed.Client`` to use as it is (left open), instead of
         ``workers`` / ``scheduler``.
     fresh : delete the directory's previous results first.
-    save_runs : also write each run's log to ``out/runs/<family>/<robot>/<seed>/<method>.csv``
-        (the columns of ``redres reproduce``'s run logs; the workers write
-        them, so ``out`` must be on a file system they share).
+    save_runs : also write the log of each run computed by this call to
+        ``out/runs/<family>/<robot>/<seed>/<method>.csv`` (the columns of
+        ``redres reproduce``'s run logs; the workers write them, so ``out``
+        must be on a file system they share).
     batch_size : runs per Dask task (default :func:`default_batch_size`).
     progress : show a progress bar (runs done, failures, time left) on stderr.
     report : write summary.csv/.md/.tex, paired.csv, unsolved.csv, figures, CAMPAIGN.md.
