@@ -128,7 +128,11 @@ def _cli(out: Path) -> list[str]:
 
 
 def _kill_after_rows(out: Path, sig: int, rows: int) -> int:
-    """Start the CLI campaign, send ``sig`` once ``rows`` more runs are on disk; its exit code."""
+    """Start the CLI campaign, send ``sig`` once ``rows`` more runs are on disk; its exit code.
+
+    SIGINT goes to the whole process group, as Ctrl-C in a terminal does (the
+    workers too); SIGKILL to the client process only, as an out-of-memory kill.
+    """
     parts = out / "parts"
     before = len(CampaignStore(out).load()) if (out / "campaign.json").exists() else 0
     proc = subprocess.Popen(_cli(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -140,7 +144,10 @@ def _kill_after_rows(out: Path, sig: int, rows: int) -> int:
                 break
             time.sleep(0.25)
         assert proc.poll() is None, "the campaign ended before it could be interrupted"
-        proc.send_signal(sig)
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
         proc.wait(timeout=60)
         return proc.returncode
     finally:
@@ -175,6 +182,7 @@ def test_resume_after_sigint_and_sigkill(client2, tmp_path):
     assert result.computed == total - len(second) and result.skipped == len(second)
     final = result.runs
     assert len(final) == total and not final.duplicated(list(KEY)).any()
+    assert set(final["status"]) == {"completed"}  # no run was recorded as a crash of the interrupt
     pd.testing.assert_frame_equal(final.merge(second[list(KEY)]).reset_index(drop=True),
                                   second.reset_index(drop=True), check_like=True)
     assert not list((out / "parts").glob("*")) and not (out / ".campaign.lock").exists()

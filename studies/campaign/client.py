@@ -41,6 +41,25 @@ def check_address(address: str) -> str:
     return address
 
 
+def _ignore_sigint_plugin():
+    """A worker plugin: local workers ignore SIGINT, so that Ctrl-C (sent to the whole
+    process group) stops the client, which closes the cluster, instead of killing
+    the workers mid-run (their runs would look like crashes)."""
+    from distributed import WorkerPlugin
+
+    class IgnoreSigint(WorkerPlugin):
+        name = "redres-ignore-sigint"
+
+        def setup(self, worker):
+            import signal
+            import threading
+
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    return IgnoreSigint()
+
+
 @contextlib.contextmanager
 def _quiet(enabled: bool) -> Iterator[None]:
     loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "bokeh")]
@@ -109,6 +128,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, *, qui
                                    silence_logs=logging.CRITICAL if quiet else logging.WARNING)
             stack.callback(cluster.close)
             client = Client(cluster, set_as_default=False)
+            client.register_plugin(_ignore_sigint_plugin())  # also on workers restarted later
             client.wait_for_workers(workers, timeout=timeout)
         stack.callback(client.close)
         yield client

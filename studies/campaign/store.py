@@ -120,7 +120,7 @@ class CampaignStore:
                 except (OSError, ValueError):
                     pid = 0
                 if pid and pid != os.getpid() and _pid_alive(pid):
-                    raise InputError(f"another campaign (process {pid}) is writing into {str(self.out)!r}")
+                    raise InputError(f"another campaign (process {pid}) is writing into {str(self.out)!r}") from None
                 self.lock_path.unlink(missing_ok=True)  # left by a killed campaign
                 continue
             with os.fdopen(fd, "w") as fh:
