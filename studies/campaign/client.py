@@ -9,9 +9,10 @@ campaigns and (later) ``redres reproduce`` share it::
         ...
 
 Local workers are processes with one thread each (the runs are CPU-bound
-Python and numpy) that take one task at a time, no dashboard, and
-distributed's logs silenced (a worker killed by a crashing plugin is reported
-by the campaign as a row, not as a page of log lines).
+Python and numpy) that take one task at a time and ignore SIGINT; the
+scheduler's HTTP server takes a free local port; distributed's logs are
+silenced (a worker killed by a crashing plugin is reported by the campaign
+as a row, not as a page of log lines).
 """
 
 from __future__ import annotations
@@ -124,7 +125,8 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, *, qui
             stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures,
                                                  "distributed.scheduler.worker-saturation": 1.0}))
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None,
+                                   # its HTTP server on a free local port: no clash between clusters
+                                   dashboard_address="127.0.0.1:0",
                                    silence_logs=logging.CRITICAL if quiet else logging.WARNING)
             stack.callback(cluster.close)
             client = Client(cluster, set_as_default=False)
