@@ -172,15 +172,30 @@ def run_study(
     methods: Sequence[str] | None = None,
     *,
     progress: Callable[[str], None] | None = None,
+    executor: Any = None,
 ) -> StudyResult:
     """Run ``study`` for every method (or only the ids in ``methods``).
 
     Whatever happens to a method is a row, never an exception that loses the
     rows already run: ``status`` "unavailable" (not installed), or one of
     :func:`run_method`'s statuses, with its message in ``error``.
+
+    Parameters
+    ----------
+    study : the scenario and the methods.
+    methods : method ids to run (default: all of the study's).
+    progress : called with one line per finished method.
+    executor : optional; anything with ``submit(fn, *args) -> future`` whose
+        futures have ``result()`` (a ``distributed.Client``, a
+        ``concurrent.futures`` executor). The methods then run there, in
+        parallel; the rows are the same and in the same order. Without one
+        (the default) every run happens in this process, which resolvers
+        registered at run time with :func:`redres.resolver.register` need.
     """
     specs = list(study.methods) if methods is None else [study.method(m) for m in methods]
     installed = set(available_resolvers())
+    pending = {spec.method: executor.submit(run_method, study.scenario.build, spec)
+               for spec in specs if executor is not None and spec.resolver in installed}
     rows, timing_rows, logs = [], [], {}
     for spec in specs:
         base = {
@@ -193,7 +208,8 @@ def run_study(
             result: SimulationLog | str = f"resolver {spec.resolver!r} is not installed"
             status = "unavailable"
         else:
-            log, status, message = run_method(study.scenario.build, spec)
+            future = pending.get(spec.method)
+            log, status, message = future.result() if future else run_method(study.scenario.build, spec)
             result = message if log is None else log
         if isinstance(result, str):
             metrics = {"status": status, "iae": np.nan, "satisfied": False, "max_violation": np.nan,

@@ -13,7 +13,6 @@ import argparse
 import dataclasses
 import json
 import os
-import signal
 import sys
 import time
 
@@ -75,12 +74,11 @@ def _with_extra(study: Study, extra: tuple[MethodSpec, ...]) -> Study:
     return dataclasses.replace(study, methods=study.methods + extra) if extra else study
 
 
-def _study_job(name: str, methods: list[str] | None, extra: tuple[MethodSpec, ...]) -> tuple:
-    """Run one study (possibly in a worker process): its results without the Study object."""
+def _run(name: str, methods: list[str] | None, extra: tuple[MethodSpec, ...], executor=None) -> StudyResult:
+    """Run one study, its methods on ``executor`` when one is given (else in this process)."""
     from redres.study import run_study
 
-    result = run_study(_with_extra(_studies()[name], extra), methods, progress=_progress)
-    return result.table, result.timing, result.logs, result.metadata
+    return run_study(_with_extra(_studies()[name], extra), methods, progress=_progress, executor=executor)
 
 
 def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]], tuple[MethodSpec, ...]]:
@@ -118,11 +116,6 @@ def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]],
     return jobs, extra
 
 
-def _ignore_sigint() -> None:
-    """Worker processes leave Ctrl-C to the parent, which terminates them."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
 
@@ -134,25 +127,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = output_directory(args.out)
     report = args.study == "all" and not args.method and not extra
     start = time.perf_counter()
-    if args.jobs > 1 and len(jobs) > 1:
-        # one process per study, the report's extra runs beside them; every run
-        # is the same computation as in one process (the CSVs do not change)
-        import multiprocessing
+    if args.jobs > 1:
+        # the methods run on a local Dask cluster (the campaigns' executor), the
+        # report's extra runs beside them; every run is the same computation as
+        # in this process, so the CSVs do not change
+        from .campaign.client import dask_client
 
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(args.jobs, initializer=_ignore_sigint) as pool:  # terminated on leaving
-            study_futures = [pool.apply_async(_study_job, (name, methods, extra)) for name, methods in jobs]
-            sens_futures = {key: pool.apply_async(reproduction.sensitivity_run, (key,))
+        with dask_client(workers=args.jobs) as client:
+            sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
                             for key in (reproduction.SENSITIVITY_RUNS if report else ())}
-            outputs = [f.get() for f in study_futures]
-            sens = {key: f.get() for key, f in sens_futures.items()}
+            outputs = [_run(name, methods, extra, client) for name, methods in jobs]
+            sens = {key: f.result() for key, f in sens_futures.items()}
     else:
-        outputs = [_study_job(name, methods, extra) for name, methods in jobs]
+        outputs = [_run(name, methods, extra) for name, methods in jobs]
         sens = None
     results = []
-    for (name, _), (table, timing, logs, meta) in zip(jobs, outputs, strict=True):
-        study = _with_extra(_studies()[name], extra)
-        result = StudyResult(study, table, timing, logs, {**meta, "jobs": args.jobs})
+    for result in outputs:
+        result.metadata["jobs"] = args.jobs
         paths = write_study(result, out, layout=paper_layout)
         figures = write_figures(result, out)
         results.append(result)
@@ -173,8 +164,8 @@ def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="reports", help="output directory (default: reports/)")
     p.add_argument("--method", nargs="+", help="only these method ids (e.g. ln vjwln)")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                   help="studies run in parallel processes (default: up to 2; 1 = in this process, "
-                        "which resolvers registered at run time need)")
+                   help="worker processes of a local Dask cluster that runs the methods (default: up to 2; "
+                        "1 = everything in this process, which resolvers registered at run time need)")
     p.add_argument("--add", action="append", metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver (e.g. a plugin) on the same scenarios, "
                         "e.g. --add mymethod or --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")

@@ -145,3 +145,17 @@ def test_the_generic_layout_and_the_papers(tmp_path):
     assert list(shown.index) == ["IAE [m], ours", "IAE [m], paper", "Constraints, ours", "Constraints, paper",
                                  "Max. violation, ours"]
     assert shown.loc["IAE [m], paper", "LN"] == "0.0017"
+
+
+def test_run_study_on_an_executor_gives_the_same_rows():
+    """Methods submitted to an executor give the rows of the in-process run, in order."""
+    import concurrent.futures
+
+    from redres.study import run_study
+
+    study = paper.STUDIES["table3"]
+    local = run_study(study, ["ln", "gpm"])
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        remote = run_study(study, ["ln", "gpm"], executor=pool)
+    pd.testing.assert_frame_equal(local.table, remote.table)
+    assert list(remote.logs) == ["ln", "gpm"]
