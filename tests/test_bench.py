@@ -47,3 +47,19 @@ def test_scenarios_are_feasible_starts():
 
         cs = ConstraintSet(inst.constraints).bind(inst.robot)
         cs.check_start(inst.q0, inst.q0 * 0.0, 0.0)
+
+
+def test_throughput_targets_read_the_measured_table():
+    """The campaign targets come from the throughput table: a speed-up is a lower bound."""
+    import pandas as pd
+
+    from redres_studies.bench.targets import targets
+
+    rows = pd.DataFrame([{"method": "vjwln", "scenario": "table4", "status": "completed",
+                          "us_per_step_median": 40.0}])
+    for speedup, verdict in ((1.8, "met"), (1.2, "NOT met")):
+        tp = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01},
+                           {"workers": 2, "speedup": speedup, "overhead": 0.02}])
+        table = targets(rows, None, tp).set_index("target")
+        assert table.loc["campaign: 2 workers' speed-up over 1 worker", ""] == verdict
+        assert table.loc["campaign: scheduling overhead / compute, worst worker count", ""] == "met"

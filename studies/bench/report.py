@@ -93,7 +93,8 @@ def _profile_section(prof: dict | None) -> list[str]:
 
 def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings: BenchSettings,
                  studies: pd.DataFrame | None, prof: dict | None, elapsed: float,
-                 commands: dict[str, float] | None = None) -> Path:
+                 commands: dict[str, float] | None = None,
+                 throughput: pd.DataFrame | None = None) -> Path:
     """``out/bench.md`` from the benchmark rows (generated; no hand-written numbers)."""
     df = _with_ratios(df)
     lines = ["# redres bench: per-step compute cost", "",
@@ -144,8 +145,16 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
         per = studies.groupby("study")["wall_s"].sum()
         lines += [", ".join(f"{k}: {v:.1f} s" for k, v in per.items()) +
                   f"; all three: {studies['wall_s'].sum():.1f} s.", ""]
+    lines += ["## Campaign throughput", ""]
+    if throughput is None or throughput.empty:
+        lines += ["Skipped (quick mode or scenario subset).", ""]
+    else:
+        lines += ["The same small campaign (`redres_studies.campaign.measure_throughput`: 8 seeds of "
+                  "`case1` × ln, vjwln, 2 s each) on a local Dask cluster of 1 and 2 worker processes. "
+                  "*Overhead* is the time between a worker's consecutive tasks over the time spent in runs.", "",
+                  throughput.to_markdown(index=False, floatfmt=".3g"), ""]
     lines += ["## Targets", "", "The speed targets of the project's issues against this run:", "",
-              targets(df, commands).to_markdown(index=False), ""]
+              targets(df, commands, throughput).to_markdown(index=False), ""]
     lines += _profile_section(prof)
     lines.append("")
     path = out / "bench.md"

@@ -104,12 +104,19 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
         df.to_csv(tmp, index=False)
     figures = plots(df, out / "figures")
     studies = study_cost(progress) if settings.study_cost and full else None
+    throughput = None
+    if settings.study_cost and full:
+        from ..campaign.throughput import measure_throughput
+
+        progress("campaign throughput on 1 and 2 local Dask workers...")
+        throughput = measure_throughput()
     prof = None
     if full if profile is None else profile:
         try:
             prof = profile_vjwln(settings.profile_steps)
         except RedresError as exc:  # vjwln itself failing is reported, not fatal
             progress(f"vjwln profile failed: {exc}")
-    md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands)
+    md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
+                           throughput)
     progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")
     return {"csv": csv_path, "md": md_path, "figures": figures, "table": df}

@@ -8,21 +8,30 @@ import pandas as pd
 __all__ = ["targets"]
 
 
-def targets(df: pd.DataFrame, commands: dict[str, float] | None) -> pd.DataFrame:
-    """The speed targets of the issues, each with the value this run measured."""
+def targets(df: pd.DataFrame, commands: dict[str, float] | None,
+            throughput: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The speed targets of the issues, each with the value this run measured.
+
+    ``throughput`` is :func:`redres_studies.campaign.measure_throughput`'s table
+    (one row per worker count), when it was measured.
+    """
     def median(method, scenario, column="us_per_step_median"):
         sel = df[(df["method"] == method) & (df["scenario"] == scenario) & (df["status"] == "completed")]
         return float(sel[column].iloc[0]) if len(sel) else np.nan
 
     rows = []
 
-    def target(what, value, limit, unit=""):
-        ok = "—" if not np.isfinite(value) else ("met" if value <= limit else "NOT met")
-        rows.append({"target": what, "measured": f"{value:.3g}{unit}", "limit": f"{limit:g}{unit}", "": ok})
+    def target(what, value, limit, unit="", at_least=False):
+        met = value >= limit if at_least else value <= limit
+        ok = "—" if not np.isfinite(value) else ("met" if met else "NOT met")
+        bound = f"{'≥' if at_least else '≤'} {limit:g}{unit}"
+        rows.append({"target": what, "measured": f"{value:.3g}{unit}", "limit": bound, "": ok})
 
     pink4 = median("pink", "table4")
     target("vjwln step on Table 4, median", median("vjwln", "table4"), 50, " µs")
     target("vjwln step on Table 4 / Pink's", median("vjwln", "table4") / pink4, 0.75)
+    target("vjwln-robust step on Table 4 / vjwln's", median("vjwln-robust", "table4") / median("vjwln", "table4"),
+           1.3)
     target("ln step on Table 3, median", median("ln", "table3"), 15, " µs")
     target("hqp task-first (two levels) step on Table 3 / Pink's",
            median("hqp", "table3") / median("pink", "table3"), 2)
@@ -37,4 +46,11 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None) -> pd.DataFrame
     if commands:
         target("`redres reproduce --study table3 --method ln vjwln`, wall", commands["table3 ln+vjwln"], 10, " s")
         target("`redres reproduce` (Tables 3-5, every method, figures, report), wall", commands["all"], 60, " s")
+    if throughput is not None and len(throughput):
+        two = throughput[throughput["workers"] == 2]
+        if len(two):
+            target("campaign: 2 workers' speed-up over 1 worker", float(two["speedup"].iloc[0]), 1.6,
+                   at_least=True)
+        target("campaign: scheduling overhead / compute, worst worker count",
+               float(throughput["overhead"].max()), 0.05)
     return pd.DataFrame(rows)
