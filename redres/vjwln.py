@@ -89,6 +89,12 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     return np.where(dv == 0.0, 1.0, w)
 
 
+#: Re-solves of the step guard before the rows still over their share are frozen.
+_GUARD_PASSES = 3
+
+#: Motions below this [units of v per step] are round-off, not a crossing.
+_ROUND_OFF = 1e-12
+
 #: W_p's entries are capped here: (46) is +inf at w = 0.
 WP_MAX = 1e12
 
@@ -117,6 +123,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         wp_regularization: float = 1e-3,
         grad_tol: float = 1e-9,
         inverse: str = "auto",
+        step_guard: bool = True,
+        step_fraction: float = 0.5,
     ):
         for pname, value in (("alpha", alpha), ("damping", damping),
                              ("wp_regularization", wp_regularization), ("grad_tol", grad_tol)):
@@ -129,6 +137,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self.kp, self.kd = kp, kd
         self.alpha, self.damping, self.damping_threshold = alpha, damping, damping_threshold
         self.wp_regularization, self.grad_tol, self.inverse = wp_regularization, grad_tol, inverse
+        if not (isinstance(step_guard, (bool, np.bool_)) and 0.0 < step_fraction < 1.0):
+            raise InputError(f"vjwln: step_guard must be a bool and step_fraction in (0, 1), got "
+                             f"{step_guard!r}, {step_fraction!r}")
+        self.step_guard, self.step_fraction = bool(step_guard), float(step_fraction)
 
     # ------------------------------------------------------------ set-up
     def reset(self, problem: Problem) -> None:
@@ -137,7 +149,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self._kp = as_vector(self.kp, m, "vjwln: kp")
         self._kd = as_vector(self.kd, m, "vjwln: kd")
         self._eps = self.damping if self.damping_threshold is None else self.damping_threshold
+        self._damping_max = self.damping  # λ_max of (13); a subclass may rescale both per run
         self._nu_prev = None  # ν of the previous step (r,), for the directions in (43)
+        self._real_prev = None  # the realized v̇ of the previous step (r,)
         cs = problem.constraints
         r, n = cs.size, problem.robot.n
         self._weighted = self.inverse == "weighted" or (self.inverse == "auto" and r > n)
@@ -189,13 +203,66 @@ class VirtualJointWLNResolver(RedundancyResolver):
         reference = clik_acceleration(s, self._kp, self._kd)
         if self._nu_prev is None:  # first step: predictor pass with all weights 1
             self._nu_prev = self._solve(s, st, k_all, reference, np.ones(cs.size))[1]
-        w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
+            self._real_prev = None
+        w = self._direction_weights(cs)
         w[st.aside] = 1.0
+        w43 = w
         ddq, nu, diag = self._solve(s, st, k_all, reference, w)
-        self._nu_prev = nu
+        real = cs.A @ ddq + k_all  # the rate v̇ the command gives each row (37)
+        passes = 0
+        if self.step_guard:
+            ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
+        self._nu_prev, self._real_prev = nu, real
         diag["weights"] = w
+        diag["suppression"] = 1.0 - w  # how much of each row's WLN motion is removed (0: free)
+        diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0)
+        diag["guard_passes"] = passes
         diag["n_set_aside"] = cs.size - st.rk
         return Command(ddq, diag)
+
+    def _direction_weights(self, cs) -> np.ndarray:
+        """The weights (43) with the direction of the previous step (module docstring, 1)."""
+        w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
+        if self._real_prev is not None and self._weighted:
+            # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row
+            # the WLN moves away from its limit may still be carried toward it
+            np.minimum(w, virtual_weights(cs.v, self._real_prev, cs.lower, cs.upper, self.alpha), out=w)
+        return w
+
+    def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
+        """Discrete-time form of (43): no row may use more than ``step_fraction`` of its
+        room to the threshold it heads for within one step dt.
+
+        Theorem 1 holds in continuous time; with a step dt the weight read at v_k has
+        not vanished when v_{k+1} is reached, and a row crosses as soon as
+        ``dt |ν_i| > (π/2) α`` (module docstring, 6). A row that would take more than
+        its share has its weight scaled down by the ratio and the WLN is solved again;
+        after ``_GUARD_PASSES`` passes the rows still over their share are frozen
+        (w = 0). Returns the final (q̈, ν, diagnostics, w, v̇, number of passes).
+        """
+        cs = s.constraints
+        dt, gamma = self.problem.dt, self.step_fraction
+        lo_room = np.maximum(cs.v - cs.lower, 0.0)
+        hi_room = np.maximum(cs.upper - cs.v, 0.0)
+        passes = 0
+        while True:
+            room = np.where(real < 0.0, lo_room, hi_room)
+            move = dt * np.abs(real)
+            over = move > gamma * room + _ROUND_OFF
+            over[st.aside] = False
+            if not over.any():
+                return ddq, nu, diag, w, real, passes
+            if passes >= _GUARD_PASSES:
+                if not (w[over] > 0.0).any():  # frozen and still carried (r > n): give up
+                    return ddq, nu, diag, w, real, passes
+                w = w.copy()
+                w[over] = 0.0
+            else:
+                w = w.copy()
+                w[over] *= gamma * room[over] / move[over]
+            passes += 1
+            ddq, nu, diag = self._solve(s, st, k_all, reference, w)
+            real = cs.A @ ddq + k_all
 
     def _solve(self, s: StepInput, st: "_Structure", k_all, reference, w):
         """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics)."""
@@ -217,7 +284,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         drift = T_map[:, : st.rk] @ kk  # T_c^# (k_c + k_t)
         b = reference + J @ drift  # ... + J_v (k_c + k_t)
         JW = J_v * winv
-        M, sigma, lam2 = damp_gram(JW @ J_v.T, self._eps, self.damping)
+        M, sigma, lam2 = damp_gram(JW @ J_v.T, self._eps, self._damping_max)
         nu_v = J_v.T @ np.linalg.solve(M, b)  # ν, with v̇ = W⁻¹ ν (40)
         dv = winv * nu_v
         ddq = T_map @ dv - drift  # (42) / (47)
