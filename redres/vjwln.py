@@ -89,6 +89,9 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     return np.where(dv == 0.0, 1.0, w)
 
 
+#: A row whose weight is below this binds (it is named in errors and diagnostics).
+BINDING_WEIGHT = 0.1
+
 #: Re-solves of the step guard before the rows still over their share are frozen.
 _GUARD_PASSES = 3
 
@@ -289,13 +292,17 @@ class VirtualJointWLNResolver(RedundancyResolver):
         dv = winv * nu_v
         ddq = T_map @ dv - drift  # (42) / (47)
         if not np.isfinite(ddq).all():
+            names = self.problem.constraints.row_names
+            binding = [f"{names[i]} (w = {w[i]:.2g})" for i in np.flatnonzero(w < BINDING_WEIGHT)]
             raise SolverError(
-                f"vjwln: the command is not finite: J_v W⁻¹ J_vᵀ is singular (σ_min = {sigma:.3g}) and "
-                f"the damping (λ_max = {self.damping:g}) cannot bound the solution, so the task and the "
-                f"constraints near their limits are incompatible here (Theorem 1's hypothesis fails). "
+                f"vjwln: the command is not finite at t = {s.t:.4g} s: J_v W⁻¹ J_vᵀ is singular "
+                f"(σ_min = {sigma:.3g}) and the damping (λ_max = {self._damping_max:g}) cannot bound the "
+                f"solution, so the task and the constraints near their limits are incompatible here "
+                f"(Theorem 1's hypothesis fails). Rows that bind: {', '.join(binding) or 'none'}. "
                 f"Raise `damping` (e.g. 0.05 with damping_threshold 1e-3) to trade tracking for the "
-                f"constraints (Remark 4).",
-                problem={"t": s.t, "q": s.q.copy(), "dq": s.dq.copy(), "weights": w.copy()},
+                f"constraints (Remark 4), or use vjwln-robust.",
+                problem={"t": s.t, "q": s.q.copy(), "dq": s.dq.copy(), "weights": w.copy(),
+                         "sigma_min": sigma, "binding": binding},
             )
         if rows is None:
             return ddq, nu_v[: st.rk], {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv[: st.rk]}
