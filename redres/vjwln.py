@@ -128,6 +128,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         inverse: str = "auto",
         step_guard: bool = True,
         step_fraction: float = 0.5,
+        realized_direction: bool = True,
     ):
         for pname, value in (("alpha", alpha), ("damping", damping),
                              ("wp_regularization", wp_regularization), ("grad_tol", grad_tol)):
@@ -143,7 +144,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         if not (isinstance(step_guard, (bool, np.bool_)) and 0.0 < step_fraction < 1.0):
             raise InputError(f"vjwln: step_guard must be a bool and step_fraction in (0, 1), got "
                              f"{step_guard!r}, {step_fraction!r}")
+        if not isinstance(realized_direction, (bool, np.bool_)):
+            raise InputError(f"vjwln: realized_direction must be a bool, got {realized_direction!r}")
         self.step_guard, self.step_fraction = bool(step_guard), float(step_fraction)
+        self.realized_direction = bool(realized_direction)
 
     # ------------------------------------------------------------ set-up
     def reset(self, problem: Problem) -> None:
@@ -226,7 +230,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def _direction_weights(self, cs) -> np.ndarray:
         """The weights (43) with the direction of the previous step (module docstring, 1)."""
         w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
-        if self._real_prev is not None and self._weighted:
+        if self._real_prev is not None and self._weighted and self.realized_direction:
             # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row
             # the WLN moves away from its limit may still be carried toward it
             np.minimum(w, virtual_weights(cs.v, self._real_prev, cs.lower, cs.upper, self.alpha), out=w)

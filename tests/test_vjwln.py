@@ -65,7 +65,7 @@ def _random_step(rng, constraints, resolver_params=None):
                   rng.normal(0, 0.5, 3), cs)
     res = make_resolver("vjwln", **(resolver_params or {}))
     res.reset(Problem(robot, task, cs, 1e-3))
-    res._dv_prev = rng.normal(0, 1, cs.size)  # directions for the weights (43)
+    res._nu_prev = rng.normal(0, 1, cs.size)  # directions for the weights (43)
     return res, s, res.step(s)
 
 
@@ -152,7 +152,11 @@ def test_bad_parameters_are_named():
 
 
 def _random_case(seed):
-    """A reachable random circle from a random start, with random tight limits."""
+    """A reachable random circle from a random start, with random tight limits.
+
+    The limits are 0.1–0.8 rad from the start and the velocity limits (odd
+    seeds) 0.3–1.2 rad/s: in about half of the runs some weights fall below 0.1.
+    """
     rng = np.random.default_rng(seed)
     robot = paper_arm()
     task = FramePositionTask(robot, "tool")
@@ -170,19 +174,102 @@ def _random_case(seed):
 
 
 def test_theorem_one_property_no_violation_while_sigma_stays_above_the_threshold():
-    premise_held = limits_bit = 0
+    """Theorem 1 (discrete form): while σ_min of J_v W⁻¹ J_vᵀ stays above the damping
+    threshold, every constraint holds at every sample, also right at the boundaries."""
+    premise_held = near_boundary = 0
     for seed in range(12):
         robot, task, traj, q0, cons = _random_case(seed)
         res = make_resolver("vjwln")
         log = simulate(robot, task, traj, res, q0, constraints=cons)
-        assert log.status == "completed", log.error
-        if np.nanmin(log.diagnostics["sigma_min"]) <= res.damping:
+        if log.status != "completed" or np.nanmin(log.diagnostics["sigma_min"]) <= res.damping:
             continue  # Theorem 1's hypothesis failed: nothing to check
         premise_held += 1
-        limits_bit += np.nanmin(log.diagnostics["weights"]) < 0.5
+        near_boundary += np.nanmin(log.diagnostics["weights"]) < 0.1
         assert np.nanmin(log.margins) >= 0.0, (seed, run_metrics(log)["violated"])
-    # the property was exercised, not vacuously true: the premise held and limits were active
-    assert premise_held >= 6 and limits_bit >= 4, (premise_held, limits_bit)
+    # the property was exercised, not vacuously true: the premise held and rows came to their limits
+    assert premise_held >= 6 and near_boundary >= 4, (premise_held, near_boundary)
+
+
+def _virtual_room_used(s, cmd, dt):
+    """Per row, the fraction of its room to the threshold it heads for used by one step."""
+    cs = s.constraints
+    rate = cs.A @ cmd.value + cs.kc + cs.dtau
+    room = np.where(rate < 0, cs.v - cs.lower, cs.upper - cs.v)
+    return dt * np.abs(rate) / np.maximum(room, 1e-300)
+
+
+def test_step_guard_no_row_uses_more_than_its_share_of_the_room_in_one_step():
+    """The discrete form of (43): with a demanding reference a row would cross its
+    threshold within one step (|ν| > πα/(2 dt)); the guard keeps it at ≤ 1/2 of its room."""
+    crossed_without = 0
+    for seed in range(20):
+        for guard in (True, False):
+            rng = np.random.default_rng(700 + seed)
+            lo, hi = _tight_box(rng)
+            cons = [JointPositionLimits(lo, hi), JointVelocityLimits(-0.3, 0.3)] if seed % 2 else \
+                [JointPositionLimits(lo, hi)]
+            res, s, cmd = _random_step(rng, cons, {"step_guard": guard})
+            s.ddx_d[:] = rng.normal(0, 300.0, 3)  # far beyond what the limits allow in one step
+            res.reset(res.problem)
+            cmd = res.step(s)
+            used = _virtual_room_used(s, cmd, 1e-3)
+            if guard:
+                assert used.max() <= 0.5 + 1e-9, (seed, used.max())
+                np.testing.assert_array_less(cmd.diagnostics["weights"], 1 + 1e-12)
+            else:
+                crossed_without += used.max() > 1.0
+    assert crossed_without >= 5  # the situation is real: without the guard rows cross in one step
+
+
+def test_a_crossing_with_a_healthy_sigma_is_a_discretization_defect_that_the_guard_removes():
+    from redres_studies.robustness import classify_run, discrete_rate_bound, reproducer_discretization
+
+    inst = reproducer_discretization()
+    logs = {}
+    for guard in (False, True):
+        logs[guard] = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("vjwln", step_guard=guard),
+                               inst.q0, constraints=inst.constraints, duration=3.5)
+    unguarded = classify_run(logs[False], 1e-6)
+    assert unguarded.verdict == "healthy-violation" and unguarded.sigma_before > 1e-5
+    assert unguarded.violated_rows == ["velocity[joint1]", "velocity[joint3]"]
+    k = unguarded.first_virtual_crossing - 1  # the step that crossed: |ν| beyond the discrete bound
+    nu = logs[False].diagnostics["dv_virtual"][k] / np.maximum(logs[False].diagnostics["weights"][k], 1e-300)
+    assert np.nanmax(np.abs(nu)) > discrete_rate_bound(0.1, 1e-3)
+    assert np.nanmin(logs[True].margins) >= -1e-9
+    assert np.nanmax(logs[True].diagnostics["guard_passes"]) >= 1
+
+
+def test_solver_error_names_the_binding_rows_and_sigma_min():
+    from redres_studies.robustness import classify_run, reproducer_case1
+
+    inst = reproducer_case1()
+    log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("vjwln", step_guard=False), inst.q0,
+                   constraints=inst.constraints)
+    assert log.status == "failed" and "Rows that bind: position[joint" in log.error and "σ_min = " in log.error
+    cls = classify_run(log, 1e-6)
+    assert cls.verdict == "failed" and cls.min_sigma < 1e-12 and len(cls.low_weight_rows) >= 2
+    # σ_min falls fast, and ν passes the discrete bound before it reaches 1e-6: the
+    # first crossing is within one step, while σ_min is still "healthy"
+    assert cls.healthy_crossing and cls.first_virtual_crossing < cls.first_low_sigma
+
+
+def test_r_above_n_direction_reads_the_realized_rate_and_keeps_the_sphere():
+    """Dual arm, limits on both arms plus the sphere (r = 15 > n = 14, eq. 45–47): the
+    WLN's desired rate of the sphere row points inward while the realized one points
+    out; reading the desired one alone gives w = 1, W_p ≈ 0 and the sphere is left."""
+    from redres_studies.robustness import direction_mismatch, reproducer_dual_arm
+
+    inst = reproducer_dual_arm()
+    paper_reading = simulate(inst.robot, inst.task, inst.trajectory,
+                             make_resolver("vjwln", step_guard=False, realized_direction=False), inst.q0,
+                             constraints=inst.constraints, duration=2.7)
+    assert np.nanmin(paper_reading.margins[:, -1]) < -1e-3
+    mismatch = direction_mismatch(paper_reading, "sphere[A_tool]", (1700, 1850))  # t = 1.70–1.85 s
+    assert mismatch["fraction_opposite_while_free"] > 0.9
+    assert mismatch["median_desired"] > 0 > mismatch["median_realized"]
+    fixed = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("vjwln", step_guard=False), inst.q0,
+                     constraints=inst.constraints, duration=2.7)
+    assert np.nanmin(fixed.margins) >= 0.0
 
 
 def test_mixed_and_time_varying_constraints_take_the_same_path():

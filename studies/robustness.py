@@ -1,0 +1,283 @@
+"""Why the proposed scheme leaves its limits off the paper's path: reusable analysis.
+
+Used by ``studies/robustness_findings.md`` (and the generated robustness
+report) to classify the failing runs of a campaign. Everything here reads a
+:class:`~redres.simulate.SimulationLog` only (the diagnostics ``sigma_min``,
+``weights``, ``dv_virtual``, ``guard_passes``, ``damping`` of ``vjwln`` and
+``vjwln-robust``), so it works on any family and any stored run.
+
+- :func:`classify_run`: for one run, where the first violation happened, the
+  σ_min of J_v W⁻¹ J_vᵀ up to then, the rows whose weight had fallen below
+  0.1, and the verdict: ``hypothesis-lost`` (σ_min fell below the damping
+  threshold before the first crossing: Theorem 1 does not apply),
+  ``healthy-violation`` (σ_min stayed above it: a defect of the
+  implementation or of the discretization), ``kept`` or ``failed``; and
+  whether the first crossing came while σ_min was still above the threshold
+  (``healthy_crossing``: also in runs that fail later).
+- :func:`discrete_rate_bound`: the largest |ν_i| for which the discrete step
+  cannot cross a threshold, πα/(2 dt).
+- :func:`direction_mismatch`: for r > n, how often the WLN's desired rate of a
+  row (which the weights (43) read) and the rate the command realizes have
+  opposite signs.
+- :func:`task_events`: the steps where ``vjwln-robust`` gives up part of the
+  task, grouped into events that name the binding rows and σ_min.
+- :func:`reproducer_case1`, :func:`reproducer_discretization`,
+  :func:`reproducer_dual_arm`: three failing runs as scenario instances (the
+  hypothesis lost; a crossing with a healthy σ_min; the sphere of the dual arm
+  left with r > n, the issue's second reproducer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.kinematics import paper_arm, paper_dual_arm
+from redres.simulate import SimulationLog
+from redres.study import ScenarioInstance
+from redres.tasks import FramePositionTask, RelativePositionTask
+from redres.trajectories import QuinticCircle
+from redres.vjwln import BINDING_WEIGHT
+
+from . import paper
+
+__all__ = [
+    "VIOLATION_TOL",
+    "RunClass",
+    "classify_run",
+    "discrete_rate_bound",
+    "direction_mismatch",
+    "TaskEvent",
+    "task_events",
+    "reproducer_case1",
+    "reproducer_discretization",
+    "reproducer_dual_arm",
+]
+
+#: A margin below −VIOLATION_TOL counts as a violation (the campaigns' tolerance).
+VIOLATION_TOL = 1e-6
+
+
+@dataclass
+class RunClass:
+    """What :func:`classify_run` finds in one run (indices are samples of the log)."""
+
+    verdict: str  # "kept", "hypothesis-lost", "healthy-violation", "failed"
+    status: str
+    first_violation: int | None  # first sample with a margin below −VIOLATION_TOL
+    first_virtual_crossing: int | None  # first sample with v outside [lower, upper] (34)
+    first_low_sigma: int | None  # first sample with σ_min below the threshold
+    sigma_before: float  # min σ_min over the samples up to the first crossing (nan if none)
+    min_sigma: float
+    violated_rows: list[str] = field(default_factory=list)
+    low_weight_rows: list[str] = field(default_factory=list)  # w < 0.1 where σ_min fell (or at the crossing)
+    max_violation: float = 0.0
+    healthy_crossing: bool = False  # the first crossing came while σ_min was still above the threshold
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _first(mask: np.ndarray) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
+
+
+def classify_run(log: SimulationLog, threshold: float) -> RunClass:
+    """Classify one vjwln run against Theorem 1.
+
+    Parameters
+    ----------
+    log : the run's log; needs the diagnostics ``sigma_min`` and ``weights``.
+    threshold : the damping threshold ε the run used (σ_min below it = the
+        hypothesis of Theorem 1 is lost), in the units of σ_min.
+
+    Returns
+    -------
+    RunClass. The crossing that decides the verdict is the earlier of the
+    first virtual-variable crossing (34) and the first violation of a margin:
+    the virtual variable crosses first when the box itself is kept for a while
+    longer (Proposition 1's row is stricter than the box).
+
+    Raises
+    ------
+    KeyError if the log has no ``sigma_min`` or ``weights`` diagnostics.
+    """
+    sigma = log.diagnostics["sigma_min"]
+    weights = log.diagnostics["weights"]
+    margins = log.margins
+    violated = (margins < -VIOLATION_TOL) if margins.size else np.zeros((len(log.t), 0), bool)
+    k_violation = _first(violated.any(axis=1))
+    v = log.c + log.tau
+    k_virtual = _first(((v < log.lower - VIOLATION_TOL) | (v > log.upper + VIOLATION_TOL)).any(axis=1))
+    k_low = _first(sigma < threshold)
+    finite = np.isfinite(sigma)
+    min_sigma = float(sigma[finite].min()) if finite.any() else float("nan")
+    crossings = [k for k in (k_violation, k_virtual) if k is not None]
+    k_cross = min(crossings) if crossings else None
+    sigma_before = float("nan")
+    if k_cross is not None:
+        seg = sigma[: k_cross + 1]
+        seg = seg[np.isfinite(seg)]
+        sigma_before = float(seg.min()) if seg.size else float("nan")
+    k_rows = k_low if k_low is not None else k_cross
+    low_rows: list[str] = []
+    if k_rows is not None:
+        k_rows = min(k_rows, len(weights) - 1)
+        while k_rows > 0 and not np.isfinite(weights[k_rows]).all():  # the last sample has no command
+            k_rows -= 1
+        low_rows = [log.constraint_names[i] for i in np.flatnonzero(weights[k_rows] < BINDING_WEIGHT)]
+    names = [log.constraint_names[i] for i in np.flatnonzero(violated.any(axis=0))]
+    max_violation = float(max(0.0, -np.nanmin(margins))) if margins.size else 0.0
+    if log.status != "completed":
+        verdict = "failed"
+    elif k_violation is None:
+        verdict = "kept"
+    elif k_low is not None and k_low <= k_cross:
+        verdict = "hypothesis-lost"
+    else:
+        verdict = "healthy-violation"
+    healthy_crossing = k_cross is not None and not (k_low is not None and k_low <= k_cross)
+    return RunClass(verdict, log.status, k_violation, k_virtual, k_low, sigma_before, min_sigma,
+                    names, low_rows, max_violation, healthy_crossing)
+
+
+def discrete_rate_bound(alpha: float, dt: float) -> float:
+    """πα/(2 dt): the largest |ν_i| for which one step of (43) cannot cross a threshold.
+
+    With v̇_i = w_i ν_i and w_i = (2/π) arctan(d/α) ≤ (2/π) d/α, one step moves the
+    row by at most dt (2/π)(d/α)|ν_i|, which is below its distance d exactly when
+    |ν_i| < πα/(2 dt) (157 in the row's units/s for α = 0.1, dt = 1 ms). Theorem 1
+    needs ν bounded; its discrete counterpart needs it bounded by this.
+    """
+    return float(np.pi * alpha / (2.0 * dt))
+
+
+def direction_mismatch(log: SimulationLog, row: str, window: tuple[int, int] | None = None) -> dict:
+    """How the direction the weights read compares with the realized rate of ``row``.
+
+    The weights (43) read the sign of the WLN's desired virtual rate
+    (``dv_virtual``, = w ν); for r > n the command realizes
+    ``T_c T_c^# (…)`` instead. The realized rate is the difference quotient of
+    v = c + τ. Returns the fraction of samples (in ``window``, default the
+    whole run) where the two have opposite signs while the row's weight is
+    above 0.9 (read as free), and the medians of both rates there.
+    """
+    i = log.constraint_names.index(row)
+    v = (log.c + log.tau)[:, i]
+    realized = np.diff(v) / np.diff(log.t)
+    desired = log.diagnostics["dv_virtual"][:-1, i]
+    w = log.diagnostics["weights"][:-1, i]
+    lo, hi = window if window is not None else (0, realized.size)
+    sl = slice(lo, hi)
+    opposite = (np.sign(desired[sl]) != np.sign(realized[sl])) & (w[sl] > 0.9)
+    return {
+        "fraction_opposite_while_free": float(opposite.mean()) if opposite.size else float("nan"),
+        "median_desired": float(np.median(desired[sl][opposite])) if opposite.any() else float("nan"),
+        "median_realized": float(np.median(realized[sl][opposite])) if opposite.any() else float("nan"),
+    }
+
+
+@dataclass
+class TaskEvent:
+    """A stretch of steps where the tracking gives way (damping active)."""
+
+    start: float  # [s]
+    end: float  # [s]
+    min_sigma: float
+    max_residual: float  # max of the diagnostic task_residual [task units/s²]
+    binding: list[str]  # rows with w < 0.1 at some step of the stretch
+    frozen_steps: int  # steps where the guard had to freeze a row
+
+    def __str__(self) -> str:
+        return (f"t = {self.start:.3f}–{self.end:.3f} s: tracking gives way (σ_min ≥ {self.min_sigma:.2g}, "
+                f"residual ≤ {self.max_residual:.3g}); binding rows: {', '.join(self.binding) or 'none'}"
+                + (f"; {self.frozen_steps} steps froze a row" if self.frozen_steps else ""))
+
+
+def task_events(log: SimulationLog, min_residual: float = 1e-9) -> list[TaskEvent]:
+    """Group the steps where the step gave up part of the CLIK reference into events.
+
+    A step belongs to an event when ``damping`` > 0 or ``task_residual`` >
+    ``min_residual``; consecutive steps form one event.
+    """
+    d = log.diagnostics
+    n = len(log.t) - 1
+    damping = np.nan_to_num(d.get("damping", np.zeros(n + 1))[:n])
+    residual = np.nan_to_num(d.get("task_residual", np.zeros(n + 1))[:n])
+    active = (damping > 0) | (residual > min_residual)
+    if not active.any():
+        return []
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(int), [0]))))
+    guard = np.nan_to_num(d.get("guard_passes", np.zeros(n + 1))[:n])
+    weights = d["weights"][:n]
+    events = []
+    for a, b in zip(edges[::2], edges[1::2]):
+        low = (weights[a:b] < BINDING_WEIGHT).any(axis=0)
+        events.append(TaskEvent(float(log.t[a]), float(log.t[b - 1]), float(np.nanmin(d["sigma_min"][a:b])),
+                                float(residual[a:b].max()), [log.constraint_names[i] for i in np.flatnonzero(low)],
+                                int((guard[a:b] > 3).sum())))
+    return events
+
+
+def _circle_on_paper_arm(q0, radius, duration, turns, u, w, velocity_limits: bool) -> ScenarioInstance:
+    robot = paper_arm()
+    task = FramePositionTask(robot, "tool")
+    q0 = np.array(q0, dtype=float)
+    u, w = _orthonormal(u, w)
+    trajectory = QuinticCircle.through(task.value(q0), radius, duration=duration, turns=turns, axes=(u, w))
+    constraints = [JointPositionLimits(paper.Q_MIN, paper.Q_MAX)]
+    if velocity_limits:
+        constraints.append(JointVelocityLimits(paper.DQ_MIN, paper.DQ_MAX))
+    return ScenarioInstance(robot, task, trajectory, constraints, q0)
+
+
+def _orthonormal(u, w) -> tuple[np.ndarray, np.ndarray]:
+    """Axes given to 4 digits, made orthonormal again (Gram–Schmidt)."""
+    u = np.array(u, dtype=float)
+    u /= np.linalg.norm(u)
+    w = np.array(w, dtype=float) - (np.dot(w, u)) * u
+    return u, w / np.linalg.norm(w)
+
+
+def reproducer_case1() -> ScenarioInstance:
+    """A Case I run that loses Theorem 1's hypothesis (limits (48) only).
+
+    From a seeded random draw of the case1 family (start, circle, plane given to 4
+    digits here). With the paper's damping and no step guard, σ_min of
+    J_v W⁻¹ J_vᵀ reaches 0 near t = 3.6 s and the run ends in a SolverError
+    after the state has grown past 1e170.
+    """
+    return _circle_on_paper_arm([-0.7734, 0.3357, 0.0435, -0.7792, 0.8330, -0.7802, -2.4128], 0.2947, 9.323,
+                                -1.0, [-0.5665, -0.4719, 0.6755], [-0.3686, -0.5880, -0.7199], False)
+
+
+def reproducer_discretization() -> ScenarioInstance:
+    """A Case I run with the velocity limits (49) that crosses while σ_min stays healthy.
+
+    Without the step guard q̇1 and q̇3 leave their limits by 6.5e-4 rad/s while
+    σ_min ≥ 2.4e-5, above the paper's threshold 1e-6: a crossing within one step
+    (|ν| above :func:`discrete_rate_bound`), not a loss of rank.
+    """
+    return _circle_on_paper_arm([0.5495, -0.7468, 2.1557, 1.3623, 0.2383, 0.1637, -1.0004], 0.1068, 7.328,
+                                -1.0, [-0.8419, 0.2163, 0.4945], [-0.5346, -0.4600, -0.7090], True)
+
+
+def reproducer_dual_arm(*, sphere: bool = True, limits: bool = True) -> ScenarioInstance:
+    """The issue's second reproducer: the paper's dual arm, limits (48) on both arms and/or
+    tool A in a 0.0485 m sphere about its start, a 0.0977 m relative circle in 4.084 s."""
+    robot = paper_dual_arm()
+    task = RelativePositionTask(robot, "A_tool", "B_tool")
+    q0 = np.array([0.1299, -1.045, -0.9276, 2.0955, 0.4686, 1.231, -0.3636,
+                   0.0263, -0.7508, 1.2185, 2.0791, -0.7077, 0.922, 0.8197])
+    u, w = _orthonormal([0.1931, -0.9522, -0.2368], [-0.3861, 0.1481, -0.9105])
+    trajectory = QuinticCircle.through(task.value(q0), 0.0977, duration=4.084, axes=(u, w))
+    constraints = []
+    if limits:
+        constraints.append(JointPositionLimits(np.tile(paper.Q_MIN, 2), np.tile(paper.Q_MAX, 2)))
+    if sphere:
+        constraints.append(SphereConstraint("A_tool", robot.forward_position(q0, "A_tool"), 0.0485,
+                                            name="sphere[A_tool]"))
+    return ScenarioInstance(robot, task, trajectory, constraints, q0)
