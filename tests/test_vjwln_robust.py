@@ -1,0 +1,92 @@
+import numpy as np
+import pytest
+
+from redres.errors import InputError
+from redres.metrics import run_metrics
+from redres.resolver import available_resolvers, make_resolver
+from redres.simulate import simulate
+from redres.tasks import FramePositionTask
+from redres.testing import check_resolver
+from redres.trajectories import QuinticCircle
+from redres.vjwln_robust import RobustVirtualJointWLNResolver
+from redres_studies import paper
+from redres_studies.robustness import reproducer_case1, reproducer_dual_arm, task_events
+
+
+def test_registered_conformant_and_validated():
+    assert "vjwln-robust" in available_resolvers()
+    check_resolver(RobustVirtualJointWLNResolver, {"damping_ratio": 0.02})
+    assert make_resolver("vjwln-robust", damping_ratio=0.02).get_params()["damping_ratio"] == 0.02
+    for bad in (0.0, -1.0, float("nan"), "0.01", None, True):
+        with pytest.raises(InputError, match="damping_ratio must be a positive finite number"):
+            make_resolver("vjwln-robust", damping_ratio=bad)
+
+
+def _run(inst, name, **params):
+    return simulate(inst.robot, inst.task, inst.trajectory, make_resolver(name, **params), inst.q0,
+                    constraints=inst.constraints, duration=inst.duration)
+
+
+def test_where_the_paper_scheme_fails_it_keeps_every_limit_with_a_bounded_command():
+    inst = reproducer_case1()
+    assert _run(inst, "vjwln", step_guard=False).status == "failed"  # the paper's scheme: SolverError
+    log = _run(inst, "vjwln-robust")
+    assert log.status == "completed"
+    assert np.nanmin(log.margins) >= -1e-6
+    assert np.nanmax(np.abs(log.ddq)) < 100.0  # [rad/s²]; the guard alone needs ~2e3 here
+    # the tracking gives way, and the log says when, by how much and which rows bind
+    events = task_events(log)
+    assert events and max(e.max_residual for e in events) > 0.1
+    binding = {row for e in events for row in e.binding}
+    assert binding and binding <= set(log.constraint_names)
+    assert "binding" in log.diagnostics and log.diagnostics["binding"].shape[1] == 7
+    assert np.nanmin(log.diagnostics["sigma_min"]) < 1e-6
+    assert "σ_min ≥" in str(events[0])
+    # the suppression diagnostics are consistent with the weights
+    np.testing.assert_allclose(log.diagnostics["suppression"], 1 - log.diagnostics["weights"])
+
+
+def test_identical_to_vjwln_while_sigma_stays_above_the_scaled_threshold():
+    """Table 3's scenario: σ_min ≥ 0.03 > ε = 1e-2 · tr(J Jᵀ)/3, so not one step differs."""
+    inst = paper.case_one()
+    inst.duration = 3.0
+    a, b = _run(inst, "vjwln"), _run(inst, "vjwln-robust")
+    assert np.nanmax(b.diagnostics["damping"]) == 0.0
+    np.testing.assert_array_equal(a.q, b.q)
+    assert np.nanmax(b.diagnostics["task_residual"]) < 1e-9
+
+
+class _ScaledTask(FramePositionTask):
+    """The tool position in millimetres: J, x and the drift × 1000."""
+
+    def evaluate(self):
+        x, J, drift = super().evaluate()
+        return 1e3 * x, 1e3 * J, 1e3 * drift
+
+
+def test_the_threshold_follows_the_units_of_the_task():
+    """The same motion whether the task is in metres or millimetres (ε ∝ tr(J Jᵀ))."""
+    inst = reproducer_case1()
+    inst.duration = 4.5  # past the loss of rank at about 3.6 s
+    log_m = _run(inst, "vjwln-robust")
+    task_mm = _ScaledTask(inst.robot, "tool")
+    circle_mm = QuinticCircle.through(task_mm.value(inst.q0), 1e3 * inst.trajectory.radius,
+                                      duration=inst.trajectory.duration, turns=inst.trajectory.turns,
+                                      axes=(inst.trajectory.u, inst.trajectory.w))
+    log_mm = simulate(inst.robot, task_mm, circle_mm, make_resolver("vjwln-robust"), inst.q0,
+                      constraints=inst.constraints, duration=inst.duration)
+    assert np.nanmax(log_m.diagnostics["damping"]) > 0  # the damping did act
+    np.testing.assert_allclose(log_mm.q, log_m.q, atol=1e-6)
+    # ... while the paper's fixed threshold would not be unit-free
+    paper_mm = simulate(inst.robot, task_mm, circle_mm, make_resolver("vjwln", damping=0.05, damping_threshold=1e-3),
+                        inst.q0, constraints=inst.constraints, duration=inst.duration)
+    paper_m = _run(inst, "vjwln", damping=0.05, damping_threshold=1e-3)
+    assert np.nanmax(np.abs(paper_mm.q - paper_m.q)) > 1e-3
+
+
+def test_dual_arm_r_above_n_keeps_the_sphere_and_the_boxes():
+    inst = reproducer_dual_arm()
+    log = _run(inst, "vjwln-robust")
+    metrics = run_metrics(log)
+    assert log.status == "completed" and metrics["satisfied"], metrics["violated"]
+    assert metrics["iae"] < 1e-3
