@@ -207,7 +207,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         if st is None:
             st = self._structure(cs.A, cs.row_names)
         k_all = cs.kc + cs.dtau
-        reference = clik_acceleration(s, self._kp, self._kd)
+        reference = self._reference = clik_acceleration(s, self._kp, self._kd)
         if self._nu_prev is None:  # first step: predictor pass with all weights 1
             self._nu_prev = self._solve(s, st, k_all, reference, np.ones(cs.size))[1]
             self._real_prev = None

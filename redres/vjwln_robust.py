@@ -40,7 +40,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .resolver import Command, StepInput, clik_acceleration
+from .resolver import Command, StepInput
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 
 __all__ = ["RobustVirtualJointWLNResolver"]
@@ -85,6 +85,5 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
         command = super().step(s)
         diag = command.diagnostics
         diag["binding"] = (diag["weights"] < BINDING_WEIGHT).astype(float)
-        reference = clik_acceleration(s, self._kp, self._kd)
-        diag["task_residual"] = float(np.linalg.norm(s.J @ command.value - reference))
+        diag["task_residual"] = float(np.linalg.norm(s.J @ command.value - self._reference))
         return command
