@@ -36,6 +36,13 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    w = 1 at the next step and is driven through the threshold (seen while
    developing: tool A left the Case II sphere by 44 mm). On
    the first step of a run a predictor pass with all weights 1 gives ν.
+   For r > n the command does not realize the WLN's v̇ (T_c T_c^# ≠ I): a
+   row the WLN moves away from its limit can be carried toward it, read as
+   w = 1 and hence W_p ≈ 0, the lowest priority in (45) (tool A left the
+   sphere by 23 mm that way with joint boxes added, r = 15 > n = 14). So
+   with ``realized_direction`` (default) a row's weight is the smaller of
+   the weights read from ν and from the rate A q̈ + k the previous command
+   realized; for r ≤ n the two agree.
 2. *Two-sided rows.* A box is one virtual joint with two thresholds: moving
    down (v̇ < 0) the distance is ``v − lower``, moving up (v̇ > 0) it is
    ``upper − v``; ``w = 1 − (2/π) arctan(α/d) = (2/π) arctan(d/α)``, which is
@@ -59,6 +66,17 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    by q̈ at this instant (the squared-distance sphere at its centre, where its
    margin is largest). Such rows are set aside for that step (weight 1, not
    part of T_c) and counted in the diagnostic ``n_set_aside``.
+6. *Step guard (discrete time).* Theorem 1 is continuous-time. One step
+   moves row i by dt·w_i·|ν_i| ≤ dt (2/π)(d/α)|ν_i|, more than its distance d
+   to the threshold once |ν_i| > πα/(2 dt) (157 for α = 0.1, dt = 1 ms),
+   however far σ_min is from the damping threshold. With ``step_guard``
+   (default) a row whose realized rate would use more than
+   ``step_fraction`` (default ½) of its room within one step has its weight
+   scaled by the ratio and the WLN is solved again; after 3 passes the rows
+   still over their share are frozen (w = 0). It only acts when |ν| has
+   passed that bound (never in Tables 3–5). Diagnostics: ``weights`` (final;
+   1 − w is how much of a row's WLN motion is suppressed), ``step_scale``
+   (the guard's factor per row), ``guard_passes``.
 """
 
 from __future__ import annotations
@@ -159,6 +177,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self._damping_max = self.damping  # λ_max of (13); a subclass may rescale both per run
         self._nu_prev = None  # ν of the previous step (r,), for the directions in (43)
         self._real_prev = None  # the realized v̇ of the previous step (r,)
+        self._reach = problem.dt / self.step_fraction
+        self._ones = np.ones(problem.constraints.size)
         cs = problem.constraints
         r, n = cs.size, problem.robot.n
         self._weighted = self.inverse == "weighted" or (self.inverse == "auto" and r > n)
@@ -218,11 +238,13 @@ class VirtualJointWLNResolver(RedundancyResolver):
         real = cs.A @ ddq + k_all  # the rate v̇ the command gives each row (37)
         passes = 0
         if self.step_guard:
-            ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
+            # cheap gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
+            reach = cs.v + self._reach * real
+            if (reach < cs.lower).any() or (reach > cs.upper).any():
+                ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
         self._nu_prev, self._real_prev = nu, real
-        diag["weights"] = w
-        diag["suppression"] = 1.0 - w  # how much of each row's WLN motion is removed (0: free)
-        diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0)
+        diag["weights"] = w  # final: (43) times the guard's factor
+        diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0) if passes else self._ones
         diag["guard_passes"] = passes
         diag["n_set_aside"] = cs.size - st.rk
         return Command(ddq, diag)
@@ -241,7 +263,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         room to the threshold it heads for within one step dt.
 
         Theorem 1 holds in continuous time; with a step dt the weight read at v_k has
-        not vanished when v_{k+1} is reached, and a row crosses as soon as
+        not vanished when v_{k+1} is reached, and a row can cross as soon as
         ``dt |ν_i| > (π/2) α`` (module docstring, 6). A row that would take more than
         its share has its weight scaled down by the ratio and the WLN is solved again;
         after ``_GUARD_PASSES`` passes the rows still over their share are frozen

@@ -26,7 +26,7 @@ directions the free rows cannot reach (the damped least-squares compromise)
 and ν stays bounded (‖ν‖ ≤ ‖J_v‖ ‖b‖ / λ²), so Theorem 1's argument holds
 again with a finite η and the guard rarely has to freeze a row.
 
-Diagnostics (besides vjwln's ``weights``, ``suppression``, ``step_scale``,
+Diagnostics (besides vjwln's ``weights``, ``step_scale``,
 ``guard_passes``, ``sigma_min``, ``damping``): ``binding`` (r,), 1 for each
 row whose weight is below 0.1 (it holds the motion back), and
 ``task_residual`` = ‖J q̈ − (ẍ_d − J̇q̇ + K_D ė + K_P e)‖, the part of the CLIK
@@ -85,5 +85,6 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
         command = super().step(s)
         diag = command.diagnostics
         diag["binding"] = (diag["weights"] < BINDING_WEIGHT).astype(float)
-        diag["task_residual"] = float(np.linalg.norm(s.J @ command.value - self._reference))
+        residual = s.J @ command.value - self._reference
+        diag["task_residual"] = float(np.sqrt(residual @ residual))
         return command

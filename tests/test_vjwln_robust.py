@@ -42,8 +42,10 @@ def test_where_the_paper_scheme_fails_it_keeps_every_limit_with_a_bounded_comman
     assert "binding" in log.diagnostics and log.diagnostics["binding"].shape[1] == 7
     assert np.nanmin(log.diagnostics["sigma_min"]) < 1e-6
     assert "σ_min ≥" in str(events[0])
-    # the suppression diagnostics are consistent with the weights
-    np.testing.assert_allclose(log.diagnostics["suppression"], 1 - log.diagnostics["weights"])
+    # the guard's factor per row is in [0, 1] and 1 wherever it did not act
+    scale = log.diagnostics["step_scale"][:-1]
+    assert np.all((scale >= 0) & (scale <= 1))
+    np.testing.assert_array_equal(scale[log.diagnostics["guard_passes"][:-1] == 0], 1.0)
 
 
 def test_identical_to_vjwln_while_sigma_stays_above_the_scaled_threshold():
