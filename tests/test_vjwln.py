@@ -303,8 +303,12 @@ def test_urdf_robot_with_tight_limits_fails_clearly_or_degrades_the_task_with_da
     circle = QuinticCircle.through(task.value(q0), 0.15, duration=5.0)
     ln = simulate(robot, task, circle, make_resolver("ln"), q0, constraints=[JointPositionLimits(lo, hi)])
     assert not run_metrics(ln)["satisfied"]
+    no_guard = simulate(robot, task, circle, make_resolver("vjwln", step_guard=False), q0,
+                        constraints=[JointPositionLimits(lo, hi)])
+    assert no_guard.status == "failed" and "incompatible" in no_guard.error and "Rows that bind: position[" in no_guard.error
+    # the step guard keeps the boxes with the paper's damping, but by bang-bang weights
     paper_damping = simulate(robot, task, circle, make_resolver("vjwln"), q0, constraints=[JointPositionLimits(lo, hi)])
-    assert paper_damping.status == "failed" and "incompatible" in paper_damping.error
+    assert run_metrics(paper_damping)["satisfied"] and np.nanmax(np.abs(paper_damping.ddq)) > 100  # [rad/s²]
     damped = simulate(robot, task, circle, make_resolver("vjwln", damping=0.05, damping_threshold=1e-3), q0,
                       constraints=[JointPositionLimits(lo, hi)])
     metrics = run_metrics(damped)
