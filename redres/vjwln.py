@@ -159,7 +159,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self.kp, self.kd = kp, kd
         self.alpha, self.damping, self.damping_threshold = alpha, damping, damping_threshold
         self.wp_regularization, self.grad_tol, self.inverse = wp_regularization, grad_tol, inverse
-        if not (isinstance(step_guard, (bool, np.bool_)) and 0.0 < step_fraction < 1.0):
+        fraction_ok = isinstance(step_fraction, (int, float, np.floating)) and not isinstance(step_fraction, bool)
+        if not (isinstance(step_guard, (bool, np.bool_)) and fraction_ok and 0.0 < step_fraction < 1.0):
             raise InputError(f"vjwln: step_guard must be a bool and step_fraction in (0, 1), got "
                              f"{step_guard!r}, {step_fraction!r}")
         if not isinstance(realized_direction, (bool, np.bool_)):

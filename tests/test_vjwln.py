@@ -149,6 +149,11 @@ def test_bad_parameters_are_named():
         make_resolver("vjwln", alpha=-1)
     with pytest.raises(InputError, match="inverse must be"):
         make_resolver("vjwln", inverse="pinv")
+    for bad in ({"step_fraction": 1.0}, {"step_fraction": "0.5"}, {"step_guard": "yes"}):
+        with pytest.raises(InputError, match="step_guard must be a bool and step_fraction in"):
+            make_resolver("vjwln", **bad)
+    with pytest.raises(InputError, match="realized_direction must be a bool"):
+        make_resolver("vjwln", realized_direction=1)
 
 
 def _random_case(seed):
