@@ -36,6 +36,13 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    w = 1 at the next step and is driven through the threshold (seen while
    developing: tool A left the Case II sphere by 44 mm). On
    the first step of a run a predictor pass with all weights 1 gives ν.
+   For r > n the command does not realize the WLN's v̇ (T_c T_c^# ≠ I): a
+   row the WLN moves away from its limit can be carried toward it, read as
+   w = 1 and hence W_p ≈ 0, the lowest priority in (45) (tool A left the
+   sphere by 23 mm that way with joint boxes added, r = 15 > n = 14). So
+   with ``realized_direction`` (default) a row's weight is the smaller of
+   the weights read from ν and from the rate A q̈ + k the previous command
+   realized; for r ≤ n the two agree.
 2. *Two-sided rows.* A box is one virtual joint with two thresholds: moving
    down (v̇ < 0) the distance is ``v − lower``, moving up (v̇ > 0) it is
    ``upper − v``; ``w = 1 − (2/π) arctan(α/d) = (2/π) arctan(d/α)``, which is
@@ -59,6 +66,17 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    by q̈ at this instant (the squared-distance sphere at its centre, where its
    margin is largest). Such rows are set aside for that step (weight 1, not
    part of T_c) and counted in the diagnostic ``n_set_aside``.
+6. *Step guard (discrete time).* Theorem 1 is continuous-time. One step
+   moves row i by dt·w_i·|ν_i| ≤ dt (2/π)(d/α)|ν_i|, more than its distance d
+   to the threshold once |ν_i| > πα/(2 dt) (157 for α = 0.1, dt = 1 ms),
+   however far σ_min is from the damping threshold. With ``step_guard``
+   (default) a row whose realized rate would use more than
+   ``step_fraction`` (default ½) of its room within one step has its weight
+   scaled by the ratio and the WLN is solved again; after 3 passes the rows
+   still over their share are frozen (w = 0). It only acts when |ν| has
+   passed that bound (never in Tables 3–5). Diagnostics: ``weights`` (final;
+   1 − w is how much of a row's WLN motion is suppressed), ``step_scale``
+   (the guard's factor per row), ``guard_passes``.
 """
 
 from __future__ import annotations
@@ -90,6 +108,15 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     return np.where(dv == 0.0, 1.0, w)
 
 
+#: A row whose weight is below this binds (it is named in errors and diagnostics).
+BINDING_WEIGHT = 0.1
+
+#: Re-solves of the step guard before the rows still over their share are frozen.
+_GUARD_PASSES = 3
+
+#: Motions below this [units of v per step] are round-off, not a crossing.
+_ROUND_OFF = 1e-12
+
 #: W_p's entries are capped here: (46) is +inf at w = 0.
 WP_MAX = 1e12
 
@@ -118,6 +145,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
         wp_regularization: float = 1e-3,
         grad_tol: float = 1e-9,
         inverse: str = "auto",
+        step_guard: bool = True,
+        step_fraction: float = 0.5,
+        realized_direction: bool = True,
     ):
         for pname, value in (("alpha", alpha), ("damping", damping),
                              ("wp_regularization", wp_regularization), ("grad_tol", grad_tol)):
@@ -130,6 +160,14 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self.kp, self.kd = kp, kd
         self.alpha, self.damping, self.damping_threshold = alpha, damping, damping_threshold
         self.wp_regularization, self.grad_tol, self.inverse = wp_regularization, grad_tol, inverse
+        fraction_ok = isinstance(step_fraction, (int, float, np.floating)) and not isinstance(step_fraction, bool)
+        if not (isinstance(step_guard, (bool, np.bool_)) and fraction_ok and 0.0 < step_fraction < 1.0):
+            raise InputError(f"vjwln: step_guard must be a bool and step_fraction in (0, 1), got "
+                             f"{step_guard!r}, {step_fraction!r}")
+        if not isinstance(realized_direction, (bool, np.bool_)):
+            raise InputError(f"vjwln: realized_direction must be a bool, got {realized_direction!r}")
+        self.step_guard, self.step_fraction = bool(step_guard), float(step_fraction)
+        self.realized_direction = bool(realized_direction)
 
     # ------------------------------------------------------------ set-up
     def reset(self, problem: Problem) -> None:
@@ -138,7 +176,11 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self._kp = gain_vector(self.kp, m, "vjwln: kp")
         self._kd = gain_vector(self.kd, m, "vjwln: kd")
         self._eps = self.damping if self.damping_threshold is None else self.damping_threshold
+        self._damping_max = self.damping  # λ_max of (13); a subclass may rescale both per run
         self._nu_prev = None  # ν of the previous step (r,), for the directions in (43)
+        self._real_prev = None  # the realized v̇ of the previous step (r,)
+        self._reach = problem.dt / self.step_fraction
+        self._ones = np.ones(problem.constraints.size)
         cs = problem.constraints
         r, n = cs.size, problem.robot.n
         self._weighted = self.inverse == "weighted" or (self.inverse == "auto" and r > n)
@@ -183,16 +225,71 @@ class VirtualJointWLNResolver(RedundancyResolver):
         if st is None:
             st = self._structure(cs.A, cs.row_names)
         k_all = cs.kc + cs.dtau
-        reference = clik_acceleration(s, self._kp, self._kd)
+        reference = self._reference = clik_acceleration(s, self._kp, self._kd)
         if self._nu_prev is None:  # first step: predictor pass with all weights 1
             self._nu_prev = self._solve(s, st, k_all, reference, np.ones(cs.size))[1]
-        w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
+            self._real_prev = None
+        w = self._direction_weights(cs)
         w[st.aside] = 1.0
+        w43 = w
         ddq, nu, diag = self._solve(s, st, k_all, reference, w)
-        self._nu_prev = nu
-        diag["weights"] = w
+        real = cs.A @ ddq + k_all  # the rate v̇ the command gives each row (37)
+        passes = 0
+        if self.step_guard:
+            # cheap gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
+            reach = cs.v + self._reach * real
+            if (reach < cs.lower).any() or (reach > cs.upper).any():
+                ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
+        self._nu_prev, self._real_prev = nu, real
+        diag["weights"] = w  # final: (43) times the guard's factor
+        diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0) if passes else self._ones
+        diag["guard_passes"] = passes
         diag["n_set_aside"] = cs.size - st.rk
         return Command(ddq, diag)
+
+    def _direction_weights(self, cs) -> np.ndarray:
+        """The weights (43) with the direction of the previous step (module docstring, 1)."""
+        w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
+        if self._real_prev is not None and self._weighted and self.realized_direction:
+            # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row
+            # the WLN moves away from its limit may still be carried toward it
+            np.minimum(w, virtual_weights(cs.v, self._real_prev, cs.lower, cs.upper, self.alpha), out=w)
+        return w
+
+    def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
+        """Discrete-time form of (43): no row may use more than ``step_fraction`` of its
+        room to the threshold it heads for within one step dt.
+
+        Theorem 1 holds in continuous time; with a step dt the weight read at v_k has
+        not vanished when v_{k+1} is reached, and a row can cross as soon as
+        ``dt |ν_i| > (π/2) α`` (module docstring, 6). A row that would take more than
+        its share has its weight scaled down by the ratio and the WLN is solved again;
+        after ``_GUARD_PASSES`` passes the rows still over their share are frozen
+        (w = 0). Returns the final (q̈, ν, diagnostics, w, v̇, number of passes).
+        """
+        cs = s.constraints
+        dt, gamma = self.problem.dt, self.step_fraction
+        lo_room = np.maximum(cs.v - cs.lower, 0.0)
+        hi_room = np.maximum(cs.upper - cs.v, 0.0)
+        passes = 0
+        while True:
+            room = np.where(real < 0.0, lo_room, hi_room)
+            move = dt * np.abs(real)
+            over = move > gamma * room + _ROUND_OFF
+            over[st.aside] = False
+            if not over.any():
+                return ddq, nu, diag, w, real, passes
+            if passes >= _GUARD_PASSES:
+                if not (w[over] > 0.0).any():  # frozen and still carried (r > n): give up
+                    return ddq, nu, diag, w, real, passes
+                w = w.copy()
+                w[over] = 0.0
+            else:
+                w = w.copy()
+                w[over] *= gamma * room[over] / move[over]
+            passes += 1
+            ddq, nu, diag = self._solve(s, st, k_all, reference, w)
+            real = cs.A @ ddq + k_all
 
     def _solve(self, s: StepInput, st: "_Structure", k_all, reference, w):
         """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics)."""
@@ -214,18 +311,22 @@ class VirtualJointWLNResolver(RedundancyResolver):
         drift = T_map[:, : st.rk] @ kk  # T_c^# (k_c + k_t)
         b = reference + J @ drift  # ... + J_v (k_c + k_t)
         JW = J_v * winv
-        M, sigma, lam2 = damp_gram(JW @ J_v.T, self._eps, self.damping)
+        M, sigma, lam2 = damp_gram(JW @ J_v.T, self._eps, self._damping_max)
         nu_v = J_v.T @ np.linalg.solve(M, b)  # ν, with v̇ = W⁻¹ ν (40)
         dv = winv * nu_v
         ddq = T_map @ dv - drift  # (42) / (47)
         if not np.isfinite(ddq).all():
+            names = self.problem.constraints.row_names
+            binding = [f"{names[i]} (w = {w[i]:.2g})" for i in np.flatnonzero(w < BINDING_WEIGHT)]
             raise SolverError(
-                f"vjwln: the command is not finite: J_v W⁻¹ J_vᵀ is singular (σ_min = {sigma:.3g}) and "
-                f"the damping (λ_max = {self.damping:g}) cannot bound the solution, so the task and the "
-                f"constraints near their limits are incompatible here (Theorem 1's hypothesis fails). "
+                f"vjwln: the command is not finite at t = {s.t:.4g} s: J_v W⁻¹ J_vᵀ is singular "
+                f"(σ_min = {sigma:.3g}) and the damping (λ_max = {self._damping_max:g}) cannot bound the "
+                f"solution, so the task and the constraints near their limits are incompatible here "
+                f"(Theorem 1's hypothesis fails). Rows that bind: {', '.join(binding) or 'none'}. "
                 f"Raise `damping` (e.g. 0.05 with damping_threshold 1e-3) to trade tracking for the "
-                f"constraints (Remark 4).",
-                problem={"t": s.t, "q": s.q.copy(), "dq": s.dq.copy(), "weights": w.copy()},
+                f"constraints (Remark 4), or use vjwln-robust.",
+                problem={"t": s.t, "q": s.q.copy(), "dq": s.dq.copy(), "weights": w.copy(),
+                         "sigma_min": sigma, "binding": binding},
             )
         if rows is None:
             return ddq, nu_v[: st.rk], {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv[: st.rk]}
