@@ -75,8 +75,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from redres.constraints import (Constraint, JointPositionLimits, JointVelocityLimits, PositionConstraint,
-                                SphereConstraint)
+from redres.constraints import (
+    Constraint,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import ConstraintError, DependentConstraintsError
 from redres.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity

@@ -69,8 +69,8 @@ rows are active at the returned x, from the duals the back-end returns
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -114,14 +114,14 @@ class Level:
     il: np.ndarray | None = field(default=None, init=False, repr=False)
 
     @classmethod
-    def equality(cls, A, b, name: str = "") -> "Level":
+    def equality(cls, A, b, name: str = "") -> Level:
         return cls(A=A, b=b, name=name)
 
     @classmethod
-    def inequality(cls, C, lower=None, upper=None, name: str = "") -> "Level":
+    def inequality(cls, C, lower=None, upper=None, name: str = "") -> Level:
         return cls(C=C, lower=lower, upper=upper, name=name)
 
-    def check(self, n: int) -> "Level":
+    def check(self, n: int) -> Level:
         """Validate against ``n`` variables; fill missing bounds with ±inf.
 
         Also records which bounds are finite: call it again after changing

@@ -7,7 +7,8 @@ a bad argument also derive from the matching built-in (``ValueError``,
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 
 class RedresError(Exception):
@@ -115,7 +116,8 @@ class ResolverConformanceError(RedresError):
 
 class DivergenceError(SimulationError):
     """A run left the physical bounds (:class:`redres.loop.DivergenceBounds`) or its command
-    became non-finite; ``step`` is the last sample kept, ``reason`` names the quantity."""
+    became non-finite; ``step`` is the last sample kept, ``reason`` names the quantity.
+    """
 
     def __init__(self, reason: str, step: int, t: float):
         super().__init__(reason, step, t)
@@ -125,7 +127,8 @@ class DivergenceError(SimulationError):
 class PluginError(SimulationError):
     """User code called by the loop (a resolver, task, trajectory, constraint or observer)
     raised an exception that is not a redres error, or returned a bad value: a bug in
-    that code, never recorded as an ordinary failed run."""
+    that code, never recorded as an ordinary failed run.
+    """
 
 
 class ResolverUnavailableError(RedresError):

@@ -11,10 +11,10 @@ Units: lengths in m, angles in rad, joint velocities in rad/s.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -119,7 +119,7 @@ def build_dh_chain(
 
 def build_dh_robot(
     joints: Sequence[DHJoint], base: pin.SE3 | None = None, *, name: str = "dh_robot"
-) -> "Robot":
+) -> Robot:
     """A single serial chain from a DH table; its tool frame is called ``tool``."""
     model = pin.Model()
     model.name = name
@@ -127,7 +127,7 @@ def build_dh_robot(
     return Robot(model)
 
 
-def paper_arm(side: str = "left") -> "Robot":
+def paper_arm(side: str = "left") -> Robot:
     """The paper's 7-DOF arm (Table 1) on its Baxter mount; tool frame ``tool``.
 
     ``side="left"`` is the +y arm used in Case I.
@@ -140,7 +140,7 @@ def paper_arm(side: str = "left") -> "Robot":
     return Robot(model)
 
 
-def paper_dual_arm() -> "Robot":
+def paper_dual_arm() -> Robot:
     """The dual arm of Case II: 14 joints, arm A (+y) first, then arm B (−y).
 
     Tool frames ``A_tool`` and ``B_tool``; joints ``A_joint1`` … ``B_joint7``.
@@ -152,7 +152,7 @@ def paper_dual_arm() -> "Robot":
     return Robot(model)
 
 
-def load_urdf(path: str | Path) -> "Robot":
+def load_urdf(path: str | Path) -> Robot:
     """Any fixed-base URDF; pass tool frames by name to the task maps.
 
     Parameters
@@ -197,7 +197,7 @@ EXAMPLE_ROBOTS = {
 }
 
 
-def example_robot(name: str) -> "Robot":
+def example_robot(name: str) -> Robot:
     """A robot shipped by the ``example-robot-data`` package ("panda", "baxter", "xarm7")."""
     if name not in EXAMPLE_ROBOTS:
         raise UnknownRobotError(name, EXAMPLE_ROBOTS)

@@ -43,14 +43,13 @@ import math
 import numbers
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import Callable, Sequence
 
 import numpy as np
 
 from .constraints import ConstraintSet
-from .errors import (DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError,
-                     SimulationError)
+from .errors import DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError, SimulationError
 from .kinematics import Robot
 from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task

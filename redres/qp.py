@@ -299,7 +299,7 @@ def _iterations(solution) -> int | None:
 
 
 def _unconstrained(P, q) -> np.ndarray | None:
-    """x = −P⁻¹q by Cholesky when P ≻ 0 (else None: the back-end decides)."""
+    """The minimiser x = −P⁻¹q, by Cholesky, when P ≻ 0 (else None: the back-end decides)."""
     if not isinstance(P, np.ndarray):
         return None
     try:

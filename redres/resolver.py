@@ -23,8 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .constraints import Constraint, ConstraintSet
-from .errors import (InputError, RedresError, ResolverUnavailableError, UnknownResolverError,
-                     UnsupportedConstraintError)
+from .errors import InputError, ResolverUnavailableError, UnknownResolverError, UnsupportedConstraintError
 from .kinematics import Robot
 from .tasks import Task
 

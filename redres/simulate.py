@@ -26,8 +26,9 @@ keeps the samples 0..``failed_step``, all within the divergence bounds.
 from __future__ import annotations
 
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, SimulationError
 from .kinematics import Robot
 from .loop import DivergenceBounds, LoopObserver, run_loop
-from .resolver import Command, Problem, RedundancyResolver, StepInput
+from .resolver import Command, RedundancyResolver, StepInput
 from .tasks import Task
 from .trajectories import Trajectory
 from .validation import as_vector

@@ -22,8 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .constraints import Constraint
-from .errors import (PluginError, RedresError, ResolverUnavailableError, UnknownMethodError,
-                     UnsupportedConstraintError)
+from .errors import PluginError, RedresError, ResolverUnavailableError, UnknownMethodError, UnsupportedConstraintError
 from .kinematics import Robot
 from .loop import error_location
 from .metrics import run_metrics, timing_metrics

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,7 +18,8 @@ AXES_TOLERANCE = 1e-9
 
 def quintic(t: float, duration: float) -> tuple[float, float, float]:
     """Quintic timing law s(t) on [0, T]: s, ṡ, s̈ with zero velocity and
-    acceleration at both ends (s = 10τ³ − 15τ⁴ + 6τ⁵, τ = t/T, clamped)."""
+    acceleration at both ends (s = 10τ³ − 15τ⁴ + 6τ⁵, τ = t/T, clamped).
+    """
     tau = min(max(t / duration, 0.0), 1.0)
     s = tau**3 * (10 - 15 * tau + 6 * tau**2)
     ds = 30 * tau**2 * (1 - tau) ** 2 / duration
@@ -77,7 +78,7 @@ class QuinticCircle(Trajectory):
         self._basis = np.stack((self.u, self.w))  # (2, dim)
 
     @classmethod
-    def through(cls, start, radius: float, **kwargs) -> "QuinticCircle":
+    def through(cls, start, radius: float, **kwargs) -> QuinticCircle:
         """The circle whose point at ``start_angle`` is ``start``."""
         start = as_vector(start, None, "circle start")
         radius = positive_number(radius, "circle radius")

@@ -11,7 +11,8 @@ received and what was expected. Nothing here is meant for a per-step path.
 from __future__ import annotations
 
 import numbers
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 

@@ -12,8 +12,14 @@ from redres.study import ScenarioInstance, run_method
 from redres_studies.campaign import families as fam
 from redres_studies.campaign.methods import catalogue, default_methods, parse_method, resolve_methods
 from redres_studies.campaign.runner import _family_robots, default_batch_size, parse_seeds, plan_runs
-from redres_studies.campaign.stats import (mcnemar_exact, outcome, paired_comparison, summarize,
-                                           unsolved_scenarios, wilson_interval)
+from redres_studies.campaign.stats import (
+    mcnemar_exact,
+    outcome,
+    paired_comparison,
+    summarize,
+    unsolved_scenarios,
+    wilson_interval,
+)
 from redres_studies.campaign.store import CampaignStore, merge_settings
 from redres_studies.paper import DQ_MAX, Q_MAX, Q_MIN
 

@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from redres.constraints import (ConstraintSet, FunctionConstraint, JointPositionLimits, JointVelocityLimits,
-                                PositionConstraint, SphereConstraint)
+from redres.constraints import (
+    ConstraintSet,
+    FunctionConstraint,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import ConstraintError, DependentConstraintsError, InputError, UnsupportedConstraintError
 from redres.kinematics import paper_arm
 from redres.resolver import Problem, StepInput, make_resolver

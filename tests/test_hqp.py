@@ -8,8 +8,8 @@ import cvxpy as cp
 import numpy as np
 import pytest
 import qpsolvers
-
 import qpsolvers.solvers
+
 from redres.constraints import JointPositionLimits, JointVelocityLimits
 from redres.errors import InputError, SolverError, UnknownSolverError
 from redres.kinematics import paper_arm
@@ -112,7 +112,7 @@ def cvxpy_cascade(levels: list[Level], n: int, rho2: float) -> tuple[np.ndarray,
     return sol, [level_slack(level, sol) for level in levels]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def reference(seed: int):
     levels, n = random_hierarchy(seed)
     return cvxpy_cascade(levels, n, RHO2)

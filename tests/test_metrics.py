@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from redres.metrics import (SATISFIED_TOL, campaign_metrics, max_violation_by_family, run_metrics,
-                            timing_metrics, violated_rows)
+from redres.metrics import (
+    SATISFIED_TOL,
+    campaign_metrics,
+    max_violation_by_family,
+    run_metrics,
+    timing_metrics,
+    violated_rows,
+)
 from redres.simulate import SimulationLog
 
 

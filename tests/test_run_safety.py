@@ -7,8 +7,15 @@ import pytest
 
 import redres
 from redres.constraints import ConstraintSet, FunctionConstraint, JointPositionLimits, PositionConstraint
-from redres.errors import (DivergenceError, InputError, NonFiniteError, PluginError, SimulationError, SolverError,
-                           UnsupportedConstraintError)
+from redres.errors import (
+    DivergenceError,
+    InputError,
+    NonFiniteError,
+    PluginError,
+    SimulationError,
+    SolverError,
+    UnsupportedConstraintError,
+)
 from redres.loop import DivergenceBounds
 from redres.resolver import Command, RedundancyResolver, clik_acceleration, make_resolver, register
 from redres.simulate import simulate

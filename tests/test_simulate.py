@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from redres.constraints import JointPositionLimits
-from redres.errors import InputError, NonFiniteError, ShapeError, SolverError, SimulationError
+from redres.errors import InputError, NonFiniteError, ShapeError, SimulationError, SolverError
 from redres.resolver import Command, RedundancyResolver, make_resolver
 from redres.simulate import simulate
 from redres.trajectories import CallableTrajectory, QuinticCircle, quintic

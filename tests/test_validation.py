@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 import redres
-from redres.constraints import (ConstraintSet, FunctionConstraint, JointPositionLimits, JointVelocityLimits,
-                                PositionConstraint, SphereConstraint)
+from redres.constraints import (
+    ConstraintSet,
+    FunctionConstraint,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import InputError, NonFiniteError, ShapeError
 from redres.resolver import get_resolver_class, make_resolver
 from redres.validation import as_vector, choice, gain_vector, positive_integer, positive_number, real_number

@@ -10,7 +10,7 @@ per coordinate): for set-up, analysis and user constraints, not built-in ones.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

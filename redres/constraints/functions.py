@@ -9,7 +9,7 @@ wrong shape, is reported as a redres :class:`~redres.errors.InputError` /
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

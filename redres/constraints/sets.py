@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass
-from typing import Sequence, cast
-
 import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -68,7 +67,7 @@ class ConstraintSet:
             raise InputError(f"constraint names must be unique, got {sorted(dup)} twice")
         self.robot: Robot | None = None
 
-    def bind(self, robot: Robot) -> "ConstraintSet":
+    def bind(self, robot: Robot) -> ConstraintSet:
         self.robot = robot
         for block in self.blocks:
             block.bind(robot)
@@ -93,7 +92,7 @@ class ConstraintSet:
         self.row_families = [b.family for b in self.blocks for _ in range(b.size)]
         return self
 
-    def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> "ConstraintSet":
+    def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintSet:
         robot = cast(Robot, self.robot)
         for block, s in zip(self.blocks, self.slices):
             terms = block.evaluate(robot, q, dq, t)
@@ -159,7 +158,8 @@ class ConstraintSet:
 
     def joint_boxes(self) -> JointBoxes:
         """Every :class:`JointPositionLimits` and :class:`JointVelocityLimits` block,
-        intersected per joint (raw bounds: rad and rad/s, no Proposition-1 gain)."""
+        intersected per joint (raw bounds: rad and rad/s, no Proposition-1 gain).
+        """
         n = self.n
         boxes = JointBoxes(np.full(n, -np.inf), np.full(n, np.inf), np.full(n, -np.inf),
                            np.full(n, np.inf), np.zeros(n, bool), np.zeros(n, bool))

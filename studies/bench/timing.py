@@ -9,8 +9,8 @@ from __future__ import annotations
 import copy
 import gc
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -37,7 +37,7 @@ class BenchSettings:
     profile_steps: int
 
     @classmethod
-    def for_mode(cls, quick: bool) -> "BenchSettings":
+    def for_mode(cls, quick: bool) -> BenchSettings:
         """The quick (smoke-test) or the full settings."""
         if quick:
             return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100)

@@ -29,8 +29,8 @@ Units: rad, rad/s, m, s.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
 
 import numpy as np
 import pinocchio as pin

@@ -10,7 +10,7 @@ registered resolver name is a method id too (with its defaults).
 from __future__ import annotations
 
 import json
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from redres.errors import InputError, RedresError, UnknownMethodError
 from redres.resolver import available_resolvers, get_resolver_class, make_resolver

@@ -13,7 +13,7 @@ over the first count.
 from __future__ import annotations
 
 import tempfile
-from typing import Sequence
+from collections.abc import Sequence
 
 import pandas as pd
 
