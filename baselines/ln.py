@@ -14,6 +14,8 @@ from redres.linalg import damped_least_norm
 from redres.resolver import Command, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector
 
+__all__ = ["LNResolver"]
+
 
 class LNResolver(RedundancyResolver):
     """Second-order pseudoinverse CLIK; constraints are measured, not enforced."""

@@ -10,6 +10,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
+__all__ = [
+    "RedresError", "InputError", "ShapeError", "NonFiniteError", "UnknownNameError", "UnknownResolverError",
+    "UnknownFrameError", "UnknownSolverError", "UnknownStudyError", "UnknownMethodError", "UnknownRobotError",
+    "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
+    "UnsupportedConstraintError", "SolverError", "SimulationError", "ResolverConformanceError", "DivergenceError",
+    "PluginError", "ResolverUnavailableError",
+]
+
 
 class RedresError(Exception):
     """Base class of every error raised by redres."""

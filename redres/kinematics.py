@@ -33,6 +33,7 @@ __all__ = [
     "example_robot",
     "PAPER_DH",
     "BAXTER_MOUNTS",
+    "EXAMPLE_ROBOTS",
 ]
 
 

@@ -20,7 +20,8 @@ import pandas as pd
 from .atomic import atomic_path, write_text
 from .study import StudyResult
 
-__all__ = ["write_study", "method_layout", "column_label", "format_number", "verdict_mark"]
+__all__ = ["write_study", "method_layout", "column_label", "format_number", "verdict_mark",
+           "FLOAT_FORMAT"]
 
 FLOAT_FORMAT = "%.9g"
 

@@ -15,7 +15,7 @@ from .errors import InputError
 from .kinematics import Robot
 from .validation import as_vector
 
-__all__ = ["Task", "FramePositionTask", "RelativePositionTask"]
+__all__ = ["Task", "FramePositionTask", "RelativePositionTask", "skew"]
 
 
 def _frame_name(frame, what: str) -> str:

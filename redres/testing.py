@@ -58,6 +58,7 @@ __all__ = [
     "check_resolver", "resolver_checks", "parametrize_with_checks", "CHECKS", "binding_box",
     "check_class_attributes", "check_parameters", "check_commands", "check_reset_determinism",
     "check_tracking", "check_inputs_unchanged", "check_supports_refusal", "check_binding_constraints",
+    "Q0", "RADIUS", "DURATION", "DT", "MAX_DRIFT", "BOX_FRACTION",
 ]
 
 #: The check's own start [rad]: away from singularities and from every joint limit.

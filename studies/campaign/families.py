@@ -45,7 +45,8 @@ from redres_studies.paper import DQ_MAX, DQ_MIN, Q_MAX, Q_MIN
 
 __all__ = [
     "Family", "UnknownFamilyError", "FAMILIES", "register_family", "get_family", "random_plane",
-    "urdf_family", "START_MARGIN",
+    "urdf_family", "START_MARGIN", "CASE1_RADIUS", "CASE1_DURATION", "DUAL_RADIUS", "DUAL_SPHERE",
+    "DUAL_DURATION", "URDF_ARMS", "URDF_RADIUS", "URDF_DURATION",
 ]
 
 START_MARGIN = 0.2  # [rad] the start is at least this far inside every position limit

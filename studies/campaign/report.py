@@ -20,7 +20,7 @@ from redres.study import versions
 
 from .stats import outcome, paired_comparison, summarize, unsolved_scenarios
 
-__all__ = ["write_report", "seed_ranges"]
+__all__ = ["write_report", "seed_ranges", "display_table", "plot_success", "plot_distribution", "CSV_FORMAT"]
 
 CSV_FORMAT = "%.6g"
 

@@ -31,7 +31,7 @@ import pandas as pd
 from redres.errors import InputError
 
 __all__ = ["Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
-           "mcnemar_exact"]
+           "mcnemar_exact", "SCENARIO", "GROUP"]
 
 #: Two-sided 95 % standard-normal quantile.
 Z95 = 1.959963984540054

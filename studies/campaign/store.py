@@ -29,7 +29,8 @@ import pandas as pd
 from redres.atomic import atomic_path, write_text
 from redres.errors import InputError
 
-__all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns"]
+__all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
+           "merge_settings"]
 
 KEY = ("family", "robot", "seed", "method")
 #: Columns that differ between identical runs (wall-clock measurements).
