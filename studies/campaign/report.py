@@ -98,7 +98,7 @@ def plot_success(summary: pd.DataFrame, order: list[str], path: Path) -> Path:
     groups = _groups(summary)
     fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
                              squeeze=False, sharey=True)
-    for ax, (family, robot) in zip(axes[0], groups):
+    for ax, (family, robot) in zip(axes[0], groups, strict=True):
         sub = summary[(summary["family"] == family) & (summary["robot"] == robot)].set_index("method")
         y = np.arange(len(order))
         rate = np.array([sub["success_rate"].get(m, np.nan) for m in order], dtype=float)
@@ -125,7 +125,7 @@ def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: P
     groups = _groups(runs)
     fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
                              squeeze=False, sharey=True)
-    for ax, (family, robot) in zip(axes[0], groups):
+    for ax, (family, robot) in zip(axes[0], groups, strict=True):
         sub = frame[(frame["family"] == family) & (frame["robot"] == robot)]
         data, infinite = [], 0
         for m in order:
@@ -148,7 +148,7 @@ def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: P
 
 
 def _hardware() -> str:
-    from redres_studies.bench import hardware_line
+    from redres_studies.bench.report import hardware_line
 
     return hardware_line()
 
