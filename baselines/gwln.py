@@ -171,7 +171,7 @@ class GWLNResolver(RedundancyResolver):
         rows, lo, hi, gains, names = [], [], [], [], []
         boxes = cs.joint_boxes()
         self._vel_lo, self._vel_hi = boxes.dq_lower, boxes.dq_upper
-        for block, sl in zip(cs.blocks, cs.slices):
+        for block, sl in zip(cs.blocks, cs.slices, strict=True):
             if isinstance(block, JointVelocityLimits):
                 continue
             rows.append(np.arange(sl.start, sl.stop))
@@ -211,12 +211,13 @@ class GWLNResolver(RedundancyResolver):
             keep, T, Tinv = self._cache
         else:
             keep = np.einsum("ij,ij->i", G, G) > self.grad_tol**2
-            T, Tinv = transformation(G[keep], [nm for nm, k in zip(self._names, keep) if k])
+            T, Tinv = transformation(G[keep], [nm for nm, k in zip(self._names, keep, strict=True) if k])
             if self._constant:
                 self._cache = (keep, T, Tinv)
         if self._rho is None:
             d0 = np.minimum(np.abs(H - self._lo), np.abs(self._hi - H))
-            self._rho = np.full(r, self.one_sided_range) if self.one_sided_range else np.maximum(d0, self.distance_floor)
+            self._rho = (np.full(r, self.one_sided_range) if self.one_sided_range
+                         else np.maximum(d0, self.distance_floor))
         g = chan_dubey_gradient(H, self._lo, self._hi, self._rho, self.distance_floor)
         if self._g_prev is None:
             self._g_prev = g

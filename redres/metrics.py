@@ -78,7 +78,7 @@ def max_violation_by_family(log: SimulationLog) -> dict[str, float]:
     out: dict[str, float] = {}
     if log.margins.size == 0:
         return out
-    for family, value in zip(log.constraint_families, _worst_margins(log)):
+    for family, value in zip(log.constraint_families, _worst_margins(log), strict=True):
         out[family] = max(out.get(family, 0.0), float(max(0.0, -value)))
     return out
 
@@ -88,7 +88,7 @@ def violated_rows(log: SimulationLog) -> list[str]:
     if log.margins.size == 0:
         return []
     worst = _worst_margins(log)
-    return [name for name, value in zip(log.constraint_names, worst) if value < -SATISFIED_TOL]
+    return [name for name, value in zip(log.constraint_names, worst, strict=True) if value < -SATISFIED_TOL]
 
 
 def _diagnostic_min(log: SimulationLog, key: str) -> float:

@@ -135,7 +135,7 @@ class CallableTrajectory(Trajectory):
             raise InputError(f"the trajectory callable raised {type(exc).__name__} at t={t}: {exc}") from exc
         if len(parts) != 3:
             raise ShapeError(f"the trajectory must return (x_d, dx_d, ddx_d), got {len(parts)} items")
-        for name, p in zip(("x_d", "dx_d", "ddx_d"), parts):
+        for name, p in zip(("x_d", "dx_d", "ddx_d"), parts, strict=True):
             if p.shape != (self.dim,):
                 raise ShapeError(f"trajectory {name} at t={t} must have shape ({self.dim},), got {p.shape}")
             check_finite(p, f"trajectory {name} at t={t}")

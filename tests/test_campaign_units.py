@@ -207,10 +207,14 @@ def _runs(records):
 
 
 SYNTH = _runs([
-    (0, "a", "completed", True, 1.0, 0.0), (0, "b", "completed", False, 2.0, 0.5), (0, "c", "unsupported", False, np.nan, np.nan),
-    (1, "a", "completed", True, 3.0, 0.0), (1, "b", "completed", True, 4.0, 0.0), (1, "c", "unsupported", False, np.nan, np.nan),
-    (2, "a", "failed", False, np.nan, 0.1), (2, "b", "completed", False, 5.0, 2.0), (2, "c", "unsupported", False, np.nan, np.nan),
-    (3, "a", "completed", True, 5.0, 0.0), (3, "b", "error", False, np.nan, np.nan), (3, "c", "unsupported", False, np.nan, np.nan),
+    (0, "a", "completed", True, 1.0, 0.0), (0, "b", "completed", False, 2.0, 0.5),
+    (0, "c", "unsupported", False, np.nan, np.nan),
+    (1, "a", "completed", True, 3.0, 0.0), (1, "b", "completed", True, 4.0, 0.0),
+    (1, "c", "unsupported", False, np.nan, np.nan),
+    (2, "a", "failed", False, np.nan, 0.1), (2, "b", "completed", False, 5.0, 2.0),
+    (2, "c", "unsupported", False, np.nan, np.nan),
+    (3, "a", "completed", True, 5.0, 0.0), (3, "b", "error", False, np.nan, np.nan),
+    (3, "c", "unsupported", False, np.nan, np.nan),
 ])
 
 

@@ -46,8 +46,8 @@ def test_gradients_and_rates_match_finite_differences(index, rng):
     c, A, kc, tau, dtau = _terms(block, robot, q, dq, t)
     n = q.size
     # A = ∂c/∂q̇
-    A_fd = np.column_stack([(_terms(block, robot, q, dq + H * e, t)[0] - _terms(block, robot, q, dq - H * e, t)[0]) / (2 * H)
-                            for e in np.eye(n)])
+    A_fd = np.column_stack([(_terms(block, robot, q, dq + H * e, t)[0] - _terms(block, robot, q, dq - H * e, t)[0])
+                            / (2 * H) for e in np.eye(n)])
     np.testing.assert_allclose(A, A_fd, atol=1e-6)
     # k_c = (∂c/∂q) q̇ along the motion, and the full ∂c/∂q
     kc_fd = (_terms(block, robot, q + H * dq, dq, t)[0] - _terms(block, robot, q - H * dq, dq, t)[0]) / (2 * H)
@@ -218,7 +218,7 @@ def test_user_gradient_and_finite_differences_agree(rng):
     q, dq = Q0_CASE_I + rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.5, 0.5, 7)
     # k_c without a gradient is a difference of differences: round-off ~ ε/h² ≈ 1e-4 relative
     for name, a, b in zip(("c", "A", "kc", "tau", "dtau"), _terms(exact, robot, q, dq, 0.0),
-                          _terms(fd, robot, q, dq, 0.0)):
+                          _terms(fd, robot, q, dq, 0.0), strict=True):
         np.testing.assert_allclose(a, b, atol=5e-5 if name == "kc" else 1e-7, err_msg=name)
 
 

@@ -129,7 +129,7 @@ def test_random_set_covers_the_cases():
     for seed in range(N_PROBLEMS):
         levels, n = random_hierarchy(seed)
         x, slacks = reference(seed)
-        for level, w in zip(levels, slacks):
+        for level, w in zip(levels, slacks, strict=True):
             me = 0 if level.A is None else level.A.shape[0]
             if me:
                 kinds["eq"] += 1
@@ -154,7 +154,7 @@ def test_cascade_matches_cvxpy_on_random_hierarchies(solver):
             x, slacks = solve_hierarchy(levels, n, rho2=RHO2, solver=solver, closed_form=closed_form)
             tol = _tol(solver, x_ref)
             assert np.max(np.abs(x - x_ref)) <= tol, (seed, closed_form, x - x_ref)
-            for w, wr in zip(slacks, w_ref):
+            for w, wr in zip(slacks, w_ref, strict=True):
                 assert np.max(np.abs(w - wr), initial=0.0) <= tol, (seed, w, wr)
 
 
@@ -332,7 +332,7 @@ def test_active_rows_from_duals_match_the_geometry(seed):
     levels, n = random_hierarchy(seed)
     sol = solve_hierarchy_detailed(levels, n, rho2=RHO2, solver="quadprog")
     x_ref, _ = reference(seed)  # the independent cvxpy cascade
-    for level, active in zip(levels, sol.active):
+    for level, active in zip(levels, sol.active, strict=True):
         if level.C is None:
             continue
         r = level.C @ x_ref

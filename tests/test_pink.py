@@ -150,7 +150,7 @@ def test_step_equals_an_independent_solution_of_pinks_qp_with_active_limits():
 
     # the inequality rows are ±e_j: read the per-joint interval they allow
     lower, upper = np.full(7, -np.inf), np.full(7, np.inf)
-    for row, h in zip(qp.G, qp.h):
+    for row, h in zip(qp.G, qp.h, strict=True):
         j = int(np.argmax(np.abs(row)))
         assert np.count_nonzero(row) == 1
         if row[j] > 0:

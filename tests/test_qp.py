@@ -177,7 +177,7 @@ def test_nan_never_reaches_a_back_end(solver, where, monkeypatch):
         raise AssertionError("the back-end was called with NaN data")
 
     monkeypatch.setitem(qpsolvers.solvers.solve_function, solver, must_not_run)
-    data = dict(zip("P q G h A b".split(), (a.copy() for a in _random_qp(6))))
+    data = dict(zip("P q G h A b".split(), (a.copy() for a in _random_qp(6)), strict=True))
     data[where].flat[1] = np.nan
     with pytest.raises(NonFiniteError, match=rf"QP data {where} .*nan at index"):
         solve_qp(**data, solver=solver)

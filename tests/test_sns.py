@@ -26,7 +26,7 @@ def _lp_scale(J, b, lo, hi):
     cost = np.zeros(n + 1)
     cost[-1] = -1.0
     res = linprog(cost, A_eq=np.hstack([J, -b[:, None]]), b_eq=np.zeros(m),
-                  bounds=list(zip(lo, hi)) + [(0.0, 1.0)], method="highs")
+                  bounds=list(zip(lo, hi, strict=True)) + [(0.0, 1.0)], method="highs")
     assert res.status == 0
     return res.x[-1]
 

@@ -94,7 +94,7 @@ class ConstraintSet:
 
     def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintSet:
         robot = cast(Robot, self.robot)
-        for block, s in zip(self.blocks, self.slices):
+        for block, s in zip(self.blocks, self.slices, strict=True):
             terms = block.evaluate(robot, q, dq, t)
             self._c[s] = terms.c
             self._A[s] = terms.A

@@ -35,7 +35,7 @@ def plots(df: pd.DataFrame, figdir: Path) -> dict[str, Path]:
                          ls="--" if method == REFERENCE else "-")
             axes[0].plot(ok[xcol], ok["us_per_step_median"], label=method, **style)
             axes[1].plot(ok[xcol], ok["loop_us_median"], label=method, **style)
-        for ax, title in zip(axes, ("resolver step (replayed inputs)", "full loop step")):
+        for ax, title in zip(axes, ("resolver step (replayed inputs)", "full loop step"), strict=True):
             ax.set_xlabel(xlabel)
             ax.set_ylabel("µs per step (median over blocks)")
             ax.set_title(title)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import cProfile
-import pstats
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -75,7 +74,7 @@ def loop_parts(inst: ScenarioInstance, method: str,
     run_loop(robot, task, trajectory, resolver, cs, np.array(inst.q0, dtype=float), np.zeros(robot.n), dt, steps,
              observers=(recorder,))
     warm = min(50, steps // 5)
-    parts = dict(zip(PART_NAMES, np.median(times[warm:steps], axis=0) * 1e6))
+    parts = dict(zip(PART_NAMES, np.median(times[warm:steps], axis=0) * 1e6, strict=True))
     return parts, recorder.inputs, Problem(robot, task, cs, dt)
 
 
@@ -98,13 +97,13 @@ def profile_vjwln(steps: int) -> dict:
     profiler.enable()
     for s in inputs:
         resolver.step(s)
-    profiler.disable()
-    stats = pstats.Stats(profiler)
+    profiler.create_stats()  # disables it; per function: (primitive calls, calls, own time, cumulative, callers)
     total = 0.0
     cats = {"numpy.linalg (svd, solve, eigvalsh)": 0.0, "other numpy (ufuncs, concatenate, einsum...)": 0.0,
-            "vjwln.py lines (Python and inline operators @ * + on arrays)": 0.0, "other Python (redres helpers, builtins)": 0.0}
+            "vjwln.py lines (Python and inline operators @ * + on arrays)": 0.0,
+            "other Python (redres helpers, builtins)": 0.0}
     top = []
-    for (filename, line, func), (cc, nc, tt, ct, callers) in stats.stats.items():
+    for (filename, line, func), (_cc, nc, tt, _ct, _callers) in profiler.stats.items():
         total += tt
         label = f"{Path(filename).name}:{line}({func})" if filename != "~" else func
         top.append((tt, nc, label))

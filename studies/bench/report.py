@@ -41,7 +41,7 @@ def _with_ratios(df: pd.DataFrame) -> pd.DataFrame:
     df = df.copy()
     df["ratio_vs_pink"] = np.nan
     df["loop_ratio_vs_pink"] = np.nan
-    for scen, grp in df.groupby("scenario", sort=False):
+    for _scenario, grp in df.groupby("scenario", sort=False):
         ref = grp[(grp["method"] == REFERENCE) & (grp["status"] == "completed")]
         if ref.empty:
             continue

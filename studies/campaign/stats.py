@@ -179,7 +179,7 @@ def unsolved_scenarios(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
     methods = _method_order(runs, method_order)
     rows = []
     for (family, robot, seed), group in frame.groupby(SCENARIO, sort=True):
-        got = dict(zip(group["method"], group["outcome"]))
+        got = dict(zip(group["method"], group["outcome"], strict=True))
         first = group.iloc[0]
         rows.append({
             "family": family, "robot": robot, "seed": int(seed),
