@@ -1,5 +1,6 @@
-"""The variable damping of eq. (13) (Chiaverini, Egeland, Kanestrom), shared by
-every method that inverts a task Gram matrix (vjwln, DLS, GPM, GWLN).
+"""The variable damping of eq. (13) (Chiaverini, Egeland, Kanestrom).
+
+Shared by every method that inverts a task Gram matrix (vjwln, DLS, GPM, GWLN).
 """
 
 from __future__ import annotations

@@ -53,26 +53,38 @@ class UnknownNameError(RedresError, LookupError):
 
 
 class UnknownResolverError(UnknownNameError):
+    """No resolver is registered under this name."""
+
     kind = "resolver"
 
 
 class UnknownFrameError(UnknownNameError):
+    """The robot model has no frame of this name."""
+
     kind = "frame"
 
 
 class UnknownSolverError(UnknownNameError):
+    """No installed qpsolvers QP back-end of this name."""
+
     kind = "QP back-end"
 
 
 class UnknownStudyError(UnknownNameError):
+    """No study of this name."""
+
     kind = "study"
 
 
 class UnknownMethodError(UnknownNameError):
+    """The study has no method of this name."""
+
     kind = "method of this study"
 
 
 class UnknownRobotError(UnknownNameError):
+    """``example-robot-data`` has no robot of this name that redres knows."""
+
     kind = "example robot"
 
 
@@ -123,8 +135,10 @@ class ResolverConformanceError(RedresError):
 
 
 class DivergenceError(SimulationError):
-    """A run left the physical bounds (:class:`redres.loop.DivergenceBounds`) or its command
-    became non-finite; ``step`` is the last sample kept, ``reason`` names the quantity.
+    """A run left the physical bounds or its command became non-finite.
+
+    The bounds are :class:`redres.loop.DivergenceBounds`; ``step`` is the last
+    sample kept, ``reason`` names the quantity.
     """
 
     def __init__(self, reason: str, step: int, t: float):
@@ -133,9 +147,11 @@ class DivergenceError(SimulationError):
 
 
 class PluginError(SimulationError):
-    """User code called by the loop (a resolver, task, trajectory, constraint or observer)
-    raised an exception that is not a redres error, or returned a bad value: a bug in
-    that code, never recorded as an ordinary failed run.
+    """User code called by the loop failed: a bug in that code.
+
+    The code (a resolver, task, trajectory, constraint or observer) raised an
+    exception that is not a redres error, or returned a bad value; such a run
+    is never recorded as an ordinary failed run.
     """
 
 

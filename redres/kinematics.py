@@ -232,6 +232,7 @@ class Robot:
 
     @property
     def name(self) -> str:
+        """The Pinocchio model's name."""
         return self.model.name
 
     @property
@@ -245,6 +246,7 @@ class Robot:
 
     @property
     def frame_names(self) -> list[str]:
+        """Names of every frame of the model (joints, bodies, tools...)."""
         return [frame.name for frame in self.model.frames]
 
     def frame_id(self, name: str) -> int:

@@ -91,13 +91,16 @@ class SimulationLog:
 
     @property
     def n_steps(self) -> int:
+        """Number of steps with a finite command q̈ (fewer when a run ended early)."""
         return int(np.isfinite(self.ddq[:, 0]).sum()) if self.ddq.size else 0
 
     def to_frame(self, *, timing: bool = True):
-        """The log as a pandas DataFrame, one row per sample, 1-based column names:
-        t, q1…qn, dq1…dqn, xd1…xdm, x1…xm, ddq1…ddqn, ``margin:<row>`` per
-        constraint row, the diagnostics, and ``step_time_us`` unless ``timing``
-        is False (it is the only column that differs between identical runs).
+        """The log as a pandas DataFrame, one row per sample.
+
+        Columns (1-based names): t, q1…qn, dq1…dqn, xd1…xdm, x1…xm, ddq1…ddqn,
+        ``margin:<row>`` per constraint row, the diagnostics, and
+        ``step_time_us`` unless ``timing`` is False (it is the only column that
+        differs between identical runs).
         """
         import pandas as pd
 

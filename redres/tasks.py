@@ -50,6 +50,7 @@ class Task(ABC):
         return self.evaluate()[0].copy()
 
     def describe(self) -> dict:
+        """The task's type and dimension as plain data (for run records)."""
         return {"task": type(self).__name__, "dim": self.dim}
 
 
@@ -64,12 +65,14 @@ class FramePositionTask(Task):
         self.frame_id = robot.frame_id(frame)
 
     def evaluate(self):
+        """``(p (3,) [m], J_p (3, n), J̇_p q̇ (3,) [m/s²])`` of the frame, world-aligned."""
         robot = self.robot
         J = robot.frame_jacobian(self.frame_id)[:3]
         drift = robot.frame_drift(self.frame_id).linear
         return robot.frame_position(self.frame_id), J, drift
 
     def describe(self) -> dict:
+        """The base description plus the frame name."""
         return {**super().describe(), "frame": self.frame}
 
 
@@ -98,6 +101,7 @@ class RelativePositionTask(Task):
         self.id_b = robot.frame_id(frame_b)
 
     def evaluate(self):
+        """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
         robot = self.robot
         R = robot.frame_rotation(self.id_a)
         d = robot.frame_position(self.id_b) - robot.frame_position(self.id_a)
@@ -115,4 +119,5 @@ class RelativePositionTask(Task):
         return x, J, drift
 
     def describe(self) -> dict:
+        """The base description plus the two frame names."""
         return {**super().describe(), "frame_a": self.frame_a, "frame_b": self.frame_b}

@@ -17,8 +17,10 @@ AXES_TOLERANCE = 1e-9
 
 
 def quintic(t: float, duration: float) -> tuple[float, float, float]:
-    """Quintic timing law s(t) on [0, T]: s, ṡ, s̈ with zero velocity and
-    acceleration at both ends (s = 10τ³ − 15τ⁴ + 6τ⁵, τ = t/T, clamped).
+    """Quintic timing law s(t) on [0, T]: ``(s, ṡ, s̈)`` at time ``t`` [s].
+
+    ``s = 10τ³ − 15τ⁴ + 6τ⁵`` with ``τ = t/T`` clamped to [0, 1]: zero velocity
+    and acceleration at both ends.
     """
     tau = min(max(t / duration, 0.0), 1.0)
     s = tau**3 * (10 - 15 * tau + 6 * tau**2)
@@ -34,15 +36,18 @@ class Trajectory:
     duration: float
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x_d, ẋ_d, ẍ_d)``, each (dim,), at time ``t`` [s]."""
         raise NotImplementedError
 
     def describe(self) -> dict:
+        """The trajectory's type and duration as plain data (for run records)."""
         return {"trajectory": type(self).__name__, "duration": self.duration}
 
 
 class QuinticCircle(Trajectory):
-    """A full circle of ``radius`` about ``center`` in the plane spanned by the
-    orthonormal ``axes`` (u, w), timed by :func:`quintic`:
+    """A full circle of ``radius`` about ``center``, timed by :func:`quintic`.
+
+    The circle lies in the plane spanned by the orthonormal ``axes`` (u, w):
     ``x = center + radius (cos θ u + sin θ w)``, θ from ``start_angle`` through
     ``turns·2π`` (counter-clockwise about u × w for positive turns).
 
@@ -92,6 +97,7 @@ class QuinticCircle(Trajectory):
         return cls(start - offset, radius, **kwargs)
 
     def __call__(self, t):
+        """``(x_d, ẋ_d, ẍ_d)`` (dim,) on the circle at ``t`` [s] (held at the end point after ``duration``)."""
         s, ds, dds = quintic(t, self.duration)
         sweep = 2 * np.pi * self.turns
         theta = self.start_angle + sweep * s
@@ -110,6 +116,7 @@ class QuinticCircle(Trajectory):
         return out[0], out[1], out[2]
 
     def describe(self):
+        """The base description plus centre, radius [m], start angle [rad] and turns."""
         return {
             **super().describe(),
             "center": self.center.tolist(),
@@ -128,6 +135,7 @@ class CallableTrajectory(Trajectory):
         self.duration = positive_number(duration, "trajectory duration [s]")
 
     def __call__(self, t):
+        """The user's ``(x_d, ẋ_d, ẍ_d)`` at ``t`` [s], each checked to be finite with shape (dim,)."""
         try:
             out = self.fn(t)
             parts = tuple(np.asarray(p, dtype=float) for p in out)

@@ -1,5 +1,7 @@
-"""User constraints from callables: :class:`PositionConstraint` (f(q) via
-Proposition 1) and :class:`FunctionConstraint` (the general form (34)).
+"""User constraints from callables.
+
+:class:`PositionConstraint` takes f(q) through Proposition 1 and
+:class:`FunctionConstraint` the general form (34).
 
 Derivatives the user does not give are central differences
 (:mod:`redres.constraints.fd`). A user's callable that raises, or returns the
@@ -92,12 +94,14 @@ class PositionConstraint(Constraint):
         return central_jacobian(self.value, q, self.size)
 
     def evaluate(self, robot, q, dq, t):
+        """Terms (34)–(38) at (q, q̇, t): ``c = ∇f q̇``, ``A = ∇f`` (size, n), ``τ = k f``, ``τ̇ = k ḟ``."""
         G = self.grad(q)
         c = G @ dq
         kc = central_difference(self.grad, q, dq) @ dq
         return ConstraintTerms(c, G, kc, self.gain * self.value(q), self.gain * c)
 
     def margin(self, robot, q, dq, t):
+        """``f(q) − lower`` and ``upper − f(q)``, the smaller per row (size,), in f's units."""
         f = self.value(q)
         return np.minimum(f - self.bounds[0], self.bounds[1] - f)
 
@@ -151,13 +155,16 @@ class FunctionConstraint(Constraint):
         return central_difference(self._tau, t, 1.0)
 
     def evaluate(self, robot, q, dq, t):
+        """Terms at (q, q̇, t) from the user's callables, differentiated numerically where not given."""
         A = self._jac(self.dc_ddq_fn, q, dq, True)
         kc = self._jac(self.dc_dq_fn, q, dq, False) @ dq
         return ConstraintTerms(self._c(q, dq), A, kc, self._tau(t), self._dtau(t))
 
     def dc_dq(self, robot, q, dq, t):
+        """∂c/∂q (size, n): the user's ``dc_dq``, or central differences of c in q."""
         return self._jac(self.dc_dq_fn, q, dq, False)
 
     def margin(self, robot, q, dq, t):
+        """``v − lower`` and ``upper − v`` with ``v = c + τ``, the smaller per row (size,)."""
         v = self._c(q, dq) + self._tau(t)
         return np.minimum(v - self.lower, self.upper - v)

@@ -136,14 +136,17 @@ class JointPositionLimits(_JointBox):
         return self.gain * self.bounds[0], self.gain * self.bounds[1]
 
     def evaluate(self, robot, q, dq, t):
+        """Terms of (48) at (q, q̇), s the limited joints: ``c = q̇_s``, ``τ = k q_s``, ``τ̇ = k q̇_s``."""
         dqs = dq[self.index]
         return ConstraintTerms(dqs, self.A, self._zeros, self.gain * q[self.index], self.gain * dqs)
 
     def margin(self, robot, q, dq, t):
+        """``q − q_min`` and ``q_max − q`` per limited joint, the smaller (size,) [rad]."""
         qs = q[self.index]
         return np.minimum(qs - self.bounds[0], self.bounds[1] - qs)
 
     def describe(self):
+        """The base description plus the Proposition-1 gain k."""
         return {**super().describe(), "gain": self.gain}
 
 
@@ -160,9 +163,11 @@ class JointVelocityLimits(_JointBox):
         super().__init__(dq_min, dq_max, joints, name)
 
     def evaluate(self, robot, q, dq, t):
+        """Terms of (49) at q̇, s the limited joints: ``c = q̇_s``, ``τ = τ̇ = k_c = 0``."""
         z = self._zeros
         return ConstraintTerms(dq[self.index], self.A, z, z, z)
 
     def margin(self, robot, q, dq, t):
+        """``q̇ − q̇_min`` and ``q̇_max − q̇`` per limited joint, the smaller (size,) [rad/s]."""
         dqs = dq[self.index]
         return np.minimum(dqs - self.bounds[0], self.bounds[1] - dqs)

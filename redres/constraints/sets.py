@@ -68,6 +68,7 @@ class ConstraintSet:
         self.robot: Robot | None = None
 
     def bind(self, robot: Robot) -> ConstraintSet:
+        """Bind every block to ``robot``, stack thresholds and names, allocate the buffers (once per run)."""
         self.robot = robot
         for block in self.blocks:
             block.bind(robot)
@@ -93,6 +94,7 @@ class ConstraintSet:
         return self
 
     def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintSet:
+        """Fill the stacked terms at (q, q̇, t); ``robot`` must have been updated there. Returns self."""
         robot = cast(Robot, self.robot)
         for block, s in zip(self.blocks, self.slices, strict=True):
             terms = block.evaluate(robot, q, dq, t)
@@ -157,8 +159,10 @@ class ConstraintSet:
             )
 
     def joint_boxes(self) -> JointBoxes:
-        """Every :class:`JointPositionLimits` and :class:`JointVelocityLimits` block,
-        intersected per joint (raw bounds: rad and rad/s, no Proposition-1 gain).
+        """The joint boxes of the set, intersected per joint.
+
+        Every :class:`JointPositionLimits` and :class:`JointVelocityLimits`
+        block counts; the bounds are raw (rad and rad/s, no Proposition-1 gain).
         """
         n = self.n
         boxes = JointBoxes(np.full(n, -np.inf), np.full(n, np.inf), np.full(n, -np.inf),
@@ -185,4 +189,5 @@ class ConstraintSet:
         return boxes
 
     def describe(self) -> list[dict]:
+        """One description per block (plain data, for run records)."""
         return [b.describe() for b in self.blocks]

@@ -59,11 +59,13 @@ class SphereConstraint(Constraint):
         self.lower, self.upper = np.zeros(1), np.full(1, np.inf)
 
     def bind(self, robot: Robot) -> None:
+        """Resolve the frame against ``robot`` (once per run)."""
         super().bind(robot)
         self.frame_id = robot.frame_id(self.frame)
         self._zero_row = np.zeros((1, robot.n))
 
     def evaluate(self, robot, q, dq, t):
+        """Terms (50) at (q, q̇, t); zero ``c``, ``A`` and ``k_c`` within ``center_tolerance`` of the centre."""
         delta = robot.frame_position(self.frame_id) - self.center
         dist = np.sqrt(delta @ delta)
         tau = np.array([self.gain * (self.radius - dist)])
@@ -80,13 +82,16 @@ class SphereConstraint(Constraint):
         return ConstraintTerms(np.array([c]), A[None, :], np.array([kc]), tau, np.array([self.gain * c]))
 
     def margin(self, robot, q, dq, t):
+        """``radius − ‖δ‖`` (1,) [m]: < 0 once the frame is outside the sphere."""
         delta = robot.frame_position(self.frame_id) - self.center
         return np.array([self.radius - np.sqrt(delta @ delta)])
 
     def row_names(self):
+        """The single row's name: the block's name."""
         return [self.name]
 
     def describe(self):
+        """The base description plus frame, centre [m], radius [m], gain [1/s] and centre tolerance [m]."""
         return {
             **super().describe(),
             "frame": self.frame,
