@@ -124,6 +124,10 @@ class SolverError(RedresError):
 class SimulationError(RedresError):
     """A simulation step failed; ``step`` and ``t`` say where."""
 
+    #: the last sample the observers saw, set by the loop on the errors it wraps
+    #: (absent otherwise: the run kept the samples up to ``step``)
+    kept: int
+
     def __init__(self, message: str, step: int, t: float):
         super().__init__(f"step {step} (t = {t:.3f} s): {message}")
         self.step = step

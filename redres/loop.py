@@ -82,7 +82,7 @@ class DivergenceBounds:
     def __post_init__(self):
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not float(value) > 0:
                 raise InputError(f"DivergenceBounds.{f.name} must be a positive number (inf for none), "
                                  f"got {value!r}")
 
@@ -184,7 +184,8 @@ def run_loop(
     except Exception as exc:
         where = error_location(exc)
         raise PluginError(f"{who} raised {type(exc).__name__} in reset(): {exc} (at {where})", 0, 0.0) from exc
-    k, kept, stage, error = 0, -1, "kinematics", None
+    k, kept, stage = 0, -1, "kinematics"
+    error: BaseException | None = None
     for o in observers:
         o.on_start(problem, steps)
     try:
@@ -256,9 +257,10 @@ def run_loop(
         if getattr(exc, "before_run", False):
             error = exc
             raise
-        error = SimulationError(f"{type(exc).__name__}: {exc}", k, k * dt)
-        error.kept = kept  # type: ignore[attr-defined]  # the last sample the observers saw
-        raise error from exc
+        wrapped = SimulationError(f"{type(exc).__name__}: {exc}", k, k * dt)
+        wrapped.kept = kept  # the last sample the observers saw
+        error = wrapped
+        raise wrapped from exc
     except Exception as exc:
         part = who if stage == "resolver" else f"the {stage} stage"
         error = PluginError(f"{part} raised {type(exc).__name__}: {exc} (at {error_location(exc)})", k, k * dt)

@@ -136,7 +136,7 @@ class _Logger(LoopObserver):
         self.second = resolver.order == 2
         self.who = f"resolver {resolver.name!r}"
         self.rows = log.t.size
-        self.dq = None
+        self.dq = np.zeros(log.dq.shape[1])  # q̇ of the current sample: on_sample sets it before each step
 
     def on_sample(self, k: int, s: StepInput) -> None:
         log, cs = self.log, self.cs
@@ -162,10 +162,8 @@ class _Logger(LoopObserver):
         log.ddq[k] = u if self.second else (u - self.dq) / self.dt
 
 
-def _time_value(value, what: str, *, allow_none: bool = False) -> float | None:
-    """A time [s] given as a real number (not str, bool or None unless allowed)."""
-    if value is None and allow_none:
-        return None
+def _time_value(value, what: str) -> float:
+    """A time [s] given as a positive finite real number (not str, bool or None)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputError(f"{what} must be a number of seconds, got {value!r} ({type(value).__name__})")
     value = float(value)
