@@ -172,7 +172,7 @@ class GWLNResolver(RedundancyResolver):
         boxes = cs.joint_boxes()
         self._vel_lo, self._vel_hi = boxes.dq_lower, boxes.dq_upper
         for block, sl in zip(cs.blocks, cs.slices, strict=True):
-            if isinstance(block, JointVelocityLimits):
+            if not isinstance(block, _POSITION_TYPES):  # joint velocity limits (reset refused anything else)
                 continue
             rows.append(np.arange(sl.start, sl.stop))
             gains.append(np.full(block.size, block.gain))
@@ -192,9 +192,9 @@ class GWLNResolver(RedundancyResolver):
         self._names = names
         self._has_vel = bool(np.isfinite(self._vel_lo).any() or np.isfinite(self._vel_hi).any())
         self._constant = all(b.constant_gradient for b in cs.blocks if not isinstance(b, JointVelocityLimits))
-        self._cache = None
-        self._g_prev = None
-        self._rho = None
+        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (keep, T, T⁻¹)
+        self._g_prev: np.ndarray | None = None
+        self._rho: np.ndarray | None = None
 
     def virtual_joints(self, s: StepInput) -> tuple[np.ndarray, np.ndarray]:
         """``(H (r,), G = ∂H/∂q (r, n))`` at the step's state (raw units)."""

@@ -130,7 +130,7 @@ class Level:
         label = f"level {self.name!r}" if self.name else "level"
         if (self.A is None) != (self.b is None):
             raise InputError(f"{label}: give both A and b (or neither)")
-        if self.A is not None:
+        if self.A is not None and self.b is not None:
             if self.A.ndim != 2 or self.A.shape[1] != n or self.b.shape != (self.A.shape[0],):
                 raise ShapeError(
                     f"{label}: A must be (m, {n}) and b (m,), got A {self.A.shape}, b {self.b.shape}"
@@ -161,6 +161,33 @@ class Level:
         elif self.lower is not None or self.upper is not None:
             raise InputError(f"{label}: bounds given without C")
         return self
+
+    def equalities(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (m_eq, n), b (m_eq,))`` of a level with equality rows.
+
+        Raises
+        ------
+        InputError
+            When the level has no equality rows.
+        """
+        if self.A is None or self.b is None:
+            raise InputError(f"level {self.name!r} has no equality rows (A, b)")
+        return self.A, self.b
+
+    def inequalities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(C (m_in, n), lower, upper (m_in,), iu, il)`` of a checked level with inequality rows.
+
+        ``iu`` / ``il``: indices of the rows with a finite upper / lower bound.
+
+        Raises
+        ------
+        InputError
+            When the level has no inequality rows or :meth:`check` has not run.
+        """
+        C, lower, upper, iu, il = self.C, self.lower, self.upper, self.iu, self.il
+        if C is None or lower is None or upper is None or iu is None or il is None:
+            raise InputError(f"level {self.name!r} has no checked inequality rows (C, lower, upper)")
+        return C, lower, upper, iu, il
 
 
 def level_slack(level: Level, x: np.ndarray) -> np.ndarray:
@@ -249,10 +276,10 @@ def solve_hierarchy_detailed(
         for level in levels:
             level.check(n)
     settings = settings or {}
-    N = None  # orthonormal rows spanning the inherited equalities
-    G_fix = None  # inherited inequalities G_fix x ≤ h_fix
-    h_fix = None
-    x = None
+    N: np.ndarray | None = None  # orthonormal rows spanning the inherited equalities
+    G_fix: np.ndarray | None = None  # inherited inequalities G_fix x ≤ h_fix (set together)
+    h_fix: np.ndarray | None = None
+    x: np.ndarray | None = None
     last = len(levels) - 1
     _check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
     # activity of every inequality row of every level, flat; offsets[k] = first row of level k
@@ -260,24 +287,28 @@ def solve_hierarchy_detailed(
     for level in levels:
         offsets.append(offsets[-1] + level.m_in)
     active_flat = np.zeros(offsets[-1], dtype=bool)
-    fix_owner = None  # flat index (into active_flat) of each inherited inequality row
-    last_duals = None
+    fix_owner: np.ndarray | None = None  # flat index (into active_flat) of each inherited inequality row
+    last_duals: tuple[np.ndarray, int, Level | None, np.ndarray | None] | None = None
     for k, level in enumerate(levels):
         if N is not None and N.shape[0] == n:
             break  # the levels above fix x completely: nothing is left to choose
         nw = level.m_in
         nz = n + nw
         nf = 0 if G_fix is None else G_fix.shape[0]
+        G: np.ndarray | None
+        h: np.ndarray | None
+        Aeq: np.ndarray | None
+        beq: np.ndarray | None
         P = np.zeros((nz, nz))
         P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
         qv = np.zeros(nz)
         if level.m_eq:
-            A, b = level.A, level.b
+            A, b = level.equalities()
             P[:n, :n] += A.T @ A
             np.matmul(b, A, out=qv[:n])
             np.negative(qv[:n], out=qv[:n])
         if nw:
-            C, lo, up, iu, il = level.C, level.lower, level.upper, level.iu, level.il
+            C, lo, up, iu, il = level.inequalities()
             P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
             nu, nl = iu.size, il.size
             nb = nu + nl
@@ -293,12 +324,12 @@ def solve_hierarchy_detailed(
                 np.negative(C[il], out=Gx[nu:])
             G[np.arange(nu), n + iu] = -1.0
             G[np.arange(nu, nb), n + il] = 1.0
-            if nf:
+            if G_fix is not None and h_fix is not None:  # nf > 0
                 G[nb:, :n] = G_fix
                 h = np.concatenate((up[iu], -lo[il], h_fix))
             else:
                 h = np.concatenate((up[iu], -lo[il]))
-        elif nf:
+        elif G_fix is not None and h_fix is not None:  # nf > 0
             G, h = G_fix, h_fix
         else:
             G = h = None
@@ -314,7 +345,7 @@ def solve_hierarchy_detailed(
         z = None
         if closed_form and G is None and rho2 > 0:
             # min ½xᵀPx + qᵀx s.t. N x = d: KKT [[P, Nᵀ], [N, 0]] [x; λ] = [−q; d]
-            if Aeq is None:
+            if N is None or beq is None:  # (both or neither: no inherited equality)
                 z = np.linalg.solve(P, -qv)
             else:
                 p_eq = N.shape[0]
@@ -332,9 +363,9 @@ def solve_hierarchy_detailed(
         if k == last:
             break
         # ---- keep this level at its optimal slack in the levels below
-        new_eq = [N] if N is not None else []
+        new_eq: list[np.ndarray] = [N] if N is not None else []
         if level.m_eq:  # equalities fixed at their optimal residual A x = A x_k
-            new_eq.append(level.A)
+            new_eq.append(level.equalities()[0])
         if nw:
             r = C @ x
             proj = np.minimum(np.maximum(r, lo), up)
@@ -363,6 +394,8 @@ def solve_hierarchy_detailed(
             _, S, Vt = np.linalg.svd(E, full_matrices=False)
             rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
             N = Vt[:rank] if rank else None
+    if x is None:  # only with validate=False: the check above refuses an empty list
+        raise InputError("solve_hierarchy needs at least one level")
     if last_duals is not None:
         _read_active(active_flat, *last_duals, active_tol)
     active = [active_flat[offsets[k]:offsets[k + 1]] for k in range(len(levels))]
@@ -399,11 +432,12 @@ def _check_finite_levels(levels: Sequence[Level]) -> None:
     for k, level in enumerate(levels):
         total = 0.0
         bounds = 0.0
-        if level.A is not None:
+        if level.A is not None and level.b is not None:  # both or neither (Level.check)
             total += float(_sum(level.A, None)) + float(_sum(level.b))
         if level.C is not None:
             total += float(_sum(level.C, None))
-            bounds = float(_sum(level.lower)) + float(_sum(level.upper))
+            if level.lower is not None and level.upper is not None:  # filled by Level.check
+                bounds = float(_sum(level.lower)) + float(_sum(level.upper))
         if math.isfinite(total) and not math.isnan(bounds):
             continue
         for what, M, inf_ok in (("A", level.A, False), ("b", level.b, False), ("C", level.C, False),

@@ -108,8 +108,10 @@ class HQPResolver(RedundancyResolver):
         r = problem.constraints.size
         self._r = r
         # level buffers, refilled in place each step
-        self._task = Level(A=np.zeros((m, n)), b=np.zeros(m), name="task")
-        self._cons = Level(C=np.zeros((r, n)), lower=np.zeros(r), upper=np.zeros(r), name="constraints")
+        self._A, self._b = np.zeros((m, n)), np.zeros(m)
+        self._C, self._lower, self._upper = np.zeros((r, n)), np.zeros(r), np.zeros(r)
+        self._task = Level(A=self._A, b=self._b, name="task")
+        self._cons = Level(C=self._C, lower=self._lower, upper=self._upper, name="constraints")
         self._k = np.zeros(r)
         if r == 0:
             self._levels = [self._task]
@@ -124,20 +126,20 @@ class HQPResolver(RedundancyResolver):
             level.check(n)
 
     def step(self, s: StepInput) -> Command:
-        task, cons = self._task, self._cons
-        task.A[...] = s.J
-        task.b[...] = clik_acceleration(s, self._kp, self._kd)
+        lower, upper = self._lower, self._upper  # the arrays of self._cons, refilled in place
+        self._A[...] = s.J
+        self._b[...] = clik_acceleration(s, self._kp, self._kd)
         if self._r:
             cs = s.constraints
             k = np.add(cs.kc, cs.dtau, out=self._k)
-            cons.C[...] = cs.A
+            self._C[...] = cs.A
             # (lower − v)/dt − k ≤ A q̈ ≤ (upper − v)/dt − k   (one-step (34))
-            np.subtract(cs.lower, cs.v, out=cons.lower)
-            cons.lower *= self._inv_dt
-            cons.lower -= k
-            np.subtract(cs.upper, cs.v, out=cons.upper)
-            cons.upper *= self._inv_dt
-            cons.upper -= k
+            np.subtract(cs.lower, cs.v, out=lower)
+            lower *= self._inv_dt
+            lower -= k
+            np.subtract(cs.upper, cs.v, out=upper)
+            upper *= self._inv_dt
+            upper -= k
         sol = solve_hierarchy_detailed(
             self._levels, s.q.size, rho2=self.rho2, solver=self.solver, validate=False,
             active_tol=self.active_tol,
@@ -145,9 +147,9 @@ class HQPResolver(RedundancyResolver):
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]
         diag = {"slack_task": float(np.sqrt(wt @ wt))}
-        if self._r:
+        if self._icons is not None:  # a constraint level (r > 0)
             wc = slacks[self._icons]
-            r = cons.C @ ddq
+            r = self._C @ ddq
             diag["slack_constraints"] = float(np.sqrt(wc @ wc))
             diag["n_active"] = int(np.count_nonzero(sol.active[self._icons]))
             diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))

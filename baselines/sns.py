@@ -90,7 +90,7 @@ class SNSResult:
     saturated: np.ndarray
     iterations: int
     feasible: bool
-    sigma_min: float
+    sigma_min: float | None  # None when the task was lost at the first iteration
 
 
 def task_scaling(a: np.ndarray, c: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -138,7 +138,7 @@ def sns_solve(J: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
     free = np.ones(n, dtype=bool)
     uN = np.zeros(n) if ddq0 is None else ddq0.copy()  # saturated values / secondary term
     best = None  # (s, free, a, c, sigma)
-    s_last = (None, None, None)
+    s_last: tuple[np.ndarray, np.ndarray, float] | None = None  # (a, c, sigma) of the last iterate
     rhs = np.empty((m, 2))
     for it in range(1, n + 2):
         JW = J * free
@@ -168,9 +168,11 @@ def sns_solve(J: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
         return SNSResult(s * a + c, s, ~fr, it, True, sigma)
     # no s ∈ [0, 1] was feasible for any saturation set tried: report it, with
     # the last iterate at zero scale (the caller decides what to do with it)
-    a, c, sigma = s_last
-    u = (np.zeros(n) if ddq0 is None else ddq0.copy()) if a is None else c
-    return SNSResult(u, 0.0, ~free, it, False, sigma)
+    if s_last is None:  # the task was lost at the first iteration
+        u, sigma_last = (np.zeros(n) if ddq0 is None else ddq0.copy()), None
+    else:
+        u, sigma_last = s_last[1], s_last[2]
+    return SNSResult(u, 0.0, ~free, it, False, sigma_last)
 
 
 def acceleration_bounds(q, dq, q_min, q_max, dq_min, dq_max, dt: float, max_acceleration: float):

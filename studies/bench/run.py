@@ -77,7 +77,7 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
     rows = []
     for scen_name in names:
         scen = SCENARIOS[scen_name]
-        variants = {m: (m, None) for m in method_names}
+        variants: dict[str, tuple[str, dict | None]] = {m: (m, None) for m in method_names}
         if methods is None:
             variants.update({v: spec for v, spec in VARIANTS.items() if spec[0] not in broken})
         for method, (name, params) in variants.items():

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from redres.constraints import JointPositionLimits, PositionConstraint
+from redres.constraints import Constraint, JointPositionLimits, PositionConstraint
 from redres.errors import InputError
 from redres.kinematics import BAXTER_MOUNTS, PAPER_DH, Robot, build_dh_chain
 from redres.study import ScenarioInstance
@@ -36,7 +36,7 @@ def dh_chain(blocks: int) -> ScenarioInstance:
     task = FramePositionTask(robot, "tool")
     q0 = np.tile(paper.Q0_CASE_I, blocks)
     trajectory = QuinticCircle.through(task.value(q0), 0.05, duration=paper.DURATION)
-    constraints = [JointPositionLimits(np.tile(paper.Q_MIN, blocks), np.tile(paper.Q_MAX, blocks))]
+    constraints: list[Constraint] = [JointPositionLimits(np.tile(paper.Q_MIN, blocks), np.tile(paper.Q_MAX, blocks))]
     return ScenarioInstance(robot, task, trajectory, constraints, q0, dt=paper.DT)
 
 

@@ -60,8 +60,9 @@ def _frozen(cs: ConstraintSet) -> ConstraintSet:
 
 def frozen_input(s: StepInput) -> StepInput:
     """A copy of ``s`` that later steps of its loop cannot change (read-only arrays)."""
-    return StepInput(s.t, *(_read_only_copy(a) for a in (s.q, s.dq, s.x, s.J, s.Jdot_dq, s.x_d, s.dx_d, s.ddx_d)),
-                     _frozen(s.constraints))
+    q, dq, x, J, Jdot_dq, x_d, dx_d, ddx_d = (_read_only_copy(a) for a in (s.q, s.dq, s.x, s.J, s.Jdot_dq, s.x_d,
+                                                                              s.dx_d, s.ddx_d))
+    return StepInput(s.t, q, dq, x, J, Jdot_dq, x_d, dx_d, ddx_d, _frozen(s.constraints))
 
 
 def _replay_inputs(inst: ScenarioInstance, cs: ConstraintSet, q: np.ndarray, dq: np.ndarray,

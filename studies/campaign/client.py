@@ -124,13 +124,14 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, *, qui
             # one task at a time per worker (saturation 1): a worker that dies takes no other task with it
             stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures,
                                                  "distributed.scheduler.worker-saturation": 1.0}))
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+            cluster_size = default_workers() if workers is None else workers  # (defaulted above already)
+            cluster = LocalCluster(n_workers=cluster_size, threads_per_worker=1, processes=True,
                                    # its HTTP server on a free local port: no clash between clusters
                                    dashboard_address="127.0.0.1:0",
                                    silence_logs=logging.CRITICAL if quiet else logging.WARNING)
             stack.callback(cluster.close)
             client = Client(cluster, set_as_default=False)
             client.register_plugin(_ignore_sigint_plugin())  # also on workers restarted later
-            client.wait_for_workers(workers, timeout=timeout)
+            client.wait_for_workers(cluster_size, timeout=timeout)
         stack.callback(client.close)
         yield client

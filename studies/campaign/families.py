@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.errors import InputError, UnknownNameError
 from redres.kinematics import Robot, example_robot, paper_arm, paper_dual_arm
 from redres.study import ScenarioInstance
@@ -183,7 +183,7 @@ def _case1(velocity: bool) -> Callable:
         radius = rng.uniform(*CASE1_RADIUS)
         duration = rng.uniform(*CASE1_DURATION)
         u, w = random_plane(rng)
-        constraints = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
+        constraints: list[Constraint] = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
         if velocity:
             constraints.append(JointVelocityLimits(DQ_MIN, DQ_MAX))
         inst = ScenarioInstance(arm, task, _circle(task, q0, radius, duration, (u, w)), constraints, q0)
@@ -279,7 +279,7 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:
         radius = rng.uniform(*URDF_RADIUS)
         duration = rng.uniform(*URDF_DURATION)
         u, w = random_plane(rng)
-        constraints = [JointPositionLimits(lower, upper, gain=1.0), JointVelocityLimits(-vmax, vmax)]
+        constraints: list[Constraint] = [JointPositionLimits(lower, upper, gain=1.0), JointVelocityLimits(-vmax, vmax)]
         inst = ScenarioInstance(arm, task, _circle(task, q0, radius, duration, (u, w)), constraints, q0)
         return inst, {"shrink": shrink, "plane_u": u, "plane_w": w}
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from itertools import combinations
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -91,10 +92,10 @@ def _method_order(runs: pd.DataFrame, order) -> list[str]:
     return order + sorted(m for m in present if m not in order)
 
 
-def _quantile(values: pd.Series, q: float, method: str = "linear") -> float:
-    values = values.to_numpy(dtype=float)
-    values = values[~np.isnan(values)]
-    return float(np.quantile(values, q, method=method)) if values.size else math.nan
+def _quantile(values: pd.Series, q: float, method: Literal["linear", "inverted_cdf"] = "linear") -> float:
+    present = values.to_numpy(dtype=float)
+    present = present[~np.isnan(present)]  # NaN: no value for that run
+    return float(np.quantile(present, q, method=method)) if present.size else math.nan
 
 
 def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:

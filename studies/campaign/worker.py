@@ -89,7 +89,8 @@ def error_row(key: tuple, ctx: CampaignContext, message: str) -> dict:
 def _row(key: tuple, ctx: CampaignContext) -> dict:
     family, robot, seed, method = key
     spec = ctx.methods[method]
-    row, params, log = _base(key, ctx), {}, None
+    row, log = _base(key, ctx), None
+    params: dict = {}
     start = time.perf_counter()
     try:
         inst, params = ctx.families[family].build(seed, robot)
