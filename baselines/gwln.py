@@ -75,8 +75,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from redres.constraints import (Constraint, JointPositionLimits, JointVelocityLimits, PositionConstraint,
-                                SphereConstraint)
+from redres.constraints import (
+    Constraint,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import ConstraintError, DependentConstraintsError
 from redres.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity
@@ -166,8 +171,8 @@ class GWLNResolver(RedundancyResolver):
         rows, lo, hi, gains, names = [], [], [], [], []
         boxes = cs.joint_boxes()
         self._vel_lo, self._vel_hi = boxes.dq_lower, boxes.dq_upper
-        for block, sl in zip(cs.blocks, cs.slices):
-            if isinstance(block, JointVelocityLimits):
+        for block, sl in zip(cs.blocks, cs.slices, strict=True):
+            if not isinstance(block, _POSITION_TYPES):  # joint velocity limits (reset refused anything else)
                 continue
             rows.append(np.arange(sl.start, sl.stop))
             gains.append(np.full(block.size, block.gain))
@@ -187,9 +192,9 @@ class GWLNResolver(RedundancyResolver):
         self._names = names
         self._has_vel = bool(np.isfinite(self._vel_lo).any() or np.isfinite(self._vel_hi).any())
         self._constant = all(b.constant_gradient for b in cs.blocks if not isinstance(b, JointVelocityLimits))
-        self._cache = None
-        self._g_prev = None
-        self._rho = None
+        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (keep, T, T⁻¹)
+        self._g_prev: np.ndarray | None = None
+        self._rho: np.ndarray | None = None
 
     def virtual_joints(self, s: StepInput) -> tuple[np.ndarray, np.ndarray]:
         """``(H (r,), G = ∂H/∂q (r, n))`` at the step's state (raw units)."""
@@ -206,12 +211,13 @@ class GWLNResolver(RedundancyResolver):
             keep, T, Tinv = self._cache
         else:
             keep = np.einsum("ij,ij->i", G, G) > self.grad_tol**2
-            T, Tinv = transformation(G[keep], [nm for nm, k in zip(self._names, keep) if k])
+            T, Tinv = transformation(G[keep], [nm for nm, k in zip(self._names, keep, strict=True) if k])
             if self._constant:
                 self._cache = (keep, T, Tinv)
         if self._rho is None:
             d0 = np.minimum(np.abs(H - self._lo), np.abs(self._hi - H))
-            self._rho = np.full(r, self.one_sided_range) if self.one_sided_range else np.maximum(d0, self.distance_floor)
+            self._rho = (np.full(r, self.one_sided_range) if self.one_sided_range
+                         else np.maximum(d0, self.distance_floor))
         g = chan_dubey_gradient(H, self._lo, self._hi, self._rho, self.distance_floor)
         if self._g_prev is None:
             self._g_prev = g

@@ -7,7 +7,16 @@ a bad argument also derive from the matching built-in (``ValueError``,
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = [
+    "RedresError", "InputError", "ShapeError", "NonFiniteError", "UnknownNameError", "UnknownResolverError",
+    "UnknownFrameError", "UnknownSolverError", "UnknownStudyError", "UnknownMethodError", "UnknownRobotError",
+    "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
+    "UnsupportedConstraintError", "SolverError", "SimulationError", "ResolverConformanceError", "DivergenceError",
+    "PluginError", "ResolverUnavailableError",
+]
 
 
 class RedresError(Exception):
@@ -44,26 +53,38 @@ class UnknownNameError(RedresError, LookupError):
 
 
 class UnknownResolverError(UnknownNameError):
+    """No resolver is registered under this name."""
+
     kind = "resolver"
 
 
 class UnknownFrameError(UnknownNameError):
+    """The robot model has no frame of this name."""
+
     kind = "frame"
 
 
 class UnknownSolverError(UnknownNameError):
+    """No installed qpsolvers QP back-end of this name."""
+
     kind = "QP back-end"
 
 
 class UnknownStudyError(UnknownNameError):
+    """No study of this name."""
+
     kind = "study"
 
 
 class UnknownMethodError(UnknownNameError):
+    """The study has no method of this name."""
+
     kind = "method of this study"
 
 
 class UnknownRobotError(UnknownNameError):
+    """``example-robot-data`` has no robot of this name that redres knows."""
+
     kind = "example robot"
 
 
@@ -103,6 +124,10 @@ class SolverError(RedresError):
 class SimulationError(RedresError):
     """A simulation step failed; ``step`` and ``t`` say where."""
 
+    #: the last sample the observers saw, set by the loop on the errors it wraps
+    #: (absent otherwise: the run kept the samples up to ``step``)
+    kept: int
+
     def __init__(self, message: str, step: int, t: float):
         super().__init__(f"step {step} (t = {t:.3f} s): {message}")
         self.step = step
@@ -114,8 +139,11 @@ class ResolverConformanceError(RedresError):
 
 
 class DivergenceError(SimulationError):
-    """A run left the physical bounds (:class:`redres.loop.DivergenceBounds`) or its command
-    became non-finite; ``step`` is the last sample kept, ``reason`` names the quantity."""
+    """A run left the physical bounds or its command became non-finite.
+
+    The bounds are :class:`redres.loop.DivergenceBounds`; ``step`` is the last
+    sample kept, ``reason`` names the quantity.
+    """
 
     def __init__(self, reason: str, step: int, t: float):
         super().__init__(reason, step, t)
@@ -123,9 +151,12 @@ class DivergenceError(SimulationError):
 
 
 class PluginError(SimulationError):
-    """User code called by the loop (a resolver, task, trajectory, constraint or observer)
-    raised an exception that is not a redres error, or returned a bad value: a bug in
-    that code, never recorded as an ordinary failed run."""
+    """User code called by the loop failed: a bug in that code.
+
+    The code (a resolver, task, trajectory, constraint or observer) raised an
+    exception that is not a redres error, or returned a bad value; such a run
+    is never recorded as an ordinary failed run.
+    """
 
 
 class ResolverUnavailableError(RedresError):

@@ -26,8 +26,9 @@ keeps the samples 0..``failed_step``, all within the divergence bounds.
 from __future__ import annotations
 
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, SimulationError
 from .kinematics import Robot
 from .loop import DivergenceBounds, LoopObserver, run_loop
-from .resolver import Command, Problem, RedundancyResolver, StepInput
+from .resolver import Command, RedundancyResolver, StepInput
 from .tasks import Task
 from .trajectories import Trajectory
 from .validation import as_vector
@@ -90,13 +91,16 @@ class SimulationLog:
 
     @property
     def n_steps(self) -> int:
+        """Number of steps with a finite command q̈ (fewer when a run ended early)."""
         return int(np.isfinite(self.ddq[:, 0]).sum()) if self.ddq.size else 0
 
     def to_frame(self, *, timing: bool = True):
-        """The log as a pandas DataFrame, one row per sample, 1-based column names:
-        t, q1…qn, dq1…dqn, xd1…xdm, x1…xm, ddq1…ddqn, ``margin:<row>`` per
-        constraint row, the diagnostics, and ``step_time_us`` unless ``timing``
-        is False (it is the only column that differs between identical runs).
+        """The log as a pandas DataFrame, one row per sample.
+
+        Columns (1-based names): t, q1…qn, dq1…dqn, xd1…xdm, x1…xm, ddq1…ddqn,
+        ``margin:<row>`` per constraint row, the diagnostics, and
+        ``step_time_us`` unless ``timing`` is False (it is the only column that
+        differs between identical runs).
         """
         import pandas as pd
 
@@ -132,7 +136,7 @@ class _Logger(LoopObserver):
         self.second = resolver.order == 2
         self.who = f"resolver {resolver.name!r}"
         self.rows = log.t.size
-        self.dq = None
+        self.dq = np.zeros(log.dq.shape[1])  # q̇ of the current sample: on_sample sets it before each step
 
     def on_sample(self, k: int, s: StepInput) -> None:
         log, cs = self.log, self.cs
@@ -158,10 +162,8 @@ class _Logger(LoopObserver):
         log.ddq[k] = u if self.second else (u - self.dq) / self.dt
 
 
-def _time_value(value, what: str, *, allow_none: bool = False) -> float | None:
-    """A time [s] given as a real number (not str, bool or None unless allowed)."""
-    if value is None and allow_none:
-        return None
+def _time_value(value, what: str) -> float:
+    """A time [s] given as a positive finite real number (not str, bool or None)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputError(f"{what} must be a number of seconds, got {value!r} ({type(value).__name__})")
     value = float(value)

@@ -12,8 +12,14 @@ from redres.study import ScenarioInstance, run_method
 from redres_studies.campaign import families as fam
 from redres_studies.campaign.methods import catalogue, default_methods, parse_method, resolve_methods
 from redres_studies.campaign.runner import _family_robots, default_batch_size, parse_seeds, plan_runs
-from redres_studies.campaign.stats import (mcnemar_exact, outcome, paired_comparison, summarize,
-                                           unsolved_scenarios, wilson_interval)
+from redres_studies.campaign.stats import (
+    mcnemar_exact,
+    outcome,
+    paired_comparison,
+    summarize,
+    unsolved_scenarios,
+    wilson_interval,
+)
 from redres_studies.campaign.store import CampaignStore, merge_settings
 from redres_studies.paper import DQ_MAX, Q_MAX, Q_MIN
 
@@ -201,10 +207,14 @@ def _runs(records):
 
 
 SYNTH = _runs([
-    (0, "a", "completed", True, 1.0, 0.0), (0, "b", "completed", False, 2.0, 0.5), (0, "c", "unsupported", False, np.nan, np.nan),
-    (1, "a", "completed", True, 3.0, 0.0), (1, "b", "completed", True, 4.0, 0.0), (1, "c", "unsupported", False, np.nan, np.nan),
-    (2, "a", "failed", False, np.nan, 0.1), (2, "b", "completed", False, 5.0, 2.0), (2, "c", "unsupported", False, np.nan, np.nan),
-    (3, "a", "completed", True, 5.0, 0.0), (3, "b", "error", False, np.nan, np.nan), (3, "c", "unsupported", False, np.nan, np.nan),
+    (0, "a", "completed", True, 1.0, 0.0), (0, "b", "completed", False, 2.0, 0.5),
+    (0, "c", "unsupported", False, np.nan, np.nan),
+    (1, "a", "completed", True, 3.0, 0.0), (1, "b", "completed", True, 4.0, 0.0),
+    (1, "c", "unsupported", False, np.nan, np.nan),
+    (2, "a", "failed", False, np.nan, 0.1), (2, "b", "completed", False, 5.0, 2.0),
+    (2, "c", "unsupported", False, np.nan, np.nan),
+    (3, "a", "completed", True, 5.0, 0.0), (3, "b", "error", False, np.nan, np.nan),
+    (3, "c", "unsupported", False, np.nan, np.nan),
 ])
 
 

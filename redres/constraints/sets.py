@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass
-from typing import Sequence, cast
-
 import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -68,7 +67,8 @@ class ConstraintSet:
             raise InputError(f"constraint names must be unique, got {sorted(dup)} twice")
         self.robot: Robot | None = None
 
-    def bind(self, robot: Robot) -> "ConstraintSet":
+    def bind(self, robot: Robot) -> ConstraintSet:
+        """Bind every block to ``robot``, stack thresholds and names, allocate the buffers (once per run)."""
         self.robot = robot
         for block in self.blocks:
             block.bind(robot)
@@ -93,9 +93,10 @@ class ConstraintSet:
         self.row_families = [b.family for b in self.blocks for _ in range(b.size)]
         return self
 
-    def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> "ConstraintSet":
+    def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintSet:
+        """Fill the stacked terms at (q, q̇, t); ``robot`` must have been updated there. Returns self."""
         robot = cast(Robot, self.robot)
-        for block, s in zip(self.blocks, self.slices):
+        for block, s in zip(self.blocks, self.slices, strict=True):
             terms = block.evaluate(robot, q, dq, t)
             self._c[s] = terms.c
             self._A[s] = terms.A
@@ -158,8 +159,11 @@ class ConstraintSet:
             )
 
     def joint_boxes(self) -> JointBoxes:
-        """Every :class:`JointPositionLimits` and :class:`JointVelocityLimits` block,
-        intersected per joint (raw bounds: rad and rad/s, no Proposition-1 gain)."""
+        """The joint boxes of the set, intersected per joint.
+
+        Every :class:`JointPositionLimits` and :class:`JointVelocityLimits`
+        block counts; the bounds are raw (rad and rad/s, no Proposition-1 gain).
+        """
         n = self.n
         boxes = JointBoxes(np.full(n, -np.inf), np.full(n, np.inf), np.full(n, -np.inf),
                            np.full(n, np.inf), np.zeros(n, bool), np.zeros(n, bool))
@@ -185,4 +189,5 @@ class ConstraintSet:
         return boxes
 
     def describe(self) -> list[dict]:
+        """One description per block (plain data, for run records)."""
         return [b.describe() for b in self.blocks]
