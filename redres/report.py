@@ -1,8 +1,10 @@
 """Writing a study's results: CSV (deterministic), Markdown and LaTeX tables.
 
-Tables have the methods as columns and the IAE and constraint rows
-(:func:`method_layout`); an application passes its own layout (e.g. with
-reference values beside the results) to :func:`write_study`. Everything is
+Markdown tables have the methods as columns and the IAE and constraint rows
+(:func:`method_layout`); the LaTeX table (:func:`study_latex`, written by
+:mod:`redres.latex`) has the methods as rows, to fit one column of a
+two-column page. An application passes its own layout and LaTeX tables
+(e.g. with reference values beside the results) to :func:`write_study`. Everything is
 generated from the results table (never edited by hand), and every file is
 written to a temporary name and renamed (:mod:`redres.atomic`).
 """
@@ -10,7 +12,8 @@ written to a temporary name and renamed (:mod:`redres.atomic`).
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,9 +21,11 @@ import numpy as np
 import pandas as pd
 
 from .atomic import atomic_path, write_text
+from .errors import InputError
+from .latex import latex_table, split_table_title
 from .study import StudyResult
 
-__all__ = ["write_study", "method_layout", "column_label", "format_number", "verdict_mark"]
+__all__ = ["write_study", "method_layout", "study_latex", "column_label", "format_number", "verdict_mark"]
 
 FLOAT_FORMAT = "%.9g"
 
@@ -71,18 +76,16 @@ def column_label(rec: dict) -> str:
     return label if isinstance(label, str) and label else str(rec["method"])
 
 
-def _latex(layout: pd.DataFrame, caption: str, label: str) -> str:
-    replace = {"†": r"$^\dagger$", "‡": r"$^\ddagger$", "✓": r"\checkmark", "×": r"$\times$",
-               "—": "--"}
+def study_latex(result: StudyResult) -> dict[str, str]:
+    """The generic LaTeX of a study: ``{"": text}``, one single-column table, methods as rows.
 
-    def tex(text: str) -> str:
-        for a, b in replace.items():
-            text = text.replace(a, b)
-        return text
-
-    frame = layout.rename(columns=tex, index=tex).map(tex)
-    return frame.style.to_latex(hrules=True, caption=caption, label=label,
-                                column_format="l" + "c" * frame.shape[1], position="t")
+    The columns are :func:`method_layout`'s rows (the Markdown cells, typeset
+    by :func:`redres.latex.latex_table`); the caption is the study's title
+    without a leading "Table N." and the label ``tab:<study>``.
+    """
+    shown = method_layout(result.table).T
+    return {"": latex_table(shown, caption=split_table_title(result.study.title)[1],
+                            label=f"tab:{result.study.name}", stub="Method")}
 
 
 def _notes(result: StudyResult) -> list[str]:
@@ -97,7 +100,8 @@ def _notes(result: StudyResult) -> list[str]:
 
 
 def write_study(result: StudyResult, out: str | Path, *,
-                layout: Callable[[pd.DataFrame], pd.DataFrame] = method_layout) -> dict[str, Path]:
+                layout: Callable[[pd.DataFrame], pd.DataFrame] = method_layout,
+                latex: Callable[[StudyResult], Mapping[str, str]] = study_latex) -> dict[str, Path]:
     """Write ``<study>.csv``, ``.md``, ``.tex``, ``.timing.csv``, ``.json`` and the runs.
 
     Parameters
@@ -105,11 +109,20 @@ def write_study(result: StudyResult, out: str | Path, *,
     result : the study's results.
     out : the output directory (created if missing).
     layout : turns the results table into the displayed table of the
-        Markdown and LaTeX files (default :func:`method_layout`).
+        Markdown file (default :func:`method_layout`).
+    latex : the LaTeX tables, as {file suffix: text}; suffix "" is
+        ``<study>.tex``, "-full" ``<study>-full.tex`` (default
+        :func:`study_latex`).
 
     Returns
     -------
-    The paths written, by kind ("csv", "md", "tex", "timing", "json").
+    The paths written, by kind ("csv", "md", "tex", "tex-full" and so on
+    per LaTeX suffix, "timing", "json").
+
+    Raises
+    ------
+    InputError
+        A LaTeX suffix that is not "" or "-" followed by letters, digits, "-".
 
     ``<study>.csv`` and ``runs/<study>/<method>.csv`` are deterministic;
     the timing file and the JSON (versions, settings) are not.
@@ -117,14 +130,18 @@ def write_study(result: StudyResult, out: str | Path, *,
     out = Path(out)
     name = result.study.name
     runs = out / "runs" / name
-    runs.mkdir(parents=True, exist_ok=True)
     paths = {
         "csv": out / f"{name}.csv",
         "md": out / f"{name}.md",
-        "tex": out / f"{name}.tex",
         "timing": out / f"{name}.timing.csv",
         "json": out / f"{name}.json",
     }
+    tex = dict(latex(result))  # before writing anything: a bad suffix leaves no partial set
+    for suffix in tex:
+        if not re.fullmatch(r"(-[A-Za-z0-9-]+)?", suffix):
+            raise InputError(f"LaTeX file suffix {suffix!r}: expected '' or '-' and letters, digits, '-'")
+        paths[f"tex{suffix}"] = out / f"{name}{suffix}.tex"
+    runs.mkdir(parents=True, exist_ok=True)
     for method, log in result.logs.items():
         frame = log.to_frame(timing=False)  # numpy's writer: 4× faster than DataFrame.to_csv here
         with atomic_path(runs / f"{method}.csv") as tmp:
@@ -153,7 +170,8 @@ def write_study(result: StudyResult, out: str | Path, *,
         "",
     ]
     write_text(paths["md"], "\n".join(md))
-    write_text(paths["tex"], _latex(shown, result.study.title, f"tab:{name}"))
+    for suffix, text in tex.items():
+        write_text(paths[f"tex{suffix}"], text)
     write_text(paths["json"], json.dumps(result.metadata, indent=2, sort_keys=True, default=str) + "\n")
     with atomic_path(paths["csv"]) as tmp:  # last: the table stands for a complete set of files
         result.table.to_csv(tmp, index=False, float_format=FLOAT_FORMAT)

@@ -128,7 +128,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from . import reproduction
     from .figures import write_figures
-    from .paper import paper_layout
+    from .paper import paper_latex, paper_layout
 
     jobs, extra = _plan(args)
     out = output_directory(args.out)
@@ -153,7 +153,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for (name, _), (table, timing, logs, meta) in zip(jobs, outputs, strict=True):
         study = _with_extra(_studies()[name], extra)
         result = StudyResult(study, table, timing, logs, {**meta, "jobs": args.jobs})
-        paths = write_study(result, out, layout=paper_layout)
+        paths = write_study(result, out, layout=paper_layout, latex=paper_latex)
         figures = write_figures(result, out)
         results.append(result)
         _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']} and {len(figures)} figures")

@@ -37,14 +37,15 @@ import pandas as pd
 
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.kinematics import paper_arm, paper_dual_arm
+from redres.latex import latex_table, split_table_title
 from redres.report import column_label, format_number, verdict_mark
-from redres.study import MethodSpec, Scenario, ScenarioInstance, Study
+from redres.study import MethodSpec, Scenario, ScenarioInstance, Study, StudyResult
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
 
 __all__ = [
     "STUDIES", "PAPER", "SETUP_NOTES", "CASE_I", "CASE_I_VELOCITY", "CASE_II", "case_one", "case_two",
-    "paper_layout", "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
+    "paper_layout", "paper_latex", "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
     "DURATION", "DT", "CIRCLE_RADIUS_I", "CIRCLE_RADIUS_II", "SPHERE_RADIUS",
 ]
 
@@ -206,3 +207,48 @@ def paper_layout(table: pd.DataFrame) -> pd.DataFrame:
             cells = {k: v for k, v in cells.items() if not k.endswith("paper")}
         body[column_label(rec)] = cells
     return pd.DataFrame(body)
+
+
+PAPER_ROWS_NOTE = ("“paper”: the values printed in {where}; “ours”: recomputed by redres on the "
+                   "same set-up (redres reproduce).")
+HQP_NOTE = ("[23]†, [23]‡: the hierarchical QP of [23] (Kanoun et al.) with the task, resp. the "
+            "constraints, at the top level.")
+VIOLATION_NOTE = "Max. violation: the largest excess over a limit, in its units (rad, rad/s or m)."
+
+
+def _grouped(shown: pd.DataFrame) -> pd.DataFrame:
+    """Row labels "IAE [m], ours" → the two levels ("IAE [m]", "ours")."""
+    return shown.set_axis(pd.MultiIndex.from_tuples([tuple(r.split(", ", 1)) for r in shown.index]))
+
+
+def paper_latex(result: StudyResult) -> dict[str, str]:
+    """The LaTeX tables of a paper study, for :func:`redres.report.write_study`.
+
+    ``""`` (``<study>.tex``): the paper's columns (the methods with a
+    reference value; every method if none has one) as columns, ours beside
+    the paper's, in a one-column ``table`` (252 pt). ``"-full"``
+    (``<study>-full.tex``): every method as a row, in a ``table*`` across
+    the page (516 pt). The cells are :func:`paper_layout`'s, so the digits
+    are the Markdown table's.
+    """
+    table, name = result.table, result.study.name
+    number, caption = split_table_title(result.study.title)
+    columns = [c for c in ("paper_iae", "paper_satisfied") if c in table]
+    in_paper = table[columns].notna().any(axis=1) if columns else pd.Series(False, index=table.index)
+    own = table[in_paper] if in_paper.any() else table
+    where = f"the paper's {number}" if number else "the paper"
+    legend = {"—": "no value (not in the paper)"}
+
+    def notes(rows: pd.DataFrame) -> list[str]:
+        out = [PAPER_ROWS_NOTE.format(where=where)] if in_paper.loc[rows.index].any() else []
+        if {column_label(rec) for rec in rows.to_dict("records")} & {"[23]†", "[23]‡"}:
+            out.append(HQP_NOTE)
+        return out + [VIOLATION_NOTE]
+
+    return {
+        "": latex_table(_grouped(paper_layout(own)), caption=caption, label=f"tab:{name}",
+                        notes=notes(own), legend=legend),
+        "-full": latex_table(_grouped(paper_layout(table)).T, caption=f"{caption}, every method",
+                             label=f"tab:{name}-full", wide=True, stub="Method", notes=notes(table),
+                             legend=legend),
+    }

@@ -15,12 +15,13 @@ import numpy as np
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
+from redres.latex import latex_table
 from redres.metrics import SATISFIED_TOL
 from redres.study import versions
 
 from .stats import outcome, paired_comparison, summarize, unsolved_scenarios
 
-__all__ = ["write_report", "seed_ranges"]
+__all__ = ["write_report", "seed_ranges", "display_table", "summary_latex"]
 
 CSV_FORMAT = "%.6g"
 
@@ -69,6 +70,40 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
             "µs/step": _fmt(rec["us_per_step_median"], 3),
         })
     return pd.DataFrame(rows)
+
+
+#: summary.tex's columns: display_table's column → (heading, sub-heading).
+LATEX_COLUMNS = {
+    "n": ("", "n"),
+    "success [95 % CI]": ("Success rate [95 % CI]", "all"),
+    "success, solvable [95 % CI]": ("Success rate [95 % CI]", "solvable"),
+    "violation": ("Rate", "violation"),
+    "failure": ("Rate", "failure"),
+    "IAE median [m·s]": ("IAE [m·s]", "median"),
+    "IAE p90 [m·s]": ("IAE [m·s]", "p90"),
+    "max viol. p95": ("Max. viol.", "p95"),
+    "µs/step": ("Cost", "µs/step"),
+}
+
+
+def summary_latex(summary: pd.DataFrame) -> str:
+    """``summary.tex``: a ``table*`` of :func:`display_table`'s cells (the Markdown digits),
+    one group of rows per (family, robot), one row per method."""
+    table = display_table(summary)
+    if table.empty:
+        return latex_table(pd.DataFrame({"": ["no runs"]}, index=[""]), caption="Campaign summary",
+                           label="tab:campaign", wide=True)
+    index = pd.MultiIndex.from_arrays([table["family"] + " / " + table["robot"], table["method"]])
+    body = table[list(LATEX_COLUMNS)].set_axis(index).set_axis(
+        pd.MultiIndex.from_tuples(list(LATEX_COLUMNS.values())), axis=1)
+    notes = [f"Success: completed with every constraint kept (margin ≥ −{SATISFIED_TOL:g}); rates over "
+             "the runs a method accepted, with 95 % Wilson intervals; “solvable”: over the scenarios at "
+             "least one method succeeded on. IAE over successful runs; max. violation: 95th percentile "
+             "over accepted runs; cost: median time of one resolver step."]
+    return latex_table(body, caption="Campaign summary: how often each method succeeds",
+                       label="tab:campaign", wide=True, stub="Method", notes=notes,
+                       legend={"unsupported": "the method accepted none of these scenarios",
+                               "inf": "a margin that could not be evaluated"})
 
 
 def _pyplot():
@@ -250,9 +285,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict) -> tuple[p
             frame.to_csv(tmp, index=False, float_format=CSV_FORMAT)
     table = display_table(summary)
     write_text(paths["summary.md"], "# Campaign summary\n\n" + _md(table) + "\n")
-    tex = table.rename(columns=lambda c: c.replace("%", r"\%").replace("µ", r"$\mu$"))
-    write_text(paths["summary.tex"], tex.style.hide(axis="index").to_latex(
-        hrules=True, caption="Campaign summary", label="tab:campaign", position="t"))
+    write_text(paths["summary.tex"], summary_latex(summary))
     figdir = out / "figures"
     figures = {
         "success rate": plot_success(summary, order, figdir / "success_rate.png"),
