@@ -28,6 +28,8 @@ __all__ = [
     "choice",
     "positive_integer",
     "check_callable",
+    "flag",
+    "fraction",
 ]
 
 
@@ -142,6 +144,21 @@ def positive_integer(value: Any, what: str) -> int:
     if not ok or int(value) < 1:
         raise InputError(f"{what} must be an integer >= 1, got {value!r}")
     return int(value)
+
+
+def flag(value: Any, what: str) -> bool:
+    """``value`` if it is a bool (Python's or numpy's), else an :class:`InputError`."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{what} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def fraction(value: Any, what: str) -> float:
+    """``value`` as a float strictly between 0 and 1 (not a str, None or bool)."""
+    number = positive_number(value, what)
+    if number >= 1.0:
+        raise InputError(f"{what} must be in (0, 1), got {value!r}")
+    return number
 
 
 def check_callable(value: Any, what: str, *, optional: bool = False) -> Any:

@@ -87,9 +87,9 @@ import numpy as np
 
 from .damping import damp_gram
 from .errors import DependentConstraintsError, SolverError
-from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .linalg import pinv_null
-from .validation import check_gain, choice, gain_vector, positive_number
+from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
@@ -160,17 +160,13 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self.kp, self.kd = kp, kd
         self.alpha, self.damping, self.damping_threshold = alpha, damping, damping_threshold
         self.wp_regularization, self.grad_tol, self.inverse = wp_regularization, grad_tol, inverse
-        fraction_ok = isinstance(step_fraction, (int, float, np.floating)) and not isinstance(step_fraction, bool)
-        if not (isinstance(step_guard, (bool, np.bool_)) and fraction_ok and 0.0 < step_fraction < 1.0):
-            raise InputError(f"vjwln: step_guard must be a bool and step_fraction in (0, 1), got "
-                             f"{step_guard!r}, {step_fraction!r}")
-        if not isinstance(realized_direction, (bool, np.bool_)):
-            raise InputError(f"vjwln: realized_direction must be a bool, got {realized_direction!r}")
-        self.step_guard, self.step_fraction = bool(step_guard), float(step_fraction)
-        self.realized_direction = bool(realized_direction)
+        self.step_guard = flag(step_guard, "vjwln: step_guard")
+        self.step_fraction = fraction(step_fraction, "vjwln: step_fraction")
+        self.realized_direction = flag(realized_direction, "vjwln: realized_direction")
 
     # ------------------------------------------------------------ set-up
     def reset(self, problem: Problem) -> None:
+        """Set up a run: the gains, the damping, T_c's structure when it is constant."""
         super().reset(problem)
         m = problem.task.dim
         self._kp = gain_vector(self.kp, m, "vjwln: kp")
@@ -191,7 +187,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         self._cache = structure if cs.constant_gradient else None
 
     # ------------------------------------------------------------ T_c
-    def _structure(self, A: np.ndarray, names: list[str]) -> "_Structure":
+    def _structure(self, A: np.ndarray, names: list[str]) -> _Structure:
         """T_c's parts from an SVD of the rows A_k (r_k, n) that are not set aside.
 
         Exact path: ``T_map = T_c⁻¹ = [A_k⁺, K_cᵀ]`` (n, n). Weighted path:
@@ -205,7 +201,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         else:
             pinv, null, rank, U = pinv_null(Ak)
             if rank < rk and not self._weighted:
-                kept_names = [nm for nm, k in zip(names, keep) if k]
+                kept_names = [nm for nm, k in zip(names, keep, strict=True) if k]
                 involved = [kept_names[i] for i in np.flatnonzero(np.abs(U[:, rank:]).sum(axis=1) > 1e-9)]
                 raise DependentConstraintsError(
                     f"vjwln: the gradients ∂c/∂q̇ of {involved} are linearly dependent "
@@ -220,6 +216,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
+        """q̈ of (42) / (47) with the weights (43) and the step guard (module docstring)."""
         cs = s.constraints
         st = self._cache
         if st is None:
@@ -257,8 +254,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         return w
 
     def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
-        """Discrete-time form of (43): no row may use more than ``step_fraction`` of its
-        room to the threshold it heads for within one step dt.
+        """Discrete-time form of (43): bound each row's move within one step.
+
+        No row may use more than ``step_fraction`` of its room to the threshold
+        it heads for within one step dt.
 
         Theorem 1 holds in continuous time; with a step dt the weight read at v_k has
         not vanished when v_{k+1} is reached, and a row can cross as soon as
@@ -291,7 +290,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
             ddq, nu, diag = self._solve(s, st, k_all, reference, w)
             real = cs.A @ ddq + k_all
 
-    def _solve(self, s: StepInput, st: "_Structure", k_all, reference, w):
+    def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
         """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics)."""
         rows = st.rows
         kk = k_all if rows is None else k_all[rows]

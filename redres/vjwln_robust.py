@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
 from .resolver import Command, StepInput
+from .validation import positive_number
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 
 __all__ = ["RobustVirtualJointWLNResolver"]
@@ -72,12 +72,10 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
     ):
         super().__init__(kp=kp, kd=kd, alpha=alpha, wp_regularization=wp_regularization,
                          grad_tol=grad_tol, inverse=inverse, step_guard=True, step_fraction=step_fraction)
-        if isinstance(damping_ratio, (bool, np.bool_)) or not isinstance(damping_ratio, (int, float, np.floating)) \
-                or not (np.isfinite(damping_ratio) and damping_ratio > 0):
-            raise InputError(f"vjwln-robust: damping_ratio must be a positive finite number, got {damping_ratio!r}")
-        self.damping_ratio = float(damping_ratio)
+        self.damping_ratio = positive_number(damping_ratio, "vjwln-robust: damping_ratio")
 
     def step(self, s: StepInput) -> Command:
+        """The step of vjwln, with ε and λ_max scaled to the task at the first step."""
         if self._nu_prev is None:  # first step of a run: scale ε and λ_max to this task
             scale = float(np.einsum("ij,ij->", s.J, s.J)) / s.J.shape[0]
             self._eps = self.damping_ratio * max(scale, np.finfo(float).tiny)

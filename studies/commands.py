@@ -121,7 +121,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from . import reproduction
     from .figures import write_figures
-    from .paper import paper_layout
+    from .paper import paper_latex, paper_layout
 
     jobs, extra = _plan(args)
     out = output_directory(args.out)
@@ -144,7 +144,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     results = []
     for result in outputs:
         result.metadata["jobs"] = args.jobs
-        paths = write_study(result, out, layout=paper_layout)
+        paths = write_study(result, out, layout=paper_layout, latex=paper_latex)
         figures = write_figures(result, out)
         results.append(result)
         _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']} and {len(figures)} figures")

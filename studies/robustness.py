@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.kinematics import paper_arm, paper_dual_arm
 from redres.simulate import SimulationLog
 from redres.study import ScenarioInstance
@@ -109,7 +109,7 @@ def classify_run(log: SimulationLog, threshold: float) -> RunClass:
     weights = log.diagnostics["weights"]
     margins = log.margins
     violated = (margins < -VIOLATION_TOL) if margins.size else np.zeros((len(log.t), 0), bool)
-    k_violation = _first(violated.any(axis=1))
+    k_violation = _first(np.asarray(violated.any(axis=1)))
     v = log.c + log.tau
     k_virtual = _first(((v < log.lower - VIOLATION_TOL) | (v > log.upper + VIOLATION_TOL)).any(axis=1))
     k_low = _first(sigma < threshold)
@@ -135,7 +135,7 @@ def classify_run(log: SimulationLog, threshold: float) -> RunClass:
         verdict = "failed"
     elif k_violation is None:
         verdict = "kept"
-    elif k_low is not None and k_low <= k_cross:
+    elif k_low is not None and k_cross is not None and k_low <= k_cross:
         verdict = "hypothesis-lost"
     else:
         verdict = "healthy-violation"
@@ -214,7 +214,7 @@ def task_events(log: SimulationLog, min_residual: float = 1e-9) -> list[TaskEven
     guard = np.nan_to_num(d.get("guard_passes", np.zeros(n + 1))[:n])
     weights = d["weights"][:n]
     events = []
-    for a, b in zip(edges[::2], edges[1::2]):
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
         low = (weights[a:b] < BINDING_WEIGHT).any(axis=0)
         events.append(TaskEvent(float(log.t[a]), float(log.t[b - 1]), float(np.nanmin(d["sigma_min"][a:b])),
                                 float(residual[a:b].max()), [log.constraint_names[i] for i in np.flatnonzero(low)],
@@ -228,7 +228,7 @@ def _circle_on_paper_arm(q0, radius, duration, turns, u, w, velocity_limits: boo
     q0 = np.array(q0, dtype=float)
     u, w = _orthonormal(u, w)
     trajectory = QuinticCircle.through(task.value(q0), radius, duration=duration, turns=turns, axes=(u, w))
-    constraints = [JointPositionLimits(paper.Q_MIN, paper.Q_MAX)]
+    constraints: list[Constraint] = [JointPositionLimits(paper.Q_MIN, paper.Q_MAX)]
     if velocity_limits:
         constraints.append(JointVelocityLimits(paper.DQ_MIN, paper.DQ_MAX))
     return ScenarioInstance(robot, task, trajectory, constraints, q0)
@@ -274,7 +274,7 @@ def reproducer_dual_arm(*, sphere: bool = True, limits: bool = True) -> Scenario
                    0.0263, -0.7508, 1.2185, 2.0791, -0.7077, 0.922, 0.8197])
     u, w = _orthonormal([0.1931, -0.9522, -0.2368], [-0.3861, 0.1481, -0.9105])
     trajectory = QuinticCircle.through(task.value(q0), 0.0977, duration=4.084, axes=(u, w))
-    constraints = []
+    constraints: list[Constraint] = []
     if limits:
         constraints.append(JointPositionLimits(np.tile(paper.Q_MIN, 2), np.tile(paper.Q_MAX, 2)))
     if sphere:
