@@ -31,6 +31,7 @@ __all__ = [
     "paper_dual_arm",
     "load_urdf",
     "example_robot",
+    "lock_joints",
     "PAPER_DH",
     "BAXTER_MOUNTS",
 ]
@@ -124,7 +125,11 @@ def build_dh_robot(
     model = pin.Model()
     model.name = name
     build_dh_chain(model, joints, base)
-    return Robot(model)
+    robot = Robot(model)
+    robot.source = {"builder": "build_dh_robot", "name": name,
+                    "joints": [[j.d, j.a, j.alpha, j.offset] for j in joints],
+                    "base": (pin.SE3.Identity() if base is None else base).homogeneous.tolist()}
+    return robot
 
 
 def paper_arm(side: str = "left") -> "Robot":
@@ -137,7 +142,9 @@ def paper_arm(side: str = "left") -> "Robot":
     model = pin.Model()
     model.name = f"paper_arm_{side}"
     build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS[side])
-    return Robot(model)
+    robot = Robot(model)
+    robot.source = {"builder": "paper_arm", "side": side}
+    return robot
 
 
 def paper_dual_arm() -> "Robot":
@@ -149,7 +156,9 @@ def paper_dual_arm() -> "Robot":
     model.name = "paper_dual_arm"
     build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS["left"], prefix="A_")
     build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS["right"], prefix="B_")
-    return Robot(model)
+    robot = Robot(model)
+    robot.source = {"builder": "paper_dual_arm"}
+    return robot
 
 
 def load_urdf(path: str | Path) -> "Robot":
@@ -178,7 +187,9 @@ def load_urdf(path: str | Path) -> "Robot":
             f"URDF file {str(path)!r} cannot be read by Pinocchio ({type(exc).__name__}: {exc}); "
             f"expected a well-formed URDF of a fixed-base robot"
         ) from exc
-    return Robot(model)
+    robot = Robot(model)
+    robot.source = {"builder": "load_urdf", "path": str(path.resolve())}
+    return robot
 
 
 def _example_robot_data_dir() -> Path:
@@ -201,7 +212,28 @@ def example_robot(name: str) -> "Robot":
     """A robot shipped by the ``example-robot-data`` package ("panda", "baxter", "xarm7")."""
     if name not in EXAMPLE_ROBOTS:
         raise UnknownRobotError(name, EXAMPLE_ROBOTS)
-    return load_urdf(_example_robot_data_dir() / EXAMPLE_ROBOTS[name])
+    robot = load_urdf(_example_robot_data_dir() / EXAMPLE_ROBOTS[name])
+    robot.source = {"builder": "example_robot", "name": name}
+    return robot
+
+
+def lock_joints(robot: "Robot", joints: Sequence[str]) -> "Robot":
+    """``robot`` with the named joints locked at their neutral value (``pin.buildReducedModel``).
+
+    Raises
+    ------
+    InputError
+        When a name is not a joint of ``robot`` (the valid names are listed).
+    """
+    model = robot.model
+    for joint in joints:
+        if not isinstance(joint, str) or not model.existJointName(joint):
+            raise InputError(f"cannot lock joint {joint!r}: expected one of {robot.joint_names}")
+    ids = [model.getJointId(joint) for joint in joints]
+    reduced = Robot(pin.buildReducedModel(model, ids, pin.neutral(model)))
+    if robot.source is not None:
+        reduced.source = {**robot.source, "locked": [*robot.source.get("locked", []), *joints]}
+    return reduced
 
 
 class Robot:
@@ -210,6 +242,11 @@ class Robot:
     Only models whose configuration is a vector of ``nv`` joint angles or
     positions (``nq == nv``: revolute and prismatic joints) with at least one
     joint are supported; others raise :class:`~redres.errors.InputError`.
+
+    ``source`` records how the robot was built (a JSON-able dict naming the
+    builder and its arguments, e.g. ``{"builder": "paper_arm", "side":
+    "left"}``; ``"locked"`` lists joints locked by :func:`lock_joints`), so
+    that a run's record can rebuild it; None for a model built elsewhere.
     """
 
     def __init__(self, model: pin.Model):
@@ -228,6 +265,7 @@ class Robot:
         self.data = model.createData()
         self.n = model.nv
         self._zero = np.zeros(self.n)
+        self.source: dict | None = None
 
     @property
     def name(self) -> str:

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .atomic import atomic_path, write_text
+from .replay.record import write_record
 from .study import StudyResult
 
 __all__ = ["write_study", "method_layout", "column_label", "format_number", "verdict_mark"]
@@ -111,7 +112,8 @@ def write_study(result: StudyResult, out: str | Path, *,
     -------
     The paths written, by kind ("csv", "md", "tex", "timing", "json").
 
-    ``<study>.csv`` and ``runs/<study>/<method>.csv`` are deterministic;
+    Each run log ``runs/<study>/<method>.csv`` gets its record ``<method>.json``
+    (:mod:`redres.replay.record`). ``<study>.csv`` and the run logs are deterministic;
     the timing file and the JSON (versions, settings) are not.
     """
     out = Path(out)
@@ -130,6 +132,8 @@ def write_study(result: StudyResult, out: str | Path, *,
         with atomic_path(runs / f"{method}.csv") as tmp:
             np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
                        header=",".join(frame.columns), comments="")
+        if log.run:  # the sidecar a replay rebuilds the scene from (redres.replay.record)
+            write_record(runs / f"{method}.json", log.run)
     with atomic_path(paths["timing"]) as tmp:
         result.timing.to_csv(tmp, index=False, float_format="%.1f")
     shown = layout(result.table)

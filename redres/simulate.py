@@ -35,6 +35,7 @@ from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, SimulationError
 from .kinematics import Robot
 from .loop import DivergenceBounds, LoopObserver, run_loop
+from .replay.record import run_record
 from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task
 from .trajectories import Trajectory
@@ -82,6 +83,13 @@ class SimulationLog:
     failed_step: int | None = None
     failed_time: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    run: dict[str, Any] = field(default_factory=dict)  # what the run was of (redres.replay.record)
+
+    def replay(self, path, *, robot: Robot | None = None, title: str = ""):
+        """Write a self-contained 3D replay of this run to ``path`` (HTML); see :mod:`redres.replay`."""
+        from .replay import replay_log
+
+        return replay_log(self, path, robot=robot, title=title)
 
     @property
     def error_norm(self) -> np.ndarray:
@@ -270,6 +278,7 @@ def simulate(
         constraint_families=list(constraints.row_families),
         settings={"dt": dt, "duration": duration, "integrator": integrator, "resolver": resolver.name,
                   **resolver.get_params()},
+        run=run_record(robot, task, constraints, dt=dt),
     )
     try:
         run_loop(robot, task, trajectory, resolver, constraints, q, dq, dt, steps, integrator=integrator,

@@ -33,11 +33,10 @@ from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 import numpy as np
-import pinocchio as pin
 
 from redres.constraints import JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.errors import InputError, UnknownNameError
-from redres.kinematics import Robot, example_robot, paper_arm, paper_dual_arm
+from redres.kinematics import Robot, example_robot, lock_joints, paper_arm, paper_dual_arm
 from redres.study import ScenarioInstance
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
@@ -254,11 +253,7 @@ def _arm(name: str) -> Robot:
     """The 7-DOF arm ``name`` of example-robot-data, extra joints locked (pin.buildReducedModel)."""
     robot = example_robot(name)
     locked = URDF_ARMS[name][1]
-    if not locked:
-        return robot
-    model = robot.model
-    ids = [model.getJointId(joint) for joint in locked]
-    return Robot(pin.buildReducedModel(model, ids, pin.neutral(model)))
+    return lock_joints(robot, locked) if locked else robot
 
 
 def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:

@@ -1,0 +1,178 @@
+"""A run's record: the sidecar ``<run>.json`` beside a run log ``<run>.csv``.
+
+The CSV holds the numbers of a run (see :meth:`redres.simulate.SimulationLog.to_frame`);
+the record says what they belong to, so that a viewer can rebuild the scene:
+
+- ``robot``: how it was built (:attr:`redres.kinematics.Robot.source`: a
+  built-in arm and its arguments, a URDF path or an example-robot name, the
+  locked joints), its name, joint names and number of joints;
+- ``task``: its type and frames (the tool frames a viewer traces);
+- ``limits``: each joint's position limits [rad] (from the run's
+  :class:`~redres.constraints.JointPositionLimits`, else the model's);
+- ``obstacles``: the spheres of :class:`~redres.constraints.SphereConstraint`
+  (frame, centre [m], radius [m]); ``constraints``: every block's description;
+- ``geometry``: ``"links"`` (a cylinder per link between successive joint
+  frames: the DH arms, which have no visual geometry) or ``"urdf"`` (the
+  URDF's visual meshes).
+
+Building the record costs a few microseconds per run and never raises: a
+robot built without a ``source`` records ``None``, and the replay then needs
+``--robot`` or ``--urdf``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..atomic import write_text
+from ..errors import InputError
+from ..kinematics import (EXAMPLE_ROBOTS, DHJoint, Robot, build_dh_robot, example_robot, load_urdf, lock_joints,
+                          paper_arm, paper_dual_arm)
+
+__all__ = ["FORMAT", "run_record", "write_record", "read_record", "record_path", "robot_from_source",
+           "BUILT_IN_ROBOTS"]
+
+#: The record's format tag; a reader refuses any other.
+FORMAT = "redres-run/1"
+
+#: Robots a replay can be given by name (``--robot``).
+BUILT_IN_ROBOTS = {
+    "paper_arm_left": {"builder": "paper_arm", "side": "left"},
+    "paper_arm_right": {"builder": "paper_arm", "side": "right"},
+    "paper_dual_arm": {"builder": "paper_dual_arm"},
+    **{name: {"builder": "example_robot", "name": name} for name in EXAMPLE_ROBOTS},
+}
+
+
+def record_path(csv_path: str | Path) -> Path:
+    """The sidecar of a run log: ``runs/x/vjwln.csv`` → ``runs/x/vjwln.json``."""
+    return Path(csv_path).with_suffix(".json")
+
+
+def _task_record(task) -> dict[str, Any]:
+    if task is None:
+        return {"type": None, "frames": []}
+    kind = type(task).__name__
+    if hasattr(task, "frame_a") and hasattr(task, "frame_b"):
+        return {"type": kind, "frame_a": task.frame_a, "frame_b": task.frame_b,
+                "frames": [task.frame_a, task.frame_b]}
+    if hasattr(task, "frame"):
+        return {"type": kind, "frame": task.frame, "frames": [task.frame]}
+    return {"type": kind, "frames": []}
+
+
+def _limits(robot: Robot, blocks) -> dict[str, Any]:
+    lower, upper = robot.position_limits()
+    origin = "model"
+    for block in blocks:
+        if getattr(block, "family", None) == "position" and hasattr(block, "index") and hasattr(block, "bounds"):
+            lower[block.index], upper[block.index] = block.bounds
+            origin = f"constraint {block.name!r}"
+    finite = lambda a: [float(v) if np.isfinite(v) else None for v in a]
+    return {"lower": finite(lower), "upper": finite(upper), "from": origin}
+
+
+def run_record(robot: Robot, task=None, constraints=None, *, dt: float | None = None) -> dict[str, Any]:
+    """The record of a run of ``robot`` on ``task`` with ``constraints`` (bound to the robot).
+
+    Parameters
+    ----------
+    robot : the run's robot; task : its task (or None);
+    constraints : a bound :class:`~redres.constraints.ConstraintSet`, a list of
+        bound constraints, or None; dt : the step [s].
+
+    Returns
+    -------
+    A JSON-able dict (see the module docstring).
+    """
+    blocks = list(getattr(constraints, "blocks", constraints) or [])
+    obstacles = [{"type": "sphere", "frame": b.frame, "center": [float(c) for c in b.center],
+                  "radius": float(b.radius), "name": b.name}
+                 for b in blocks if type(b).__name__ == "SphereConstraint"]
+    source = robot.source
+    urdf = source is not None and source.get("builder") in ("load_urdf", "example_robot")
+    described = []
+    for block in blocks:
+        try:
+            described.append(json.loads(json.dumps(block.describe(), default=_plain)))
+        except Exception:  # a plugin's describe() must not stop a run's record
+            described.append({"name": getattr(block, "name", "?"), "type": type(block).__name__})
+    return {
+        "format": FORMAT,
+        "robot": {"source": source, "name": robot.name, "n": robot.n, "joint_names": robot.joint_names},
+        "task": _task_record(task),
+        "limits": _limits(robot, blocks),
+        "obstacles": obstacles,
+        "constraints": described,
+        "geometry": "urdf" if urdf else "links",
+        "dt": dt,
+    }
+
+
+def _plain(value):
+    return value.tolist() if isinstance(value, np.ndarray) else str(value)
+
+
+def write_record(path: str | Path, record: dict[str, Any]) -> Path:
+    """Write ``record`` as JSON to ``path`` (atomically)."""
+    return write_text(path, json.dumps(record, indent=1, sort_keys=True) + "\n")
+
+
+def read_record(path: str | Path) -> dict[str, Any]:
+    """Read a run's record.
+
+    Raises
+    ------
+    InputError
+        The file is missing, is not JSON, or is not a record of this format.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"run record {str(path)!r} does not exist (it is written beside each run log "
+                         "by write_study and by campaigns' --save-runs); give --robot or --urdf instead")
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"run record {str(path)!r} is not JSON: {exc}") from exc
+    if not isinstance(record, dict) or record.get("format") != FORMAT:
+        found = record.get("format") if isinstance(record, dict) else type(record).__name__
+        raise InputError(f"run record {str(path)!r} has format {found!r}; expected {FORMAT!r}")
+    return record
+
+
+def robot_from_source(source: dict[str, Any] | None) -> Robot:
+    """Rebuild a robot from its :attr:`~redres.kinematics.Robot.source`.
+
+    Raises
+    ------
+    InputError, UnknownRobotError
+        No source (a model built outside redres's builders), or one that
+        names an unknown builder or a missing URDF.
+    """
+    if not isinstance(source, dict):
+        raise InputError("the run's robot was not built by a redres builder, so its record cannot rebuild it; "
+                         "give --robot NAME or --urdf PATH")
+    builder = source.get("builder")
+    if builder == "paper_arm":
+        robot = paper_arm(source.get("side", "left"))
+    elif builder == "paper_dual_arm":
+        robot = paper_dual_arm()
+    elif builder == "build_dh_robot":
+        import pinocchio as pin
+
+        joints = [DHJoint(*row) for row in source["joints"]]
+        robot = build_dh_robot(joints, pin.SE3(np.asarray(source["base"], dtype=float)),
+                               name=source.get("name", "dh_robot"))
+    elif builder == "example_robot":
+        robot = example_robot(source.get("name"))
+    elif builder == "load_urdf":
+        robot = load_urdf(source.get("path"))
+    else:
+        raise InputError(f"the run record names robot builder {builder!r}; expected one of "
+                         "'paper_arm', 'paper_dual_arm', 'build_dh_robot', 'example_robot', 'load_urdf'")
+    locked = source.get("locked") or []
+    return lock_joints(robot, locked) if locked else robot
