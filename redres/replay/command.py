@@ -1,0 +1,63 @@
+"""``redres replay RUN.csv [--robot NAME | --urdf PATH] [--out FILE.html]``.
+
+Registered in the entry-point group ``redres.commands`` (see :mod:`redres.cli`).
+The robot comes from the run's record ``RUN.json`` unless ``--robot`` (a
+built-in name: the paper's arms or an example robot) or ``--urdf`` is
+given. Every argument and the output path are checked before the scene is built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..cli import output_directory
+from ..errors import InputError
+
+__all__ = ["register"]
+
+
+def _robot(args: argparse.Namespace):
+    from ..kinematics import load_urdf
+    from .record import BUILT_IN_ROBOTS, robot_from_source
+
+    if args.robot is not None and args.urdf is not None:
+        raise InputError("give either --robot or --urdf, not both")
+    if args.robot is not None:
+        if args.robot not in BUILT_IN_ROBOTS:
+            raise InputError(f"--robot {args.robot!r} is not a built-in robot; expected one of "
+                             f"{sorted(BUILT_IN_ROBOTS)} (or --urdf PATH)")
+        return robot_from_source(BUILT_IN_ROBOTS[args.robot])
+    if args.urdf is not None:
+        return load_urdf(args.urdf)
+    return None
+
+
+def _handler(args: argparse.Namespace) -> int:
+    from . import replay_csv
+
+    run = Path(args.run)
+    if run.suffix.lower() != ".csv" or not run.is_file():
+        raise InputError(f"run log {args.run!r} is not an existing .csv file; expected e.g. "
+                         "reports/runs/table3/vjwln.csv")
+    out = Path(args.out) if args.out else run.with_suffix(".html")
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise InputError(f"--out {str(out)!r} must name an .html file")
+    if out.is_dir():
+        raise InputError(f"--out {str(out)!r} is a directory; give a file name ending in .html")
+    output_directory(out.parent if str(out.parent) else ".")
+    path = replay_csv(run, out, robot=_robot(args))
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)", file=sys.stderr)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``redres replay`` (a self-contained 3D replay of one run log)."""
+    p = subparsers.add_parser("replay", help="write a self-contained 3D replay (HTML) of a run log CSV")
+    p.add_argument("run", metavar="RUN.csv", help="a run log, e.g. reports/runs/table3/vjwln.csv")
+    p.add_argument("--robot", help="a built-in robot instead of the run record's (paper_arm_left, "
+                                   "paper_arm_right, paper_dual_arm, panda, baxter, xarm7)")
+    p.add_argument("--urdf", help="a URDF file instead of the run record's robot")
+    p.add_argument("--out", help="the HTML file (default: RUN.html beside the log)")
+    p.set_defaults(func=_handler)

@@ -1,0 +1,183 @@
+"""Replays: self-contained HTML, frames and joint values from the log, FK matching the log's x."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+import pytest
+import umsgpack
+
+from redres.cli import main
+from redres.errors import InputError
+from redres.replay import read_record, replay_csv, robot_from_source
+from redres.replay.viewer import frame_rows
+
+BLOB = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
+FETCHING = re.compile(r"""(?:src|href)\s*=\s*["']?\s*(?:https?:)?//|fetch\(\s*["'`]\s*(?:https?:)?//|"""
+                      r"""import\s*\(?\s*["'`]\s*(?:https?:)?//|url\(\s*["']?\s*(?:https?:)?//""", re.I)
+
+
+@pytest.fixture(scope="module")
+def table3(tmp_path_factory):
+    from redres.report import write_study
+    from redres.study import run_study
+    from redres_studies.paper import STUDIES
+
+    out = tmp_path_factory.mktemp("replay")
+    write_study(run_study(STUDIES["table3"], ["vjwln"]), out)
+    csv = out / "runs" / "table3" / "vjwln.csv"
+    html = replay_csv(csv, out / "vjwln.html")
+    return csv, html
+
+
+def _commands(text: str) -> list[dict]:
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in BLOB.findall(text)]
+
+
+def _payload(text: str) -> dict:
+    match = re.search(r'<script type="application/json" id="redres-replay">(.*?)</script>', text, re.S)
+    assert match, "the replay's data block is missing"
+    return json.loads(match.group(1))
+
+
+def _track(commands: list[dict], path_end: str, name: str) -> tuple[np.ndarray, np.ndarray]:
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    for entry in anim["animations"]:
+        if entry["path"].endswith(path_end):
+            for track in entry["clip"]["tracks"]:
+                if track["name"] == name:
+                    times = np.frombuffer(track["times"].data, np.float32)
+                    return times, np.frombuffer(track["values"].data, np.float32).reshape(times.size, -1)
+    raise AssertionError(f"no track {name} at {path_end}")
+
+
+def test_sidecar_beside_the_log_rebuilds_the_mounted_arm(table3):
+    csv, _ = table3
+    record = read_record(csv.with_suffix(".json"))
+    assert record["robot"]["source"] == {"builder": "paper_arm", "side": "left"}
+    assert record["task"]["frames"] == ["tool"] and record["geometry"] == "links"
+    robot = robot_from_source(record["robot"]["source"])
+    assert robot.n == 7 and len(record["limits"]["lower"]) == 7
+
+
+def test_html_is_self_contained(table3):
+    _, html = table3
+    text = html.read_text(encoding="utf-8")
+    assert "<script src" not in text.replace(" ", "")
+    assert not FETCHING.search(text), FETCHING.search(text).group(0)
+    fetched = re.findall(r"fetch\(\s*([\"'`])(.*?)\1", text)
+    assert fetched and all(url.startswith("data:") for _, url in fetched)
+    assert "MeshCat.Viewer" in text  # the viewer bundle itself is inline
+
+
+def test_frames_and_joint_values_match_the_log(table3):
+    csv, html = table3
+    log = pd.read_csv(csv)
+    data = _payload(html.read_text(encoding="utf-8"))
+    rows = np.array(data["rows"])
+    assert np.array_equal(rows, frame_rows(log["t"].to_numpy()))
+    assert rows[0] == 0 and rows[-1] == len(log) - 1 and 200 <= len(rows) <= 300  # 10 s at 25 per second
+    q = log[[f"q{j}" for j in range(1, 8)]].to_numpy()[rows]
+    np.testing.assert_allclose(np.array(data["q"]), q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(data["t"], log["t"].to_numpy()[rows], atol=1e-12)
+    times, _ = _track(_commands(html.read_text(encoding="utf-8")), "tools/tool", ".position")
+    assert times.size == rows.size
+
+
+def test_embedded_tool_frame_matches_the_logged_positions(table3):
+    csv, html = table3
+    log = pd.read_csv(csv)
+    text = html.read_text(encoding="utf-8")
+    rows = np.array(_payload(text)["rows"])
+    commands = _commands(text)
+    _, position = _track(commands, "tools/tool", ".position")
+    _, quaternion = _track(commands, "tools/tool", ".quaternion")
+    x = log[["x1", "x2", "x3"]].to_numpy()[rows]
+    sample = np.linspace(0, rows.size - 1, 25).astype(int)
+    np.testing.assert_allclose(position[sample], x[sample], rtol=0, atol=1e-6)
+    # the orientation is the tool frame's, from an independent FK of the logged q
+    robot = robot_from_source({"builder": "paper_arm", "side": "left"})
+    fid = robot.frame_id("tool")
+    for k in sample[::5]:
+        robot.update(log[[f"q{j}" for j in range(1, 8)]].to_numpy()[rows[k]], np.zeros(7))
+        expected = pin.Quaternion(robot.frame_rotation(fid)).coeffs()
+        assert min(np.abs(quaternion[k] - expected).max(), np.abs(quaternion[k] + expected).max()) < 1e-6
+    # the arm stands on its Baxter mount: the first joint sits at the mount's translation
+    _, joint1 = _track(commands, "joints/joint1", ".position")
+    np.testing.assert_allclose(joint1[0], [0.064, 0.259, 0.130], atol=1e-6)
+
+
+def test_ten_second_run_is_under_5_mb(table3):
+    csv, html = table3
+    assert pd.read_csv(csv)["t"].iloc[-1] == pytest.approx(10.0)
+    assert html.stat().st_size < 5e6
+
+
+def test_no_meshcat_server_left_running(table3):
+    out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert "meshcat.servers.zmqserver" not in out
+
+
+def test_joint_colour_turns_red_at_a_limit():
+    from redres.replay.viewer import limit_colours
+
+    c = limit_colours(np.array([[0.0, 0.95, 1.0]]), np.full(3, -1.0), np.full(3, 1.0))[0]
+    assert c[0, 1] > c[0, 0]  # far from both limits: green
+    assert c[2, 0] > 0.9 and c[2, 1] < 0.15  # at the limit: red
+    assert c[0, 1] > c[1, 1] > c[2, 1] and c[0, 0] < c[1, 0]  # through yellow: green fades, red grows
+
+
+def test_cli_replay_and_bad_input(table3, tmp_path, capsys):
+    csv, _ = table3
+    out = tmp_path / "r.html"
+    assert main(["replay", str(csv), "--out", str(out)]) == 0 and out.stat().st_size > 0
+    assert main(["replay", str(csv), "--robot", "paper_dual_arm", "--out", str(tmp_path / "x.html")]) == 2
+    assert "14 joints" in capsys.readouterr().err
+    assert main(["replay", str(csv), "--robot", "nope"]) == 2
+    assert main(["replay", str(csv), "--out", str(tmp_path / "x.png")]) == 2
+    assert main(["replay", str(tmp_path / "missing.csv")]) == 2
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_log_without_record_needs_a_robot(table3, tmp_path):
+    csv, _ = table3
+    bare = tmp_path / "bare.csv"
+    bare.write_text(csv.read_text())
+    with pytest.raises(InputError, match="does not exist"):
+        replay_csv(bare)
+    path = replay_csv(bare, robot=robot_from_source({"builder": "paper_arm", "side": "left"}))
+    assert path.suffix == ".html"
+
+
+def test_urdf_robot_with_locked_fingers(tmp_path):
+    from redres.kinematics import example_robot, lock_joints
+    from redres.replay import replay_log
+    from redres.simulate import SimulationLog
+
+    robot = lock_joints(example_robot("panda"), ["panda_finger_joint1", "panda_finger_joint2"])
+    assert robot.n == 7 and robot.source["locked"] == ["panda_finger_joint1", "panda_finger_joint2"]
+    rebuilt = robot_from_source(robot.source)
+    assert rebuilt.joint_names == robot.joint_names
+    K = 11
+    q = np.linspace(np.zeros(7), np.full(7, 0.3), K)
+    x = np.array([robot.forward_position(qk, "panda_hand_tcp") for qk in q])
+    nan = np.full((K, 0), np.nan)
+    log = SimulationLog(t=np.linspace(0, 10, K), q=q, dq=q * 0, ddq=q * 0, x=x, x_d=x, margins=nan, c=nan,
+                        tau=nan, step_time=np.zeros(K))
+    from redres.replay import run_record
+    from redres.tasks import FramePositionTask
+
+    log.run = run_record(robot, FramePositionTask(robot, "panda_hand_tcp"))
+    html = replay_log(log, tmp_path / "panda.html")
+    text = html.read_text(encoding="utf-8")
+    assert html.stat().st_size < 5e6 and not FETCHING.search(text)
+    _, position = _track(_commands(text), "tools/panda_hand_tcp", ".position")
+    np.testing.assert_allclose(position, x, atol=1e-6)
+    meshes = [c for c in _commands(text) if c["type"] == "set_object" and "/visuals/" in c["path"]]
+    assert len({c["path"] for c in meshes}) == len(meshes) > 5  # each visual mesh once
