@@ -123,6 +123,19 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+#: Methods whose runs get a 3D replay beside each table's figures.
+REPLAY_METHODS = ("ln", "vjwln")
+
+
+def _write_replays(result: StudyResult, out) -> list:
+    """``figures/<table>_<method>.html`` for the replayed methods that have a log."""
+    from redres.replay import replay_log
+
+    name = result.study.name
+    return [replay_log(result.logs[m], out / "figures" / f"{name}_{m}.html", title=f"{name}: {m}")
+            for m in REPLAY_METHODS if m in result.logs]
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
 
@@ -155,8 +168,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         result = StudyResult(study, table, timing, logs, {**meta, "jobs": args.jobs})
         paths = write_study(result, out, layout=paper_layout)
         figures = write_figures(result, out)
+        replays = [] if args.no_replays else _write_replays(result, out)
         results.append(result)
-        _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']} and {len(figures)} figures")
+        _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']}, {len(figures)} figures"
+                  f" and {len(replays)} replays")
     if report:
         _progress("writing the reproduction report...")
         path = reproduction.write_reproduction_report(results, out, sens)
@@ -178,6 +193,8 @@ def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--add", action="append", metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver (e.g. a plugin) on the same scenarios, "
                         "e.g. --add mymethod or --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
+    p.add_argument("--no-replays", action="store_true",
+                   help="skip the 3D replays (figures/<table>_ln.html, _vjwln.html)")
     p.set_defaults(func=_cmd_reproduce)
 
 

@@ -173,6 +173,7 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
         + " and ".join(f"`figures/<table>_{m}.png`" for m in DETAIL_METHODS) + " (joints against limits, error, "
         "σ_min, virtual velocities, weights, each c_i against its threshold), "
         "`figures/table5_<method>_paths.png` (relative path, tool A in its sphere).",
+        *_replay_lines(Path(out)),
         "",
         "## Choices where the paper is silent",
         "",
@@ -242,6 +243,17 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
         "",
     ]
     return write_text(Path(out) / "REPRODUCTION.md", "\n".join(lines))
+
+
+def _replay_lines(out: Path) -> list[str]:
+    """Links to the 3D replays written beside the figures (none with ``--no-replays``)."""
+    replays = sorted((out / "figures").glob("table*_*.html"))
+    if not replays:
+        return []
+    links = ", ".join(f"[{p.stem}](figures/{p.name})" for p in replays)
+    return ["", f"3D replays (one self-contained HTML file each, opens offline in a browser: the arm on its "
+            f"mount, the reference and traced tool paths, the sphere, each joint turning red near a limit; "
+            f"time slider under Open Controls → Animations): {links}."]
 
 
 def _constraints_first_text(results: list[StudyResult]) -> str:

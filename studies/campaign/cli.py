@@ -2,7 +2,7 @@
 
     redres campaign [--family F ...] [--robot R ...] [--seeds N | --seed-range A:B]
                     [--method M ...] [--add SPEC ...] [--duration S] [--workers K]
-                    [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs]
+                    [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs] [--replay-worst K]
 
 Every argument (and the output directory) is checked before Dask starts; a
 bad one exits with status 2 and one line, an interrupt with 130 (what
@@ -48,6 +48,9 @@ def register(subparsers) -> None:
     p.add_argument("--fresh", action="store_true", help="delete DIR's previous results first")
     p.add_argument("--save-runs", action="store_true",
                    help="also write every run's log to DIR/runs/<family>/<robot>/<seed>/<method>.csv")
+    p.add_argument("--replay-worst", type=int, default=0, metavar="K",
+                   help="write 3D replays of each method's K worst runs (largest violation, then IAE) "
+                        "to DIR/replays/, linked from CAMPAIGN.md")
     p.add_argument("--batch-size", type=int, metavar="B", help="runs per Dask task (default: automatic)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
@@ -68,7 +71,7 @@ def handler(args: argparse.Namespace) -> int:
             args.out, families=args.family, robots=args.robot, seeds=seeds, methods=args.method,
             add=args.add, duration=args.duration, workers=args.workers, scheduler=args.scheduler,
             fresh=args.fresh, save_runs=args.save_runs, batch_size=args.batch_size,
-            progress=not args.no_progress, command=command)
+            progress=not args.no_progress, command=command, replay_worst=args.replay_worst)
     except RedresError as exc:
         print(f"redres campaign: error: {exc}", file=sys.stderr)
         return 2

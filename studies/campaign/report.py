@@ -20,7 +20,7 @@ from redres.study import versions
 
 from .stats import outcome, paired_comparison, summarize, unsolved_scenarios
 
-__all__ = ["write_report", "seed_ranges"]
+__all__ = ["write_report", "seed_ranges", "worst_runs"]
 
 CSV_FORMAT = "%.6g"
 
@@ -148,7 +148,7 @@ def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: P
 
 
 def _hardware() -> str:
-    from redres_studies.bench import hardware_line
+    from redres_studies.bench.report import hardware_line
 
     return hardware_line()
 
@@ -179,7 +179,31 @@ def _pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
     return cells.rename_axis("A \\ B").reset_index()
 
 
-def _campaign_md(runs, summary, paired, unsolved, settings, order, figures) -> str:
+def worst_runs(runs: pd.DataFrame, k: int) -> pd.DataFrame:
+    """Each method's ``k`` worst runs that made a log: largest max. violation, then largest IAE."""
+    ran = runs[runs["n_steps"].fillna(0) > 0].copy()
+    ran["_v"] = ran["max_violation"].fillna(-np.inf)
+    ran["_i"] = ran["iae"].fillna(-np.inf)
+    ran = ran.sort_values(["method", "_v", "_i", "family", "robot", "seed"],
+                          ascending=[True, False, False, True, True, True], kind="mergesort")
+    return ran.groupby("method", sort=False).head(k).drop(columns=["_v", "_i"])
+
+
+def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
+    if not replays:
+        return []
+    lines = ["## Worst runs, replayed", "",
+             "Each method's worst runs (largest max. violation, then largest IAE), re-run in-process "
+             "and written as self-contained 3D replays (open offline in a browser; time slider under "
+             "Open Controls → Animations; joints turn red near a limit).", ""]
+    for rec, path in replays:
+        lines.append(f"- `{rec['method']}`: {rec['family']} / {rec['robot']} / seed {rec['seed']} "
+                     f"(max. violation {_fmt(rec['max_violation'])}, IAE {_fmt(rec['iae'])}): "
+                     f"[{path.name}]({path.relative_to(out).as_posix()})")
+    return lines + [""]
+
+
+def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None) -> str:
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
     first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported") if c in counts]
@@ -214,6 +238,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures) -> s
         lines += [_md(shown), "" if len(unsolved) <= 30 else f"\n… and {len(unsolved) - 30} more.", ""]
     lines += ["## Figures", ""] + [f"- [{name}]({path.relative_to(path.parents[1]).as_posix()})"
                                    for name, path in figures.items()] + [""]
+    lines += _replay_lines(list(replays), out)
     lines += ["## Scenario families", ""]
     for name, fam in sorted(settings.get("families", {}).items()):
         lines += [f"### `{name}`: {fam.get('description', '')}", "",
@@ -235,8 +260,12 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures) -> s
     return "\n".join(lines)
 
 
-def write_report(out: str | Path, runs: pd.DataFrame, settings: dict) -> tuple[pd.DataFrame, dict]:
-    """Write every report file of a campaign into ``out``; return (summary, paths)."""
+def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
+                 replays: list[tuple[dict, Path]] = ()) -> tuple[pd.DataFrame, dict]:
+    """Write every report file of a campaign into ``out``; return (summary, paths).
+
+    ``replays``: (run row, HTML path) of the replayed worst runs, linked from CAMPAIGN.md.
+    """
     out = Path(out)
     known = settings.get("method_order", [])
     order = [m for m in known if m in set(runs["method"])] + sorted(set(runs["method"]) - set(known))
@@ -263,5 +292,6 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict) -> tuple[p
             label="max. violation", floor=1e-12, mark=SATISFIED_TOL),
     }
     paths.update({f"figure: {k}": v for k, v in figures.items()})
-    write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures))
+    write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
+                                                        replays, out))
     return summary, paths

@@ -195,6 +195,25 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
             "idle_fraction": 1.0 - compute / (wall * n_workers) if wall > 0 and n_workers else float("nan")}
 
 
+def _write_replays(out: Path, runs: pd.DataFrame, ctx: CampaignContext, k: int) -> list[tuple[dict, Path]]:
+    """Replays of each method's ``k`` worst runs of this campaign's plan, re-run in this process."""
+    from redres.replay import replay_log
+
+    from .report import worst_runs
+    from .worker import rerun_log
+
+    written = []
+    for rec in worst_runs(runs[runs["method"].isin(list(ctx.methods))
+                               & runs["family"].isin(list(ctx.families))], k).to_dict("records"):
+        key = (rec["family"], rec["robot"], int(rec["seed"]), rec["method"])
+        log = rerun_log(key, ctx)
+        if log is None:
+            continue
+        path = out / "replays" / rec["method"] / f"{rec['family']}_{rec['robot']}_{rec['seed']}.html"
+        written.append((rec, replay_log(log, path, title=f"{rec['method']}: {key[0]} / {key[1]} / seed {key[2]}")))
+    return written
+
+
 def run_campaign(
     out: str | Path,
     *,
@@ -213,6 +232,7 @@ def run_campaign(
     progress: bool = False,
     report: bool = True,
     command: str | None = None,
+    replay_worst: int = 0,
 ) -> CampaignResult:
     """Run (or complete) a campaign into ``out``.
 
@@ -240,6 +260,9 @@ def run_campaign(
     progress : show a progress bar (runs done, failures, time left) on stderr.
     report : write summary.csv/.md/.tex, paired.csv, unsolved.csv, figures, CAMPAIGN.md.
     command : the command line to quote in CAMPAIGN.md.
+    replay_worst : write 3D replays of each method's ``replay_worst`` worst runs
+        (largest max. violation, then largest IAE; re-run in this process) to
+        ``out/replays/<method>/<family>_<robot>_<seed>.html``, linked from CAMPAIGN.md.
 
     Returns
     -------
@@ -268,6 +291,8 @@ def run_campaign(
         check_address(scheduler)
     elif workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InputError(f"workers must be an integer ≥ 1, got {workers!r}")
+    if isinstance(replay_worst, bool) or not isinstance(replay_worst, int) or replay_worst < 0:
+        raise InputError(f"replay_worst must be an integer ≥ 0, got {replay_worst!r}")
     if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int)
                                    or batch_size < 1):
         raise InputError(f"batch_size must be an integer ≥ 1, got {batch_size!r}")
@@ -286,14 +311,14 @@ def run_campaign(
         done = store.done_keys()
         todo = [key for key in plan if key not in done]
         timing: dict = {"wall_s": 0.0, "compute_s": 0.0, "tasks": 0, "workers": 0}
+        ctx = CampaignContext(
+            families={f.name: f for f in fams},
+            methods={s.method: s for s in specs},
+            classes={s.resolver: get_resolver_class(s.resolver) for s in specs},
+            duration=duration,
+            save_dir=str(Path(out).resolve()) if save_runs else None,
+        )
         if todo:
-            ctx = CampaignContext(
-                families={f.name: f for f in fams},
-                methods={s.method: s for s in specs},
-                classes={s.resolver: get_resolver_class(s.resolver) for s in specs},
-                duration=duration,
-                save_dir=str(Path(out).resolve()) if save_runs else None,
-            )
             try:
                 with contextlib.ExitStack() as stack:
                     if client is None:
@@ -312,10 +337,11 @@ def run_campaign(
                               "computed": len(todo), "skipped": len(plan) - len(todo),
                               "wall_s": round(timing["wall_s"], 3), "command": command})
         result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
+        replays = _write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
         if report:
             from .report import write_report
 
-            result.summary, result.paths = write_report(store.out, runs, store.settings)
+            result.summary, result.paths = write_report(store.out, runs, store.settings, replays)
         return result
     finally:
         store.close()

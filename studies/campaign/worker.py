@@ -25,6 +25,7 @@ import numpy as np
 from redres.atomic import atomic_path
 from redres.errors import InputError
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
+from redres.replay.record import write_record
 from redres.report import FLOAT_FORMAT
 from redres.resolver import available_resolvers, register
 from redres.study import MethodSpec, run_method
@@ -32,7 +33,7 @@ from redres.study import MethodSpec, run_method
 from .families import Family
 from .store import RESULT_COLUMNS, TIMING_COLUMNS
 
-__all__ = ["CampaignContext", "run_batch", "error_row", "run_log_path"]
+__all__ = ["CampaignContext", "run_batch", "error_row", "run_log_path", "rerun_log"]
 
 _RESERVED = set(RESULT_COLUMNS) | set(TIMING_COLUMNS)
 
@@ -115,7 +116,22 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
             with atomic_path(run_log_path(ctx.save_dir, key)) as tmp:
                 np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
                            header=",".join(frame.columns), comments="")
+            if log.run:  # the run's record, for `redres replay` (redres.replay.record)
+                write_record(run_log_path(ctx.save_dir, key).with_suffix(".json"), log.run)
     return {**row, **metrics, **params, "run_s": time.perf_counter() - start}
+
+
+def rerun_log(key: tuple, ctx: CampaignContext):
+    """Run ``key`` again in this process and return its log (None when the run made none).
+
+    The same scenario and method as the campaign's run: identical numbers.
+    """
+    family, robot, seed, method = key
+    inst, _ = ctx.families[family].build(seed, robot)
+    if ctx.duration is not None:
+        inst.duration = ctx.duration
+    log, _, _ = run_method(lambda: inst, ctx.methods[method])
+    return log
 
 
 def _worker_name() -> str:
