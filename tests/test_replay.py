@@ -164,7 +164,7 @@ def test_urdf_robot_with_locked_fingers(tmp_path):
     assert robot.n == 7 and robot.source["locked"] == ["panda_finger_joint1", "panda_finger_joint2"]
     rebuilt = robot_from_source(robot.source)
     assert rebuilt.joint_names == robot.joint_names
-    K = 11
+    K = 10001  # a 10 s run at 1 kHz
     q = np.linspace(np.zeros(7), np.full(7, 0.3), K)
     x = np.array([robot.forward_position(qk, "panda_hand_tcp") for qk in q])
     nan = np.full((K, 0), np.nan)
@@ -178,6 +178,30 @@ def test_urdf_robot_with_locked_fingers(tmp_path):
     text = html.read_text(encoding="utf-8")
     assert html.stat().st_size < 5e6 and not FETCHING.search(text)
     _, position = _track(_commands(text), "tools/panda_hand_tcp", ".position")
-    np.testing.assert_allclose(position, x, atol=1e-6)
+    np.testing.assert_allclose(position, x[_payload(text)["rows"]], atol=1e-6)
     meshes = [c for c in _commands(text) if c["type"] == "set_object" and "/visuals/" in c["path"]]
     assert len({c["path"] for c in meshes}) == len(meshes) > 5  # each visual mesh once
+
+
+def test_campaign_replays_each_methods_worst_runs(tmp_path, capsys):
+    from redres_studies.campaign import run_campaign
+    from redres_studies.campaign.worker import run_log_path
+
+    assert main(["campaign", "--replay-worst", "-1", "--out", str(tmp_path / "bad")]) == 2
+    assert "replay_worst" in capsys.readouterr().err
+    result = run_campaign(tmp_path, families=["case1"], seeds=3, methods=["ln", "vjwln"], duration=0.2,
+                          workers=1, save_runs=True, replay_worst=1)
+    runs = result.runs
+    report = (tmp_path / "CAMPAIGN.md").read_text(encoding="utf-8")
+    for method in ("ln", "vjwln"):
+        mine = runs[runs["method"] == method].sort_values(["max_violation", "iae"], ascending=False)
+        worst = mine.iloc[0]
+        key = (worst["family"], worst["robot"], int(worst["seed"]), method)
+        html = tmp_path / "replays" / method / f"{key[0]}_{key[1]}_{key[2]}.html"
+        assert html.is_file() and f"(replays/{method}/{html.name})" in report
+        assert len(list((tmp_path / "replays" / method).glob("*.html"))) == 1
+        saved = pd.read_csv(run_log_path(tmp_path, key))  # the campaign's own log of that run
+        data = _payload(html.read_text(encoding="utf-8"))
+        q = saved[[f"q{j}" for j in range(1, 8)]].to_numpy()[np.array(data["rows"])]
+        np.testing.assert_allclose(np.array(data["q"]), q, rtol=0, atol=1e-8)  # CSV keeps 9 digits
+        assert read_record(run_log_path(tmp_path, key).with_suffix(".json"))["robot"]["n"] == 7
