@@ -30,8 +30,17 @@ import numpy as np
 
 from ..atomic import write_text
 from ..errors import InputError
-from ..kinematics import (EXAMPLE_ROBOTS, DHJoint, Robot, build_dh_robot, example_robot, load_urdf, lock_joints,
-                          paper_arm, paper_dual_arm)
+from ..kinematics import (
+    EXAMPLE_ROBOTS,
+    DHJoint,
+    Robot,
+    build_dh_robot,
+    example_robot,
+    load_urdf,
+    lock_joints,
+    paper_arm,
+    paper_dual_arm,
+)
 
 __all__ = ["FORMAT", "run_record", "write_record", "read_record", "record_path", "robot_from_source",
            "BUILT_IN_ROBOTS"]
@@ -168,9 +177,9 @@ def robot_from_source(source: dict[str, Any] | None) -> Robot:
         robot = build_dh_robot(joints, pin.SE3(np.asarray(source["base"], dtype=float)),
                                name=source.get("name", "dh_robot"))
     elif builder == "example_robot":
-        robot = example_robot(source.get("name"))
+        robot = example_robot(str(source.get("name")))
     elif builder == "load_urdf":
-        robot = load_urdf(source.get("path"))
+        robot = load_urdf(str(source.get("path")))
     else:
         raise InputError(f"the run record names robot builder {builder!r}; expected one of "
                          "'paper_arm', 'paper_dual_arm', 'build_dh_robot', 'example_robot', 'load_urdf'")
