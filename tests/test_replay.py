@@ -131,6 +131,16 @@ def test_joint_colour_turns_red_at_a_limit():
     assert c[0, 1] > c[0, 0]  # far from both limits: green
     assert c[2, 0] > 0.9 and c[2, 1] < 0.15  # at the limit: red
     assert c[0, 1] > c[1, 1] > c[2, 1] and c[0, 0] < c[1, 0]  # through yellow: green fades, red grows
+    free = limit_colours(np.array([[3.0]]), np.full(1, -np.inf), np.full(1, np.inf))[0, 0]
+    np.testing.assert_allclose(free, c[0])  # no limits: green, like a joint far from its limits
+
+
+def test_a_model_without_limits_records_none():
+    from redres.kinematics import paper_dual_arm
+    from redres.replay import run_record
+
+    limits = run_record(paper_dual_arm())["limits"]  # Pinocchio's ±DBL_MAX
+    assert limits["lower"] == [None] * 14 and limits["upper"] == [None] * 14
 
 
 def test_cli_replay_and_bad_input(table3, tmp_path, capsys):

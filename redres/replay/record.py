@@ -81,7 +81,8 @@ def _limits(robot: Robot, blocks) -> dict[str, Any]:
         if getattr(block, "family", None) == "position" and hasattr(block, "index") and hasattr(block, "bounds"):
             lower[block.index], upper[block.index] = block.bounds
             origin = f"constraint {block.name!r}"
-    finite = lambda a: [float(v) if np.isfinite(v) else None for v in a]
+    # None for no limit: ±inf, or the ±DBL_MAX that Pinocchio gives a model without limits
+    finite = lambda a: [float(v) if np.isfinite(v) and abs(v) < 1e300 else None for v in a]
     return {"lower": finite(lower), "upper": finite(upper), "from": origin}
 
 

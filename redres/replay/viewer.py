@@ -62,7 +62,7 @@ def limit_colours(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.nda
     band = np.where(np.isfinite(span) & (span > 0), LIMIT_BAND * span, np.inf)
     margin = np.minimum(q - lower, upper - q)
     near = np.clip(1.0 - margin / band, 0.0, 1.0)  # 0 far, 1 at (or beyond) the limit
-    near = np.where(np.isfinite(near), near, 0.0)
+    near = np.where(np.isfinite(band) & np.isfinite(near), near, 0.0)
     red = np.clip(2 * near, 0, 1) * 0.85 + 0.1
     green = np.clip(2 * (1 - near), 0, 1) * 0.75 + 0.1
     return np.stack([red, green, np.full_like(near, 0.15)], axis=-1)
