@@ -215,3 +215,52 @@ def test_campaign_replays_each_methods_worst_runs(tmp_path, capsys):
         q = saved[[f"q{j}" for j in range(1, 8)]].to_numpy()[np.array(data["rows"])]
         np.testing.assert_allclose(np.array(data["q"]), q, rtol=0, atol=1e-8)  # CSV keeps 9 digits
         assert read_record(run_log_path(tmp_path, key).with_suffix(".json"))["robot"]["n"] == 7
+
+
+# Loads the page's inline Meshcat bundle under DOM stubs, decodes the page's commands with the
+# bundle's own msgpack and plays the tool's clip with its three.js: where the viewer puts the tool.
+PLAY_JS = r"""
+const fs = require('fs');
+const html = fs.readFileSync(process.argv[2], 'utf8');
+const stub = () => new Proxy(function(){}, {get: (t, k) => k === Symbol.toPrimitive ? () => 0 : stub(),
+                                            apply: () => stub(), construct: () => stub()});
+Object.assign(globalThis, {window: globalThis, self: globalThis, document: stub(),
+  navigator: {userAgent: 'node', platform: 'linux', vendor: '', language: 'en'}, Worker: function(){},
+  Blob: function(){}, URL: {createObjectURL: () => ''}, XMLHttpRequest: function(){}});
+for (const n of ['HTMLCanvasElement', 'HTMLImageElement', 'HTMLVideoElement', 'ImageBitmap', 'OffscreenCanvas',
+                 'HTMLElement', 'Element', 'Node', 'WebGL2RenderingContext', 'WebGLRenderingContext', 'Image'])
+  globalThis[n] = function(){};
+(0, eval)(html.match(/<script>([\s\S]*?)<\/script>/)[1]);
+const THREE = MeshCat.THREE, cmds = [];
+for (const m of html.matchAll(/fetch\("data:application\/octet-binary;base64,([A-Za-z0-9+\/=]+)"\)/g))
+  MeshCat.Viewer.prototype.handle_command_bytearray.call({handle_command: c => cmds.push(c)},
+                                                         new Uint8Array(Buffer.from(m[1], 'base64')));
+const anim = cmds.find(c => c.type === 'set_animation').animations.find(a => a.path.endsWith('/tools/tool'));
+const clip = THREE.AnimationClip.parse(anim.clip), tool = new THREE.Group(), mixer = new THREE.AnimationMixer(tool);
+const action = mixer.clipAction(clip);  // as Meshcat's player sets it up: once, held at the end
+action.clampWhenFinished = true; action.setLoop(THREE.LoopRepeat, 1); action.play();
+const out = [];
+for (const t of JSON.parse(process.argv[3])) { mixer.setTime(t); out.push(tool.position.toArray()); }
+console.log(JSON.stringify({duration: clip.duration, positions: out}));
+"""
+
+
+def test_the_viewers_three_js_puts_the_tool_at_the_logged_positions(table3, tmp_path):
+    import shutil
+
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed")
+    csv, html = table3
+    log = pd.read_csv(csv)
+    rows = np.array(_payload(html.read_text(encoding="utf-8"))["rows"])
+    sample = rows[np.linspace(0, rows.size - 1, 9).astype(int)]
+    script = tmp_path / "play.js"
+    script.write_text(PLAY_JS)
+    times = log["t"].to_numpy()[sample]
+    done = subprocess.run([node, str(script), str(html), json.dumps(times.tolist())],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    played = json.loads(done.stdout.strip().splitlines()[-1])
+    assert played["duration"] == pytest.approx(log["t"].iloc[-1], abs=1e-6)
+    np.testing.assert_allclose(played["positions"], log[["x1", "x2", "x3"]].to_numpy()[sample], atol=1e-6)
