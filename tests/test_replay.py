@@ -264,3 +264,12 @@ def test_the_viewers_three_js_puts_the_tool_at_the_logged_positions(table3, tmp_
     played = json.loads(done.stdout.strip().splitlines()[-1])
     assert played["duration"] == pytest.approx(log["t"].iloc[-1], abs=1e-6)
     np.testing.assert_allclose(played["positions"], log[["x1", "x2", "x3"]].to_numpy()[sample], atol=1e-6)
+
+
+def test_reproduce_and_campaign_take_the_replay_options():
+    from redres.cli import build_parser
+
+    parser, _ = build_parser()
+    assert parser.parse_args(["reproduce", "--no-replays"]).no_replays is True
+    assert parser.parse_args(["reproduce"]).no_replays is False
+    assert parser.parse_args(["campaign", "--replay-worst", "3"]).replay_worst == 3
