@@ -60,8 +60,9 @@ def limit_colours(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.nda
     with np.errstate(invalid="ignore", over="ignore"):
         span = upper - lower
     band = np.where(np.isfinite(span) & (span > 0), LIMIT_BAND * span, np.inf)
-    margin = np.minimum(q - lower, upper - q)
-    near = np.clip(1.0 - margin / band, 0.0, 1.0)  # 0 far, 1 at (or beyond) the limit
+    with np.errstate(invalid="ignore"):  # inf / inf: a joint without limits, set to 0 below
+        margin = np.minimum(q - lower, upper - q)
+        near = np.clip(1.0 - margin / band, 0.0, 1.0)  # 0 far, 1 at (or beyond) the limit
     near = np.where(np.isfinite(band) & np.isfinite(near), near, 0.0)
     red = np.clip(2 * near, 0, 1) * 0.85 + 0.1
     green = np.clip(2 * (1 - near), 0, 1) * 0.75 + 0.1
