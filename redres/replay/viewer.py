@@ -135,7 +135,7 @@ def _placements(model, vmodel, q: np.ndarray, tool_ids: list[int]):
     return geoms, joints, tools
 
 
-def _targets(task: dict, model, tool_ids, tools: np.ndarray, x_d: np.ndarray) -> np.ndarray | None:
+def _targets(task: dict, tool_ids, tools: np.ndarray, x_d: np.ndarray) -> np.ndarray | None:
     """World position (K, 3) of the task's reference: x_d itself, or tool A's frame applied to it."""
     if x_d.shape[1] != 3:
         return None
@@ -151,7 +151,7 @@ def _line(points: np.ndarray, colour: int):
     return g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T), g.LineBasicMaterial(color=colour))
 
 
-def _scene_html(model, vmodel, record: dict, rows, t, q, x, x_d, title: str) -> str:
+def _scene_html(model, vmodel, record: dict, rows, t, q, x_d, title: str) -> str:
     import meshcat.geometry as g
     from meshcat.animation import Animation, AnimationClip
     from pinocchio.visualize import MeshcatVisualizer
@@ -191,7 +191,7 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, x, x_d, title: str) -> 
             vis[f"robot/tools/{name}"].set_object(g.triad(0.12 * scale))
             _add_transforms(animation, vis, f"robot/tools/{name}", times, T)
             vis[f"paths/traced/{name}"].set_object(_line(T[:, :3, 3], 0xFF8C00))
-        target = _targets(task, model, tool_ids, tools, x_d)
+        target = _targets(task, tool_ids, tools, x_d)
         if target is not None:
             vis["paths/reference"].set_object(_line(target, 0x1E64FF))
             vis["paths/target"].set_object(g.Sphere(0.012 * scale), g.MeshPhongMaterial(color=0x1E64FF))
@@ -258,9 +258,8 @@ def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = ""
     rows = frame_rows(t, fps)
     pick = lambda prefix, k: frame[[f"{prefix}{i + 1}" for i in range(k)]].to_numpy(dtype=float)[rows]
     q = pick("q", n)
-    x = pick("x", m) if m else np.zeros((len(rows), 0))
     x_d = pick("xd", m) if m and f"xd{m}" in columns else np.zeros((len(rows), 0))
     if not np.isfinite(q).all():
         raise InputError("the run log has non-finite joint values at the replayed samples")
-    html = _scene_html(model, vmodel, record, rows, t, q, x, x_d, title or Path(out).stem)
+    html = _scene_html(model, vmodel, record, rows, t, q, x_d, title or Path(out).stem)
     return write_text(out, html)
