@@ -23,6 +23,7 @@ import pandas as pd
 from .atomic import atomic_path, write_text
 from .errors import InputError
 from .latex import latex_table, split_table_title
+from .replay.record import write_record
 from .study import StudyResult
 
 __all__ = ["write_study", "method_layout", "study_latex", "column_label", "format_number", "verdict_mark",
@@ -125,7 +126,8 @@ def write_study(result: StudyResult, out: str | Path, *,
     InputError
         A LaTeX suffix that is not "" or "-" followed by letters, digits, "-".
 
-    ``<study>.csv`` and ``runs/<study>/<method>.csv`` are deterministic;
+    Each run log ``runs/<study>/<method>.csv`` gets its record ``<method>.json``
+    (:mod:`redres.replay.record`). ``<study>.csv`` and the run logs are deterministic;
     the timing file and the JSON (versions, settings) are not.
     """
     out = Path(out)
@@ -148,6 +150,8 @@ def write_study(result: StudyResult, out: str | Path, *,
         with atomic_path(runs / f"{method}.csv") as tmp:
             np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
                        header=",".join(frame.columns), comments="")
+        if log.run:  # the sidecar a replay rebuilds the scene from (redres.replay.record)
+            write_record(runs / f"{method}.json", log.run)
     with atomic_path(paths["timing"]) as tmp:
         result.timing.to_csv(tmp, index=False, float_format="%.1f")
     shown = layout(result.table)
