@@ -57,7 +57,19 @@ def choices() -> list[tuple[str, str]]:
         ("Proposition 1 gain", f"k = {gain:g} for every position-type constraint (the paper's choice)."),
         ("Direction in the weights (43)", "The sign of the previous step's ν = J_vᵀ(J_vW⁻¹J_vᵀ)⁻¹b "
          "(Theorem 1 writes v̇_i = w_i ν_i); the first step uses a predictor pass with unit weights. "
-         "The previous step's v̇ chatters at a stopped limit (w = 0 ⇒ v̇ = 0 ⇒ next w = 1)."),
+         "The previous step's v̇ alone chatters at a stopped limit (w = 0 ⇒ v̇ = 0 ⇒ next w = 1). "
+         + ("For r > n the realized rate T_c q̈ + k differs from the WLN's v̇ (Section 3.5), and a row "
+            "the WLN moves away from its limit may still be carried toward it: the weight is the smaller "
+            "of those read from ν and from the previous step's realized rate (`realized_direction`). "
+            "This changes Table 4's `vjwln` row (r = 14 > n = 7) in the third digit of its IAE and "
+            "keeps its verdict; `realized_direction=False` gives the row of the paper's reading."
+            if vj.get("realized_direction") else "")),
+        ("Step guard", "Theorem 1 is continuous-time; with a step dt a row whose weight has not yet "
+         "vanished can cross its threshold within one step once dt·|ν_i| > (π/2)α. "
+         + (f"The proposed scheme scales such a row's weight so that it uses at most "
+            f"{vj['step_fraction']:g} of its room per step and solves again (`step_guard`; it never "
+            "acts in Tables 3–5; see reports/ROBUSTNESS.md for the random scenarios where it does)."
+            if vj.get("step_guard") else "Off in this run (`step_guard=False`).")),
         ("Two-sided rows", "A box is one virtual joint with two thresholds; the distance in (44) is to "
          "the threshold the row is heading for."),
         ("W_p for r > n (46)", f"W_p + {_g(vj['wp_regularization'])}·I: with every w_i = 1, (46) gives "

@@ -322,3 +322,12 @@ def test_urdf_robot_with_tight_limits_fails_clearly_or_degrades_the_task_with_da
                       constraints=[JointPositionLimits(lo, hi)])
     metrics = run_metrics(damped)
     assert metrics["satisfied"] and metrics["iae"] > 10 * run_metrics(ln)["iae"]  # the task gives way
+
+
+@pytest.mark.parametrize("table", ["table3", "table4", "table5"])
+def test_the_step_guard_never_acts_on_the_papers_tables(reproduced, table):
+    """The report states it: on Tables 3–5 the guard never rescales a weight."""
+    import pandas as pd
+
+    log = pd.read_csv(reproduced / "runs" / table / "vjwln.csv")
+    assert (log["guard_passes"].dropna() == 0).all()
