@@ -14,7 +14,7 @@ benchmark (timing and profiling observers) and the campaigns. One run of
 7. integration. A second-order command (q̈) drives a double integrator,
    with the command held over the step (``integrator="zoh"``, exact) or
    explicit Euler (``"euler"``, drops the ½ dt² q̈ term):
-   ``q_{k+1} = q_k + dt q̇_k + ½ dt² q̈_k``, ``q̇_{k+1} = q̇_k + dt q̇_k``.
+   ``q_{k+1} = q_k + dt q̇_k + ½ dt² q̈_k``, ``q̇_{k+1} = q̇_k + dt q̈_k``.
    A first-order command (q̇) is the velocity over the step:
    ``q_{k+1} = q_k + dt q̇_cmd``, ``q̇_{k+1} = q̇_cmd``.
 
