@@ -14,6 +14,7 @@ Drawn with :mod:`redres.figures`'s helpers (Agg backend, decimation, atomic save
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,12 @@ _COLOURS = {"vjwln (old)": "tab:red", "vjwln": "tab:blue", "vjwln-robust": "tab:
 
 def plot_reproducer(runs: dict[str, Run], path: Path, title: str) -> Path:
     """Draw the three panels for the runs of one reproducer (label → run); returns ``path``."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the last sample of a run has no weights
+        return _draw(runs, path, title)
+
+
+def _draw(runs: dict[str, Run], path: Path, title: str) -> Path:
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     for label, r in runs.items():

@@ -43,8 +43,13 @@ DEFAULT_CAMPAIGNS = ("reports/campaign", "reports/campaign-robust")
 MAX_RERUNS = 40
 
 
-def _md(frame: pd.DataFrame, floatfmt: str = ".3g") -> str:
-    return frame.to_markdown(index=False, floatfmt=floatfmt) if len(frame) else "(none)"
+def _md(frame: pd.DataFrame) -> str:
+    """A markdown table, floats to 3 significant digits, missing values as —."""
+    if not len(frame):
+        return "(none)"
+    cells = frame.astype(object).map(lambda v: _g(v) if isinstance(v, (float, np.floating)) else
+                                     ("—" if v is None else v))
+    return cells.to_markdown(index=False, disable_numparse=True)
 
 
 def _g(value, digits: int = 3) -> str:
@@ -103,6 +108,8 @@ def _rerun_section(main_label: str, main: pd.DataFrame, limit: int) -> list[str]
         out += [f"The campaign's own `vjwln` rows (current `vjwln`) on these scenarios: {got}.", ""]
     if table.empty:
         return out + ["The old `vjwln` kept every limit on every rerun scenario.", ""]
+    if not table["campaign_vjwln"].astype(bool).any():
+        table = table.drop(columns=["campaign_vjwln"])
     rows = []
     for family, g in table.groupby("family", sort=False):
         low = Counter(r for rows_ in g["old_low_rows"] for r in rows_.split())
@@ -121,6 +128,9 @@ def _rerun_section(main_label: str, main: pd.DataFrame, limit: int) -> list[str]
                      "vjwln now: failed": int((g["new_verdict"] == "failed").sum())})
     out += [_md(pd.DataFrame(rows)), "", "Per run:", "",
             _md(table.drop(columns=["robot", "old_sigma_lost"])), "",
+            "(`campaign_sns`, `campaign_sns_iae`: the campaign's `sns` on the same scenario, beside its median "
+            f"IAE {_g(facts['sns_iae_median'])} m·s over its successes in these families: an IAE far above it "
+            "says the circle is out of reach with the limits, whatever the method.)", "",
             f"Reading. A row's weight (43) is (2/π) arctan(d/α), so one step of length dt moves it by at most "
             f"dt (2/π)(d/α)|ν_i|, which exceeds its distance d once |ν_i| > πα/(2 dt) = {d['bound']:.4g} "
             f"(α = {d['alpha']:g}, dt = {d['dt']:g} s; `discrete_rate_bound`), whatever σ_min is: a first "
@@ -164,8 +174,9 @@ def _kept_sentence(runs: dict) -> str:
             return f"{label}: no log ({v.get('status', 'not run')})"
         return (f"{label} {'keeps' if v['sphere_margin'] >= -rb.VIOLATION_TOL else 'leaves'} the sphere "
                 f"({1e3 * v['sphere_margin']:.3g} mm)")
-    return ("With the realized direction (a row's weight the smaller of those read from ν and from the rate "
-            "the previous command realized): " + "; ".join(kept(k) for k in runs if k != "vjwln (old)") + ".")
+    return ("With the realized direction (`realized_direction=True`: a row's weight is the smaller of those "
+            "read from ν and from the rate the previous command realized), and with the sphere alone (r ≤ n: "
+            "exact inverse, realized = desired): " + "; ".join(kept(k) for k in runs if k != "vjwln (old)") + ".")
 
 
 def _figures_section(runs: dict[str, dict[str, rr.Run]], out: Path) -> list[str]:
@@ -183,7 +194,7 @@ def _figures_section(runs: dict[str, dict[str, rr.Run]], out: Path) -> list[str]
                           "verdict": c.verdict if c else r.status, "ε": r.threshold,
                           "min σ_min": c.min_sigma if c else math.nan,
                           "max violation": c.max_violation if c else math.nan,
-                          "first crossing with σ_min ≥ ε": bool(c and c.healthy_crossing),
+                          "crossed (34) or a margin while σ_min ≥ ε": bool(c and c.healthy_crossing),
                           "max |q̈| [rad/s²]": float(np.nanmax(np.abs(r.log.ddq))) if r.log is not None
                           and np.isfinite(r.log.ddq).any() else math.nan})
     return lines + [_md(pd.DataFrame(table)), ""]
@@ -215,7 +226,8 @@ def _fixes_section(campaigns: dict[str, pd.DataFrame]) -> list[str]:
         "",
         "Per-step cost: the median over each campaign's runs of their median step time (campaign workers, "
         "loaded machine; the target on Table 4's scenario is measured by `redres bench`, see reports/bench.md).",
-        "", _md(costs) if len(costs) else "(no timings in the campaigns)", ""]
+        "", _md(costs) if len(costs) else "(no timings in the campaigns)", "",
+        "Tables 3–5 of the paper with the default `vjwln`: see reports/REPRODUCTION.md.", ""]
 
 
 # --- the report ----------------------------------------------------------------

@@ -99,6 +99,16 @@ def _scenarios(runs: pd.DataFrame, limit: int) -> tuple[list[tuple[str, str, int
     return rows[:limit], len(rows)
 
 
+def _recorded(runs: pd.DataFrame, method: str, column: str | None = None) -> dict:
+    """(family, robot, seed) → the campaign's outcome of ``method`` (and ``column``)."""
+    mine = runs[runs["method"] == method]
+    if mine.empty:
+        return {}
+    keys = zip(mine["family"], mine["robot"], mine["seed"].astype(int), strict=True)
+    values = outcome(mine) if column is None else zip(outcome(mine), mine[column], strict=True)
+    return dict(zip(keys, values, strict=True))
+
+
 def rerun_campaign(runs: pd.DataFrame, limit: int = 40) -> tuple[pd.DataFrame, dict]:
     """Old ``vjwln`` on the first ``limit`` scenarios of ``runs``; classify its bad runs.
 
@@ -115,12 +125,12 @@ def rerun_campaign(runs: pd.DataFrame, limit: int = 40) -> tuple[pd.DataFrame, d
     every limit (its classification, then the current ``vjwln``'s), and the
     counts: ``screened``, ``available`` (scenarios of the campaign in those
     families), ``campaign_vjwln`` (the campaign's own outcome of ``vjwln`` on
-    the screened scenarios, when it has such rows).
+    the screened scenarios, when it has such rows), ``sns_iae_median`` (the
+    campaign's median IAE of ``sns`` over its successes in those families: the
+    table's ``campaign_sns_iae`` tells whether ``sns`` too lost the circle).
     """
     keys, available = _scenarios(runs, limit)
-    mine = runs[runs["method"] == "vjwln"]
-    keys_mine = zip(mine["family"], mine["robot"], mine["seed"].astype(int), strict=True)
-    recorded = dict(zip(keys_mine, outcome(mine), strict=True)) if len(mine) else {}
+    recorded, sns = _recorded(runs, "vjwln"), _recorded(runs, "sns", "iae")
     rows = []
     for family, robot, seed in keys:
         inst = get_family(family).build(seed, robot)[0]
@@ -141,9 +151,13 @@ def rerun_campaign(runs: pd.DataFrame, limit: int = 40) -> tuple[pd.DataFrame, d
             "new_status": new.status, "new_verdict": c_new.verdict if c_new else new.status,
             "new_max_violation": c_new.max_violation if c_new else np.nan,
             "campaign_vjwln": recorded.get((family, robot, seed), ""),
+            "campaign_sns": sns.get((family, robot, seed), ("", np.nan))[0],
+            "campaign_sns_iae": sns.get((family, robot, seed), ("", np.nan))[1],
         })
     facts = {"screened": len(keys), "available": available,
-             "campaign_vjwln": Counter(recorded[k] for k in keys if k in recorded)}
+             "campaign_vjwln": Counter(recorded[k] for k in keys if k in recorded),
+             "sns_iae_median": float(np.nanmedian([v[1] for k, v in sns.items() if v[0] == "success"
+                                                   and k[0] in RERUN_FAMILIES] or [np.nan]))}
     return pd.DataFrame(rows), facts
 
 
