@@ -12,7 +12,7 @@ round-off. When enough rows are suppressed (w → 0) that the remaining ones no
 longer span the task, σ_min of ``J_v W⁻¹ J_vᵀ`` → 0 and ν of (40) grows
 without bound: Theorem 1's hypothesis is lost. The step guard still keeps
 every row inside, but with an unbounded ν it does so by bang-bang weights and
-commands of 10³ rad/s² (studies/robustness_findings.md). Here the variable
+commands of 10³ rad/s² (reports/ROBUSTNESS.md). Here the variable
 damping (13) uses a threshold proportional to the size of the task Gram
 matrix,
 

@@ -1,7 +1,7 @@
 """Why the proposed scheme leaves its limits off the paper's path: reusable analysis.
 
-Used by ``studies/robustness_findings.md`` (and the generated robustness
-report) to classify the failing runs of a campaign. Everything here reads a
+Used by the generated robustness report (``redres robustness``,
+:mod:`.robustness_report`) to classify the failing runs of a campaign. Everything here reads a
 :class:`~redres.simulate.SimulationLog` only (the diagnostics ``sigma_min``,
 ``weights``, ``dv_virtual``, ``guard_passes``, ``damping`` of ``vjwln`` and
 ``vjwln-robust``), so it works on any family and any stored run.
