@@ -87,7 +87,7 @@ def run(inst: ScenarioInstance, method: str, params: dict | None = None) -> Run:
         except RedresError as exc:
             return Run(None, "failed", f"{type(exc).__name__}: {exc}", float("nan"))
     eps = getattr(made, "_eps", None)  # set by reset(); rescaled by vjwln-robust's first step
-    return Run(log, log.status, log.error or "", float(eps if eps is not None else made.damping))
+    return Run(log, log.status, log.error or "", float(eps) if eps is not None else float("nan"))
 
 
 def _scenarios(runs: pd.DataFrame, limit: int) -> tuple[list[tuple[str, str, int]], int]:

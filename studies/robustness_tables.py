@@ -63,7 +63,7 @@ def load_campaign(path: str | Path) -> pd.DataFrame:
 def outcome_counts(runs: pd.DataFrame, label: str, methods=COUNT_METHODS) -> pd.DataFrame:
     """Per (family, robot, method) of ``methods``: the counts of each outcome, the success
     rate over the accepted runs and its 95 % Wilson interval."""
-    rows = []
+    rows: list[dict] = []
     if runs.empty:
         return pd.DataFrame(rows)
     frame = runs[runs["method"].isin(methods)]
