@@ -195,9 +195,15 @@ def _figures_section(runs: dict[str, dict[str, rr.Run]], out: Path) -> list[str]
                           "min σ_min": c.min_sigma if c else math.nan,
                           "max violation": c.max_violation if c else math.nan,
                           "crossed (34) or a margin while σ_min ≥ ε": bool(c and c.healthy_crossing),
-                          "max |q̈| [rad/s²]": float(np.nanmax(np.abs(r.log.ddq))) if r.log is not None
-                          and np.isfinite(r.log.ddq).any() else math.nan})
+                          "largest joint acceleration [rad/s²]": _largest(r)})
     return lines + [_md(pd.DataFrame(table)), ""]
+
+
+def _largest(r: rr.Run) -> float:
+    """The largest joint acceleration |q̈_j| the run commanded [rad/s²] (NaN without one)."""
+    if r.log is None or not np.isfinite(r.log.ddq).any():
+        return math.nan
+    return float(np.nanmax(np.abs(r.log.ddq)))
 
 
 def _fixes_section(campaigns: dict[str, pd.DataFrame]) -> list[str]:

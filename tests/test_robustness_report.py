@@ -101,6 +101,14 @@ def test_report_written_from_fake_campaigns(tmp_path):
     assert "NOT met" in text and "| met" in text
     assert "first 1 of" in text  # one scenario rerun, bounded
     assert "nan" not in text.lower().replace("nanmedian", "")
+    header = None
+    for line in text.splitlines():  # every table row has as many cells as its header
+        if not line.startswith("|"):
+            header = None
+        elif header is None:
+            header = line
+        else:
+            assert line.count("|") == header.count("|"), line
 
 
 def test_load_campaign_and_report_refuse_bad_input(tmp_path):
