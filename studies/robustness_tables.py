@@ -131,8 +131,11 @@ def target_table(campaigns: dict[str, pd.DataFrame]) -> pd.DataFrame:
         for family in TARGETS:
             got = paired[paired["family"] == family] if len(paired) else paired
             if got.empty or int(got["both"].sum()) == 0:
-                why = "sns ran no accepted scenario here" if got.empty or int(got["n_pairs"].sum()) == 0 \
-                    else "no seed where both succeeded"
+                sns = runs[(runs["method"] == "sns") & (runs["family"] == family)]
+                why = ("no sns runs" if sns.empty else "sns unsupported here"
+                       if (sns["status"] == "unsupported").all() else
+                       "no seed both ran" if got.empty or int(got["n_pairs"].sum()) == 0
+                       else "no seed where both succeeded")
                 rows.append(_row(label, "median IAE ≤ sns's (both succeed)", family, why, "≤ sns", None))
                 continue
             g = got.iloc[0]

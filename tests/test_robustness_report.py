@@ -60,6 +60,8 @@ def test_target_table_computes_met_and_not_met():
     assert _verdict(table, iae, "case1") == "met"
     assert _verdict(table, iae, "case1-vel") == "NOT met"
     assert _verdict(table, iae, "dual-arm") == "no data"  # sns unsupported there
+    dual = table[(table["target"] == iae) & (table["family"] == "dual-arm")]
+    assert dual["measured"].iloc[0] == "sns unsupported here"
     assert "199/200" in table.loc[(table["target"] == kept) & (table["family"] == "case1"), "measured"].iloc[0]
 
 
