@@ -284,3 +284,13 @@ def test_merge_settings_extends():
     b = {"duration": 1.0, "methods": {"sns": {"resolver": "sns", "params": {}}}, "families": {"y": {}}}
     merged = merge_settings(a, b, "d")
     assert set(merged["methods"]) == {"ln", "sns"} and set(merged["families"]) == {"x", "y"}
+
+
+def test_wilson_interval_is_exact_at_the_ends_and_contains_the_rate():
+    """All or no successes: the interval ends exactly at 1 or 0 (no rounding past the rate)."""
+    from redres_studies.campaign.stats import wilson_interval
+
+    for k, n in ((25, 25), (0, 25), (1, 1), (0, 1), (7, 13)):
+        low, high = wilson_interval(k, n)
+        assert low <= k / n <= high
+    assert wilson_interval(25, 25)[1] == 1.0 and wilson_interval(0, 25)[0] == 0.0

@@ -141,7 +141,9 @@ def plot_success(summary: pd.DataFrame, order: list[str], path: Path) -> Path:
         rate = np.array([sub["success_rate"].get(m, np.nan) for m in order], dtype=float)
         low = np.array([sub["success_ci_low"].get(m, np.nan) for m in order], dtype=float)
         high = np.array([sub["success_ci_high"].get(m, np.nan) for m in order], dtype=float)
-        ax.errorbar(rate, y, xerr=[rate - low, high - rate], fmt="o", capsize=3)
+        # the interval's ends can sit a rounding error past a rate of 0 or 1
+        xerr = np.clip([rate - low, high - rate], 0.0, None)
+        ax.errorbar(rate, y, xerr=xerr, fmt="o", capsize=3)
         ax.set_yticks(y, order)
         ax.set_xlim(-0.02, 1.02)
         ax.set_ylim(len(order) - 0.5, -0.5)  # first method on top (shared axis: set, not toggled)
