@@ -149,10 +149,12 @@ def test_bad_parameters_are_named():
         make_resolver("vjwln", alpha=-1)
     with pytest.raises(InputError, match="inverse must be"):
         make_resolver("vjwln", inverse="pinv")
-    for bad in ({"step_fraction": 1.0}, {"step_fraction": "0.5"}, {"step_guard": "yes"}):
-        with pytest.raises(InputError, match="step_guard must be a bool and step_fraction in"):
+    for bad, match in (({"step_fraction": 1.0}, "step_fraction must be in"),
+                       ({"step_fraction": "0.5"}, "step_fraction must be a positive"),
+                       ({"step_guard": "yes"}, "step_guard must be True or False")):
+        with pytest.raises(InputError, match=match):
             make_resolver("vjwln", **bad)
-    with pytest.raises(InputError, match="realized_direction must be a bool"):
+    with pytest.raises(InputError, match="realized_direction must be True or False"):
         make_resolver("vjwln", realized_direction=1)
 
 
@@ -251,7 +253,8 @@ def test_solver_error_names_the_binding_rows_and_sigma_min():
     inst = reproducer_case1()
     log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("vjwln", step_guard=False), inst.q0,
                    constraints=inst.constraints)
-    assert log.status == "failed" and "Rows that bind: position[joint" in log.error and "σ_min = " in log.error
+    # the command blows up as σ_min → 0: stopped at the first beyond-bound q̈
+    assert log.status == "diverged" and "max_acceleration" in log.error
     cls = classify_run(log, 1e-6)
     assert cls.verdict == "failed" and cls.min_sigma < 1e-12 and len(cls.low_weight_rows) >= 2
     # σ_min falls fast, and ν passes the discrete bound before it reaches 1e-6: the

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from redres.errors import InputError
+from redres.loop import DivergenceBounds
 from redres.metrics import run_metrics
 from redres.resolver import available_resolvers, make_resolver
 from redres.simulate import simulate
@@ -29,7 +30,8 @@ def _run(inst, name, **params):
 
 def test_where_the_paper_scheme_fails_it_keeps_every_limit_with_a_bounded_command():
     inst = reproducer_case1()
-    assert _run(inst, "vjwln", step_guard=False).status == "failed"  # the paper's scheme: SolverError
+    # the paper's scheme: its command blows up (stopped by the divergence bounds, or a SolverError)
+    assert _run(inst, "vjwln", step_guard=False).status in ("diverged", "failed")
     log = _run(inst, "vjwln-robust")
     assert log.status == "completed"
     assert np.nanmin(log.margins) >= -1e-6
@@ -76,14 +78,17 @@ def test_the_threshold_follows_the_units_of_the_task():
                                       duration=inst.trajectory.duration, turns=inst.trajectory.turns,
                                       axes=(inst.trajectory.u, inst.trajectory.w))
     log_mm = simulate(inst.robot, task_mm, circle_mm, make_resolver("vjwln-robust"), inst.q0,
-                      constraints=inst.constraints, duration=inst.duration)
+                      constraints=inst.constraints, duration=inst.duration,
+                      bounds=DivergenceBounds(max_task_error=1e3))  # the bound is in task units: mm
     assert np.nanmax(log_m.diagnostics["damping"]) > 0  # the damping did act
     np.testing.assert_allclose(log_mm.q, log_m.q, atol=1e-6)
     # ... while the paper's fixed threshold would not be unit-free
     paper_mm = simulate(inst.robot, task_mm, circle_mm, make_resolver("vjwln", damping=0.05, damping_threshold=1e-3),
-                        inst.q0, constraints=inst.constraints, duration=inst.duration)
+                        inst.q0, constraints=inst.constraints, duration=inst.duration,
+                        bounds=DivergenceBounds(max_task_error=1e3))
     paper_m = _run(inst, "vjwln", damping=0.05, damping_threshold=1e-3)
-    assert np.nanmax(np.abs(paper_mm.q - paper_m.q)) > 1e-3
+    n = min(len(paper_mm.q), len(paper_m.q))
+    assert len(paper_mm.q) != len(paper_m.q) or np.nanmax(np.abs(paper_mm.q[:n] - paper_m.q[:n])) > 1e-3
 
 
 def test_dual_arm_r_above_n_keeps_the_sphere_and_the_boxes():
