@@ -3,7 +3,8 @@
 Proietti Pagnotta et al., Section 3. Every constraint row i is a virtual
 joint ``v_i = c_i + τ_i`` that must stay in ``[lower_i, upper_i]``; its rate is
 ``v̇ = T_c q̈ + k_c + k_t`` (37) with ``T_c``'s constrained rows ``A = ∂c/∂q̇``
-(NOTES.md corrects the roles of the gradients in (28)–(31)). The WLN solution
+(the paper's (28)–(31) swap the roles of the two gradients: the rows of T_c
+multiply q̈, so they are ∂c/∂q̇, and k_c = (∂c/∂q) q̇). The WLN solution
 in virtual-joint space (40), with CLIK (42), is
 
     b   = ẍ_d − J̇q̇ + K_D ė + K_P e + J_v (k_c + k_t)
