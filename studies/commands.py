@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -46,19 +45,13 @@ def parse_added(text: str) -> MethodSpec:
         The parameters are not a JSON object, or the resolver is unknown or
         refuses them (the message names the ``--add`` value).
     """
-    head, sep, tail = text.partition("=")
-    named = bool(sep) and ":" not in head
-    method, spec = (head, tail) if named else ("", text)
-    resolver, _, raw = spec.partition(":")
-    method = method if named else resolver
-    if not resolver or not method:
-        raise InputError(f"--add {text!r}: expected [ID=]RESOLVER[:JSON]")
+    from .campaign.methods import parse_method  # one grammar for every command's --add
+
     try:
-        params = json.loads(raw) if raw else {}
-    except json.JSONDecodeError as exc:
-        raise InputError(f"--add {text!r}: the parameters after ':' must be a JSON object ({exc})") from exc
-    if not isinstance(params, dict):
-        raise InputError(f"--add {text!r}: the parameters after ':' must be a JSON object, got {raw}")
+        spec = parse_method(text)
+    except InputError as exc:
+        raise InputError(f"--add {text!r}: {exc}") from exc
+    resolver, params = spec.resolver, spec.params
     try:
         make_resolver(resolver, **params)
     except RedresError as exc:
@@ -66,7 +59,7 @@ def parse_added(text: str) -> MethodSpec:
     except Exception as exc:  # a plugin constructor's own error, reported before any run
         raise InputError(f"--add {text!r}: resolver {resolver!r} refused {params}: "
                          f"{type(exc).__name__}: {exc}") from exc
-    return MethodSpec(method, resolver, params, method)
+    return spec
 
 
 def _with_extra(study: Study, extra: tuple[MethodSpec, ...]) -> Study:
