@@ -174,7 +174,7 @@ def load_urdf(path: str | Path) -> Robot:
     InputError
         When ``path`` is not a path, does not exist, cannot be parsed by
         Pinocchio (the parser's message is kept), or describes a robot with
-        no joints or with joints whose configuration is not a vector of angles.
+        no joints or with joints other than revolute, prismatic and continuous.
     """
     if not isinstance(path, (str, Path)):
         raise InputError(f"URDF path must be a str or pathlib.Path, got {path!r}")
@@ -206,11 +206,16 @@ EXAMPLE_ROBOTS = {
     "panda": "panda_description/urdf/panda.urdf",
     "baxter": "baxter_description/urdf/baxter.urdf",
     "xarm7": "xarm_description/urdf/xarm7.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
 }
 
 
 def example_robot(name: str) -> Robot:
-    """A robot shipped by the ``example-robot-data`` package ("panda", "baxter", "xarm7")."""
+    """A robot shipped by the ``example-robot-data`` package ("panda", "baxter", "xarm7", "kinova").
+
+    ``kinova`` is Kinova's 6-joint Jaco² arm (j2s6s200) with three continuous
+    joints (1, 4 and 6); its tool frame is ``j2s6s200_end_effector``.
+    """
     if name not in EXAMPLE_ROBOTS:
         raise UnknownRobotError(name, EXAMPLE_ROBOTS)
     robot = load_urdf(_example_robot_data_dir() / EXAMPLE_ROBOTS[name])
@@ -240,9 +245,20 @@ def lock_joints(robot: Robot, joints: Sequence[str]) -> Robot:
 class Robot:
     """A Pinocchio model with its data, updated once per control step.
 
-    Only models whose configuration is a vector of ``nv`` joint angles or
-    positions (``nq == nv``: revolute and prismatic joints) with at least one
-    joint are supported; others raise :class:`~redres.errors.InputError`.
+    The configuration ``q`` is Pinocchio's (size ``nq``) and the velocity
+    ``q̇`` lives in the tangent space (size ``n = nv``): a continuous
+    (unbounded revolute) joint has the two coordinates (cos θ, sin θ) in q
+    and one in q̇. Jacobians, commands and velocity limits are (…, n).
+    :meth:`integrate`, :meth:`difference` and :meth:`neutral` are Pinocchio's
+    configuration-space operations; :meth:`joint_positions` gives one
+    coordinate per joint (a continuous joint's angle ``atan2(sin, cos)``),
+    the form run logs, tables and figures use. When ``nq == nv`` (revolute and
+    prismatic joints only) q is that vector itself and every operation is
+    plain vector arithmetic.
+
+    Joints whose configuration is neither a vector (``nq == nv``) nor a
+    continuous joint (nq = 2, nv = 1), and models without joints, raise
+    :class:`~redres.errors.InputError`.
 
     ``source`` records how the robot was built (a JSON-able dict naming the
     builder and its arguments, e.g. ``{"builder": "paper_arm", "side":
@@ -258,15 +274,38 @@ class Robot:
                 f"robot model {model.name!r} has no joints (nv = 0); expected at least one "
                 f"revolute or prismatic joint"
             )
-        if model.nq != model.nv:
-            raise InputError(
-                f"only models with nq == nv are supported, got nq={model.nq}, nv={model.nv}"
-            )
         self.model = model
         self.data = model.createData()
         self.n = model.nv
+        self.nq = model.nq
         self._zero = np.zeros(self.n)
         self.source: dict | None = None
+        self._joint_maps()
+
+    def _joint_maps(self) -> None:
+        """Per tangent coordinate: its q index and whether it is a continuous joint's angle."""
+        model = self.model
+        q_index = np.zeros(self.n, dtype=int)
+        continuous = np.zeros(self.n, dtype=bool)
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            if joint.nq == joint.nv:
+                q_index[joint.idx_v:joint.idx_v + joint.nv] = np.arange(joint.idx_q, joint.idx_q + joint.nq)
+            elif joint.nq == 2 and joint.nv == 1:  # continuous: (cos θ, sin θ)
+                q_index[joint.idx_v] = joint.idx_q
+                continuous[joint.idx_v] = True
+            else:
+                raise InputError(
+                    f"joint {model.names[j]!r} of robot model {model.name!r} is a {joint.shortname()} "
+                    f"(nq = {joint.nq}, nv = {joint.nv}); expected revolute, prismatic or continuous joints"
+                )
+        #: q index (n,) of each tangent coordinate (a continuous joint: its cos θ entry)
+        self.q_index = q_index
+        #: (n,) True where the coordinate is a continuous joint's angle (no position limit)
+        self.continuous = continuous
+        #: True when q is the vector of joint positions itself (nq == nv)
+        self.vector_space = self.nq == self.n
+        self._cos = q_index[continuous]
 
     @property
     def name(self) -> str:
@@ -275,12 +314,18 @@ class Robot:
 
     @property
     def joint_names(self) -> list[str]:
-        """Names of the ``n`` actuated joints, in configuration order."""
+        """Names of the ``n`` actuated joints, in velocity (tangent) order."""
         return [
             self.model.names[j]
             for j in range(1, self.model.njoints)
-            if self.model.joints[j].nq > 0
+            if self.model.joints[j].nv > 0
         ]
+
+    @property
+    def continuous_joints(self) -> list[str]:
+        """Names of the continuous joints (no position limit; (cos θ, sin θ) in q)."""
+        model = self.model
+        return [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq == 2 * model.joints[j].nv]
 
     @property
     def frame_names(self) -> list[str]:
@@ -294,15 +339,87 @@ class Robot:
         return self.model.getFrameId(name)
 
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """The model's joint position limits (lower, upper) (n,), e.g. from a URDF."""
-        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+        """The model's joint position limits (lower, upper) (n,), e.g. from a URDF.
+
+        One entry per joint coordinate (:meth:`joint_positions`); a continuous
+        joint has no limit: −inf and +inf.
+        """
+        lower, upper = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        if self.vector_space:
+            return lower.copy(), upper.copy()
+        lower, upper = lower[self.q_index], upper[self.q_index]
+        lower[self.continuous], upper[self.continuous] = -np.inf, np.inf
+        return lower, upper
 
     def velocity_limits(self) -> np.ndarray:
         """The model's joint velocity limits (n,) (symmetric, e.g. from a URDF)."""
         return self.model.velocityLimit.copy()
 
+    def neutral(self) -> np.ndarray:
+        """Pinocchio's neutral configuration (nq,) (zero angles)."""
+        return pin.neutral(self.model)
+
+    def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``q ⊕ v`` (nq,): the configuration reached from q (nq,) along the tangent v (n,) in unit time."""
+        return pin.integrate(self.model, q, v)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """``q1 ⊖ q0`` (n,): the tangent v with ``integrate(q0, v) = q1`` (angles wrapped to (−π, π])."""
+        return pin.difference(self.model, q0, q1)
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """One coordinate per joint (n,) [rad or m]: q itself when nq == nv, else a continuous
+        joint's angle ``atan2(sin θ, cos θ)`` ∈ (−π, π] and the other joints' positions."""
+        if self.vector_space:
+            return q
+        out = q[self.q_index]
+        out[self.continuous] = np.arctan2(q[self._cos + 1], q[self._cos])
+        return out
+
+    def configuration(self, positions: np.ndarray) -> np.ndarray:
+        """The configuration (nq,) of joint positions (n,) (:meth:`joint_positions`' inverse)."""
+        if self.vector_space:
+            return np.array(positions, dtype=float)
+        q = np.zeros(self.nq)
+        q[self.q_index] = positions
+        angles = positions[self.continuous]
+        q[self._cos], q[self._cos + 1] = np.cos(angles), np.sin(angles)
+        return q
+
+    def as_configuration(self, q, what: str = "q") -> np.ndarray:
+        """``q`` checked as a configuration (nq,): a fresh float array, outside control loops.
+
+        When nq ≠ nv, the joint positions (n,) (a continuous joint's angle) are
+        accepted too and converted; a configuration (nq,) must have each
+        continuous joint's (cos θ, sin θ) on the unit circle (within 1e-6).
+
+        Raises
+        ------
+        InputError, ShapeError, NonFiniteError
+            A value that is not a finite vector of either size, or a pair off the circle.
+        """
+        if self.vector_space:
+            return as_vector(q, self.n, what)
+        if np.ndim(q) == 1 and np.size(q) == self.n:
+            return self.configuration(as_vector(q, self.n, what))
+        try:
+            q = as_vector(q, self.nq, what)
+        except InputError as exc:
+            raise type(exc)(f"{exc} (or the {self.n} joint positions, a continuous joint's angle in rad)") from exc
+        norms = np.hypot(q[self._cos], q[self._cos + 1])
+        bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
+        if bad.size:
+            i = int(bad[0])
+            joint = self.joint_names[int(np.flatnonzero(self.continuous)[i])]
+            raise InputError(
+                f"{what}: continuous joint {joint!r} has (cos θ, sin θ) = ({q[self._cos[i]]:.6g}, "
+                f"{q[self._cos[i] + 1]:.6g}) of norm {norms[i]:.6g}; expected a point of the unit circle "
+                f"(or give the {self.n} joint positions, its angle in rad)"
+            )
+        return q
+
     def update(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Kinematics at (q, q̇): placements, velocities, drift accelerations, Jacobians.
+        """Kinematics at (q (nq,), q̇ (n,)): placements, velocities, drift accelerations, Jacobians.
 
         The accelerations are computed with q̈ = 0, so a frame's classical
         acceleration read afterwards is the drift term ``J̇ q̇``.
@@ -334,8 +451,8 @@ class Robot:
         )
 
     def forward_position(self, q: np.ndarray, frame: str) -> np.ndarray:
-        """Position (3,) of ``frame`` at ``q`` (a convenience outside control loops)."""
-        q = as_vector(q, self.n, "q")
+        """Position (3,) of ``frame`` at ``q`` (a convenience outside control loops; see :meth:`as_configuration`)."""
+        q = self.as_configuration(q, "q")
         fid = self.frame_id(frame)
         self.update(q, self._zero)
         return self.frame_position(fid).copy()
