@@ -14,9 +14,12 @@ benchmark (timing and profiling observers) and the campaigns. One run of
 7. integration. A second-order command (q̈) drives a double integrator,
    with the command held over the step (``integrator="zoh"``, exact) or
    explicit Euler (``"euler"``, drops the ½ dt² q̈ term):
-   ``q_{k+1} = q_k + dt q̇_k + ½ dt² q̈_k``, ``q̇_{k+1} = q̇_k + dt q̈_k``.
+   ``q_{k+1} = q_k ⊕ (dt q̇_k + ½ dt² q̈_k)``, ``q̇_{k+1} = q̇_k + dt q̈_k``.
    A first-order command (q̇) is the velocity over the step:
-   ``q_{k+1} = q_k + dt q̇_cmd``, ``q̇_{k+1} = q̇_cmd``.
+   ``q_{k+1} = q_k ⊕ dt q̇_cmd``, ``q̇_{k+1} = q̇_cmd``. ``⊕`` is
+   ``pin.integrate`` (exact on each joint's manifold: a continuous joint's
+   angle turns by the tangent step); when nq == nv it is plain addition,
+   chosen once per run.
 
 Run safety, checked every step at the cost of a few reductions:
 
@@ -47,6 +50,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
+import pinocchio as pin
 
 from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError, SimulationError
@@ -70,7 +74,8 @@ class DivergenceBounds:
     max_velocity : bound on every |q̇_i| [rad/s] (m/s for a prismatic joint),
         of the state and of a first-order command.
     max_acceleration : bound on every |q̈_i| of a second-order command [rad/s²].
-    max_displacement : bound on every |q_i − q0_i| [rad].
+    max_displacement : bound on every |q_i − q0_i| [rad] (a continuous joint's
+        angle unwrapped: the sum of its steps).
     max_task_error : bound on ‖x_d − x‖ [task units; m for a position task].
     """
 
@@ -148,7 +153,8 @@ def run_loop(
     robot, task, trajectory, resolver : the parts of the loop (``trajectory(t)``
         returns ``(x_d, ẋ_d, ẍ_d)``, each (m,)).
     constraints : a :class:`ConstraintSet` bound to ``robot``.
-    q0, dq0 : start state (n,) [rad], [rad/s], finite (checked by the caller).
+    q0, dq0 : start configuration (nq,) and velocity (n,) [rad], [rad/s], finite
+        (checked by the caller).
     dt : time step [s]; ``steps``: number of commands, ≥ 1.
     integrator : "zoh" or "euler" (second-order commands only).
     bounds : the divergence bounds.
@@ -172,6 +178,8 @@ def run_loop(
     clock, concatenate, isfinite = time.perf_counter, np.concatenate, math.isfinite
     probe = np.empty(task.dim * (n + 3))  # J, J̇q̇, ẋ_d, ẍ_d of one sample: one dot checks them
     start_q = np.array(q0, dtype=float)
+    flat, model, integrate = robot.nq == n, robot.model, pin.integrate
+    travel = np.zeros(n)  # nq ≠ nv: q ⊖ q0 without wrapping continuous joints' angles
     q = start_q.copy()
     dq = np.array(dq0, dtype=float)
     q.setflags(write=False)
@@ -237,15 +245,27 @@ def run_loop(
             for hook in steppers:
                 hook(k, command, wall)
             stage = "integration"
-            if second:
-                q = q + dt * dq + half_dt2 * u
-                dq = dq + dt * u
-                if not (dq @ dq <= vmax2):
-                    _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
-            else:
-                q = q + dt * u
-                dq = u.copy()
-            d = q - start_q
+            if flat:  # nq == nv: plain addition, exact
+                if second:
+                    q = q + dt * dq + half_dt2 * u
+                    dq = dq + dt * u
+                    if not (dq @ dq <= vmax2):
+                        _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
+                else:
+                    q = q + dt * u
+                    dq = u.copy()
+                d = q - start_q
+            else:  # the same tangent step through pin.integrate, the travel summed in the tangent space
+                step = dt * dq + half_dt2 * u if second else dt * u
+                q = integrate(model, q, step)
+                travel += step
+                if second:
+                    dq = dq + dt * u
+                    if not (dq @ dq <= vmax2):
+                        _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
+                else:
+                    dq = u.copy()
+                d = travel
             if not (d @ d <= dmax2):
                 _check_state(k, t, d, dmax, "q − q0", "rad", "max_displacement", names)
             q.setflags(write=False)
