@@ -179,6 +179,8 @@ class GPMResolver(RedundancyResolver):
         self._vlo, self._vhi = vlo[self._iv], vhi[self._iv]
         # position limits seen by the shaping of the velocity-limited joints (±inf if none)
         self._vqlo, self._vqhi = qlo[self._iv], qhi[self._iv]
+        robot = problem.robot  # q (nq,) → one position per joint when continuous joints make nq ≠ nv
+        self._positions = None if robot.vector_space else robot.joint_positions
 
     def null_acceleration(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, float, float]:
         """q̈₀ (n,) of the module docstring, the index H and the velocity index H_v.
@@ -201,7 +203,7 @@ class GPMResolver(RedundancyResolver):
 
     def step(self, s: StepInput) -> Command:
         J = s.J
-        ddq0, H, Hv = self.null_acceleration(s.q, s.dq)
+        ddq0, H, Hv = self.null_acceleration(s.q if self._positions is None else self._positions(s.q), s.dq)
         b = clik_acceleration(s, self._kp, self._kd)
         correction, sigma, lam2 = damped_least_norm(J, b - J @ ddq0, threshold=self.damping_threshold,
                                                     damping_max=self.damping)

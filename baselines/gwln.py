@@ -204,7 +204,7 @@ class GWLNResolver(RedundancyResolver):
         return H, G
 
     def step(self, s: StepInput) -> Command:
-        n = s.q.size
+        n = s.dq.size
         H, G = self.virtual_joints(s)
         r = H.size
         if self._cache is not None:

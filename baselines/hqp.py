@@ -141,7 +141,7 @@ class HQPResolver(RedundancyResolver):
             upper *= self._inv_dt
             upper -= k
         sol = solve_hierarchy_detailed(
-            self._levels, s.q.size, rho2=self.rho2, solver=self.solver, validate=False,
+            self._levels, s.dq.size, rho2=self.rho2, solver=self.solver, validate=False,
             active_tol=self.active_tol,
         )
         ddq, slacks = sol.x, sol.slacks

@@ -188,10 +188,14 @@ class PinkResolver(RedundancyResolver):
         if has_position:
             lower = np.where(np.isfinite(q_lo) | np.isfinite(q_hi), np.maximum(q_lo, -_BIG_BOUND), -_NO_LIMIT)
             upper = np.where(np.isfinite(q_lo) | np.isfinite(q_hi), np.minimum(q_hi, _BIG_BOUND), _NO_LIMIT)
+            if not problem.robot.vector_space:  # nq ≠ nv: each joint's entry at its q index
+                qi, lower_v, upper_v = problem.robot.q_index, lower, upper
+                lower, upper = np.full(model.nq, -_NO_LIMIT), np.full(model.nq, _NO_LIMIT)
+                lower[qi], upper[qi] = lower_v, upper_v
             model.lowerPositionLimit, model.upperPositionLimit = lower, upper
             limits.append(_ConfigurationLimit(model, config_limit_gain=self.config_limit_gain))
         else:
-            model.lowerPositionLimit, model.upperPositionLimit = np.full(n, -_NO_LIMIT), np.full(n, _NO_LIMIT)
+            model.lowerPositionLimit, model.upperPositionLimit = np.full(model.nq, -_NO_LIMIT), np.full(model.nq, _NO_LIMIT)
         self._velocity_index = vidx = np.flatnonzero(np.isfinite(v_lo) | np.isfinite(v_hi))
         self._v_lo, self._v_hi = v_lo, v_hi
         self._velocity_mode = "none"
@@ -216,7 +220,8 @@ class PinkResolver(RedundancyResolver):
         self._limits = limits  # [] (not None): Pink must not add the model's own limits
         pi = self._position_index
         g = self.config_limit_gain  # Pink's bounds on Δq are g (q_min − q) and g (q_max − q)
-        self._diag_position = (pi, g * model.lowerPositionLimit[pi], g * model.upperPositionLimit[pi]) \
+        qi = problem.robot.q_index[pi]  # the limited joints' entries in q
+        self._diag_position = (pi, qi, g * model.lowerPositionLimit[qi], g * model.upperPositionLimit[qi]) \
             if has_position and pi.size else None
         self._diag_velocity = (vidx, self._v_lo[vidx], self._v_hi[vidx]) \
             if self._velocity_mode != "none" else None
@@ -278,8 +283,8 @@ class PinkResolver(RedundancyResolver):
         """Counts of rows on a limit: position (Pink's barrier bound) and velocity."""
         diag: dict[str, float] = {}
         if self._diag_position is not None:
-            pi, g_lo, g_hi = self._diag_position
-            qs, dq = q[pi], dt * v[pi]
+            pi, qi, g_lo, g_hi = self._diag_position
+            qs, dq = q[qi], dt * v[pi]
             gap = np.minimum(g_hi - self.config_limit_gain * qs - dq, dq - g_lo + self.config_limit_gain * qs)
             diag["n_active_position"] = float(np.count_nonzero(gap <= _ACTIVE_TOL))
         if self._diag_velocity is not None:

@@ -235,10 +235,13 @@ class SNSResolver(RedundancyResolver):
         self._qlo, self._qhi = boxes.q_lower, boxes.q_upper
         self._vlo, self._vhi = boxes.dq_lower, boxes.dq_upper
         self._dt = problem.dt
+        robot = problem.robot  # q (nq,) → one position per joint when continuous joints make nq ≠ nv
+        self._positions = None if robot.vector_space else robot.joint_positions
 
     def step(self, s: StepInput) -> Command:
+        q = s.q if self._positions is None else self._positions(s.q)
         lower, upper, conflict = acceleration_bounds(
-            s.q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt, self.max_acceleration)
+            q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt, self.max_acceleration)
         full = clik_acceleration(s, self._kp, self._kd)  # ẍ_r − J̇q̇
         ref = full + s.Jdot_dq  # ẍ_r: the part that is scaled
         ddq0 = -self.null_damping * s.dq if self.null_damping else None

@@ -149,7 +149,7 @@ def write_study(result: StudyResult, out: str | Path, *,
         frame = log.to_frame(timing=False)  # numpy's writer: 4× faster than DataFrame.to_csv here
         with atomic_path(runs / f"{method}.csv") as tmp:
             np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
-                       header=",".join(frame.columns), comments="")
+                       header=log.csv_header(frame.columns), comments="")
         if log.run:  # the sidecar a replay rebuilds the scene from (redres.replay.record)
             write_record(runs / f"{method}.json", log.run)
     with atomic_path(paths["timing"]) as tmp:

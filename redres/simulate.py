@@ -6,7 +6,10 @@ double integrator (the paper's "low-level controller plus robot", Section
 3.5): with the command held over a step (zero-order hold, ``integrator="zoh"``,
 the default and exact for a double integrator),
 
-    q_{k+1} = q_k + dt q̇_k + ½ dt² q̈_k,   q̇_{k+1} = q̇_k + dt q̈_k.
+    q_{k+1} = q_k + dt q̇_k + ½ dt² q̈_k,   q̇_{k+1} = q̇_k + dt q̈_k,
+
+the sum taken with ``pin.integrate`` when a continuous joint makes nq ≠ nv
+(the same step, exact on the joint's circle).
 
 ``integrator="euler"`` drops the ½ dt² q̈ term (explicit Euler); it exists to
 measure how much the tracking error owes to the discretization (the paper
@@ -16,7 +19,9 @@ A first-order resolver's q̇ command is applied as the velocity over the step:
 ``q_{k+1} = q_k + dt q̇_cmd``, ``q̇_{k+1} = q̇_cmd`` (its logged q̈ is the
 difference quotient of the velocities).
 
-The log holds one row per sample k = 0..N (t_N = duration): t, q, q̇, q̈ (the
+The log holds one row per sample k = 0..N (t_N = duration): t, q (one
+coordinate per joint, :meth:`~redres.kinematics.Robot.joint_positions`: a
+continuous joint's angle), q̇, q̈ (the
 command computed at that sample, NaN at the last), x, x_d, the constraint
 margins, every diagnostic the resolver returns, and the wall-clock time of
 each resolver call [s]. A run that ends early (``failed``, ``diverged``)
@@ -85,6 +90,17 @@ class SimulationLog:
     failed_time: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
     run: dict[str, Any] = field(default_factory=dict)  # what the run was of (redres.replay.record)
+    continuous: list[int] = field(default_factory=list)  # columns j of q that are continuous joints' angles
+
+    def csv_header(self, columns) -> str:
+        """The header of the run's CSV: the column names, after a ``#`` line naming the
+        continuous joints' columns (written as the angle atan2(sin θ, cos θ) ∈ (−π, π]) when there are any."""
+        names = ",".join(columns)
+        if not self.continuous:
+            return names
+        angles = ", ".join(f"q{j + 1}" for j in self.continuous)
+        return (f"# {angles}: continuous joints, written as the angle atan2(sin, cos) in (-pi, pi] rad "
+                f"(Pinocchio's configuration holds (cos, sin))\n{names}")
 
     def replay(self, path, *, robot: Robot | None = None, title: str = ""):
         """Write a self-contained 3D replay of this run to ``path`` (HTML); see :mod:`redres.replay`."""
@@ -145,10 +161,13 @@ class _Logger(LoopObserver):
         self.who = f"resolver {resolver.name!r}"
         self.rows = log.t.size
         self.dq = np.zeros(log.dq.shape[1])  # q̇ of the current sample: on_sample sets it before each step
+        robot = constraints.robot
+        self.positions = None if robot is None or robot.vector_space else robot.joint_positions
 
     def on_sample(self, k: int, s: StepInput) -> None:
         log, cs = self.log, self.cs
-        log.q[k], log.dq[k], log.x[k], log.x_d[k] = s.q, s.dq, s.x, s.x_d
+        log.q[k], log.dq[k], log.x[k], log.x_d[k] = s.q if self.positions is None else self.positions(s.q), \
+            s.dq, s.x, s.x_d
         log.margins[k] = cs.margins(s.q, s.dq, s.t)
         log.c[k], log.tau[k] = cs.c, cs.tau
         self.dq = s.dq
@@ -203,8 +222,9 @@ def simulate(
     ----------
     robot, task, trajectory, resolver : the set-up; the trajectory's dimension
         must be the task's.
-    q0 : start configuration (n,) [rad]; ``dq0`` start velocity (n,) [rad/s],
-        default zero.
+    q0 : start configuration [rad]: (nq,), or when nq ≠ nv also the joint
+        positions (n,) (a continuous joint's angle); ``dq0`` start velocity
+        (n,) [rad/s], default zero.
     constraints : a :class:`ConstraintSet` or a list of constraints.
     dt : time step [s]; ``duration`` [s], default the trajectory's. Both real
         numbers (str, bool are refused); the run has round(duration / dt)
@@ -230,7 +250,7 @@ def simulate(
         A failure during the run when ``record_failure`` is False.
     """
     n = robot.n
-    q = as_vector(q0, n, "q0")
+    q = robot.as_configuration(q0, "q0")
     dq = np.zeros(n) if dq0 is None else as_vector(dq0, n, "dq0")
     dt = _time_value(dt, "dt")
     duration = trajectory.duration if duration is None else _time_value(duration, "duration")
@@ -281,6 +301,7 @@ def simulate(
         settings={"dt": dt, "duration": duration, "integrator": integrator, "resolver": resolver.name,
                   **resolver.get_params()},
         run=run_record(robot, task, constraints, dt=dt),
+        continuous=[int(j) for j in np.flatnonzero(robot.continuous)],
     )
     try:
         run_loop(robot, task, trajectory, resolver, constraints, q, dq, dt, steps, integrator=integrator,

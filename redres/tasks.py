@@ -13,7 +13,6 @@ import numpy as np
 
 from .errors import InputError
 from .kinematics import Robot
-from .validation import as_vector
 
 __all__ = ["Task", "FramePositionTask", "RelativePositionTask", "skew"]
 
@@ -46,7 +45,7 @@ class Task(ABC):
 
     def value(self, q: np.ndarray) -> np.ndarray:
         """``x(q)`` alone (updates the robot; a convenience outside loops)."""
-        self.robot.update(as_vector(q, self.robot.n, "q"), np.zeros(self.robot.n))
+        self.robot.update(self.robot.as_configuration(q, "q"), np.zeros(self.robot.n))
         return self.evaluate()[0].copy()
 
     def describe(self) -> dict:

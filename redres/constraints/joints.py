@@ -82,25 +82,33 @@ class _JointBox(Constraint):
 
     def bind(self, robot: Robot) -> None:
         super().bind(robot)
-        if self.size is None:
-            self.size = robot.n
+        if hasattr(self, "_unselected"):  # bound before: start from the rows as given
+            self.size, self.bounds = self._unselected
+            self.lower, self.upper = self._scaled_bounds()
+        if self._joints is None and np.ndim(self._lower_raw) == 0 and np.ndim(self._upper_raw) == 0:
+            self.size = robot.n  # two scalars: one box per joint
             self._set_thresholds()
         if self._joints is None and self.size != robot.n:
             raise ShapeError(
                 f"{self.name}: {self.size} limits given for a robot with {robot.n} joints"
             )
         self.index = _joint_indices(self._joints, robot.n, robot, self.name)
+        self._select(robot)
+        self.q_index = robot.q_index[self.index]  # where the limited joints' positions are in q
         self.A = np.zeros((self.size, robot.n))
         self.A[np.arange(self.size), self.index] = 1.0
         self._zeros = np.zeros(self.size)
         self._joint_names = [robot.joint_names[i] for i in self.index]
+
+    def _select(self, robot: Robot) -> None:
+        """Hook: adjust the rows to ``robot`` (position limits drop continuous joints)."""
 
     def row_names(self) -> list[str]:
         names = getattr(self, "_joint_names", None) or [str(i) for i in range(self.size)]
         return [f"{self.name}[{j}]" for j in names]
 
     def dc_dq(self, robot, q, dq, t):
-        return np.zeros((self.size, q.size))
+        return np.zeros((self.size, robot.n))
 
     def describe(self) -> dict:
         lo, hi = self.bounds
@@ -118,6 +126,9 @@ class JointPositionLimits(_JointBox):
     q_min, q_max : scalars or (size,) [rad], ±inf for no limit.
     gain : k > 0 [1/s].
     joints : indices or names of the limited joints (default: all, in order).
+        A continuous joint has no position limit: selecting one raises
+        :class:`~redres.errors.InputError` at bind; with the default, its
+        entries must be ±inf and its row is left out.
     name : the block's name (unique within a set).
 
     Raises
@@ -135,14 +146,36 @@ class JointPositionLimits(_JointBox):
     def _scaled_bounds(self):
         return self.gain * self.bounds[0], self.gain * self.bounds[1]
 
+    def _select(self, robot: Robot) -> None:
+        """A continuous joint has no position limit: naming one is an error, and over all
+        joints (``joints=None``) its row must be unbounded (±inf) and is left out."""
+        if not robot.continuous.any():
+            return
+        names = robot.joint_names
+        continuous = robot.continuous[self.index]
+        self._unselected = self.size, self.bounds
+        lo, hi = self.bounds
+        for row in np.flatnonzero(continuous):
+            joint = names[self.index[row]]
+            if self._joints is not None:
+                raise InputError(f"{self.name}: joint {joint!r} is continuous and has no position limit; "
+                                 f"expected only joints with limits (continuous: {robot.continuous_joints})")
+            if np.isfinite(lo[row]) or np.isfinite(hi[row]):
+                raise InputError(f"{self.name}: joint {joint!r} is continuous and has no position limit, got "
+                                 f"[{lo[row]}, {hi[row]}]; expected -inf and inf (as robot.position_limits() gives)")
+        keep = ~continuous
+        self.index, self.size = self.index[keep], int(keep.sum())
+        self.bounds = lo[keep], hi[keep]
+        self.lower, self.upper = self._scaled_bounds()
+
     def evaluate(self, robot, q, dq, t):
         """Terms of (48) at (q, q̇), s the limited joints: ``c = q̇_s``, ``τ = k q_s``, ``τ̇ = k q̇_s``."""
         dqs = dq[self.index]
-        return ConstraintTerms(dqs, self.A, self._zeros, self.gain * q[self.index], self.gain * dqs)
+        return ConstraintTerms(dqs, self.A, self._zeros, self.gain * q[self.q_index], self.gain * dqs)
 
     def margin(self, robot, q, dq, t):
         """``q − q_min`` and ``q_max − q`` per limited joint, the smaller (size,) [rad]."""
-        qs = q[self.index]
+        qs = q[self.q_index]
         return np.minimum(qs - self.bounds[0], self.bounds[1] - qs)
 
     def describe(self):

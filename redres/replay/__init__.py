@@ -65,7 +65,7 @@ def replay_csv(csv_path: str | Path, out: str | Path | None = None, *, robot=Non
         raise InputError(f"run log {str(csv_path)!r} does not exist; expected a run CSV such as "
                          "reports/runs/table3/vjwln.csv")
     try:
-        frame = pd.read_csv(csv_path)
+        frame = pd.read_csv(csv_path, comment="#")  # a "#" line names continuous joints
     except Exception as exc:  # pandas raises ParserError, UnicodeDecodeError, EmptyDataError...
         raise InputError(f"run log {str(csv_path)!r} cannot be read as CSV ({type(exc).__name__}: {exc})") from exc
     sidecar = record_path(csv_path)

@@ -116,7 +116,7 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
             frame = log.to_frame(timing=False)
             with atomic_path(run_log_path(ctx.save_dir, key)) as tmp:
                 np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
-                           header=",".join(frame.columns), comments="")
+                           header=log.csv_header(frame.columns), comments="")
             if log.run:  # the run's record, for `redres replay` (redres.replay.record)
                 write_record(run_log_path(ctx.save_dir, key).with_suffix(".json"), log.run)
     return {**row, **metrics, **params, "run_s": time.perf_counter() - start}
