@@ -30,7 +30,7 @@ def register(subparsers) -> None:
     p.add_argument("--family", nargs="+", default=["case1"], metavar="F",
                    help="scenario families: case1, case1-vel, dual-arm, urdf (default: case1)")
     p.add_argument("--robot", nargs="+", metavar="R",
-                   help="robots for the families that take several (urdf: panda, xarm7; default: panda)")
+                   help="robots for the families that take several (urdf: panda, xarm7, kinova; default: panda)")
     seeds = p.add_mutually_exclusive_group()
     seeds.add_argument("--seeds", type=int, metavar="N", help="seeds 0 … N−1 (default: 10)")
     seeds.add_argument("--seed-range", metavar="A:B", help="seeds A … B−1")

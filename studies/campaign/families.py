@@ -19,9 +19,12 @@ Built-in families (ranges in :attr:`Family.ranges`, printed in CAMPAIGN.md):
 - ``dual-arm``: the paper's dual arm (Case II), the limits (48) on both arms,
   random starts, a random circle of tool B relative to tool A (in A's frame),
   tool A inside a sphere of random radius about its start position;
-- ``urdf``: a 7-DOF arm of example-robot-data (``panda``, its two finger
-  joints locked, or ``xarm7``), the URDF's position and velocity limits
-  shrunk by ``shrink`` (0.75) about their middle, random start and circle.
+- ``urdf``: an arm of example-robot-data (``panda``, 7 joints, its two
+  finger joints locked; ``xarm7``; ``kinova``, Kinova's 6-joint Jaco² with
+  three continuous joints), the URDF's position and velocity limits shrunk
+  by ``shrink`` (0.75) about their middle, random start and circle. A
+  continuous joint has no position limit: its start angle is uniform in
+  [−π, π) and q0 holds one position per joint (its angle).
 
 Units: rad, rad/s, m, s.
 """
@@ -245,13 +248,14 @@ register_family(Family(
 URDF_ARMS = {
     "panda": ("panda_hand_tcp", ("panda_finger_joint1", "panda_finger_joint2")),
     "xarm7": ("link_eef", ()),
+    "kinova": ("j2s6s200_end_effector", ()),
 }
 URDF_RADIUS = (0.05, 0.20)  # [m]
 URDF_DURATION = (5.0, 10.0)  # [s]
 
 
 def _arm(name: str) -> Robot:
-    """The 7-DOF arm ``name`` of example-robot-data, extra joints locked (pin.buildReducedModel)."""
+    """The arm ``name`` of example-robot-data, extra joints locked (pin.buildReducedModel)."""
     robot = example_robot(name)
     locked = URDF_ARMS[name][1]
     return lock_joints(robot, locked) if locked else robot
@@ -265,12 +269,13 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:
     def draw(rng: np.random.Generator, robot: str):
         arm = _arm(robot)
         task = FramePositionTask(arm, URDF_ARMS[robot][0])
-        lo, hi = arm.position_limits()
+        bounded = ~arm.continuous  # a continuous joint has no position limit (±inf)
+        lo, hi = (np.where(bounded, limit, 0.0) for limit in arm.position_limits())
         mid, half = (lo + hi) / 2, shrink * (hi - lo) / 2
-        lower, upper = mid - half, mid + half
+        lower, upper = np.where(bounded, mid - half, -np.inf), np.where(bounded, mid + half, np.inf)
         vmax = shrink * arm.velocity_limits()
         margin = np.minimum(START_MARGIN, 0.25 * (upper - lower))
-        q0 = rng.uniform(lower + margin, upper - margin)
+        q0 = rng.uniform(np.where(bounded, lower + margin, -np.pi), np.where(bounded, upper - margin, np.pi))
         radius = rng.uniform(*URDF_RADIUS)
         duration = rng.uniform(*URDF_DURATION)
         u, w = random_plane(rng)
@@ -279,13 +284,14 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:
         return inst, {"shrink": shrink, "plane_u": u, "plane_w": w}
 
     return Family(
-        name, draw, f"7-DOF arm of example-robot-data, URDF limits × {shrink}, random start and circle",
+        name, draw, f"arm of example-robot-data, URDF limits × {shrink}, random start and circle",
         tuple(URDF_ARMS),
-        {"q0": f"uniform in the shrunk limits with a margin of min({START_MARGIN} rad, a quarter of the range)",
+        {"q0": f"uniform in the shrunk limits with a margin of min({START_MARGIN} rad, a quarter of the range); "
+               "a continuous joint's angle uniform in [-π, π)",
          "limits": f"URDF position limits shrunk × {shrink} about their middle; velocity limits × {shrink}",
          "radius": f"U{URDF_RADIUS} m", "duration": f"U{URDF_DURATION} s",
          "plane": "uniformly random orthonormal (u, w)", "dt": "1 ms",
-         "robots": "panda (fingers locked), xarm7"},
+         "robots": "panda (fingers locked), xarm7, kinova (3 continuous joints)"},
     )
 
 

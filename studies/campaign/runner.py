@@ -241,7 +241,7 @@ def run_campaign(
     ----------
     out : directory of the results (created; resumed if it holds some).
     families : family names or :class:`Family` objects (default ``case1``).
-    robots : robots for the families that take several (``urdf``: panda, xarm7).
+    robots : robots for the families that take several (``urdf``: panda, xarm7, kinova).
     seeds : ``N`` (seeds 0 … N−1), ``"A:B"`` (A … B−1) or an iterable of seeds.
     methods : method ids (see :mod:`.methods`) or MethodSpecs; default every
         installed method of :data:`~.methods.DEFAULT_METHOD_IDS`.
