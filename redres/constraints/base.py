@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import ThresholdError
 from ..kinematics import Robot
 from ..validation import as_vector, positive_number
-from .fd import central_jacobian
+from .fd import central_jacobian, tangent_jacobian
 
 __all__ = ["ConstraintTerms", "Constraint", "thresholds", "proposition1_gain"]
 
@@ -130,7 +130,8 @@ class Constraint(ABC):
             robot.update(x, dq)
             return self.evaluate(robot, x, dq, t).c.copy()
 
-        out = central_jacobian(c_at, q, self.size)
+        out = central_jacobian(c_at, q, self.size) if robot.vector_space else \
+            tangent_jacobian(c_at, q, self.size, robot)
         robot.update(q, dq)
         return out
 

@@ -6,6 +6,9 @@ that does not know its ∂c/∂q). Central differences have an O(h²) truncation
 error and an O(ε/h) round-off error; ``FD_STEP`` = 1e-6 balances them for
 O(1) functions of O(1) arguments (errors ~1e-10). Slow by design (two calls
 per coordinate): for set-up, analysis and user constraints, not built-in ones.
+On a robot whose configuration is not a vector (continuous joints, nq ≠ nv)
+the steps are taken in the tangent space with ``pin.integrate``
+(:func:`tangent_difference`, :func:`tangent_jacobian`): derivatives (…, n).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["FD_STEP", "central_difference", "central_jacobian"]
+__all__ = ["FD_STEP", "central_difference", "central_jacobian", "tangent_difference", "tangent_jacobian"]
 
 #: Step of the central differences [units of the differentiated argument].
 FD_STEP = 1e-6
@@ -48,4 +51,21 @@ def central_jacobian(fn: Callable, x: np.ndarray, size: int, h: float = FD_STEP)
         e = np.zeros(n)
         e[j] = h
         out[:, j] = (fn(x + e) - fn(x - e)) / (2 * h)
+    return out
+
+
+def tangent_difference(fn: Callable, q: np.ndarray, v: np.ndarray, robot, h: float = FD_STEP):
+    """``(fn(q ⊕ h v) − fn(q ⊕ −h v)) / (2h)``: the derivative of ``fn`` at the configuration
+    q (nq,) along the tangent v (n,), ``⊕`` being ``robot.integrate`` (``pin.integrate``)."""
+    return (fn(robot.integrate(q, h * v)) - fn(robot.integrate(q, -h * v))) / (2 * h)
+
+
+def tangent_jacobian(fn: Callable, q: np.ndarray, size: int, robot, h: float = FD_STEP) -> np.ndarray:
+    """∂fn/∂q (size, n) at the configuration q (nq,): column j along the tangent basis vector e_j."""
+    n = robot.n
+    out = np.empty((size, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = h
+        out[:, j] = (fn(robot.integrate(q, e)) - fn(robot.integrate(q, -e))) / (2 * h)
     return out

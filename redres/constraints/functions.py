@@ -4,7 +4,9 @@
 :class:`FunctionConstraint` the general form (34).
 
 Derivatives the user does not give are central differences
-(:mod:`redres.constraints.fd`). A user's callable that raises, or returns the
+(:mod:`redres.constraints.fd`; on a robot with continuous joints, in the
+tangent space: q is then Pinocchio's configuration (nq,) and every
+gradient (size, n)). A user's callable that raises, or returns the
 wrong shape, is reported as a redres :class:`~redres.errors.InputError` /
 :class:`~redres.errors.ShapeError` naming the callable.
 """
@@ -18,7 +20,7 @@ import numpy as np
 from ..errors import InputError, ShapeError
 from ..validation import check_callable, positive_integer
 from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
-from .fd import central_difference, central_jacobian
+from .fd import central_difference, central_jacobian, tangent_difference, tangent_jacobian
 
 __all__ = ["PositionConstraint", "FunctionConstraint"]
 
@@ -43,13 +45,32 @@ def _call_matrix(fn, args, shape, what):
     return value
 
 
+class _Callables(Constraint):
+    """Shared part: the robot whose tangent space the differences step in (None: q is a vector)."""
+
+    _manifold = None
+
+    def bind(self, robot) -> None:
+        super().bind(robot)
+        self._manifold = None if robot.vector_space else robot
+
+    def _q_jacobian(self, fn, q):
+        """∂fn/∂q (size, n) by central differences."""
+        if self._manifold is None:
+            return central_jacobian(fn, q, self.size)
+        return tangent_jacobian(fn, q, self.size, self._manifold)
+
+    def _width(self, q) -> int:
+        return q.size if self._manifold is None else self._manifold.n
+
+
 def _name(name) -> str:
     if not isinstance(name, str):
         raise InputError(f"a constraint name must be a string, got {name!r}")
     return name
 
 
-class PositionConstraint(Constraint):
+class PositionConstraint(_Callables):
     """User constraint on positions, ``lower ≤ f(q) ≤ upper``, via Proposition 1.
 
     ``f(q) -> (r,)``; ``gradient(q) -> (r, n)`` (central differences if None).
@@ -90,14 +111,15 @@ class PositionConstraint(Constraint):
     def grad(self, q):
         """∇f(q) (size, n): the user's gradient, or central differences of f."""
         if self.gradient is not None:
-            return _call_matrix(self.gradient, (q,), (self.size, q.size), f"{self.name}: gradient(q)")
-        return central_jacobian(self.value, q, self.size)
+            return _call_matrix(self.gradient, (q,), (self.size, self._width(q)), f"{self.name}: gradient(q)")
+        return self._q_jacobian(self.value, q)
 
     def evaluate(self, robot, q, dq, t):
         """Terms (34)–(38) at (q, q̇, t): ``c = ∇f q̇``, ``A = ∇f`` (size, n), ``τ = k f``, ``τ̇ = k ḟ``."""
         G = self.grad(q)
         c = G @ dq
-        kc = central_difference(self.grad, q, dq) @ dq
+        kc = (central_difference(self.grad, q, dq) if self._manifold is None else
+              tangent_difference(self.grad, q, dq, self._manifold)) @ dq
         return ConstraintTerms(c, G, kc, self.gain * self.value(q), self.gain * c)
 
     def margin(self, robot, q, dq, t):
@@ -106,7 +128,7 @@ class PositionConstraint(Constraint):
         return np.minimum(f - self.bounds[0], self.bounds[1] - f)
 
 
-class FunctionConstraint(Constraint):
+class FunctionConstraint(_Callables):
     """The general form (34) from user callables: ``lower ≤ c(q, q̇) + τ(t) ≤ upper``.
 
     - ``c(q, dq) -> (r,)``; ``dc_ddq(q, dq) -> (r, n)`` and ``dc_dq(q, dq) -> (r, n)``
@@ -137,10 +159,10 @@ class FunctionConstraint(Constraint):
 
     def _jac(self, fn, q, dq, wrt_velocity: bool):
         if fn is not None:
-            return _call_matrix(fn, (q, dq), (self.size, q.size), f"{self.name}: derivative")
+            return _call_matrix(fn, (q, dq), (self.size, self._width(q)), f"{self.name}: derivative")
         if wrt_velocity:
             return central_jacobian(lambda x: self._c(q, x), dq, self.size)
-        return central_jacobian(lambda x: self._c(x, dq), q, self.size)
+        return self._q_jacobian(lambda x: self._c(x, dq), q)
 
     def _tau(self, t):
         if self.tau_fn is None:
