@@ -273,3 +273,53 @@ def test_reproduce_and_campaign_take_the_replay_options():
     assert parser.parse_args(["reproduce", "--no-replays"]).no_replays is True
     assert parser.parse_args(["reproduce"]).no_replays is False
     assert parser.parse_args(["campaign", "--replay-worst", "3"]).replay_worst == 3
+
+
+def test_kinova_replay_rebuilds_configurations_from_the_logged_angles(tmp_path):
+    """Continuous joints: the CSV holds angles (its '#' line says so); the replay's tool is the log's x."""
+    import redres
+    from redres.report import write_study
+    from redres.study import MethodSpec, Scenario, ScenarioInstance, Study, run_study
+
+    def build():
+        robot = redres.example_robot("kinova")
+        task = redres.FramePositionTask(robot, "j2s6s200_end_effector")
+        q0 = [3.1, 2.5, 2.0, -3.1, 3.0, 0.1]  # joints 1 and 4 near ±π: the logged angles wrap
+        lo, hi = robot.position_limits()
+        limits = [redres.JointPositionLimits(lo, hi)]
+        return ScenarioInstance(robot, task, redres.QuinticCircle.through(task.value(q0), 0.05, duration=0.4),
+                                limits, q0, dq0=[0.5, 0, 0, -0.5, 0, 0])
+
+    write_study(run_study(Study("kinova", "Kinova", Scenario("kinova", "Kinova", build), (MethodSpec("ln", "ln"),))),
+                tmp_path)
+    csv = tmp_path / "runs" / "kinova" / "ln.csv"
+    assert csv.read_text().startswith("# q1, q4, q6: continuous joints")
+    html = replay_csv(csv, tmp_path / "kinova.html")
+    text = html.read_text(encoding="utf-8")
+    log = pd.read_csv(csv, comment="#")
+    rows = np.array(_payload(text)["rows"])
+    _, position = _track(_commands(text), "tools/j2s6s200_end_effector", ".position")
+    np.testing.assert_allclose(position, log[["x1", "x2", "x3"]].to_numpy()[rows], atol=1e-6)
+    record = read_record(csv.with_suffix(".json"))
+    assert record["limits"]["lower"][0] is None and record["limits"]["lower"][1] is not None
+    # angles that wrap through ±π replay as the configurations they stand for (FK via pin.integrate)
+    from redres.replay import replay_log
+    from redres.simulate import SimulationLog
+
+    robot = redres.example_robot("kinova")
+    K = 201
+    turning = np.linspace([3.0, 2.5, 2.0, -3.0, 3.0, 0.0], [3.4, 2.5, 2.0, -3.4, 3.0, 0.2], K)
+    fid = robot.frame_id("j2s6s200_end_effector")
+    x = []
+    for angles in turning:
+        pin.framesForwardKinematics(robot.model, robot.data, pin.integrate(robot.model, pin.neutral(robot.model), angles))
+        x.append(robot.data.oMf[fid].translation.copy())
+    wrapped = np.arctan2(np.sin(turning), np.cos(turning))
+    none = np.full((K, 0), np.nan)
+    synthetic = SimulationLog(t=np.linspace(0, 2, K), q=wrapped, dq=wrapped * 0, ddq=wrapped * 0, x=np.array(x),
+                              x_d=np.array(x), margins=none, c=none, tau=none, step_time=np.zeros(K))
+    synthetic.run = read_record(csv.with_suffix(".json"))
+    text = replay_log(synthetic, tmp_path / "turning.html").read_text(encoding="utf-8")
+    rows = np.array(_payload(text)["rows"])
+    _, position = _track(_commands(text), "tools/j2s6s200_end_effector", ".position")
+    np.testing.assert_allclose(position, np.array(x)[rows], atol=1e-6)

@@ -153,7 +153,7 @@ def scene_models(robot: Robot, geometry: str) -> tuple[pin.Model, pin.GeometryMo
     if robot.source is None or robot.source.get("builder") not in ("load_urdf", "example_robot"):
         raise InputError(f"robot {robot.name!r} has no URDF source for its visual meshes")
     model, geom = _urdf_geometry(robot.source)
-    if model.nq != robot.n or [model.names[j] for j in range(1, model.njoints)] != robot.joint_names:
-        raise InputError(f"the URDF's model (nq = {model.nq}) does not match robot {robot.name!r} "
+    if model.nv != robot.n or [model.names[j] for j in range(1, model.njoints)] != robot.joint_names:
+        raise InputError(f"the URDF's model (nv = {model.nv}) does not match robot {robot.name!r} "
                          f"(joints {robot.joint_names})")
     return model, geom

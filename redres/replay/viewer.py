@@ -151,7 +151,7 @@ def _line(points: np.ndarray, colour: int):
     return g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T), g.LineBasicMaterial(color=colour))
 
 
-def _scene_html(model, vmodel, record: dict, rows, t, q, x_d, title: str) -> str:
+def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: str) -> str:
     import meshcat.geometry as g
     from meshcat.animation import Animation, AnimationClip
     from pinocchio.visualize import MeshcatVisualizer
@@ -159,12 +159,12 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, x_d, title: str) -> str
     task = record.get("task") or {}
     tool_names = [f for f in task.get("frames", []) if model.existFrame(f)]
     tool_ids = [model.getFrameId(f) for f in tool_names]
-    geoms, joints, tools = _placements(model, vmodel, q, tool_ids)
+    geoms, joints, tools = _placements(model, vmodel, configs, tool_ids)
     lim = record.get("limits") or {}
-    lower = np.array([np.nan if v is None else v for v in lim.get("lower", [None] * model.nq)], dtype=float)
-    upper = np.array([np.nan if v is None else v for v in lim.get("upper", [None] * model.nq)], dtype=float)
-    if lower.shape != (model.nq,) or upper.shape != (model.nq,):
-        raise InputError(f"the run record's limits have {lower.size} entries; the robot has {model.nq} joints")
+    lower = np.array([np.nan if v is None else v for v in lim.get("lower", [None] * model.nv)], dtype=float)
+    upper = np.array([np.nan if v is None else v for v in lim.get("upper", [None] * model.nv)], dtype=float)
+    if lower.shape != (model.nv,) or upper.shape != (model.nv,):
+        raise InputError(f"the run record's limits have {lower.size} entries; the robot has {model.nv} joints")
     colours = limit_colours(q, np.nan_to_num(lower, nan=-np.inf), np.nan_to_num(upper, nan=np.inf))
     times = t[rows] - t[rows][0]
     scale = 0.8 * max(0.5, float(np.ptp(joints.reshape(-1, 3), axis=0).max()) if joints.size else 1.0)
@@ -184,7 +184,7 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, x_d, title: str) -> str
             vis[path].set_object(g.Sphere(0.03 * scale), g.MeshPhongMaterial(color=0x22BB22))
             node = vis[path]["<object>"]
             animation.clips[node.path] = AnimationClip(tracks={
-                "material.color": _track("material.color", "color", times, colours[:, model.idx_qs[j]])}, fps=1)
+                "material.color": _track("material.color", "color", times, colours[:, model.idx_vs[j]])}, fps=1)
             animation.clips[vis[path].path] = AnimationClip(tracks={  # a sphere: its position only
                 "position": _track("position", "vector3", times, joints[j - 1])}, fps=1)
         for name, T in zip(tool_names, tools, strict=True):
@@ -261,5 +261,7 @@ def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = ""
     x_d = pick("xd", m) if m and f"xd{m}" in columns else np.zeros((len(rows), 0))
     if not np.isfinite(q).all():
         raise InputError("the run log has non-finite joint values at the replayed samples")
-    html = _scene_html(model, vmodel, record, rows, t, q, x_d, title or Path(out).stem)
+    # the log holds one position per joint (a continuous joint's angle); Pinocchio wants configurations
+    configs = q if robot.vector_space else np.array([robot.configuration(row) for row in q])
+    html = _scene_html(model, vmodel, record, rows, t, q, configs, x_d, title or Path(out).stem)
     return write_text(out, html)
