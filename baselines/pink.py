@@ -195,7 +195,8 @@ class PinkResolver(RedundancyResolver):
             model.lowerPositionLimit, model.upperPositionLimit = lower, upper
             limits.append(_ConfigurationLimit(model, config_limit_gain=self.config_limit_gain))
         else:
-            model.lowerPositionLimit, model.upperPositionLimit = np.full(model.nq, -_NO_LIMIT), np.full(model.nq, _NO_LIMIT)
+            nq = model.nq
+            model.lowerPositionLimit, model.upperPositionLimit = np.full(nq, -_NO_LIMIT), np.full(nq, _NO_LIMIT)
         self._velocity_index = vidx = np.flatnonzero(np.isfinite(v_lo) | np.isfinite(v_hi))
         self._v_lo, self._v_hi = v_lo, v_hi
         self._velocity_mode = "none"

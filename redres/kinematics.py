@@ -368,8 +368,11 @@ class Robot:
         return pin.difference(self.model, q0, q1)
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
-        """One coordinate per joint (n,) [rad or m]: q itself when nq == nv, else a continuous
-        joint's angle ``atan2(sin θ, cos θ)`` ∈ (−π, π] and the other joints' positions."""
+        """One coordinate per joint (n,) [rad or m] of the configuration q (nq,).
+
+        q itself (not a copy) when nq == nv; else a continuous joint's angle
+        ``atan2(sin θ, cos θ)`` ∈ (−π, π] and the other joints' positions.
+        """
         if self.vector_space:
             return q
         out = q[self.q_index]

@@ -93,8 +93,11 @@ class SimulationLog:
     continuous: list[int] = field(default_factory=list)  # columns j of q that are continuous joints' angles
 
     def csv_header(self, columns) -> str:
-        """The header of the run's CSV: the column names, after a ``#`` line naming the
-        continuous joints' columns (written as the angle atan2(sin θ, cos θ) ∈ (−π, π]) when there are any."""
+        """The header of the run's CSV: the column names.
+
+        When the robot has continuous joints, a first ``#`` line names their
+        columns, written as the angle atan2(sin θ, cos θ) ∈ (−π, π].
+        """
         names = ",".join(columns)
         if not self.continuous:
             return names

@@ -10,8 +10,13 @@ import pinocchio as pin
 import pytest
 
 import redres
-from redres.constraints import (FunctionConstraint, JointPositionLimits, JointVelocityLimits,
-                                PositionConstraint, SphereConstraint)
+from redres.constraints import (
+    FunctionConstraint,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import InputError
 from redres.kinematics import Robot
 from redres.loop import DivergenceBounds
@@ -91,7 +96,7 @@ def test_every_task_matches_manifold_finite_differences(kinova, seed):
         x, J, drift = (np.array(a) for a in task.evaluate())
         assert J.shape == (task.dim, kinova.n)
 
-        def jacobian(qq):
+        def jacobian(qq, task=task):
             kinova.update(qq, np.zeros(kinova.n))
             return np.array(task.evaluate()[1])
 
@@ -222,7 +227,7 @@ def test_methods_run_on_kinova_with_the_usual_verdicts(method):
         return inst
 
     for seed in range(2):
-        log, status, message = run_method(lambda: build(seed), MethodSpec(method, method))
+        log, status, message = run_method(lambda seed=seed: build(seed), MethodSpec(method, method))
         assert status == "completed", message
         metrics = run_metrics(log)
         assert np.isfinite(metrics["iae"]) and metrics["n_steps"] == log.t.size - 1

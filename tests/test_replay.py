@@ -312,7 +312,8 @@ def test_kinova_replay_rebuilds_configurations_from_the_logged_angles(tmp_path):
     fid = robot.frame_id("j2s6s200_end_effector")
     x = []
     for angles in turning:
-        pin.framesForwardKinematics(robot.model, robot.data, pin.integrate(robot.model, pin.neutral(robot.model), angles))
+        q = pin.integrate(robot.model, pin.neutral(robot.model), angles)
+        pin.framesForwardKinematics(robot.model, robot.data, q)
         x.append(robot.data.oMf[fid].translation.copy())
     wrapped = np.arctan2(np.sin(turning), np.cos(turning))
     none = np.full((K, 0), np.nan)

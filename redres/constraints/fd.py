@@ -55,8 +55,10 @@ def central_jacobian(fn: Callable, x: np.ndarray, size: int, h: float = FD_STEP)
 
 
 def tangent_difference(fn: Callable, q: np.ndarray, v: np.ndarray, robot, h: float = FD_STEP):
-    """``(fn(q ⊕ h v) − fn(q ⊕ −h v)) / (2h)``: the derivative of ``fn`` at the configuration
-    q (nq,) along the tangent v (n,), ``⊕`` being ``robot.integrate`` (``pin.integrate``)."""
+    """``(fn(q ⊕ h v) − fn(q ⊕ −h v)) / (2h)``: the derivative of ``fn`` at q along v.
+
+    ``q`` is a configuration (nq,), ``v`` a tangent (n,), ``⊕`` ``robot.integrate`` (``pin.integrate``).
+    """
     return (fn(robot.integrate(q, h * v)) - fn(robot.integrate(q, -h * v))) / (2 * h)
 
 

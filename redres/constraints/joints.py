@@ -147,8 +147,11 @@ class JointPositionLimits(_JointBox):
         return self.gain * self.bounds[0], self.gain * self.bounds[1]
 
     def _select(self, robot: Robot) -> None:
-        """A continuous joint has no position limit: naming one is an error, and over all
-        joints (``joints=None``) its row must be unbounded (±inf) and is left out."""
+        """Leave out continuous joints, which have no position limit.
+
+        Naming one in ``joints`` is an error; over all joints (``joints=None``)
+        its row must be unbounded (±inf) and is dropped.
+        """
         if not robot.continuous.any():
             return
         names = robot.joint_names

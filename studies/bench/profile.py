@@ -71,7 +71,7 @@ def loop_parts(inst: ScenarioInstance, method: str,
     trajectory = _timed(inst.trajectory, times, row, 2)
     cs.evaluate = _timed(cs.evaluate, times, row, 3)  # type: ignore[method-assign]
     recorder = _PartRecorder(times, row)
-    run_loop(robot, task, trajectory, resolver, cs, np.array(inst.q0, dtype=float), np.zeros(robot.n), dt, steps,
+    run_loop(robot, task, trajectory, resolver, cs, robot.as_configuration(inst.q0, "q0"), np.zeros(robot.n), dt, steps,
              observers=(recorder,))
     warm = min(50, steps // 5)
     parts = dict(zip(PART_NAMES, np.median(times[warm:steps], axis=0) * 1e6, strict=True))

@@ -71,7 +71,7 @@ def _replay_inputs(inst: ScenarioInstance, cs: ConstraintSet, q: np.ndarray, dq:
     robot, task, traj = inst.robot, inst.task, inst.trajectory
     inputs = []
     for k in range(t.size):
-        qk, dqk, tk = q[k].copy(), dq[k].copy(), float(t[k])
+        qk, dqk, tk = robot.configuration(q[k]), dq[k].copy(), float(t[k])  # the log's q: joint positions
         robot.update(qk, dqk)
         x, J, drift = task.evaluate()
         x_d, dx_d, ddx_d = traj(tk)
@@ -141,7 +141,7 @@ def _time_loop(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int,
                K: int) -> dict[str, float]:
     """The closed loop (:func:`redres.loop.run_loop`, no logging) timed in blocks [µs per step]."""
     n = inst.robot.n
-    q0 = np.array(inst.q0, dtype=float)
+    q0 = inst.robot.as_configuration(inst.q0, "q0")
     dq0 = np.zeros(n) if inst.dq0 is None else np.array(inst.dq0, dtype=float)
     timer = BlockTimer(warmup, blocks, K)
     run_loop(inst.robot, inst.task, inst.trajectory, resolver, cs, q0, dq0, inst.dt, warmup + blocks * K,
