@@ -265,3 +265,18 @@ def _panda_run():
     task = FramePositionTask(robot, "panda_hand_tcp")
     q0 = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8, 0.02, 0.02]
     return robot, task, QuinticCircle.through(task.value(q0), 0.01, duration=0.01), redres.make_resolver("ln"), q0
+
+
+def test_bench_times_a_robot_with_continuous_joints():
+    """The bench replays logged joint positions as configurations and times the loop on Kinova."""
+    from redres_studies.bench.profile import loop_parts
+    from redres_studies.bench.scenarios import BenchScenario
+    from redres_studies.bench.timing import BenchSettings, time_resolver
+    from redres_studies.campaign.families import get_family
+
+    scenario = BenchScenario("kinova", "Kinova, urdf family seed 0", lambda: get_family("urdf").build(0, "kinova")[0])
+    row = time_resolver("vjwln", scenario, BenchSettings.for_mode(quick=True))
+    assert row["status"] == "completed", row["message"]
+    assert row["n_dof"] == 6 and np.isfinite(row["us_per_step_median"])
+    parts, inputs, problem = loop_parts(scenario.build(), "ln", 20)
+    assert inputs[0].q.shape == (9,) and inputs[0].dq.shape == (6,) and problem.robot.nq == 9
