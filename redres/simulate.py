@@ -169,8 +169,8 @@ class _Logger(LoopObserver):
 
     def on_sample(self, k: int, s: StepInput) -> None:
         log, cs = self.log, self.cs
-        log.q[k], log.dq[k], log.x[k], log.x_d[k] = s.q if self.positions is None else self.positions(s.q), \
-            s.dq, s.x, s.x_d
+        q = s.q if self.positions is None else self.positions(s.q)  # one position per joint
+        log.q[k], log.dq[k], log.x[k], log.x_d[k] = q, s.dq, s.x, s.x_d
         log.margins[k] = cs.margins(s.q, s.dq, s.t)
         log.c[k], log.tau[k] = cs.c, cs.tau
         self.dq = s.dq
