@@ -6,7 +6,8 @@ benchmark (timing and profiling observers) and the campaigns. One run of
 
 1. ``robot.update(q_k, q̇_k)``: forward kinematics (Pinocchio);
 2. ``x, J, J̇q̇ = task.evaluate()``: the task map at that state;
-3. ``x_d, ẋ_d, ẍ_d = trajectory(t_k)``;
+3. ``x_d, ẋ_d, ẍ_d = trajectory(t_k)``, then the task error
+   ``e = task.error(x, x_d)`` and its rate ``ė = ẋ_d − J q̇`` (StepInput ``e``, ``de``);
 4. ``constraints.evaluate(q_k, q̇_k, t_k)``: the terms of (34)–(38);
 5. the observers' ``on_sample(k, s)`` with the :class:`StepInput` ``s``;
    the last sample (k = N) stops here;
@@ -71,7 +72,8 @@ class DivergenceBounds:
         of the state and of a first-order command.
     max_acceleration : bound on every |q̈_i| of a second-order command [rad/s²].
     max_displacement : bound on every |q_i − q0_i| [rad].
-    max_task_error : bound on ‖x_d − x‖ [task units; m for a position task].
+    max_task_error : bound on the task error ‖e‖ (``task.error``, x_d − x for a
+        position) [task units; m for a position task, m and rad mixed for a pose].
     """
 
     max_velocity: float = 50.0
@@ -170,6 +172,7 @@ def run_loop(
     problem = Problem(robot, task, constraints, dt)
     samplers, steppers = _hooks(observers, "on_sample"), _hooks(observers, "on_step")
     clock, concatenate, isfinite = time.perf_counter, np.concatenate, math.isfinite
+    task_error = task.error
     probe = np.empty(task.dim * (n + 3))  # J, J̇q̇, ẋ_d, ẍ_d of one sample: one dot checks them
     start_q = np.array(q0, dtype=float)
     q = start_q.copy()
@@ -206,7 +209,11 @@ def run_loop(
                     raise NonFiniteError(f"{what} at t = {t:.6g} s")
             if k == 0:
                 _check_shapes(task.dim, n, x, J, drift, x_d, dx_d, ddx_d)
-            e = x_d - x
+            stage = "task"
+            e = task_error(x, x_d)  # the task-defined error: x_d − x for a position
+            stage = "checks"
+            if k == 0:
+                _check_shapes(task.dim, n, e=e)
             concatenate((J.ravel(), drift, dx_d, ddx_d), out=probe)
             if not (e @ e <= emax2) or not isfinite(probe @ probe):
                 _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax)
@@ -218,7 +225,11 @@ def run_loop(
             x_d.setflags(write=False)
             dx_d.setflags(write=False)
             ddx_d.setflags(write=False)
-            s = StepInput(t, q, dq, x, J, drift, x_d, dx_d, ddx_d, constraints)
+            e = e.view()
+            e.setflags(write=False)
+            de = dx_d - J @ dq
+            de.setflags(write=False)
+            s = StepInput(t, q, dq, x, J, drift, x_d, dx_d, ddx_d, constraints, e, de)
             stage = "observer"
             for hook in samplers:
                 hook(k, s)
@@ -290,11 +301,14 @@ def _command_value(command, n: int, who: str, k: int, t: float) -> np.ndarray:
     return u
 
 
-def _check_shapes(m: int, n: int, x, J, drift, x_d, dx_d, ddx_d) -> None:
-    """Once per run: the task's and the trajectory's outputs have the documented shapes."""
+def _check_shapes(m: int, n: int, x=None, J=None, drift=None, x_d=None, dx_d=None, ddx_d=None, e=None) -> None:
+    """Once per run: the task's and the trajectory's outputs have the documented shapes (None: not checked)."""
     for name, value, shape in (("task value x", x, (m,)), ("task Jacobian J", J, (m, n)),
                                ("task drift J̇q̇", drift, (m,)), ("trajectory x_d", x_d, (m,)),
-                               ("trajectory dx_d", dx_d, (m,)), ("trajectory ddx_d", ddx_d, (m,))):
+                               ("trajectory dx_d", dx_d, (m,)), ("trajectory ddx_d", ddx_d, (m,)),
+                               ("task error e", e, (m,))):
+        if value is None:
+            continue
         if not isinstance(value, np.ndarray) or value.shape != shape:
             got = value.shape if isinstance(value, np.ndarray) else type(value).__name__
             raise ShapeError(f"{name} must be an array of shape {shape}, got {got}")
@@ -311,7 +325,7 @@ def _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax) -> None:
                                  f"t = {t:.6g} s")
     norm = float(np.linalg.norm(e))
     if norm > emax:
-        reason = (f"task error ‖x_d − x‖ = {norm:.6g} beyond the bound {emax:g} "
+        reason = (f"task error ‖e‖ = {norm:.6g} beyond the bound {emax:g} "
                   "(DivergenceBounds.max_task_error)")
         if k == 0:
             exc = InputError(f"the run starts with {reason}: a trajectory starting that far from the "

@@ -60,6 +60,13 @@ class StepInput:
 
     ``constraints`` has been evaluated at (q, q̇, t): read ``constraints.A``,
     ``.kc``, ``.tau``, ``.dtau``, ``.v``, ``.lower``, ``.upper``.
+
+    ``e`` and ``de`` are the task-defined error and its rate: ``e`` =
+    ``task.error(x, x_d)`` (``x_d − x`` for a position, the logarithm of the
+    rotation error for an orientation, see :mod:`redres.tasks`) and ``de`` =
+    ``ẋ_d − J q̇``. Resolvers read them instead of forming ``x_d − x``. When
+    they are not given (a StepInput built by hand), they are computed as for a
+    position task.
     """
 
     t: float
@@ -72,6 +79,14 @@ class StepInput:
     dx_d: np.ndarray  # (m,)
     ddx_d: np.ndarray  # (m,)
     constraints: ConstraintSet
+    e: np.ndarray | None = None  # (m,) task error
+    de: np.ndarray | None = None  # (m,) its rate, ẋ_d − J q̇
+
+    def __post_init__(self):
+        if self.e is None:
+            self.e = self.x_d - self.x
+        if self.de is None:
+            self.de = self.dx_d - self.J @ self.dq
 
 
 @dataclass
@@ -141,18 +156,17 @@ class RedundancyResolver(ABC):
 
 
 def clik_acceleration(s: StepInput, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
-    """Second-order CLIK reference ``ẍ_d − J̇q̇ + K_D ė + K_P e`` (42), e = x_d − x.
+    """Second-order CLIK reference ``ẍ_d − J̇q̇ + K_D ė + K_P e`` (42) with the task's e, ė.
 
-    ``kp``, ``kd`` are the diagonals (m,) of K_P and K_D.
+    ``kp``, ``kd`` are the diagonals (m,) of K_P and K_D; e = ``s.e``
+    (x_d − x for a position task), ė = ``s.de``.
     """
-    e = s.x_d - s.x
-    de = s.dx_d - s.J @ s.dq
-    return s.ddx_d - s.Jdot_dq + kd * de + kp * e
+    return s.ddx_d - s.Jdot_dq + kd * s.de + kp * s.e
 
 
 def clik_velocity(s: StepInput, kp: np.ndarray) -> np.ndarray:
-    """First-order CLIK reference ``ẋ_d + K_P e``."""
-    return s.dx_d + kp * (s.x_d - s.x)
+    """First-order CLIK reference ``ẋ_d + K_P e`` with the task's e (``s.e``)."""
+    return s.dx_d + kp * s.e
 
 
 # ---------------------------------------------------------------- registry

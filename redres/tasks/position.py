@@ -1,57 +1,14 @@
-"""Task maps: ``x(q)``, ``J(q)`` and the drift ``J̇(q, q̇) q̇`` from Pinocchio.
+"""Position tasks: a frame's world position and one frame's position relative to another.
 
-A task reads the kinematics that :meth:`Robot.update` computed; it never
-runs forward kinematics itself. ``evaluate`` returns views into buffers the
-task owns, overwritten at the next call.
+Both are vector-valued: their error is ``x_d − x`` (the base class's) in metres.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from ..kinematics import Robot
+from .base import Task, _frame_name, skew
 
-import numpy as np
-
-from .errors import InputError
-from .kinematics import Robot
-from .validation import as_vector
-
-__all__ = ["Task", "FramePositionTask", "RelativePositionTask", "skew"]
-
-
-def _frame_name(frame, what: str) -> str:
-    if not isinstance(frame, str):
-        raise InputError(f"{what} must be a frame name (str), got {frame!r}")
-    return frame
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """S(v) with S(v) w = v × w."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-class Task(ABC):
-    """An m-dimensional task ``x = fk(q)`` on a :class:`Robot`."""
-
-    #: task dimension m
-    dim: int
-
-    def __init__(self, robot: Robot):
-        if not isinstance(robot, Robot):
-            raise InputError(f"{type(self).__name__} needs a redres Robot, got {type(robot).__name__}")
-        self.robot = robot
-
-    @abstractmethod
-    def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(x (m,), J (m, n), J̇q̇ (m,))`` at the state of the last ``robot.update``."""
-
-    def value(self, q: np.ndarray) -> np.ndarray:
-        """``x(q)`` alone (updates the robot; a convenience outside loops)."""
-        self.robot.update(as_vector(q, self.robot.n, "q"), np.zeros(self.robot.n))
-        return self.evaluate()[0].copy()
-
-    def describe(self) -> dict:
-        """The task's type and dimension as plain data (for run records)."""
-        return {"task": type(self).__name__, "dim": self.dim}
+__all__ = ["FramePositionTask", "RelativePositionTask"]
 
 
 class FramePositionTask(Task):

@@ -1,0 +1,143 @@
+"""A stack of tasks: ordered priority levels, each one or several weighted tasks.
+
+A :class:`TaskStack` is itself a :class:`Task` whose rows are those of its
+tasks, level after level (level 1, the highest priority, first): ``x``, ``J``,
+``J̇q̇`` and the error ``e`` are the tasks' stacked in that order, and
+:attr:`TaskStack.levels` says which rows belong to which level and with which
+weight. The trajectory of a stack is the tasks' trajectories stacked in the
+same order (:class:`redres.pose_trajectories.StackedTrajectory`).
+
+Within a level the tasks are combined by weights: a resolver minimizes
+Σ_i w_i ‖J_i q̈ − b_i‖², i.e. it scales task i's rows by √w_i (weights only
+matter when the level cannot be met exactly). Between levels the order is
+strict for resolvers that declare ``task_stacks = "priority"``, and only a
+weighting for those that declare ``"weights"`` (see
+:class:`redres.resolver.RedundancyResolver`). A stack with one level and unit
+weights is a plain concatenation of tasks, which every resolver accepts.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .base import Task
+
+__all__ = ["TaskStack", "StackLevel"]
+
+
+@dataclass(frozen=True)
+class StackLevel:
+    """One priority level: its tasks, their weights (> 0) and its rows of the stack (a slice)."""
+
+    tasks: tuple[Task, ...]
+    weights: tuple[float, ...]
+    rows: slice
+
+
+def _weighted(item, where: str) -> tuple[Task, float]:
+    if isinstance(item, Task):
+        return item, 1.0
+    if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], Task):
+        w = item[1]
+        if isinstance(w, bool) or not isinstance(w, numbers.Real) or not (np.isfinite(w) and w > 0):
+            raise InputError(f"TaskStack: {where}: the weight of {type(item[0]).__name__} must be a positive "
+                             f"finite number, got {w!r}")
+        return item[0], float(w)
+    raise InputError(f"TaskStack: {where} must be a Task or a (Task, weight) pair, got {item!r}")
+
+
+class TaskStack(Task):
+    """Priority levels of tasks on one robot (highest priority first).
+
+    Parameters
+    ----------
+    levels : a sequence of levels; a level is a :class:`Task`, a
+        ``(Task, weight)`` pair, or a sequence of those (several tasks at
+        the same priority).
+
+    Raises
+    ------
+    InputError
+        For an empty stack or level, a weight that is not positive and
+        finite, a task on another robot than the first task's, a nested
+        TaskStack, or an item that is not a task.
+    """
+
+    def __init__(self, levels: Sequence):
+        if isinstance(levels, (Task, str, bytes)) or not isinstance(levels, Sequence) or len(levels) == 0:
+            raise InputError(f"TaskStack needs a non-empty list of levels, got {levels!r}")
+        parsed: list[list[tuple[Task, float]]] = []
+        for k, level in enumerate(levels):
+            where = f"level {k + 1}"
+            if isinstance(level, Task) or (isinstance(level, tuple) and len(level) == 2
+                                           and isinstance(level[0], Task)):
+                items = [level]
+            elif isinstance(level, Sequence) and not isinstance(level, (str, bytes)) and len(level) > 0:
+                items = list(level)
+            else:
+                raise InputError(f"TaskStack: {where} must be a task or a non-empty list of tasks, got {level!r}")
+            parsed.append([_weighted(item, f"{where}, item {i + 1}") for i, item in enumerate(items)])
+        robot = parsed[0][0][0].robot
+        start = 0
+        built, tasks, task_rows, weights = [], [], [], []
+        for k, items in enumerate(parsed):
+            first = start
+            for task, w in items:
+                if isinstance(task, TaskStack):
+                    raise InputError(f"TaskStack: level {k + 1} holds a TaskStack; give its levels instead")
+                if task.robot is not robot:
+                    raise InputError(f"TaskStack: every task must be on the same Robot; level {k + 1}'s "
+                                     f"{type(task).__name__} is on {task.robot.name!r}, the first on {robot.name!r}")
+                tasks.append(task)
+                task_rows.append(slice(start, start + task.dim))
+                weights.extend([w] * task.dim)
+                start += task.dim
+            built.append(StackLevel(tuple(t for t, _ in items), tuple(w for _, w in items), slice(first, start)))
+        super().__init__(robot)
+        self.levels: tuple[StackLevel, ...] = tuple(built)
+        self.tasks: tuple[Task, ...] = tuple(tasks)
+        self.task_rows: tuple[slice, ...] = tuple(task_rows)
+        self.dim = start
+        self.row_weights = np.array(weights)
+        self.row_weights.setflags(write=False)
+        #: one level with unit weights: a plain concatenation of tasks
+        self.is_flat = len(built) == 1 and bool(np.all(self.row_weights == 1.0))
+        self._vector_error = all(type(t).error is Task.error for t in tasks)
+        n = robot.n
+        self._x, self._J, self._drift, self._e = np.zeros(start), np.zeros((start, n)), np.zeros(start), np.zeros(start)
+
+    @property
+    def row_kinds(self):
+        return tuple(kind for task in self.tasks for kind in task.row_kinds)
+
+    @property
+    def row_levels(self) -> tuple[int, ...]:
+        """The level (0 = highest priority) of each row."""
+        return tuple(k for k, level in enumerate(self.levels) for _ in range(level.rows.stop - level.rows.start))
+
+    def evaluate(self):
+        """The tasks' ``(x, J, J̇q̇)`` stacked level after level: (m,), (m, n), (m,)."""
+        x, J, drift = self._x, self._J, self._drift
+        for task, rows in zip(self.tasks, self.task_rows, strict=True):
+            x[rows], J[rows], drift[rows] = task.evaluate()
+        return x, J, drift
+
+    def error(self, x, x_d):
+        """Each task's own error on its rows (m,)."""
+        if self._vector_error:
+            return x_d - x
+        e = self._e
+        for task, rows in zip(self.tasks, self.task_rows, strict=True):
+            e[rows] = task.error(x[rows], x_d[rows])
+        return e
+
+    def describe(self) -> dict:
+        """The stack's levels: each task's description with its weight."""
+        return {**super().describe(),
+                "levels": [[{**t.describe(), "weight": w} for t, w in zip(lv.tasks, lv.weights, strict=True)]
+                           for lv in self.levels]}
