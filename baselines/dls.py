@@ -21,6 +21,10 @@ Constraint translation: none. DLS is an unconstrained reference method
 constraints) and only the simulator measures them. The self-motion is not
 damped (q̈₀ = 0 in (7)), exactly like LN.
 
+With a :class:`~redres.tasks.TaskStack` of several levels (``task_stacks =
+"priority"``) the levels are resolved by nested null-space projection with
+each level's inverse damped by (13) (:func:`redres.priority.nested_least_norm`).
+
 Diagnostics per step: ``sigma_min`` = smallest eigenvalue of JJᵀ (the same
 quantity LN and vjwln report, σ̃²_min), ``sigma_min_J`` = its square root
 (the σ_min of (13)), ``damping`` = λ² used.
@@ -31,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from redres.linalg import damped_least_norm
+from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector, positive_number
 
@@ -54,6 +59,7 @@ class DLSResolver(RedundancyResolver):
     order = 2
     description = "Damped least squares: second-order CLIK with variable damping (13), constraints ignored (reference)"
     enforces_constraints = False
+    task_stacks = "priority"
 
     def __init__(self, *, kp=15.0, kd=7.0, damping: float = 0.05, damping_threshold: float = 0.0025):
         positive_number(damping, "dls: damping (lambda_max)", allow_zero=True)
@@ -66,9 +72,15 @@ class DLSResolver(RedundancyResolver):
         m = problem.task.dim
         self._kp = gain_vector(self.kp, m, "dls: kp")
         self._kd = gain_vector(self.kd, m, "dls: kd")
+        levels = stack_rows(problem.task)
+        self._levels = levels if len(levels) > 1 or not np.all(levels[0][1] == 1.0) else None
 
     def step(self, s: StepInput) -> Command:
-        ddq, sigma, lam2 = damped_least_norm(  # σ = σ_min(J)² = λ_min(JJᵀ)
-            s.J, clik_acceleration(s, self._kp, self._kd), threshold=self.damping_threshold,
-            damping_max=self.damping)
+        b = clik_acceleration(s, self._kp, self._kd)
+        if self._levels is not None:
+            ddq, sigma, lam2 = nested_least_norm(s.J, b, self._levels, threshold=self.damping_threshold,
+                                                 damping_max=self.damping)
+        else:
+            ddq, sigma, lam2 = damped_least_norm(  # σ = σ_min(J)² = λ_min(JJᵀ)
+                s.J, b, threshold=self.damping_threshold, damping_max=self.damping)
         return Command(ddq, {"sigma_min": sigma, "sigma_min_J": float(np.sqrt(max(sigma, 0.0))), "damping": lam2})

@@ -36,6 +36,16 @@ K_D = 7 by default). ``priority="task-first"`` orders the levels
 [task, constraints] (the paper's [23]†), ``"constraints-first"`` orders them
 [constraints, task] ([23]‡).
 
+Task stacks (``task_stacks = "priority"``): with a
+:class:`~redres.tasks.TaskStack` of levels 1..p, each level is one equality
+level of the cascade (its tasks' rows scaled by √w), in the stack's order.
+``"task-first"`` orders them [task level 1, constraints, task levels 2..p]:
+the main task keeps its place above the constraints, as in [23]†, and the
+lower levels (a posture, say) never override a constraint;
+``"constraints-first"`` orders them [constraints, task levels 1..p]. The
+lexicographic cascade never degrades a level for a lower one. Diagnostics add
+``slack_task<k>`` (‖w‖ of task level k ≥ 2).
+
 Diagnostics per step: ``slack_task`` and ``slack_constraints`` (‖w_k‖ of each
 level at the returned q̈: m/s² for the task, the units of v̇ for the
 constraints), ``n_active`` (constraint rows active at the returned q̈: read from the QP back-end's duals, a
@@ -52,6 +62,7 @@ from __future__ import annotations
 import numpy as np
 
 from redres.qp import DEFAULT_SOLVER, check_solver
+from redres.priority import stack_rows
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
@@ -73,6 +84,7 @@ class HQPResolver(RedundancyResolver):
     name = "hqp"
     order = 2
     description = "Hierarchical QP with inequality tasks (Kanoun et al. 2011, [23]); task-first or constraints-first"
+    task_stacks = "priority"
 
     def __init__(
         self,
@@ -108,27 +120,45 @@ class HQPResolver(RedundancyResolver):
         r = problem.constraints.size
         self._r = r
         # level buffers, refilled in place each step
-        self._A, self._b = np.zeros((m, n)), np.zeros(m)
         self._C, self._lower, self._upper = np.zeros((r, n)), np.zeros(r), np.zeros(r)
-        self._task = Level(A=self._A, b=self._b, name="task")
         self._cons = Level(C=self._C, lower=self._lower, upper=self._upper, name="constraints")
         self._k = np.zeros(r)
+        rows = stack_rows(problem.task)
+        # one equality level per task level: (A, b, rows, √w or None when the weights are 1)
+        self._stack = []
+        tasks = []
+        for k, (sl, sw) in enumerate(rows):
+            size = sl.stop - sl.start
+            A, b = np.zeros((size, n)), np.zeros(size)
+            self._stack.append((A, b, sl, None if np.all(sw == 1.0) else sw))
+            tasks.append(Level(A=A, b=b, name="task" if k == 0 else f"task{k + 1}"))
+        self._A, self._b = self._stack[0][0], self._stack[0][1]
         if r == 0:
-            self._levels = [self._task]
-            self._itask, self._icons = 0, None
+            self._levels = tasks
+            self._itasks, self._icons = list(range(len(tasks))), None
         elif self.priority == "task-first":
-            self._levels = [self._task, self._cons]
-            self._itask, self._icons = 0, 1
+            self._levels = [tasks[0], self._cons, *tasks[1:]]
+            self._itasks, self._icons = [0, *range(2, len(tasks) + 1)], 1
         else:
-            self._levels = [self._cons, self._task]
-            self._itask, self._icons = 1, 0
+            self._levels = [self._cons, *tasks]
+            self._itasks, self._icons = list(range(1, len(tasks) + 1)), 0
+        self._itask = self._itasks[0]
         for level in self._levels:
             level.check(n)
 
     def step(self, s: StepInput) -> Command:
         lower, upper = self._lower, self._upper  # the arrays of self._cons, refilled in place
-        self._A[...] = s.J
-        self._b[...] = clik_acceleration(s, self._kp, self._kd)
+        ref = clik_acceleration(s, self._kp, self._kd)
+        if len(self._stack) == 1 and self._stack[0][3] is None:
+            self._A[...] = s.J
+            self._b[...] = ref
+        else:
+            for A, b, rows, sw in self._stack:
+                A[...] = s.J[rows]
+                b[...] = ref[rows]
+                if sw is not None:
+                    A *= sw[:, None]
+                    b *= sw
         if self._r:
             cs = s.constraints
             k = np.add(cs.kc, cs.dtau, out=self._k)
@@ -147,6 +177,9 @@ class HQPResolver(RedundancyResolver):
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]
         diag = {"slack_task": float(np.sqrt(wt @ wt))}
+        for k, i in enumerate(self._itasks[1:], start=2):
+            w = slacks[i]
+            diag[f"slack_task{k}"] = float(np.sqrt(w @ w))
         if self._icons is not None:  # a constraint level (r > 0)
             wc = slacks[self._icons]
             r = self._C @ ddq

@@ -2,6 +2,11 @@
 
     q̈ = J⁺ (ẍ_d − J̇q̇ + K_D ė + K_P e)                  (7) with q̈₀ = 0, plus CLIK
 
+With a :class:`~redres.tasks.TaskStack` of several levels (``task_stacks =
+"priority"``) the levels are resolved by nested null-space projection
+(:func:`redres.priority.nested_least_norm`): level k in the null space of the
+levels above, each level's tasks weighted by √w per row.
+
 No constraint is enforced: LN is the unconstrained reference. It accepts any
 constraint set (the constraints are only measured), and says so in its
 description. ``J⁺ b`` is computed as ``Jᵀ (J Jᵀ)⁻¹ b`` (J of full row rank);
@@ -10,7 +15,10 @@ the damped variant is ``dls``.
 
 from __future__ import annotations
 
+import numpy as np
+
 from redres.linalg import damped_least_norm
+from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector
 
@@ -24,6 +32,7 @@ class LNResolver(RedundancyResolver):
     order = 2
     description = "Least norm: second-order pseudoinverse CLIK, constraints ignored (reference)"
     enforces_constraints = False
+    task_stacks = "priority"
 
     def __init__(self, *, kp=15.0, kd=7.0):
         self.kp, self.kd = check_gain(kp, "ln: kp"), check_gain(kd, "ln: kd")
@@ -33,7 +42,13 @@ class LNResolver(RedundancyResolver):
         m = problem.task.dim
         self._kp = gain_vector(self.kp, m, "ln: kp")
         self._kd = gain_vector(self.kd, m, "ln: kd")
+        levels = stack_rows(problem.task)
+        self._levels = levels if len(levels) > 1 or not np.all(levels[0][1] == 1.0) else None
 
     def step(self, s: StepInput) -> Command:
-        ddq, sigma, _ = damped_least_norm(s.J, clik_acceleration(s, self._kp, self._kd))
+        b = clik_acceleration(s, self._kp, self._kd)
+        if self._levels is not None:
+            ddq, sigma, _ = nested_least_norm(s.J, b, self._levels)
+            return Command(ddq, {"sigma_min": sigma})
+        ddq, sigma, _ = damped_least_norm(s.J, b)
         return Command(ddq, {"sigma_min": sigma})

@@ -14,13 +14,28 @@ forward-kinematics pass on top of the simulator's.
 
 Task translation
 ----------------
+Each redres task becomes one Pink task (UnsupportedTaskError is an InputError):
+
 - :class:`~redres.tasks.FramePositionTask` → Pink ``FrameTask`` on the same
   frame, position cost 1 [cost/m], orientation cost 0.
 - :class:`~redres.tasks.RelativePositionTask` (B relative to A, in A) →
   Pink ``RelativeFrameTask(frame=B, root=A)``, same costs.
-- any other task → :class:`~redres.errors.InputError` at ``reset``.
+- :class:`~redres.tasks.FramePoseTask` → ``FrameTask``, position cost 1
+  [cost/m] and orientation cost 1 [cost/rad]; :class:`~redres.tasks.FrameOrientationTask`
+  → ``FrameTask`` with position cost 0; the target rotation is
+  ``exp(ω_d/K_P) R_d`` (the feed-forward folded in as for a position). Pink's
+  own frame error is the body-frame screw error ``log6``, not redres's
+  R³ × SO(3) error: both vanish at the target, they differ at second order.
+- :class:`~redres.tasks.PostureTask` of every joint → Pink ``PostureTask``.
+- :class:`~redres.tasks.TaskStack` (``task_stacks = "weights"``): Pink has no
+  priorities, so the stack is *weighted, not strictly prioritized*: the tasks
+  of level k (0 = highest) get the cost √(w · ``level_weight``^k) (Pink
+  squares its costs: the residual of level k weighs ``level_weight``^k, 1e-4
+  by default, times the task's weight w). A lower level can then still
+  degrade a higher one, by little when the ratio is small.
+- any other task → :class:`~redres.errors.UnsupportedTaskError` at ``reset``.
 
-Each step the target is a pose whose rotation is the frame's *current*
+For a position task, each step the target is a pose whose rotation is the frame's *current*
 rotation (orientation is free: its cost is 0 and its error is then zero) and
 whose translation is ``x_d + ẋ_d / K_P``. Pink's task dynamics
 ``J Δq = −α e`` give, unconstrained and for small errors,
@@ -78,10 +93,17 @@ from typing import Any
 import numpy as np
 
 from redres.constraints import JointPositionLimits, JointVelocityLimits
-from redres.errors import InputError, NonFiniteError, RedresError, SolverError
+from redres.errors import InputError, NonFiniteError, RedresError, SolverError, UnsupportedTaskError
 from redres.qp import check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
-from redres.tasks import FramePositionTask, RelativePositionTask
+from redres.tasks import (
+    FrameOrientationTask,
+    FramePoseTask,
+    FramePositionTask,
+    PostureTask,
+    RelativePositionTask,
+    TaskStack,
+)
 from redres.validation import choice, positive_number
 
 try:  # pin-pink is a core dependency; report a broken install as a redres error
@@ -91,6 +113,7 @@ try:  # pin-pink is a core dependency; report a broken install as a redres error
     from pink.limits import Limit as _PinkLimit
     from pink.limits import VelocityLimit as _VelocityLimit
     from pink.tasks import FrameTask as _FrameTask
+    from pink.tasks import PostureTask as _PostureTask
     from pink.tasks import RelativeFrameTask as _RelativeFrameTask
 
     _IMPORT_ERROR: str | None = None
@@ -132,6 +155,7 @@ class PinkResolver(RedundancyResolver):
     order = 1
     description = "Pink: QP differential IK (pink.solve_ik) with configuration and velocity limits"
     constraint_tolerance = 1e-2  # ProxQP's default tolerance on the one-step displacement, per dt
+    task_stacks = "weights"
 
     def __init__(
         self,
@@ -145,6 +169,7 @@ class PinkResolver(RedundancyResolver):
         asymmetric_velocity: str = "exact",
         safety_break: bool = True,
         solver_options: dict | None = None,
+        level_weight: float = 1e-4,
     ):
         if _IMPORT_ERROR is not None:
             raise RedresError(f"pink: the package pin-pink cannot be imported ({_IMPORT_ERROR})")
@@ -164,6 +189,9 @@ class PinkResolver(RedundancyResolver):
         self.damping, self.lm_damping = float(damping), float(lm_damping)
         self.config_limit_gain, self.asymmetric_velocity = float(config_limit_gain), asymmetric_velocity
         self.safety_break, self.solver_options = bool(safety_break), solver_options
+        if positive_number(level_weight, "pink: level_weight") > 1.0:
+            raise InputError(f"pink: level_weight must lie in (0, 1] (a lower level weighs less), got {level_weight}")
+        self.level_weight = float(level_weight)
 
     # ------------------------------------------------------------ set-up
     def supports(self, constraint) -> bool:
@@ -221,27 +249,50 @@ class PinkResolver(RedundancyResolver):
         self._diag_velocity = (vidx, self._v_lo[vidx], self._v_hi[vidx]) \
             if self._velocity_mode != "none" else None
 
-        task = problem.task
-        if isinstance(task, FramePositionTask):
-            self._task = _FrameTask(task.frame, position_cost=1.0, orientation_cost=0.0,
-                                    lm_damping=self.lm_damping, gain=self._gain)
-            self._relative = False
-            self._frame_id = model.getFrameId(task.frame)
-        elif isinstance(task, RelativePositionTask):
-            self._task = _RelativeFrameTask(task.frame_b, task.frame_a, position_cost=1.0,
-                                            orientation_cost=0.0, lm_damping=self.lm_damping,
-                                            gain=self._gain)
-            self._relative = True
-        else:
-            raise InputError(
-                f"pink: task type {type(task).__name__} is unsupported "
-                f"(supported: FramePositionTask, RelativePositionTask)"
-            )
+        self._entries = self._translate_tasks(problem.task, model)
+        self._tasks = [entry[1] for entry in self._entries]
         data = model.createData()
         q0 = np.zeros(model.nq)
         self._configuration = _pink.Configuration(model, data, q0, copy_data=False, forward_kinematics=False)
         self._model = model
         self._options = dict(self.solver_options or {})
+
+    # ------------------------------------------------------------ step
+    def _translate_tasks(self, task, model) -> list:
+        """(kind, Pink task, rows of the stacked task, frame id) per redres task (module docstring)."""
+        if isinstance(task, TaskStack):
+            items = [(t, w, k) for k, lv in enumerate(task.levels) for t, w in zip(lv.tasks, lv.weights, strict=True)]
+            rows = task.task_rows
+        else:
+            items, rows = [(task, 1.0, 0)], (slice(0, task.dim),)
+        entries = []
+        for (t, w, k), sl in zip(items, rows, strict=True):
+            cost = float(np.sqrt(w * self.level_weight**k))
+            common = {"lm_damping": self.lm_damping, "gain": self._gain}
+            if isinstance(t, FramePositionTask):
+                entry = ("position", _FrameTask(t.frame, position_cost=cost, orientation_cost=0.0, **common))
+            elif isinstance(t, RelativePositionTask):
+                entry = ("relative", _RelativeFrameTask(t.frame_b, t.frame_a, position_cost=cost,
+                                                        orientation_cost=0.0, **common))
+            elif isinstance(t, FramePoseTask):
+                entry = ("pose", _FrameTask(t.frame, position_cost=cost, orientation_cost=cost, **common))
+            elif isinstance(t, FrameOrientationTask):
+                entry = ("orientation", _FrameTask(t.frame, position_cost=0.0, orientation_cost=cost, **common))
+            elif isinstance(t, PostureTask) and t.joints == self.problem.robot.joint_names:
+                entry = ("posture", _PostureTask(cost=cost, **common))
+            else:
+                raise UnsupportedTaskError(
+                    f"pink: task type {type(t).__name__} is unsupported (supported: FramePositionTask, "
+                    f"RelativePositionTask, FramePoseTask, FrameOrientationTask, PostureTask of every joint)"
+                )
+            frame = getattr(t, "frame", None)
+            entries.append((*entry, sl, model.getFrameId(frame) if frame is not None else -1))
+        return entries
+
+    def _rotation_target(self, r_d: np.ndarray, w_d: np.ndarray) -> np.ndarray:
+        """R_d, or exp(ω_d / K_P) R_d with the feed-forward folded in (first order, as for positions)."""
+        R = _pin.exp3(r_d)
+        return _pin.exp3(w_d / self.kp) @ R if self.feedforward else R
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
@@ -252,15 +303,23 @@ class PinkResolver(RedundancyResolver):
                 f"pink: non-finite input at t = {s.t:.4f} s: q = {s.q}, target = {target}"
             )
         conf.update(s.q)  # Pink's own kinematics on its copy of the model
-        if self._relative:
-            current = conf.get_transform(self._task.frame, self._task.root)
-            self._task.set_target(_pin.SE3(current.rotation, target))
-        else:
-            rotation = conf.data.oMf[self._frame_id].rotation
-            self._task.set_target(_pin.SE3(rotation, target))
+        for kind, task, rows, fid in self._entries:
+            if kind == "position":
+                task.set_target(_pin.SE3(conf.data.oMf[fid].rotation, target[rows]))
+            elif kind == "relative":
+                current = conf.get_transform(task.frame, task.root)
+                task.set_target(_pin.SE3(current.rotation, target[rows]))
+            elif kind == "pose":
+                x_d, w_d = s.x_d[rows], s.dx_d[rows]
+                task.set_target(_pin.SE3(self._rotation_target(x_d[3:], w_d[3:]), target[rows][:3]))
+            elif kind == "orientation":
+                task.set_target(_pin.SE3(self._rotation_target(s.x_d[rows], s.dx_d[rows]),
+                                         conf.data.oMf[fid].translation))
+            else:  # posture: every joint, in configuration order
+                task.set_target(target[rows])
         dt = self.problem.dt
         try:
-            v = _pink.solve_ik(conf, [self._task], dt, solver=self.solver, damping=self.damping,
+            v = _pink.solve_ik(conf, self._tasks, dt, solver=self.solver, damping=self.damping,
                                limits=self._limits, safety_break=self.safety_break, **self._options)
         except Exception as exc:  # Pink's and the back-ends' errors, reported as ours
             if isinstance(exc, RedresError):

@@ -108,6 +108,10 @@ class UnsupportedConstraintError(ConstraintError):
     """A method cannot express a constraint type."""
 
 
+class UnsupportedTaskError(InputError):
+    """A method cannot take a task as given (a stack of priority levels, a task type)."""
+
+
 class SolverError(RedresError):
     """A numerical back-end (QP solver, factorization) failed.
 

@@ -73,7 +73,9 @@ class DivergenceBounds:
     max_acceleration : bound on every |q̈_i| of a second-order command [rad/s²].
     max_displacement : bound on every |q_i − q0_i| [rad].
     max_task_error : bound on the task error ‖e‖ (``task.error``, x_d − x for a
-        position) [task units; m for a position task, m and rad mixed for a pose].
+        position) [task units; m for a position task, m and rad mixed for a pose];
+        for a task stack, on the rows of its first level only (a lower level may
+        legitimately stay far from its reference).
     """
 
     max_velocity: float = 50.0
@@ -173,6 +175,7 @@ def run_loop(
     samplers, steppers = _hooks(observers, "on_sample"), _hooks(observers, "on_step")
     clock, concatenate, isfinite = time.perf_counter, np.concatenate, math.isfinite
     task_error = task.error
+    m, m1 = task.dim, task.primary_dim
     probe = np.empty(task.dim * (n + 3))  # J, J̇q̇, ẋ_d, ẍ_d of one sample: one dot checks them
     start_q = np.array(q0, dtype=float)
     q = start_q.copy()
@@ -215,8 +218,9 @@ def run_loop(
             if k == 0:
                 _check_shapes(task.dim, n, e=e)
             concatenate((J.ravel(), drift, dx_d, ddx_d), out=probe)
-            if not (e @ e <= emax2) or not isfinite(probe @ probe):
-                _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax)
+            e1 = e if m1 == m else e[:m1]  # the main task's rows (level 1 of a stack)
+            if not (e1 @ e1 <= emax2) or not isfinite(probe @ probe):
+                _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
             # read-only views: x, J... may be views of Pinocchio's own memory
             x, J, drift, x_d, dx_d, ddx_d = x.view(), J.view(), drift.view(), x_d.view(), dx_d.view(), ddx_d.view()
             x.setflags(write=False)

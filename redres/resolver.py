@@ -23,9 +23,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .constraints import Constraint, ConstraintSet
-from .errors import InputError, ResolverUnavailableError, UnknownResolverError, UnsupportedConstraintError
+from .errors import (
+    InputError,
+    ResolverUnavailableError,
+    UnknownResolverError,
+    UnsupportedConstraintError,
+    UnsupportedTaskError,
+)
 from .kinematics import Robot
-from .tasks import Task
+from .tasks import Task, TaskStack
 
 __all__ = [
     "Problem",
@@ -39,9 +45,15 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "clik_acceleration",
     "clik_velocity",
+    "TASK_STACKS",
 ]
 
 ENTRY_POINT_GROUP = "redres.resolvers"
+
+#: What a resolver does with a :class:`~redres.tasks.TaskStack` of several
+#: levels (or of weighted tasks): "none" refuses it, "priority" keeps the
+#: levels in strict order, "weights" turns the levels into weights.
+TASK_STACKS = ("none", "priority", "weights")
 
 
 @dataclass
@@ -119,6 +131,12 @@ class RedundancyResolver(ABC):
     #: stay within, in the constraint's units (rad, rad/s, m), e.g. a QP
     #: back-end's tolerance; used by the conformance check's binding test.
     constraint_tolerance: ClassVar[float] = 1e-6
+    #: One of :data:`TASK_STACKS`. A method declaring "none" still takes a
+    #: stack of one level with unit weights (a plain concatenation of tasks);
+    #: a stack with more levels or with weights is refused at :meth:`reset`
+    #: (:class:`~redres.errors.UnsupportedTaskError`), since treating it as one
+    #: task would silently drop its priorities.
+    task_stacks: ClassVar[str] = "none"
 
     problem: Problem
 
@@ -133,7 +151,14 @@ class RedundancyResolver(ABC):
         return params
 
     def reset(self, problem: Problem) -> None:
-        """Start a new run on ``problem``; check that every constraint can be expressed."""
+        """Start a new run on ``problem``; check that the task and every constraint can be expressed."""
+        task = problem.task
+        if isinstance(task, TaskStack) and not task.is_flat and self.task_stacks == "none":
+            raise UnsupportedTaskError(
+                f"resolver {self.name!r} cannot take a task stack of {len(task.levels)} level(s) with row "
+                f"weights {sorted(set(task.row_weights.tolist()))} (it takes one task, or one level with unit "
+                f"weights); treating it as one task would drop its priorities, so the run is refused"
+            )
         for block in problem.constraints.blocks:
             if not self.supports(block):
                 raise UnsupportedConstraintError(

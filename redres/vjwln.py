@@ -25,6 +25,17 @@ Every constraint type (positions via Proposition 1, velocities, mixed,
 time-varying thresholds, task-space) takes this one path; nothing here looks
 at the type of a constraint.
 
+Tasks: any task (position, orientation, pose) through its error ``s.e``,
+``s.de``; a :class:`~redres.tasks.TaskStack` only as one level with unit
+weights (a concatenation of tasks, e.g. two tools). A stack of several
+priority levels is refused (``task_stacks = "none"``): the paper derives
+(40)–(47) for one task equation, and Theorem 1 keeps the virtual joints in
+their bounds because W⁻¹ scales each virtual joint's share of *that*
+equation's least-norm solution. A second level would move in the (weighted)
+null space of the first, with rates the weights (43)–(46) were not read
+from, and the paper neither defines those weights nor extends the proof;
+putting a lower level in would therefore be a new method, not the paper's.
+
 Choices where the paper is silent (documented in reports/REPRODUCTION.md):
 
 1. *Direction in (43).* The weight needs the sign of v̇_i, which is the

@@ -140,7 +140,7 @@ def test_step_equals_an_independent_solution_of_pinks_qp_with_active_limits():
     v = res.step(StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs)).value
     assert np.any(np.isclose(v, paper.DQ_MIN) | np.isclose(v, paper.DQ_MAX))  # a box is active
 
-    qp = pink.build_ik(res._configuration, [res._task], dt, damping=res.damping, limits=res._limits)
+    qp = pink.build_ik(res._configuration, res._tasks, dt, damping=res.damping, limits=res._limits)
     # in the velocity v = Δq/dt, so that the data are O(1) for cvxpy's tolerances
     vel = cp.Variable(7)
     cp.Problem(cp.Minimize(0.5 * cp.quad_form(vel, cp.psd_wrap(qp.P)) + (qp.q / dt) @ vel),

@@ -76,6 +76,14 @@ class Task(ABC):
         """What each of the m rows measures (a key of :data:`ROW_KINDS`); default "position"."""
         return ("position",) * self.dim
 
+    @property
+    def primary_dim(self) -> int:
+        """Rows 0..primary_dim − 1 are the main (highest-priority) task: all of them but in a stack.
+
+        The simulator's divergence bound on ‖e‖ and the tracking metrics read these rows.
+        """
+        return self.dim
+
     def value(self, q: np.ndarray) -> np.ndarray:
         """``x(q)`` alone (updates the robot; a convenience outside loops)."""
         self.robot.update(as_vector(q, self.robot.n, "q"), np.zeros(self.robot.n))

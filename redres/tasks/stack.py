@@ -116,6 +116,11 @@ class TaskStack(Task):
         return tuple(kind for task in self.tasks for kind in task.row_kinds)
 
     @property
+    def primary_dim(self) -> int:
+        """The rows of level 1."""
+        return self.levels[0].rows.stop
+
+    @property
     def row_levels(self) -> tuple[int, ...]:
         """The level (0 = highest priority) of each row."""
         return tuple(k for k, level in enumerate(self.levels) for _ in range(level.rows.stop - level.rows.start))
