@@ -6,6 +6,11 @@ rad/s, m); a row is violated at a sample when its margin is below
 counted as kept). Only the samples the simulator recorded count: a run that
 failed at sample k has k + 1 of them.
 
+Task errors: ``iae`` and ``max_error`` measure the position error [m] of the
+main task (all rows of a position task; the position rows of a pose; level 1
+of a stack), ``iae_orientation`` [rad·s] and ``max_error_orientation`` [rad]
+its orientation error, reported only when it has orientation rows.
+
 :func:`run_metrics` gives the columns of the study tables (``redres
 reproduce``); :func:`campaign_metrics` the extra columns of a campaign's
 ``runs.parquet`` (kept apart so that the study CSVs keep their columns).
@@ -21,6 +26,8 @@ __all__ = [
     "SATISFIED_TOL",
     "TASK_SCALE_KEYS",
     "iae",
+    "iae_orientation",
+    "orientation_metrics",
     "max_violation_by_family",
     "violated_rows",
     "run_metrics",
@@ -40,15 +47,35 @@ SATISFIED_TOL = 1e-9
 TASK_SCALE_KEYS = ("task_scale", "scale", "velocity_scale")
 
 
-def iae(log: SimulationLog) -> float:
-    """Integral of ‖x_d − x‖ over the run [m·s] (trapezoidal rule on the samples).
-
-    The paper calls it IAE and quotes it in metres.
-    """
-    e = log.error_norm
+def _integral(e: np.ndarray, t: np.ndarray) -> float:
     if e.size < 2:
         return 0.0
-    return float(np.trapezoid(e, log.t))
+    return float(np.trapezoid(e, t))
+
+
+def iae(log: SimulationLog) -> float:
+    """Integral of the position error ‖x_d − x‖ over the run [m·s] (trapezoidal rule on the samples).
+
+    The paper calls it IAE and quotes it in metres. For a pose task it covers
+    the position rows only (:attr:`SimulationLog.error_norm`); for a task
+    stack, those of its first level. NaN when the main task has no position row.
+    """
+    return _integral(log.error_norm, log.t)
+
+
+def iae_orientation(log: SimulationLog) -> float:
+    """Integral of the orientation error ‖log(R_d Rᵀ)‖ over the run [rad·s]; NaN without orientation rows."""
+    return _integral(log.orientation_error_norm, log.t)
+
+
+def orientation_metrics(log: SimulationLog) -> dict:
+    """``iae_orientation`` [rad·s] and ``max_error_orientation`` [rad] for a run whose main task has
+    orientation rows; an empty dict otherwise (the columns of position-only studies are unchanged)."""
+    if not log.has_orientation:
+        return {}
+    e = log.orientation_error_norm
+    return {"iae_orientation": iae_orientation(log),
+            "max_error_orientation": float(np.nanmax(e)) if log.t.size else np.nan}
 
 
 def _recorded_margins(log: SimulationLog) -> np.ndarray:
@@ -113,7 +140,9 @@ def run_metrics(log: SimulationLog) -> dict:
         **{f"max_violation_{family}": value for family, value in by_family.items()},
         "violated": " ".join(violated),
         "sigma_min": _diagnostic_min(log, "sigma_min"),
-        "max_error": float(np.nanmax(log.error_norm)) if log.t.size else np.nan,
+        "max_error": float(np.nanmax(log.error_norm)) if log.t.size and log.error_norm.size
+        and not np.isnan(log.error_norm).all() else np.nan,
+        **orientation_metrics(log),
         "n_steps": log.n_steps,
         "failed_step": log.failed_step,
         "error": log.error or "",

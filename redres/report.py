@@ -64,11 +64,12 @@ def method_layout(table: pd.DataFrame) -> pd.DataFrame:
     body = {}
     for rec in table.to_dict("records"):
         ok = rec["status"] == "completed"
-        body[column_label(rec)] = {
-            "IAE [m]": format_number(rec["iae"]) if ok else rec["status"],
-            "Constraints": verdict_mark(rec["satisfied"]) if ok else rec["status"],
-            "Max. violation": format_number(rec["max_violation"]) if ok else "—",
-        }
+        cells = {"IAE [m]": format_number(rec["iae"]) if ok else rec["status"]}
+        if "iae_orientation" in table.columns:  # a task with orientation rows: its IAE apart, in rad·s
+            cells["IAE orient. [rad·s]"] = format_number(rec["iae_orientation"]) if ok else rec["status"]
+        cells["Constraints"] = verdict_mark(rec["satisfied"]) if ok else rec["status"]
+        cells["Max. violation"] = format_number(rec["max_violation"]) if ok else "—"
+        body[column_label(rec)] = cells
     return pd.DataFrame(body)
 
 

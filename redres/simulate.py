@@ -17,7 +17,7 @@ A first-order resolver's q̇ command is applied as the velocity over the step:
 difference quotient of the velocities).
 
 The log holds one row per sample k = 0..N (t_N = duration): t, q, q̇, q̈ (the
-command computed at that sample, NaN at the last), x, x_d, the constraint
+command computed at that sample, NaN at the last), x, x_d, the task error e, the constraint
 margins, every diagnostic the resolver returns, and the wall-clock time of
 each resolver call [s]. A run that ends early (``failed``, ``diverged``)
 keeps the samples 0..``failed_step``, all within the divergence bounds.
@@ -85,6 +85,12 @@ class SimulationLog:
     failed_time: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
     run: dict[str, Any] = field(default_factory=dict)  # what the run was of (redres.replay.record)
+    #: (N + 1, m) the task-defined error ``task.error(x, x_d)`` per sample (empty: x_d − x)
+    e: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: what each task row measures ("position" [m], "orientation" [rad], "joint" [rad]); empty: all positions
+    row_kinds: list[str] = field(default_factory=list)
+    #: rows 0..primary_dim − 1 are the main task (level 1 of a stack); None: every row
+    primary_dim: int | None = None
 
     def replay(self, path, *, robot: Robot | None = None, title: str = ""):
         """Write a self-contained 3D replay of this run to ``path`` (HTML); see :mod:`redres.replay`."""
@@ -93,9 +99,37 @@ class SimulationLog:
         return replay_log(self, path, robot=robot, title=title)
 
     @property
+    def task_error(self) -> np.ndarray:
+        """The task error (N + 1, m): the logged ``e``, or ``x_d − x`` for a log without it."""
+        return self.e if self.e.shape == self.x.shape else self.x_d - self.x
+
+    def _main_rows(self, kind: str) -> list[int]:
+        m = self.x.shape[1]
+        kinds = self.row_kinds or ["position"] * m
+        return [i for i in range(m if self.primary_dim is None else self.primary_dim) if kinds[i] == kind]
+
+    def _error_norm(self, kind: str) -> np.ndarray:
+        rows, e = self._main_rows(kind), self.task_error
+        if len(rows) == e.shape[1]:
+            return np.linalg.norm(e, axis=1)
+        return np.linalg.norm(e[:, rows], axis=1) if rows else np.full(self.t.size, np.nan)
+
+    @property
     def error_norm(self) -> np.ndarray:
-        """‖x_d − x‖ per sample [m]."""
-        return np.linalg.norm(self.x_d - self.x, axis=1)
+        """Position error per sample [m]: ‖e‖ over the main task's position rows (‖x_d − x‖ for a
+        position task); NaN when the main task has no position row."""
+        return self._error_norm("position")
+
+    @property
+    def orientation_error_norm(self) -> np.ndarray:
+        """Orientation error per sample [rad]: ‖e‖ over the main task's orientation rows, i.e. the
+        angle of the rotation R_d Rᵀ for one frame; NaN when there is no orientation row."""
+        return self._error_norm("orientation")
+
+    @property
+    def has_orientation(self) -> bool:
+        """Whether the main task has orientation rows."""
+        return bool(self._main_rows("orientation"))
 
     @property
     def n_steps(self) -> int:
@@ -148,7 +182,7 @@ class _Logger(LoopObserver):
 
     def on_sample(self, k: int, s: StepInput) -> None:
         log, cs = self.log, self.cs
-        log.q[k], log.dq[k], log.x[k], log.x_d[k] = s.q, s.dq, s.x, s.x_d
+        log.q[k], log.dq[k], log.x[k], log.x_d[k], log.e[k] = s.q, s.dq, s.x, s.x_d, s.e
         log.margins[k] = cs.margins(s.q, s.dq, s.t)
         log.c[k], log.tau[k] = cs.c, cs.tau
         self.dq = s.dq
@@ -270,6 +304,9 @@ def simulate(
         ddq=np.full((N, n), np.nan),
         x=np.full((N, m), np.nan),
         x_d=np.full((N, m), np.nan),
+        e=np.full((N, m), np.nan),
+        row_kinds=list(task.row_kinds),
+        primary_dim=task.primary_dim,
         margins=np.full((N, r), np.nan),
         c=np.full((N, r), np.nan),
         tau=np.full((N, r), np.nan),
@@ -305,6 +342,6 @@ def simulate(
 
 def _truncate(log: SimulationLog, k: int) -> None:
     """Keep the samples 0..k of a run that ended early."""
-    for name in ("t", "q", "dq", "ddq", "x", "x_d", "margins", "c", "tau", "step_time"):
+    for name in ("t", "q", "dq", "ddq", "x", "x_d", "e", "margins", "c", "tau", "step_time"):
         setattr(log, name, getattr(log, name)[: k + 1])
     log.diagnostics = {key: arr[: k + 1] for key, arr in log.diagnostics.items()}

@@ -22,7 +22,14 @@ import numpy as np
 import pandas as pd
 
 from .constraints import Constraint
-from .errors import PluginError, RedresError, ResolverUnavailableError, UnknownMethodError, UnsupportedConstraintError
+from .errors import (
+    PluginError,
+    RedresError,
+    ResolverUnavailableError,
+    UnknownMethodError,
+    UnsupportedConstraintError,
+    UnsupportedTaskError,
+)
 from .kinematics import Robot
 from .loop import error_location
 from .metrics import run_metrics, timing_metrics
@@ -134,7 +141,7 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
     "completed"; "failed" (a redres error: a back-end failure the method
     reports, a non-finite term, a set-up redres refuses; the log stops there
     when the run had started); "diverged" (see :class:`redres.loop.DivergenceBounds`);
-    "unsupported" (the method cannot express a constraint); "unavailable"
+    "unsupported" (the method cannot express a constraint or take the task); "unavailable"
     (its plugin cannot be loaded); "error" (any other exception, e.g. a
     plugin's KeyError, ValueError or LinAlgError, or a bad return value:
     the message names the type, the message and the file:line it came from).
@@ -154,7 +161,7 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
             duration=inst.duration,
         )
         return log, log.status, log.error or ""
-    except UnsupportedConstraintError as exc:
+    except (UnsupportedConstraintError, UnsupportedTaskError) as exc:
         return None, "unsupported", f"{type(exc).__name__}: {exc}"
     except ResolverUnavailableError as exc:
         return None, "unavailable", f"{type(exc).__name__}: {exc}"
@@ -227,7 +234,9 @@ def run_study(
             progress(f"{study.name}: {spec.method:<22} {metrics['status']:<11} {shown}")
     table = pd.DataFrame(rows)
     reference = list(dict.fromkeys(k for spec in specs for k in spec.reference))
-    first = ["study", "method", "resolver", "label", "status", "iae", "satisfied", "max_violation", *reference]
+    orientation = ["iae_orientation"] if "iae_orientation" in table.columns else []  # pose tasks only
+    first = ["study", "method", "resolver", "label", "status", "iae", *orientation, "satisfied", "max_violation",
+             *reference]
     table = table[first + [c for c in table.columns if c not in first]]
     meta = {
         "study": study.name,

@@ -122,3 +122,13 @@ def test_stack_input_is_checked():
         TaskStack([[(FramePositionTask(robot, "tool"), -1.0)]])
     with pytest.raises(InputError, match="non-empty"):
         TaskStack([])
+def test_ln_tracks_a_pose_with_a_posture_below(rng):
+    robot, pose, ref, stack, stack_ref = _scene()
+    log = simulate(robot, stack, stack_ref, make_resolver("ln"), Q0_CASE_I, duration=4.0)
+    assert log.status == "completed"
+    e = log.e[:, :6]
+    assert np.abs(e[:, :3]).max() < 1e-3 and np.abs(e[:, 3:]).max() < 1e-3
+    # the posture pulled the joints toward POSTURE (in the pose's null space)
+    assert np.linalg.norm(log.q[-1] - POSTURE) < np.linalg.norm(Q0_CASE_I - POSTURE)
+
+

@@ -56,6 +56,8 @@ def _rate(rate, low, high) -> str:
 def display_table(summary: pd.DataFrame) -> pd.DataFrame:
     """The summary as text cells, one row per method (for Markdown and LaTeX)."""
     rows = []
+    # the orientation IAE only where a family has pose tasks (position-only campaigns keep their columns)
+    orientation = "iae_orientation_median" in summary and bool(summary["iae_orientation_median"].notna().any())
     for rec in summary.to_dict("records"):
         rows.append({
             "family": rec["family"], "robot": rec["robot"], "method": rec["method"],
@@ -68,6 +70,7 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
                                                  rec["solvable_ci_high"]),
             "IAE median [m·s]": _fmt(rec["iae_median"]),
             "IAE p90 [m·s]": _fmt(rec["iae_p90"]),
+            **({"IAE orient. median [rad·s]": _fmt(rec["iae_orientation_median"])} if orientation else {}),
             "max viol. p95": _fmt(rec["max_violation_p95"]),
             "µs/step": _fmt(rec["us_per_step_median"], 3),
         })
@@ -83,6 +86,7 @@ LATEX_COLUMNS = {
     "failure": ("Rate", "failure"),
     "IAE median [m·s]": ("IAE [m·s]", "median"),
     "IAE p90 [m·s]": ("IAE [m·s]", "p90"),
+    "IAE orient. median [rad·s]": ("IAE orient. [rad·s]", "median"),
     "max viol. p95": ("Max. viol.", "p95"),
     "µs/step": ("Cost", "µs/step"),
 }
@@ -96,8 +100,9 @@ def summary_latex(summary: pd.DataFrame) -> str:
         return latex_table(pd.DataFrame({"": ["no runs"]}, index=[""]), caption="Campaign summary",
                            label="tab:campaign", wide=True)
     index = pd.MultiIndex.from_arrays([table["family"] + " / " + table["robot"], table["method"]])
-    body = table[list(LATEX_COLUMNS)].set_axis(index).set_axis(
-        pd.MultiIndex.from_tuples(list(LATEX_COLUMNS.values())), axis=1)
+    columns = [c for c in LATEX_COLUMNS if c in table.columns]
+    body = table[columns].set_axis(index).set_axis(
+        pd.MultiIndex.from_tuples([LATEX_COLUMNS[c] for c in columns]), axis=1)
     notes = [f"Success: completed with every constraint kept (margin ≥ −{SATISFIED_TOL:g}); rates over "
              "the runs a method accepted, with 95 % Wilson intervals; “solvable”: over the scenarios at "
              "least one method succeeded on. IAE over successful runs; max. violation: 95th percentile "

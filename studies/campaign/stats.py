@@ -134,6 +134,8 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
                 "solvable_success_rate": ks / len(solv) if len(solv) else math.nan,
                 "solvable_ci_low": s_low, "solvable_ci_high": s_high,
                 "iae_median": _quantile(ok["iae"], 0.5), "iae_p90": _quantile(ok["iae"], 0.9),
+                **({"iae_orientation_median": _quantile(ok["iae_orientation"], 0.5)}
+                   if "iae_orientation" in ok else {}),
                 "max_violation_p95": _quantile(accepted["max_violation"], 0.95, "inverted_cdf"),
                 "us_per_step_median": _quantile(accepted["us_per_step_median"], 0.5)
                 if "us_per_step_median" in accepted else math.nan,
