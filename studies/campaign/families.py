@@ -21,7 +21,11 @@ Built-in families (ranges in :attr:`Family.ranges`, printed in CAMPAIGN.md):
   tool A inside a sphere of random radius about its start position;
 - ``urdf``: a 7-DOF arm of example-robot-data (``panda``, its two finger
   joints locked, or ``xarm7``), the URDF's position and velocity limits
-  shrunk by ``shrink`` (0.75) about their middle, random start and circle.
+  shrunk by ``shrink`` (0.75) about their middle, random start and circle;
+- ``case1-pose`` and ``urdf-pose`` (Panda by default): the draws of ``case1``
+  and ``urdf`` with a full-pose task (:class:`~redres.tasks.FramePoseTask`,
+  m = 6): the tool's start orientation held while its position draws the
+  circle. The summaries report their orientation IAE [rad·s] apart.
 
 Units: rad, rad/s, m, s.
 """
@@ -38,7 +42,8 @@ from redres.constraints import Constraint, JointPositionLimits, JointVelocityLim
 from redres.errors import InputError, UnknownNameError
 from redres.kinematics import Robot, example_robot, lock_joints, paper_arm, paper_dual_arm
 from redres.study import ScenarioInstance
-from redres.tasks import FramePositionTask, RelativePositionTask
+from redres.pose_trajectories import HeldOrientation, pose_trajectory
+from redres.tasks import FramePoseTask, FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
 from redres_studies.paper import DQ_MAX, DQ_MIN, Q_MAX, Q_MIN
 
@@ -174,10 +179,17 @@ CASE1_RADIUS = (0.05, 0.30)  # [m]
 CASE1_DURATION = (5.0, 10.0)  # [s]
 
 
-def _case1(velocity: bool) -> Callable:
+def _held_pose(arm: Robot, frame: str, q0, radius, duration, plane):
+    """A pose task on ``frame`` and its reference: the circle through the start, the start orientation held."""
+    task = FramePoseTask(arm, frame)
+    x0 = task.value(q0)
+    circle = QuinticCircle.through(x0[:3], radius, duration=duration, axes=plane)
+    return task, pose_trajectory(circle, HeldOrientation(x0[3:], duration=duration))
+
+
+def _case1(velocity: bool, pose: bool = False) -> Callable:
     def draw(rng: np.random.Generator, robot: str):
         arm = paper_arm("left")
-        task = FramePositionTask(arm, "tool")
         q0 = rng.uniform(Q_MIN + START_MARGIN, Q_MAX - START_MARGIN)
         radius = rng.uniform(*CASE1_RADIUS)
         duration = rng.uniform(*CASE1_DURATION)
@@ -185,6 +197,11 @@ def _case1(velocity: bool) -> Callable:
         constraints: list[Constraint] = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
         if velocity:
             constraints.append(JointVelocityLimits(DQ_MIN, DQ_MAX))
+        if pose:
+            task, traj = _held_pose(arm, "tool", q0, radius, duration, (u, w))
+            inst = ScenarioInstance(arm, task, traj, constraints, q0)
+            return inst, {"radius": radius, "plane_u": u, "plane_w": w}
+        task = FramePositionTask(arm, "tool")
         inst = ScenarioInstance(arm, task, _circle(task, q0, radius, duration, (u, w)), constraints, q0)
         return inst, {"plane_u": u, "plane_w": w}
 
@@ -203,6 +220,10 @@ register_family(Family("case1", _case1(False), "paper's arm, limits (48), random
 register_family(Family("case1-vel", _case1(True),
                        "case1 with the velocity limits (49) (the same draws per seed)",
                        ("paper-arm",), {**_CASE1_RANGES, "velocity limits": "(49)"}))
+register_family(Family("case1-pose", _case1(False, pose=True),
+                       "case1 with a full-pose task: the tool's start orientation held while its position draws "
+                       "the circle (the same draws per seed); m = 6, one degree of redundancy",
+                       ("paper-arm",), {**_CASE1_RANGES, "task": "FramePoseTask, orientation held at the start's"}))
 
 
 # --- dual-arm ----------------------------------------------------------------
@@ -257,14 +278,16 @@ def _arm(name: str) -> Robot:
     return lock_joints(robot, locked) if locked else robot
 
 
-def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:
-    """The ``urdf`` family with the URDF limits shrunk by ``shrink`` ∈ (0, 1] about their middle."""
+def urdf_family(shrink: float = 0.75, name: str = "urdf", pose: bool = False) -> Family:
+    """The ``urdf`` family with the URDF limits shrunk by ``shrink`` ∈ (0, 1] about their middle.
+
+    With ``pose`` the task is the tool's full pose (start orientation held), drawn as the position family.
+    """
     if not (isinstance(shrink, (int, float)) and 0 < shrink <= 1):
         raise InputError(f"shrink must be in (0, 1], got {shrink!r}")
 
     def draw(rng: np.random.Generator, robot: str):
         arm = _arm(robot)
-        task = FramePositionTask(arm, URDF_ARMS[robot][0])
         lo, hi = arm.position_limits()
         mid, half = (lo + hi) / 2, shrink * (hi - lo) / 2
         lower, upper = mid - half, mid + half
@@ -275,11 +298,17 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:
         duration = rng.uniform(*URDF_DURATION)
         u, w = random_plane(rng)
         constraints: list[Constraint] = [JointPositionLimits(lower, upper, gain=1.0), JointVelocityLimits(-vmax, vmax)]
+        if pose:
+            task, traj = _held_pose(arm, URDF_ARMS[robot][0], q0, radius, duration, (u, w))
+            inst = ScenarioInstance(arm, task, traj, constraints, q0)
+            return inst, {"radius": radius, "shrink": shrink, "plane_u": u, "plane_w": w}
+        task = FramePositionTask(arm, URDF_ARMS[robot][0])
         inst = ScenarioInstance(arm, task, _circle(task, q0, radius, duration, (u, w)), constraints, q0)
         return inst, {"shrink": shrink, "plane_u": u, "plane_w": w}
 
+    what = "full pose (start orientation held) of the tool, " if pose else ""
     return Family(
-        name, draw, f"7-DOF arm of example-robot-data, URDF limits × {shrink}, random start and circle",
+        name, draw, f"7-DOF arm of example-robot-data, {what}URDF limits × {shrink}, random start and circle",
         tuple(URDF_ARMS),
         {"q0": f"uniform in the shrunk limits with a margin of min({START_MARGIN} rad, a quarter of the range)",
          "limits": f"URDF position limits shrunk × {shrink} about their middle; velocity limits × {shrink}",
@@ -290,3 +319,4 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf") -> Family:
 
 
 register_family(urdf_family())
+register_family(urdf_family(name="urdf-pose", pose=True))
