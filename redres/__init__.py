@@ -23,7 +23,7 @@ from .kinematics import Robot, build_dh_robot, example_robot, load_urdf, paper_a
 from .loop import DivergenceBounds
 from .resolver import RedundancyResolver, available_resolvers, make_resolver, register
 from .simulate import SimulationLog, simulate
-from .pose_trajectories import HeldOrientation, SlerpOrientation, StackedTrajectory, pose_trajectory
+from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
 from .tasks import FrameOrientationTask, FramePoseTask, FramePositionTask, PostureTask, RelativePositionTask, TaskStack
 from .trajectories import CallableTrajectory, QuinticCircle
 
@@ -38,7 +38,8 @@ __all__ = [
     "example_robot", "load_urdf", "paper_arm", "paper_dual_arm", "RedundancyResolver",
     "available_resolvers", "make_resolver", "register", "SimulationLog", "simulate", "DivergenceBounds",
     "FramePositionTask", "RelativePositionTask", "CallableTrajectory", "QuinticCircle",
-    "FrameOrientationTask", "FramePoseTask", "PostureTask", "TaskStack", "HeldOrientation", "SlerpOrientation",
+    "FrameOrientationTask", "FramePoseTask", "PostureTask", "TaskStack", "HeldOrientation", "HeldTrajectory",
+    "SlerpOrientation",
     "StackedTrajectory", "pose_trajectory",
     "__version__",
 ]

@@ -14,7 +14,8 @@ __all__ = [
     "RedresError", "InputError", "ShapeError", "NonFiniteError", "UnknownNameError", "UnknownResolverError",
     "UnknownFrameError", "UnknownSolverError", "UnknownStudyError", "UnknownMethodError", "UnknownRobotError",
     "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
-    "UnsupportedConstraintError", "SolverError", "SimulationError", "ResolverConformanceError", "DivergenceError",
+    "UnsupportedConstraintError", "UnsupportedTaskError", "SolverError", "SimulationError", "ResolverConformanceError",
+    "DivergenceError",
     "PluginError", "ResolverUnavailableError",
 ]
 
