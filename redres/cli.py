@@ -1,7 +1,7 @@
 """``redres``: the command line, a small core that application layers extend.
 
 The core has one command of its own, ``redres list`` (every registered
-resolver, its order, a one-line description and whether it enforces
+resolver, its order, a one-line description, how it takes a task stack, and whether it enforces
 constraints). Every other command is a plugin: an entry point in the group
 ``redres.commands`` whose object is a callable ``register(subparsers)`` that
 adds one subparser and sets ``func=handler`` with ``handler(args) -> int``.
@@ -71,6 +71,9 @@ def _cmd_list(args: argparse.Namespace) -> int:
         order = "q̈ (2nd order)" if cls.order == 2 else "q̇ (1st order)"
         note = (f" [enforces constraints, tolerance {cls.constraint_tolerance:g}]"
                 if cls.enforces_constraints else " [no guarantee: does not enforce constraints]")
+        stacks = getattr(cls, "task_stacks", "none")
+        if stacks != "none":
+            note += f" [task stacks: {'strict priority' if stacks == 'priority' else 'by weights, not strict'}]"
         rows.append((name, order, cls.description + note))
     width = max((len(r[0]) for r in rows), default=0)
     for name, order, desc in rows:

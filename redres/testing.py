@@ -49,7 +49,7 @@ from .constraints import (
 )
 from .errors import ResolverConformanceError, UnsupportedConstraintError
 from .kinematics import Robot, paper_arm
-from .resolver import Problem, RedundancyResolver, StepInput
+from .resolver import TASK_STACKS, Problem, RedundancyResolver, StepInput
 from .simulate import SimulationLog, simulate
 from .tasks import FramePositionTask
 from .trajectories import QuinticCircle
@@ -119,7 +119,7 @@ def _loose_box() -> list[Constraint]:
 
 # ---------------------------------------------------------------- the checks
 def check_class_attributes(cls: type[RedundancyResolver], params: dict | None = None) -> None:
-    """``name``, ``order``, ``description``, ``enforces_constraints``, ``constraint_tolerance``."""
+    """``name``, ``order``, ``description``, ``enforces_constraints``, ``constraint_tolerance``, ``task_stacks``."""
     name = "check_class_attributes"
     if not isinstance(cls.name, str) or not cls.name:
         _fail(cls, name, "the class attribute `name` must be a non-empty string")
@@ -132,6 +132,8 @@ def check_class_attributes(cls: type[RedundancyResolver], params: dict | None = 
     tol = cls.constraint_tolerance
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not np.isfinite(tol) or tol < 0:
         _fail(cls, name, f"`constraint_tolerance` must be a finite number ≥ 0, got {tol!r}")
+    if cls.task_stacks not in TASK_STACKS:
+        _fail(cls, name, f"`task_stacks` must be one of {TASK_STACKS}, got {cls.task_stacks!r}")
 
 
 def _same(a: Any, b: Any) -> bool:

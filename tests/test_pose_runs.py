@@ -23,10 +23,10 @@ def pose_logs():
     traj = pose_trajectory(QuinticCircle.through(x0[:3], 0.1, duration=4.0), HeldOrientation(x0[3:], duration=4.0))
     limits = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
     return {name: simulate(robot, task, traj, make_resolver(name), Q0_CASE_I, constraints=limits)
-            for name in ("ln", "vjwln", "hqp")}
+            for name in ("ln", "vjwln", "hqp", "pink")}
 
 
-@pytest.mark.parametrize("name", ["ln", "vjwln", "hqp"])
+@pytest.mark.parametrize("name", ["ln", "vjwln", "hqp", "pink"])
 def test_pose_circle_reports_position_and_orientation_iae_apart(pose_logs, name):
     log = pose_logs[name]
     m = run_metrics(log)
@@ -48,3 +48,12 @@ def test_position_task_runs_keep_their_columns(table3_logs):
     for rec in table3_logs.table.to_dict("records"):
         assert "iae_orientation" not in rec or np.isnan(rec["iae_orientation"])
     assert "iae_orientation" not in table3_logs.table.columns
+
+
+def test_a_stack_records_the_frames_of_its_tasks():
+    from redres.replay.record import run_record
+    from redres.tasks import PostureTask, TaskStack
+
+    robot = paper_arm()
+    stack = TaskStack([FramePoseTask(robot, "tool"), PostureTask(robot)])
+    assert run_record(robot, stack, None)["task"] == {"type": "TaskStack", "frames": ["tool"]}

@@ -66,6 +66,9 @@ def _task_record(task) -> dict[str, Any]:
     if task is None:
         return {"type": None, "frames": []}
     kind = type(task).__name__
+    if hasattr(task, "levels") and hasattr(task, "tasks"):  # a TaskStack: the frames of its tasks
+        frames = [f for t in task.tasks for f in _task_record(t)["frames"]]
+        return {"type": kind, "frames": list(dict.fromkeys(frames))}
     if hasattr(task, "frame_a") and hasattr(task, "frame_b"):
         return {"type": kind, "frame_a": task.frame_a, "frame_b": task.frame_b,
                 "frames": [task.frame_a, task.frame_b]}
