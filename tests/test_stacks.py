@@ -64,12 +64,17 @@ def test_ln_nested_projection_matches_hqp_without_inequality_rows(rng):
     for q, dq, t in _states(rng):
         cs = ConstraintSet([]).bind(robot)
         ln = _command("ln", robot, stack, stack_ref, cs, q, dq, t)
-        hqp = _command("hqp", robot, stack, stack_ref, cs, q, dq, t, rho2=1e-12)
+        hqp = _command("hqp", robot, stack, stack_ref, cs, q, dq, t, rho2=0.0)
         np.testing.assert_allclose(ln, hqp, atol=1e-6)
         robot.update(q, dq)
         J1 = pose.evaluate()[1]
         single = _command("ln", robot, pose, ref, cs, q, dq, t)
         np.testing.assert_allclose(J1 @ ln, J1 @ single, atol=1e-9)
+        # DLS damps each level's inverse; the lower level still moves only in level 1's null space
+        dls = _command("dls", robot, stack, stack_ref, cs, q, dq, t)
+        dls_single = _command("dls", robot, pose, ref, cs, q, dq, t)
+        np.testing.assert_allclose(J1 @ dls, J1 @ dls_single, atol=1e-9)
+        assert np.linalg.norm(dls - dls_single) > 1e-3
 
 
 def test_weights_within_a_level_are_a_weighted_least_squares(rng):
