@@ -21,7 +21,7 @@ benchmark (timing and profiling observers) and the campaigns. One run of
 
 Run safety, checked every step at the cost of a few reductions:
 
-- a non-finite task term (x, J, J̇q̇), trajectory output or constraint term
+- a non-finite task term (x, J, J̇q̇, the error e), trajectory output or constraint term
   (c, A, k_c, τ, τ̇) raises :class:`NonFiniteError` naming it;
 - a command or state that is non-finite or beyond :class:`DivergenceBounds`
   raises :class:`DivergenceError` naming the quantity, the joint, the value
@@ -327,6 +327,9 @@ def _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax) -> None:
             index = tuple(int(i) for i in bad[0])
             raise NonFiniteError(f"{name} is {value[index]} at index {index if len(index) > 1 else index[0]}, "
                                  f"t = {t:.6g} s")
+    bad = np.flatnonzero(~np.isfinite(e))
+    if bad.size:
+        raise NonFiniteError(f"task error e is {e[bad[0]]} at index {int(bad[0])} (task.error), t = {t:.6g} s")
     norm = float(np.linalg.norm(e))
     if norm > emax:
         reason = (f"task error ‖e‖ = {norm:.6g} beyond the bound {emax:g} "

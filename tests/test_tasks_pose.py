@@ -153,3 +153,44 @@ def test_posture_task_selects_joints_by_name(rng):
         PostureTask(robot, ["elbow"])
     with pytest.raises(InputError, match="repeated"):
         PostureTask(robot, ["panda_joint2", "panda_joint2"])
+
+
+def test_a_non_finite_task_error_is_named_by_the_loop():
+    from redres.resolver import make_resolver
+    from redres.simulate import simulate
+
+    class BadError(FramePositionTask):
+        def error(self, x, x_d):
+            return np.full(3, np.nan)
+
+    robot = paper_arm()
+    task = BadError(robot, "tool")
+    q0 = np.array([-0.08, -1.00, -1.19, 1.94, 0.67, 1.03, -0.50])
+    circle = QuinticCircle.through(task.value(q0), 0.1, duration=1.0)
+    log = simulate(robot, task, circle, make_resolver("ln"), q0, duration=0.01)
+    assert log.status == "failed" and "task error e is nan" in log.error
+
+
+def test_the_loop_hands_resolvers_the_task_error(rng):
+    """s.e is task.error(x, x_d) and s.de = ẋ_d − J q̇, for an orientation task in the closed loop."""
+    from redres.loop import LoopObserver
+    from redres.resolver import make_resolver
+    from redres.simulate import simulate
+
+    seen = []
+
+    class Watch(LoopObserver):
+        def on_sample(self, k, s):
+            seen.append((s.x.copy(), s.x_d.copy(), s.e.copy(), s.de.copy(), s.dx_d - s.J @ s.dq))
+
+    robot = paper_arm()
+    task = FrameOrientationTask(robot, "tool")
+    q0 = np.array([-0.08, -1.00, -1.19, 1.94, 0.67, 1.03, -0.50])
+    r0 = task.value(q0)
+    traj = SlerpOrientation(r0, pin.log3(pin.exp3(np.array([0.2, -0.1, 0.3])) @ pin.exp3(r0)), duration=1.0)
+    log = simulate(robot, task, traj, make_resolver("ln"), q0, duration=0.5, observers=[Watch()])
+    assert log.status == "completed"
+    for x, x_d, e, de, de_ref in seen[::50]:
+        np.testing.assert_array_equal(e, rotation_error(x, x_d))
+        np.testing.assert_array_equal(de, de_ref)
+    assert log.orientation_error_norm.max() < 1e-3  # ln tracks the slerp
