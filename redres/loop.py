@@ -174,8 +174,10 @@ def run_loop(
     problem = Problem(robot, task, constraints, dt)
     samplers, steppers = _hooks(observers, "on_sample"), _hooks(observers, "on_step")
     clock, concatenate, isfinite = time.perf_counter, np.concatenate, math.isfinite
-    task_error = task.error
-    m, m1 = task.dim, task.primary_dim
+    # a duck-typed task without Task's error / primary_dim is a vector-valued one
+    task_error = getattr(task, "error", None) or _vector_error
+    m = task.dim
+    m1 = getattr(task, "primary_dim", m)
     probe = np.empty(task.dim * (n + 3))  # J, J̇q̇, ẋ_d, ẍ_d of one sample: one dot checks them
     start_q = np.array(q0, dtype=float)
     q = start_q.copy()
@@ -286,6 +288,10 @@ def run_loop(
     finally:
         for o in observers:
             o.on_end(k, error)
+
+
+def _vector_error(x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
+    return x_d - x
 
 
 def _command_value(command, n: int, who: str, k: int, t: float) -> np.ndarray:
