@@ -61,8 +61,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.priority import stack_rows
+from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, choice, gain_vector, positive_number
 

@@ -21,9 +21,9 @@ from .constraints import (
 from .errors import RedresError
 from .kinematics import Robot, build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
 from .loop import DivergenceBounds
+from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
 from .resolver import RedundancyResolver, available_resolvers, make_resolver, register
 from .simulate import SimulationLog, simulate
-from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
 from .tasks import FrameOrientationTask, FramePoseTask, FramePositionTask, PostureTask, RelativePositionTask, TaskStack
 from .trajectories import CallableTrajectory, QuinticCircle
 

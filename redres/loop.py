@@ -333,9 +333,9 @@ def _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e, emax) -> None:
             index = tuple(int(i) for i in bad[0])
             raise NonFiniteError(f"{name} is {value[index]} at index {index if len(index) > 1 else index[0]}, "
                                  f"t = {t:.6g} s")
-    bad = np.flatnonzero(~np.isfinite(e))
-    if bad.size:
-        raise NonFiniteError(f"task error e is {e[bad[0]]} at index {int(bad[0])} (task.error), t = {t:.6g} s")
+    wrong = np.flatnonzero(~np.isfinite(e))
+    if wrong.size:
+        raise NonFiniteError(f"task error e is {e[wrong[0]]} at index {int(wrong[0])} (task.error), t = {t:.6g} s")
     norm = float(np.linalg.norm(e))
     if norm > emax:
         reason = (f"task error ‖e‖ = {norm:.6g} beyond the bound {emax:g} "

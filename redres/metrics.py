@@ -69,8 +69,11 @@ def iae_orientation(log: SimulationLog) -> float:
 
 
 def orientation_metrics(log: SimulationLog) -> dict:
-    """``iae_orientation`` [rad·s] and ``max_error_orientation`` [rad] for a run whose main task has
-    orientation rows; an empty dict otherwise (the columns of position-only studies are unchanged)."""
+    """The orientation columns of a run: ``iae_orientation`` [rad·s], ``max_error_orientation`` [rad].
+
+    Only for a run whose main task has orientation rows; an empty dict
+    otherwise (the columns of position-only studies are unchanged).
+    """
     if not log.has_orientation:
         return {}
     e = log.orientation_error_norm

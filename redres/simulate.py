@@ -116,14 +116,18 @@ class SimulationLog:
 
     @property
     def error_norm(self) -> np.ndarray:
-        """Position error per sample [m]: ‖e‖ over the main task's position rows (‖x_d − x‖ for a
-        position task); NaN when the main task has no position row."""
+        """Position error per sample [m]: ‖e‖ over the main task's position rows.
+
+        ‖x_d − x‖ for a position task; NaN when the main task has no position row.
+        """
         return self._error_norm("position")
 
     @property
     def orientation_error_norm(self) -> np.ndarray:
-        """Orientation error per sample [rad]: ‖e‖ over the main task's orientation rows, i.e. the
-        angle of the rotation R_d Rᵀ for one frame; NaN when there is no orientation row."""
+        """Orientation error per sample [rad]: ‖e‖ over the main task's orientation rows.
+
+        For one frame, the angle of the rotation R_d Rᵀ; NaN when there is no orientation row.
+        """
         return self._error_norm("orientation")
 
     @property

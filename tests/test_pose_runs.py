@@ -33,7 +33,8 @@ def test_pose_circle_reports_position_and_orientation_iae_apart(pose_logs, name)
     assert m["status"] == "completed"
     # independent recomputation from the logged x and x_d: metres for the position, the angle of R_d Rᵀ
     pos = np.linalg.norm(log.x_d[:, :3] - log.x[:, :3], axis=1)
-    ang = np.array([np.linalg.norm(pin.log3(pin.exp3(xd[3:]) @ pin.exp3(x[3:]).T)) for x, xd in zip(log.x, log.x_d)])
+    ang = np.array([np.linalg.norm(pin.log3(pin.exp3(xd[3:]) @ pin.exp3(x[3:]).T))
+                    for x, xd in zip(log.x, log.x_d, strict=True)])
     assert m["iae"] == pytest.approx(np.trapezoid(pos, log.t), rel=1e-9)
     assert m["iae_orientation"] == pytest.approx(np.trapezoid(ang, log.t), rel=1e-6)
     assert m["max_error_orientation"] == pytest.approx(ang.max(), rel=1e-6)

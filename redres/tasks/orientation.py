@@ -74,6 +74,7 @@ class FrameOrientationTask(_OneFrameTask):
 
     @property
     def row_kinds(self):
+        """What each row measures (see :data:`~redres.tasks.ROW_KINDS`)."""
         return ("orientation",) * 3
 
     def evaluate(self):
@@ -104,6 +105,7 @@ class FramePoseTask(_OneFrameTask):
 
     @property
     def row_kinds(self):
+        """What each row measures (see :data:`~redres.tasks.ROW_KINDS`)."""
         return ("position",) * 3 + ("orientation",) * 3
 
     def evaluate(self):

@@ -63,6 +63,7 @@ class PostureTask(Task):
 
     @property
     def row_kinds(self):
+        """What each row measures (see :data:`~redres.tasks.ROW_KINDS`)."""
         return ("joint",) * self.dim
 
     def evaluate(self):

@@ -18,6 +18,7 @@ weights is a plain concatenation of tasks, which every resolver accepts.
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -44,10 +45,11 @@ def _weighted(item, where: str) -> tuple[Task, float]:
         return item, 1.0
     if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], Task):
         w = item[1]
-        if isinstance(w, bool) or not isinstance(w, numbers.Real) or not (np.isfinite(w) and w > 0):
+        value = float(w) if isinstance(w, numbers.Real) and not isinstance(w, bool) else math.nan
+        if not (math.isfinite(value) and value > 0):
             raise InputError(f"TaskStack: {where}: the weight of {type(item[0]).__name__} must be a positive "
                              f"finite number, got {w!r}")
-        return item[0], float(w)
+        return item[0], value
     raise InputError(f"TaskStack: {where} must be a Task or a (Task, weight) pair, got {item!r}")
 
 
@@ -74,6 +76,7 @@ class TaskStack(Task):
         parsed: list[list[tuple[Task, float]]] = []
         for k, level in enumerate(levels):
             where = f"level {k + 1}"
+            items: list
             if isinstance(level, Task) or (isinstance(level, tuple) and len(level) == 2
                                            and isinstance(level[0], Task)):
                 items = [level]
@@ -84,7 +87,10 @@ class TaskStack(Task):
             parsed.append([_weighted(item, f"{where}, item {i + 1}") for i, item in enumerate(items)])
         robot = parsed[0][0][0].robot
         start = 0
-        built, tasks, task_rows, weights = [], [], [], []
+        built: list[StackLevel] = []
+        tasks: list[Task] = []
+        task_rows: list[slice] = []
+        weights: list[float] = []
         for k, items in enumerate(parsed):
             first = start
             for task, w in items:
@@ -113,6 +119,7 @@ class TaskStack(Task):
 
     @property
     def row_kinds(self):
+        """What each row measures (see :data:`~redres.tasks.ROW_KINDS`)."""
         return tuple(kind for task in self.tasks for kind in task.row_kinds)
 
     @property

@@ -41,8 +41,8 @@ import numpy as np
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.errors import InputError, UnknownNameError
 from redres.kinematics import Robot, example_robot, lock_joints, paper_arm, paper_dual_arm
-from redres.study import ScenarioInstance
 from redres.pose_trajectories import HeldOrientation, pose_trajectory
+from redres.study import ScenarioInstance
 from redres.tasks import FramePoseTask, FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
 from redres_studies.paper import DQ_MAX, DQ_MIN, Q_MAX, Q_MIN
