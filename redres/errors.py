@@ -14,7 +14,8 @@ __all__ = [
     "RedresError", "InputError", "ShapeError", "NonFiniteError", "UnknownNameError", "UnknownResolverError",
     "UnknownFrameError", "UnknownSolverError", "UnknownStudyError", "UnknownMethodError", "UnknownRobotError",
     "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
-    "UnsupportedConstraintError", "SolverError", "SimulationError", "ResolverConformanceError", "DivergenceError",
+    "UnsupportedConstraintError", "UnsupportedTaskError", "SolverError", "SimulationError", "ResolverConformanceError",
+    "DivergenceError",
     "PluginError", "ResolverUnavailableError",
 ]
 
@@ -106,6 +107,10 @@ class DependentConstraintsError(ConstraintError):
 
 class UnsupportedConstraintError(ConstraintError):
     """A method cannot express a constraint type."""
+
+
+class UnsupportedTaskError(InputError):
+    """A method cannot take a task as given (a stack of priority levels, a task type)."""
 
 
 class SolverError(RedresError):

@@ -23,9 +23,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .constraints import Constraint, ConstraintSet
-from .errors import InputError, ResolverUnavailableError, UnknownResolverError, UnsupportedConstraintError
+from .errors import (
+    InputError,
+    ResolverUnavailableError,
+    UnknownResolverError,
+    UnsupportedConstraintError,
+    UnsupportedTaskError,
+)
 from .kinematics import Robot
-from .tasks import Task
+from .tasks import Task, TaskStack
 
 __all__ = [
     "Problem",
@@ -39,9 +45,15 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "clik_acceleration",
     "clik_velocity",
+    "TASK_STACKS",
 ]
 
 ENTRY_POINT_GROUP = "redres.resolvers"
+
+#: What a resolver does with a :class:`~redres.tasks.TaskStack` of several
+#: levels (or of weighted tasks): "none" refuses it, "priority" keeps the
+#: levels in strict order, "weights" turns the levels into weights.
+TASK_STACKS = ("none", "priority", "weights")
 
 
 @dataclass
@@ -60,6 +72,13 @@ class StepInput:
 
     ``constraints`` has been evaluated at (q, q̇, t): read ``constraints.A``,
     ``.kc``, ``.tau``, ``.dtau``, ``.v``, ``.lower``, ``.upper``.
+
+    ``e`` and ``de`` are the task-defined error and its rate: ``e`` =
+    ``task.error(x, x_d)`` (``x_d − x`` for a position, the logarithm of the
+    rotation error for an orientation, see :mod:`redres.tasks`) and ``de`` =
+    ``ẋ_d − J q̇``. Resolvers read them instead of forming ``x_d − x``. When
+    they are not given (a StepInput built by hand), they are computed as for a
+    position task.
     """
 
     t: float
@@ -72,6 +91,14 @@ class StepInput:
     dx_d: np.ndarray  # (m,)
     ddx_d: np.ndarray  # (m,)
     constraints: ConstraintSet
+    e: np.ndarray | None = None  # (m,) task error
+    de: np.ndarray | None = None  # (m,) its rate, ẋ_d − J q̇
+
+    def __post_init__(self):
+        if self.e is None:
+            self.e = self.x_d - self.x
+        if self.de is None:
+            self.de = self.dx_d - self.J @ self.dq
 
 
 @dataclass
@@ -104,6 +131,12 @@ class RedundancyResolver(ABC):
     #: stay within, in the constraint's units (rad, rad/s, m), e.g. a QP
     #: back-end's tolerance; used by the conformance check's binding test.
     constraint_tolerance: ClassVar[float] = 1e-6
+    #: One of :data:`TASK_STACKS`. A method declaring "none" still takes a
+    #: stack of one level with unit weights (a plain concatenation of tasks);
+    #: a stack with more levels or with weights is refused at :meth:`reset`
+    #: (:class:`~redres.errors.UnsupportedTaskError`), since treating it as one
+    #: task would silently drop its priorities.
+    task_stacks: ClassVar[str] = "none"
 
     problem: Problem
 
@@ -118,7 +151,14 @@ class RedundancyResolver(ABC):
         return params
 
     def reset(self, problem: Problem) -> None:
-        """Start a new run on ``problem``; check that every constraint can be expressed."""
+        """Start a new run on ``problem``; check that the task and every constraint can be expressed."""
+        task = problem.task
+        if isinstance(task, TaskStack) and not task.is_flat and self.task_stacks == "none":
+            raise UnsupportedTaskError(
+                f"resolver {self.name!r} cannot take a task stack of {len(task.levels)} level(s) with row "
+                f"weights {sorted(set(task.row_weights.tolist()))} (it takes one task, or one level with unit "
+                f"weights); treating it as one task would drop its priorities, so the run is refused"
+            )
         for block in problem.constraints.blocks:
             if not self.supports(block):
                 raise UnsupportedConstraintError(
@@ -141,18 +181,17 @@ class RedundancyResolver(ABC):
 
 
 def clik_acceleration(s: StepInput, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
-    """Second-order CLIK reference ``ẍ_d − J̇q̇ + K_D ė + K_P e`` (42), e = x_d − x.
+    """Second-order CLIK reference ``ẍ_d − J̇q̇ + K_D ė + K_P e`` (42) with the task's e, ė.
 
-    ``kp``, ``kd`` are the diagonals (m,) of K_P and K_D.
+    ``kp``, ``kd`` are the diagonals (m,) of K_P and K_D; e = ``s.e``
+    (x_d − x for a position task), ė = ``s.de``.
     """
-    e = s.x_d - s.x
-    de = s.dx_d - s.J @ s.dq
-    return s.ddx_d - s.Jdot_dq + kd * de + kp * e
+    return s.ddx_d - s.Jdot_dq + kd * s.de + kp * s.e
 
 
 def clik_velocity(s: StepInput, kp: np.ndarray) -> np.ndarray:
-    """First-order CLIK reference ``ẋ_d + K_P e``."""
-    return s.dx_d + kp * (s.x_d - s.x)
+    """First-order CLIK reference ``ẋ_d + K_P e`` with the task's e (``s.e``)."""
+    return s.dx_d + kp * s.e
 
 
 # ---------------------------------------------------------------- registry
