@@ -51,10 +51,20 @@ Constraint translations (the heart of the comparison):
   at t ≈ 4 s on Table 4 for every K_N tried).
   The position index (10) is kept alongside (it is the Table 3 law).
   Velocity bounds must be finite and q̇_min < q̇_max.
-- :class:`~redres.constraints.SphereConstraint`, :class:`PositionConstraint`,
-  :class:`FunctionConstraint`: not expressible in this baseline
-  (``supports()`` returns False; the run is refused with
-  :class:`~redres.errors.UnsupportedConstraintError`, the paper's "—").
+- Every other position-type block (kind ``POSITION`` of
+  :class:`~redres.constraints.ConstraintKind`: a sphere, a distance, a
+  user's f(q)): a *repulsive index* per row, read from the evaluated terms
+  (``f = τ/k``, ``∇f = A``) so that a new position-type block needs no edit
+  here. A two-sided row uses (10) on f; a one-sided row, with d the distance
+  of f to its finite threshold (floored at ``distance_floor``), uses
+  ``H_i = ρ_i / d`` (``∂H_i/∂f = ∓ρ_i/d²``), ρ_i the row's distance at the
+  first step (so H_i = 1 there, as (10) at mid-range). They enter q̈₀ as
+  ``−K_GPM Σ_i (∂H_i/∂f_i) ∇f_i``, with the joint-limit index. This is an
+  extension of ours (the paper's GPM has only (10)); like the rest of GPM it
+  steers and carries no guarantee.
+- :class:`~redres.constraints.FunctionConstraint` (kind ``GENERAL``): not
+  expressible in this baseline (``supports()`` returns False; the run is
+  refused with :class:`~redres.errors.UnsupportedConstraintError`, the paper's "—").
 
 Outside a bound (discrete time can overshoot) (10) is not defined; every
 distance to a bound is floored at ``distance_floor`` (in the units of the
@@ -67,6 +77,7 @@ GPM gives no guarantee: it only pushes the self-motion away from the limits.
 
 Diagnostics: ``sigma_min`` (smallest eigenvalue of JJᵀ), ``damping`` (λ²),
 ``index`` (H), ``velocity_index`` (H_v, 0 without velocity limits),
+``repulsive_index`` (Σ H_i of the position-type rows, only when there are some),
 ``null_accel_norm`` (‖q̈₀‖ before projection).
 """
 
@@ -74,7 +85,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits
+from redres.constraints import Constraint, ConstraintKind
 from redres.errors import ConstraintError
 from redres.linalg import damped_least_norm
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
@@ -154,7 +165,8 @@ class GPMResolver(RedundancyResolver):
         self.damping, self.damping_threshold = float(damping), float(damping_threshold)
 
     def supports(self, constraint: Constraint) -> bool:
-        return isinstance(constraint, (JointPositionLimits, JointVelocityLimits))
+        """Joint boxes and position-type blocks (see the module docstring); not the general form."""
+        return constraint.kind is not ConstraintKind.GENERAL
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
@@ -179,6 +191,34 @@ class GPMResolver(RedundancyResolver):
         self._vlo, self._vhi = vlo[self._iv], vhi[self._iv]
         # position limits seen by the shaping of the velocity-limited joints (±inf if none)
         self._vqlo, self._vqhi = qlo[self._iv], qhi[self._iv]
+        cs = problem.constraints
+        rows = [np.arange(sl.start, sl.stop) for b, sl in zip(cs.blocks, cs.slices, strict=True)
+                if b.kind is ConstraintKind.POSITION]
+        self._prows = np.concatenate(rows) if rows else np.zeros(0, int)
+        gains = [np.full(b.size, b.gain) for b in cs.blocks if b.kind is ConstraintKind.POSITION]
+        self._pgain = np.concatenate(gains) if gains else np.zeros(0)
+        self._plo, self._phi = cs.lower[self._prows] / self._pgain, cs.upper[self._prows] / self._pgain
+        self._rho: np.ndarray | None = None
+
+    def repulsive_acceleration(self, s: StepInput) -> tuple[np.ndarray, float]:
+        """``−K_GPM Σ_i (∂H_i/∂f_i) ∇f_i`` (n,) [rad/s²] of the position-type rows, and Σ H_i."""
+        cs = s.constraints
+        f, G = cs.tau[self._prows] / self._pgain, cs.A[self._prows]
+        lo, hi, floor = self._plo, self._phi, self.distance_floor
+        fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+        d = np.maximum(np.where(fin_lo, f - lo, np.where(fin_hi, hi - f, 1.0)), floor)
+        if self._rho is None:
+            self._rho = d.copy()
+        two = fin_lo & fin_hi
+        H = self._rho / d
+        dH = np.where(fin_lo, -H / d, np.where(fin_hi, H / d, 0.0))
+        if two.any():  # (10) on f, row by row
+            d_lo, d_hi = np.maximum(f[two] - lo[two], floor), np.maximum(hi[two] - f[two], floor)
+            r2 = 0.25 * (hi[two] - lo[two]) ** 2
+            H[two] = r2 / (d_lo * d_hi)
+            dH[two] = r2 * (d_lo - d_hi) / (d_lo * d_hi) ** 2
+        H = np.where(fin_lo | fin_hi, H, 0.0)
+        return -self.gain * (dH @ G), float(H.sum())
 
     def null_acceleration(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, float, float]:
         """q̈₀ (n,) of the module docstring, the index H and the velocity index H_v.
@@ -202,11 +242,15 @@ class GPMResolver(RedundancyResolver):
     def step(self, s: StepInput) -> Command:
         J = s.J
         ddq0, H, Hv = self.null_acceleration(s.q, s.dq)
+        extra = {}
+        if self._prows.size:
+            push, extra["repulsive_index"] = self.repulsive_acceleration(s)
+            ddq0 = ddq0 + push
         b = clik_acceleration(s, self._kp, self._kd)
         correction, sigma, lam2 = damped_least_norm(J, b - J @ ddq0, threshold=self.damping_threshold,
                                                     damping_max=self.damping)
         ddq = ddq0 + correction  # = J⁺b + (I − J⁺J) q̈₀
         return Command(ddq, {
-            "sigma_min": sigma, "damping": lam2, "index": H, "velocity_index": Hv,
+            "sigma_min": sigma, "damping": lam2, "index": H, "velocity_index": Hv, **extra,
             "null_accel_norm": float(np.sqrt(ddq0 @ ddq0)),
         })

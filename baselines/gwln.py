@@ -35,8 +35,13 @@ first step, so w = 1 + 1/(4ρ) there). Distances are floored at
 ``distance_floor`` (units of the virtual joint), keeping w finite when a
 discrete step overshoots.
 
-Constraint translations (the heart of the comparison); the Proposition-1
-gains of the constraint objects are *not* used (GWLN works on H itself):
+Constraint translations (the heart of the comparison), by the kind a block
+declares (:class:`~redres.constraints.ConstraintKind`), never by its class:
+every position-type block (``JOINT_POSITION`` or ``POSITION``) is a set of
+virtual joints ``H = f = τ/k`` with ``G = A`` and the raw thresholds, so a
+new position-type constraint needs no edit here. The Proposition-1 gains of
+the constraint objects are *not* used for the motion (GWLN works on H
+itself). The built-in blocks:
 
 - :class:`~redres.constraints.JointPositionLimits`: one virtual joint per
   joint, ``H = q_j`` with the raw two-sided bounds ``.bounds``; G is a row
@@ -59,8 +64,8 @@ gains of the constraint objects are *not* used (GWLN works on H itself):
   approximation: the computed q̇ is multiplied by the largest κ ∈ [0, 1] that
   puts it inside the velocity box (direction kept, the task slowed down;
   reported as ``velocity_scale``). No per-joint clipping.
-- :class:`~redres.constraints.FunctionConstraint`: not a function of q alone,
-  unsupported.
+- :class:`~redres.constraints.FunctionConstraint` (kind ``GENERAL``): not a
+  function of q alone, unsupported.
 
 r ≤ n is required (T must be square): more virtual joints raise
 :class:`~redres.errors.ConstraintError`; dependent gradient rows raise
@@ -75,21 +80,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from redres.constraints import (
-    Constraint,
-    JointPositionLimits,
-    JointVelocityLimits,
-    PositionConstraint,
-    SphereConstraint,
-)
+from redres.constraints import Constraint, ConstraintKind
 from redres.errors import ConstraintError, DependentConstraintsError
 from redres.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
 __all__ = ["GWLNResolver", "chan_dubey_gradient", "transformation"]
-
-_POSITION_TYPES = (JointPositionLimits, SphereConstraint, PositionConstraint)
 
 
 def chan_dubey_gradient(v, lower, upper, rho, floor: float = 1e-9) -> np.ndarray:
@@ -160,9 +157,10 @@ class GWLNResolver(RedundancyResolver):
         self.velocity_limits = velocity_limits
 
     def supports(self, constraint: Constraint) -> bool:
-        if isinstance(constraint, JointVelocityLimits):
+        """Position-type kinds; joint velocity boxes only with ``velocity_limits="scale"``."""
+        if constraint.kind is ConstraintKind.JOINT_VELOCITY:
             return self.velocity_limits == "scale"
-        return isinstance(constraint, _POSITION_TYPES)
+        return constraint.kind.position_type
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
@@ -172,7 +170,7 @@ class GWLNResolver(RedundancyResolver):
         boxes = cs.joint_boxes()
         self._vel_lo, self._vel_hi = boxes.dq_lower, boxes.dq_upper
         for block, sl in zip(cs.blocks, cs.slices, strict=True):
-            if not isinstance(block, _POSITION_TYPES):  # joint velocity limits (reset refused anything else)
+            if not block.kind.position_type:  # joint velocity limits (reset refused anything else)
                 continue
             rows.append(np.arange(sl.start, sl.stop))
             gains.append(np.full(block.size, block.gain))
@@ -191,7 +189,7 @@ class GWLNResolver(RedundancyResolver):
         self._hi = np.concatenate(hi) if hi else np.zeros(0)
         self._names = names
         self._has_vel = bool(np.isfinite(self._vel_lo).any() or np.isfinite(self._vel_hi).any())
-        self._constant = all(b.constant_gradient for b in cs.blocks if not isinstance(b, JointVelocityLimits))
+        self._constant = all(b.constant_gradient for b in cs.blocks if b.kind.position_type)
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (keep, T, T⁻¹)
         self._g_prev: np.ndarray | None = None
         self._rho: np.ndarray | None = None

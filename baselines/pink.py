@@ -49,11 +49,17 @@ Constraint translation
   written against Pink's ``Limit`` interface (same G, h shape as Pink's),
   and ``"symmetric"`` uses Pink's ``VelocityLimit`` with
   ``min(−q̇_min, q̇_max)``, which is conservative (tighter than asked).
-- :class:`~redres.constraints.SphereConstraint` and every other type:
-  :meth:`supports` is False, so :meth:`reset` raises
-  :class:`~redres.errors.UnsupportedConstraintError` (Pink's barriers keep a
-  frame inside axis-aligned boxes or away from other bodies, not inside a
-  sphere).
+- every block of kind ``POSITION`` (:class:`~redres.constraints.ConstraintKind`:
+  a sphere, a distance, a user's f(q)) → one Pink limit,
+  :class:`~redres_baselines.pink_limits.PositionTypeLimit`, that writes each
+  row as Pink's own discrete barrier ``g (lower − f) ≤ ∇f Δq ≤ g (upper − f)``
+  with the same gain g = ``config_limit_gain`` as the joint limits; f and ∇f
+  are read from the step's evaluated constraint set. Translation is by kind,
+  so a new position-type block needs no edit here.
+- the general form (kind ``GENERAL``, e.g. a
+  :class:`~redres.constraints.FunctionConstraint` of q̇): :meth:`supports` is
+  False, so :meth:`reset` raises :class:`~redres.errors.UnsupportedConstraintError`
+  (a Pink limit is a linear inequality on the displacement, not on a rate).
 
 QP back-end and tolerances
 --------------------------
@@ -77,12 +83,14 @@ from typing import Any
 
 import numpy as np
 
-from redres.constraints import JointPositionLimits, JointVelocityLimits
+from redres.constraints import ConstraintKind
 from redres.errors import InputError, NonFiniteError, RedresError, SolverError
 from redres.qp import check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.validation import choice, positive_number
+
+from .pink_limits import PositionTypeLimit, position_type_rows
 
 try:  # pin-pink is a core dependency; report a broken install as a redres error
     import pink as _pink
@@ -130,7 +138,7 @@ class PinkResolver(RedundancyResolver):
 
     name = "pink"
     order = 1
-    description = "Pink: QP differential IK (pink.solve_ik) with configuration and velocity limits"
+    description = "Pink: QP differential IK (pink.solve_ik) with configuration, velocity and position-type limits"
     constraint_tolerance = 1e-2  # ProxQP's default tolerance on the one-step displacement, per dt
 
     def __init__(
@@ -167,7 +175,8 @@ class PinkResolver(RedundancyResolver):
 
     # ------------------------------------------------------------ set-up
     def supports(self, constraint) -> bool:
-        return isinstance(constraint, (JointPositionLimits, JointVelocityLimits))
+        """Joint boxes and position-type blocks (by kind); not the general form."""
+        return constraint.kind is not ConstraintKind.GENERAL
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
@@ -213,6 +222,8 @@ class PinkResolver(RedundancyResolver):
             else:
                 limits.append(_BoxVelocityLimit(n, vidx, np.maximum(lo, -_NO_LIMIT), np.minimum(hi, _NO_LIMIT)))
                 self._velocity_mode = "box"
+        if position_type_rows(problem.constraints).size:
+            limits.append(PositionTypeLimit(problem.constraints, self.config_limit_gain))
         self._limits = limits  # [] (not None): Pink must not add the model's own limits
         pi = self._position_index
         g = self.config_limit_gain  # Pink's bounds on Δq are g (q_min − q) and g (q_max − q)

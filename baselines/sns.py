@@ -45,9 +45,11 @@ distance):
   joint that must brake harder than A to respect a position limit does so).
   The diagnostic ``bounds_conflict`` counts the joints where that happened.
   Several blocks on one joint are intersected first.
-- :class:`~redres.constraints.SphereConstraint`, :class:`PositionConstraint`,
-  :class:`FunctionConstraint`: not joint boxes, not expressible here
-  (``supports()`` is False: the run is refused with
+- Every block whose kind (:class:`~redres.constraints.ConstraintKind`) is not
+  a joint box (task-space spheres, distances, any function of q or the
+  general form): SNS is a joint-space method by design (it saturates joints
+  one at a time), so these are not expressible here (``supports()`` is
+  False: the run is refused with
   :class:`~redres.errors.UnsupportedConstraintError`). The generalized
   Cartesian SNS is not implemented.
 
@@ -74,7 +76,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits
+from redres.constraints import Constraint
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector, positive_number
 
@@ -224,7 +226,8 @@ class SNSResolver(RedundancyResolver):
         self.rank_tol, self.tol = float(rank_tol), float(tol)
 
     def supports(self, constraint: Constraint) -> bool:
-        return isinstance(constraint, (JointPositionLimits, JointVelocityLimits))
+        """Joint boxes only (position or velocity kind): SNS is joint-space by design."""
+        return constraint.kind.joint_box
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import atomic_path
-from .constraints import Constraint, ConstraintSet, JointPositionLimits, JointVelocityLimits
+from .constraints import Constraint, ConstraintKind, ConstraintSet
 from .kinematics import Robot
 from .simulate import SimulationLog
 
@@ -37,8 +37,8 @@ def joint_limits(constraints: list[Constraint], robot: Robot) -> dict[str, tuple
     """
     cs = ConstraintSet(constraints).bind(robot)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for key, kind in (("q", JointPositionLimits), ("dq", JointVelocityLimits)):
-        boxes = [b for b in cs.blocks if isinstance(b, kind)]
+    for key, kind in (("q", ConstraintKind.JOINT_POSITION), ("dq", ConstraintKind.JOINT_VELOCITY)):
+        boxes = [b for b in cs.blocks if b.kind is kind]
         if not boxes:
             continue
         lower, upper = np.full(robot.n, -np.inf), np.full(robot.n, np.inf)

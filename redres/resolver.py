@@ -123,12 +123,17 @@ class RedundancyResolver(ABC):
             if not self.supports(block):
                 raise UnsupportedConstraintError(
                     f"resolver {self.name!r} cannot express constraint {block.name!r} "
-                    f"({type(block).__name__}); it would be ignored, so the run is refused"
+                    f"({type(block).__name__}, kind {block.kind.value!r}); it would be ignored, so the run is refused"
                 )
         self.problem = problem
 
     def supports(self, constraint: Constraint) -> bool:
-        """Whether this method can express ``constraint`` (default: every type)."""
+        """Whether this method can express ``constraint`` (default: every type).
+
+        Decide by ``constraint.kind`` (:class:`~redres.constraints.ConstraintKind`),
+        not by class, so that a new block of a kind the method handles works
+        without an edit of the method.
+        """
         return True
 
     @abstractmethod

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from redres.constraints import ConstraintSet, JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.constraints import (
+    ConstraintSet,
+    FunctionConstraint,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import ConstraintError, InputError, UnsupportedConstraintError
 from redres.kinematics import paper_arm
 from redres.resolver import Problem, StepInput, make_resolver
@@ -139,12 +146,38 @@ def test_step_tracks_task_and_projects_gradient():
     np.testing.assert_allclose(J @ out.value, b, atol=1e-9)
 
 
-def test_sphere_is_refused():
+def test_the_general_form_is_refused_by_name():
     robot = paper_arm()
     task = FramePositionTask(robot, "tool")
-    cs = ConstraintSet([SphereConstraint("tool", task.value(Q0), 0.05)]).bind(robot)
-    with pytest.raises(UnsupportedConstraintError, match="sphere"):
+    cs = ConstraintSet([FunctionConstraint(lambda q, dq: dq[:1], -1.0, 1.0, size=1, name="rate")]).bind(robot)
+    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint, kind 'general'"):
         GPMResolver().reset(Problem(robot, task, cs, 1e-3))
+
+
+def test_position_type_rows_push_along_the_gradient_of_their_repulsive_index():
+    """The sphere (one-sided) and a two-sided f(q): −K ∇_q Σ H_i, checked against central differences of H(q)."""
+    robot = paper_arm()
+    task = FramePositionTask(robot, "tool")
+    sphere = SphereConstraint("tool", task.value(Q0) + np.array([0.02, 0.0, 0.0]), 0.05)
+    two = PositionConstraint(lambda q: np.array([q[0] + q[2] ** 2]), -1.0, 2.0, size=1)
+    cs = ConstraintSet([JointPositionLimits(QMIN, QMAX), sphere, two]).bind(robot)
+    res = GPMResolver(gain=2.0)
+    res.reset(Problem(robot, task, cs, 1e-3))
+    q = Q0 + 0.01
+
+    def state(x):
+        robot.update(x, np.zeros(7))
+        cs.evaluate(x, np.zeros(7), 0.0)
+        xt, J, drift = (np.array(a) for a in task.evaluate())
+        return StepInput(0.0, x, np.zeros(7), xt, J, drift, xt, np.zeros(3), np.zeros(3), cs)
+
+    push, H = res.repulsive_acceleration(state(q))  # sets ρ_i at this first call
+    assert H == pytest.approx(1.0 + 0.25 * 9 / ((2 - q[0] - q[2] ** 2) * (q[0] + q[2] ** 2 + 1)))
+    grad = np.array([(res.repulsive_acceleration(state(q + 1e-6 * e))[1]
+                      - res.repulsive_acceleration(state(q - 1e-6 * e))[1]) / 2e-6 for e in np.eye(7)])
+    np.testing.assert_allclose(push, -2.0 * grad, atol=1e-6)
+    out = res.step(state(q))
+    assert "repulsive_index" in out.diagnostics
 
 
 def test_one_sided_limits_are_refused():

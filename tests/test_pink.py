@@ -70,10 +70,63 @@ def test_exact_active_set_backend_respects_the_boxes():
     assert np.nanmin(log.margins) > -1e-9
 
 
-def test_sphere_is_refused():
+def test_the_general_form_is_refused_by_name():
+    from redres.constraints import FunctionConstraint
+
+    inst = paper.case_one()
+    rate = FunctionConstraint(lambda q, dq: dq[:1], -1.0, 1.0, size=1, name="rate")
+    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint, kind 'general'"):
+        simulate(inst.robot, inst.task, inst.trajectory, make_resolver("pink"), inst.q0,
+                 constraints=[rate], dt=inst.dt, duration=0.01)
+
+
+def test_table5_sphere_runs_as_pinks_own_limit_and_matches_cvxpy_at_an_active_step():
+    """Table 5 (tool A in its sphere) with Pink: (1) the run completes inside the sphere up to the
+    linearization of f over one step; (2) at a step where the sphere row binds, the QP Pink builds,
+    solved by cvxpy, gives Pink's command, and its sphere row is the documented barrier
+    ``−∇f Δq ≤ g f`` with f and ∇f computed here from the tool's position (central differences)."""
+    import cvxpy as cp
+    import pink
+
+    from redres.constraints import ConstraintSet
+    from redres.resolver import Problem, StepInput
+
     inst = paper.case_two()
-    with pytest.raises(UnsupportedConstraintError, match="sphere"):
-        _run(inst, make_resolver("pink"))
+    res = make_resolver("pink", solver="quadprog", damping=1e-3)  # a unique solution for cvxpy to find
+    log = _run(inst, res, duration=6.0)
+    assert log.status == "completed"
+    assert np.nanmin(log.margins) > -1e-7  # m: second order in the step's displacement
+    margin = log.margins[:-1, 0]
+    k = int(np.argmin(margin))
+    assert margin[k] < 1e-4  # the sphere is reached: the row binds there
+
+    inst = paper.case_two()
+    robot, task, dt = inst.robot, inst.task, inst.dt
+    cs = ConstraintSet(inst.constraints).bind(robot)
+    q, dq, t = log.q[k], log.dq[k], log.t[k]
+    robot.update(q, dq)
+    cs.evaluate(q, dq, t)
+    x, J, drift = (np.array(a) for a in task.evaluate())
+    res.reset(Problem(robot, task, cs, dt))
+    v = res.step(StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs)).value
+
+    qp = pink.build_ik(res._configuration, [res._task], dt, damping=res.damping, limits=res._limits)
+    vel = cp.Variable(14)
+    cp.Problem(cp.Minimize(0.5 * cp.quad_form(vel, cp.psd_wrap(qp.P)) + (qp.q / dt) @ vel),
+               [qp.G @ vel <= qp.h / dt]).solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12,
+                                                 tol_feas=1e-12)
+    np.testing.assert_allclose(v, vel.value, atol=1e-6)
+
+    sphere = inst.constraints[0]
+
+    def f(x):
+        return sphere.radius - np.linalg.norm(robot.forward_position(x, "A_tool") - sphere.center)
+
+    grad = np.array([(f(q + 1e-6 * e) - f(q - 1e-6 * e)) / 2e-6 for e in np.eye(14)])
+    g = res.config_limit_gain
+    np.testing.assert_allclose(qp.G[-1], -grad, atol=1e-8)
+    np.testing.assert_allclose(qp.h[-1], g * f(q), atol=1e-12)
+    assert qp.G[-1] @ (dt * v) == pytest.approx(qp.h[-1], abs=1e-9)  # active
 
 
 def test_relative_task_without_sphere():

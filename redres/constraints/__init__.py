@@ -16,7 +16,7 @@ terms into its own form. Modules, one job each:
 All blocks are vectorized: a box over n joints is one object.
 """
 
-from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
+from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
 from .fd import FD_STEP, central_difference, central_jacobian
 from .functions import FunctionConstraint, PositionConstraint
 from .joints import JointPositionLimits, JointVelocityLimits
@@ -24,6 +24,7 @@ from .sets import ConstraintSet, JointBoxes
 from .sphere import SphereConstraint
 
 __all__ = [
+    "ConstraintKind",
     "ConstraintTerms",
     "JointBoxes",
     "Constraint",

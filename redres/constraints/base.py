@@ -22,12 +22,18 @@ gain k > 0 (:func:`proposition1_gain`): ``c = ḟ = ∇f q̇``, ``τ = k f``,
 thresholds ``k·lower`` and ``k·upper``. (Proposition 1 as printed bounds the
 virtual variable by a "q̇_min"; it is the position bound q_min scaled by k,
 which is what makes ``f`` stay in its range.)
+
+What a block *is*, for the methods that cannot take the general form, is its
+:class:`ConstraintKind` (``Constraint.kind``); methods translate by kind, never
+by class, so a new block of a known kind works in every method that handles
+that kind.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -36,7 +42,41 @@ from ..kinematics import Robot
 from ..validation import as_vector, positive_number
 from .fd import central_jacobian
 
-__all__ = ["ConstraintTerms", "Constraint", "thresholds", "proposition1_gain"]
+__all__ = ["ConstraintKind", "ConstraintTerms", "Constraint", "thresholds", "proposition1_gain"]
+
+
+class ConstraintKind(Enum):
+    """What a block declares it is; each kind promises the attributes methods read.
+
+    - ``JOINT_POSITION``: a box on joint positions ``q_s ∈ bounds``. Promises
+      ``index`` (size,) joint indices and raw ``bounds`` (rad), and is also
+      position-type (``f = q_s``, with everything ``POSITION`` promises).
+    - ``JOINT_VELOCITY``: a box on joint velocities ``q̇_s ∈ bounds``. Promises
+      ``index`` and raw ``bounds`` (rad/s); ``τ = 0``.
+    - ``POSITION``: a function of the configuration ``f(q) ∈ bounds`` through
+      Proposition 1 with gain ``gain``: after :meth:`Constraint.evaluate`,
+      ``A = ∇f`` (size, n), ``τ = k f`` and thresholds ``k·bounds`` (``bounds``:
+      the raw (lower, upper), ±inf for a missing side), so that
+      ``f = τ/k`` and ``∇f = A`` can be read from the stacked terms. (A block
+      whose f also depends on t, e.g. a moving obstacle, puts ``∂f/∂t`` into
+      ``c``, never into τ.)
+    - ``GENERAL``: anything of the form (34), only for methods that take it whole.
+    """
+
+    JOINT_POSITION = "joint-position"
+    JOINT_VELOCITY = "joint-velocity"
+    POSITION = "position"
+    GENERAL = "general"
+
+    @property
+    def position_type(self) -> bool:
+        """True for the kinds that are a function f(q) through Proposition 1."""
+        return self in (ConstraintKind.JOINT_POSITION, ConstraintKind.POSITION)
+
+    @property
+    def joint_box(self) -> bool:
+        """True for the boxes on joint positions or velocities."""
+        return self in (ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY)
 
 
 @dataclass
@@ -99,6 +139,8 @@ class Constraint(ABC):
     """
 
     family: str = "custom"
+    #: What the block is (see :class:`ConstraintKind`); the general form by default
+    kind: ConstraintKind = ConstraintKind.GENERAL
     #: True when ``A`` does not depend on the state (lets methods cache T_c)
     constant_gradient: bool = False
 
@@ -140,4 +182,4 @@ class Constraint(ABC):
 
     def describe(self) -> dict:
         """The block's settings as plain data (for run records)."""
-        return {"name": self.name, "type": type(self).__name__, "size": self.size}
+        return {"name": self.name, "type": type(self).__name__, "kind": self.kind.value, "size": self.size}

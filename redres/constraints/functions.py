@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..validation import check_callable, positive_integer
-from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
+from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
 from .fd import central_difference, central_jacobian
 
 __all__ = ["PositionConstraint", "FunctionConstraint"]
@@ -72,6 +72,7 @@ class PositionConstraint(Constraint):
     """
 
     family = "position"
+    kind = ConstraintKind.POSITION
 
     def __init__(self, f: Callable, lower=None, upper=None, *, size: int, gradient=None,
                  gain: float = 1.0, name: str = "position-function"):

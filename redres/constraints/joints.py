@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..kinematics import Robot
-from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
+from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
 
 __all__ = ["JointPositionLimits", "JointVelocityLimits"]
 
@@ -127,6 +127,7 @@ class JointPositionLimits(_JointBox):
     """
 
     family = "position"
+    kind = ConstraintKind.JOINT_POSITION
 
     def __init__(self, q_min, q_max, *, gain: float = 1.0, joints=None, name="position"):
         self.gain = proposition1_gain(gain, name)
@@ -158,6 +159,7 @@ class JointVelocityLimits(_JointBox):
     """
 
     family = "velocity"
+    kind = ConstraintKind.JOINT_VELOCITY
 
     def __init__(self, dq_min, dq_max, *, joints=None, name="velocity"):
         super().__init__(dq_min, dq_max, joints, name)

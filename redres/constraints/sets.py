@@ -12,8 +12,7 @@ import numpy as np
 from ..errors import InfeasibleStartError, InputError, ThresholdError
 from ..kinematics import Robot
 from ..validation import check_finite
-from .base import Constraint
-from .joints import JointPositionLimits, JointVelocityLimits
+from .base import Constraint, ConstraintKind
 
 __all__ = ["JointBoxes", "ConstraintSet"]
 
@@ -161,16 +160,18 @@ class ConstraintSet:
     def joint_boxes(self) -> JointBoxes:
         """The joint boxes of the set, intersected per joint.
 
-        Every :class:`JointPositionLimits` and :class:`JointVelocityLimits`
-        block counts; the bounds are raw (rad and rad/s, no Proposition-1 gain).
+        Every block of kind ``JOINT_POSITION`` or ``JOINT_VELOCITY``
+        (:class:`~redres.constraints.ConstraintKind`; e.g. the joint boxes of
+        :mod:`.joints`) counts, through its ``index`` and raw ``bounds`` (rad
+        and rad/s, no Proposition-1 gain).
         """
         n = self.n
         boxes = JointBoxes(np.full(n, -np.inf), np.full(n, np.inf), np.full(n, -np.inf),
                            np.full(n, np.inf), np.zeros(n, bool), np.zeros(n, bool))
         for block in self.blocks:
-            if isinstance(block, JointPositionLimits):
+            if block.kind is ConstraintKind.JOINT_POSITION:
                 lo, hi, has = boxes.q_lower, boxes.q_upper, boxes.has_position
-            elif isinstance(block, JointVelocityLimits):
+            elif block.kind is ConstraintKind.JOINT_VELOCITY:
                 lo, hi, has = boxes.dq_lower, boxes.dq_upper, boxes.has_velocity
             else:
                 continue

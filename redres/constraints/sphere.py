@@ -7,7 +7,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics import Robot
 from ..validation import as_vector, positive_number
-from .base import Constraint, ConstraintTerms, proposition1_gain
+from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
 
 __all__ = ["SphereConstraint"]
 
@@ -35,6 +35,7 @@ class SphereConstraint(Constraint):
     """
 
     family = "task-space"
+    kind = ConstraintKind.POSITION
 
     def __init__(self, frame: str, center, radius: float, *, gain: float = 1.0,
                  center_tolerance: float | None = None, name=None):
@@ -56,6 +57,7 @@ class SphereConstraint(Constraint):
         self.center_tolerance = tol
         self.name = name
         self.size = 1
+        self.bounds = (np.zeros(1), np.full(1, np.inf))  # f = radius − ‖δ‖ ≥ 0 [m]
         self.lower, self.upper = np.zeros(1), np.full(1, np.inf)
 
     def bind(self, robot: Robot) -> None:
