@@ -1,9 +1,12 @@
 import numpy as np
 import pytest
 
+from redres.collision import Obstacle, add_obstacles, capsule_geometry, link_pairs
 from redres.constraints import (
     ConstraintSet,
+    DistanceConstraint,
     FunctionConstraint,
+    KeepOutSphere,
     JointPositionLimits,
     JointVelocityLimits,
     PositionConstraint,
@@ -32,10 +35,20 @@ def _blocks(robot):
                            size=2, gain=0.7),
         FunctionConstraint(lambda q, dq: np.array([q[2] * dq[2] + dq[4] ** 2]), lower=-10, size=1,
                            tau=lambda t: np.array([np.sin(3 * t)])),
+        KeepOutSphere("tool", centre + np.array([0.1, 0.05, -0.1]), 0.05, gain=1.3),
+        DistanceConstraint(_geometry(robot, centre), link_pairs(_geometry(robot, centre), "joint", ["ball"]),
+                           0.01, rows=2, gain=0.8),
     ]
 
 
-@pytest.mark.parametrize("index", range(5))
+def _geometry(robot, centre):
+    return add_obstacles(capsule_geometry(robot), [Obstacle("ball", "sphere", (0.05,), centre - [0.1, 0.2, 0.3])])
+
+
+N_BLOCKS = 7
+
+
+@pytest.mark.parametrize("index", range(N_BLOCKS))
 def test_gradients_and_rates_match_finite_differences(index, rng):
     robot = paper_arm()
     block = _blocks(robot)[index]
@@ -58,7 +71,7 @@ def test_gradients_and_rates_match_finite_differences(index, rng):
     np.testing.assert_allclose(dtau, tau_fd, atol=1e-5)
 
 
-@pytest.mark.parametrize("index", range(5))
+@pytest.mark.parametrize("index", range(N_BLOCKS))
 def test_virtual_rate_is_affine_in_acceleration(index, rng):
     """v̇ = A q̈ + k_c + k_t (37): check against a short exact double-integrator step."""
     robot = paper_arm()

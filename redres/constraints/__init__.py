@@ -8,7 +8,9 @@ terms into its own form. Modules, one job each:
   and the Proposition-1 gain check;
 - :mod:`.fd`: the one finite-difference helper;
 - :mod:`.joints`: joint position (48) and velocity (49) boxes;
-- :mod:`.sphere`: a frame inside a sphere (50);
+- :mod:`.sphere`: a frame inside a sphere (50), or outside one;
+- :mod:`.distance`: distances between collision shapes (coal, via
+  :mod:`redres.collision`) above a safety distance;
 - :mod:`.functions`: user constraints from callables;
 - :mod:`.sets`: :class:`ConstraintSet` (the stacked rows of a scenario) and
   :class:`JointBoxes`.
@@ -21,7 +23,8 @@ from .fd import FD_STEP, central_difference, central_jacobian
 from .functions import FunctionConstraint, PositionConstraint
 from .joints import JointPositionLimits, JointVelocityLimits
 from .sets import ConstraintSet, JointBoxes
-from .sphere import SphereConstraint
+from .distance import DistanceConstraint
+from .sphere import KeepOutSphere, SphereConstraint
 
 __all__ = [
     "ConstraintKind",
@@ -31,6 +34,8 @@ __all__ = [
     "JointPositionLimits",
     "JointVelocityLimits",
     "SphereConstraint",
+    "KeepOutSphere",
+    "DistanceConstraint",
     "PositionConstraint",
     "FunctionConstraint",
     "ConstraintSet",

@@ -1,4 +1,9 @@
-"""A task-space constraint: a frame's origin inside a sphere (the paper's (50))."""
+"""Task-space constraints on a frame's origin: inside a sphere (the paper's (50)) or outside one.
+
+:class:`SphereConstraint` keeps the point in (keep-in), :class:`KeepOutSphere`
+keeps it out, for the cases where a point model of the robot is enough;
+distances between shapes are :class:`~redres.constraints.DistanceConstraint`.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ from ..kinematics import Robot
 from ..validation import as_vector, positive_number
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
 
-__all__ = ["SphereConstraint"]
+__all__ = ["SphereConstraint", "KeepOutSphere"]
 
 
 class SphereConstraint(Constraint):
@@ -36,6 +41,8 @@ class SphereConstraint(Constraint):
 
     family = "task-space"
     kind = ConstraintKind.POSITION
+    #: +1: f = radius − ‖δ‖ (keep in); −1: f = ‖δ‖ − radius (keep out)
+    _sign = 1.0
 
     def __init__(self, frame: str, center, radius: float, *, gain: float = 1.0,
                  center_tolerance: float | None = None, name=None):
@@ -70,7 +77,7 @@ class SphereConstraint(Constraint):
         """Terms (50) at (q, q̇, t); zero ``c``, ``A`` and ``k_c`` within ``center_tolerance`` of the centre."""
         delta = robot.frame_position(self.frame_id) - self.center
         dist = np.sqrt(delta @ delta)
-        tau = np.array([self.gain * (self.radius - dist)])
+        tau = np.array([self.gain * self._sign * (self.radius - dist)])
         if dist < self.center_tolerance:
             zero = np.zeros(1)
             return ConstraintTerms(zero, self._zero_row, zero, tau, zero)
@@ -81,12 +88,14 @@ class SphereConstraint(Constraint):
         radial = u @ pdot
         c = -radial
         kc = -(pdot @ pdot - radial * radial) / dist - u @ robot.frame_drift(self.frame_id).linear
+        if self._sign < 0:  # keep out: every term of f = ‖δ‖ − radius changes sign
+            A, c, kc = -A, -c, -kc
         return ConstraintTerms(np.array([c]), A[None, :], np.array([kc]), tau, np.array([self.gain * c]))
 
     def margin(self, robot, q, dq, t):
-        """``radius − ‖δ‖`` (1,) [m]: < 0 once the frame is outside the sphere."""
+        """``radius − ‖δ‖`` (1,) [m]: < 0 once the frame is outside the sphere (keep-out: the opposite)."""
         delta = robot.frame_position(self.frame_id) - self.center
-        return np.array([self.radius - np.sqrt(delta @ delta)])
+        return np.array([self._sign * (self.radius - np.sqrt(delta @ delta))])
 
     def row_names(self):
         """The single row's name: the block's name."""
@@ -102,3 +111,23 @@ class SphereConstraint(Constraint):
             "gain": self.gain,
             "center_tolerance": self.center_tolerance,
         }
+
+
+class KeepOutSphere(SphereConstraint):
+    """A frame's origin stays outside a sphere: ``f = ‖p(q) − centre‖ − radius ≥ 0``.
+
+    The keep-in sphere's terms with the opposite sign (see
+    :class:`SphereConstraint`): ``c = uᵀṗ``, ``A = uᵀJ_p``,
+    ``k_c = (‖ṗ‖² − (uᵀṗ)²)/‖δ‖ + uᵀa₀``, ``τ = k f``, thresholds ``[0, +inf)``.
+    The centre is inside the forbidden ball (a start there is refused as
+    violating the constraint), so ``center_tolerance`` only keeps the terms
+    finite there. ``margin`` is ``‖δ‖ − radius`` [m]. Parameters as for
+    :class:`SphereConstraint` (default name ``keep-out[frame]``).
+    """
+
+    _sign = -1.0
+
+    def __init__(self, frame: str, center, radius: float, *, gain: float = 1.0,
+                 center_tolerance: float | None = None, name=None):
+        super().__init__(frame, center, radius, gain=gain, center_tolerance=center_tolerance,
+                         name=name or f"keep-out[{frame}]")

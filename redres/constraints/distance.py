@@ -1,0 +1,119 @@
+"""Distance constraints on collision geometry: ``d(q) ≥ d_safe`` through Proposition 1.
+
+The distances, their gradients and rates come from coal through Pinocchio
+(:class:`redres.collision.NearestPairs`: link ↔ obstacle, link ↔ link, arm ↔
+arm, for the candidate pairs given).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..collision import NearestPairs
+from ..errors import InputError
+from ..kinematics import Robot
+from ..validation import positive_integer, positive_number
+from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
+
+__all__ = ["DistanceConstraint"]
+
+
+class DistanceConstraint(Constraint):
+    """The ``rows`` nearest candidate pairs keep ``d ≥ d_safe`` [m], through Proposition 1.
+
+    Row i is the i-th smallest distance among the candidate ``pairs``
+    (object names of ``geometry``), ``f_i = d_i − d_safe ≥ 0`` with gain k:
+    ``c = ḋ = ∇d q̇``, ``A = ∇d``, ``k_c = d̈ at q̈ = 0``, ``τ = k f``,
+    ``τ̇ = k ḋ``, thresholds ``[0, +inf)`` (kind ``POSITION``). The maths of
+    the gradient and the drift are in :mod:`redres.collision.distance`.
+
+    Broad phase and a fixed row count: only pairs nearer than ``activation``
+    [m] become rows. A row without such a pair is *inactive*: it reports
+    ``f = activation − d_safe`` with ``c = A = k_c = 0``, a harmless value
+    (far inside its threshold, nothing to steer; resolvers see a fixed
+    number of rows for the whole run). The value is continuous when a pair
+    enters (its distance is then ``activation``), but its rate jumps from 0 to
+    ḋ; with Proposition 1 the virtual variable ``ḋ + k (d − d_safe)`` must
+    still be ≥ 0 then, so choose ``activation ≥ d_safe + v_max / k`` for an
+    approach speed up to v_max [m/s] (default: ``d_safe + 0.2 m``).
+
+    ``margin`` is ``d_i − d_safe`` [m] per row (< 0: closer than d_safe; a
+    negative d is a penetration depth).
+
+    Parameters
+    ----------
+    geometry : a ``pin.GeometryModel`` of the robot and its obstacles
+        (:mod:`redres.collision`); copied at :meth:`bind`.
+    pairs : candidate pairs of object names, at least ``rows``.
+    d_safe : the safety distance [m], ≥ 0.
+    activation : the activation distance [m], > d_safe (None: d_safe + 0.2).
+    rows : number of rows (nearest pairs), ≥ 1.
+    gain : Proposition-1 gain k > 0 [1/s].
+    name : the block's name.
+
+    Raises
+    ------
+    InputError
+        For bad numbers, no pairs, or (at :meth:`bind`) unknown objects.
+    """
+
+    family = "collision"
+    kind = ConstraintKind.POSITION
+
+    def __init__(self, geometry, pairs: Sequence[tuple[str, str]], d_safe: float, *,
+                 activation: float | None = None, rows: int = 1, gain: float = 1.0, name: str = "distance"):
+        if not isinstance(name, str):
+            raise InputError(f"a constraint name must be a string, got {name!r}")
+        import pinocchio as pin
+
+        if not isinstance(geometry, pin.GeometryModel):
+            raise InputError(f"{name}: geometry must be a pinocchio.GeometryModel, got {type(geometry).__name__}")
+        if isinstance(pairs, (str, bytes)) or not all(
+                isinstance(p, (tuple, list)) and len(p) == 2 and all(isinstance(x, str) for x in p) for p in pairs):
+            raise InputError(f"{name}: pairs must be a list of (name, name) object pairs, got {pairs!r}")
+        self.name = name
+        self.geometry, self.pairs = geometry, [tuple(p) for p in pairs]
+        self.d_safe = positive_number(d_safe, f"{name}: d_safe [m]", allow_zero=True)
+        act = self.d_safe + 0.2 if activation is None else positive_number(activation, f"{name}: activation [m]")
+        if not act > self.d_safe:
+            raise InputError(f"{name}: activation must be above d_safe = {self.d_safe} m, got {activation}")
+        self.activation = float(act)
+        self.size = positive_integer(rows, f"{name}: rows")
+        self.gain = proposition1_gain(gain, name)
+        self.bounds = (np.zeros(self.size), np.full(self.size, np.inf))
+        self.lower, self.upper = np.zeros(self.size), np.full(self.size, np.inf)
+
+    def bind(self, robot: Robot) -> None:
+        """Build the pairs' private geometry data for ``robot`` (once per run)."""
+        super().bind(robot)
+        self.nearest = NearestPairs(robot, self.geometry, self.pairs, self.size, self.activation)
+        self._q = None
+
+    def _compute(self, robot, q, dq):
+        self.nearest.compute(robot, dq)
+        self._q = q.copy()
+        return self.nearest
+
+    def evaluate(self, robot, q, dq, t):
+        """Terms of Proposition 1 on ``d − d_safe`` for the nearest pairs at (q, q̇)."""
+        p = self._compute(robot, q, dq)
+        f = p.distance - self.d_safe
+        c = p.rate.copy()
+        return ConstraintTerms(c, p.gradient, p.drift.copy(), self.gain * f, self.gain * c)
+
+    def margin(self, robot, q, dq, t):
+        """``d_i − d_safe`` (rows,) [m] (reuses the evaluation at the same q)."""
+        if self._q is None or not np.array_equal(q, self._q):
+            self._compute(robot, q, dq)
+        return self.nearest.distance - self.d_safe
+
+    def pair_names(self) -> list[tuple[str, str] | None]:
+        """The pair of each row at the last evaluation (None: inactive row)."""
+        return self.nearest.pair_names()
+
+    def describe(self):
+        """The base description plus pairs, d_safe [m], activation [m] and gain [1/s]."""
+        return {**super().describe(), "pairs": [list(p) for p in self.pairs], "d_safe": self.d_safe,
+                "activation": self.activation, "gain": self.gain}
