@@ -6,9 +6,9 @@ from redres.constraints import (
     ConstraintSet,
     DistanceConstraint,
     FunctionConstraint,
-    KeepOutSphere,
     JointPositionLimits,
     JointVelocityLimits,
+    KeepOutSphere,
     PositionConstraint,
     SphereConstraint,
 )

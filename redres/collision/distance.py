@@ -61,7 +61,7 @@ _RANK_TOL = 1e-10  # a 2x2 H with det < _RANK_TOL·tr² is taken as rank one (pa
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b for two (3,) vectors (np.cross costs ten times more on small vectors)."""
+    """A × b for two (3,) vectors (np.cross costs ten times more on small vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 

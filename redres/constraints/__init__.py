@@ -19,11 +19,11 @@ All blocks are vectorized: a box over n joints is one object.
 """
 
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
+from .distance import DistanceConstraint
 from .fd import FD_STEP, central_difference, central_jacobian
 from .functions import FunctionConstraint, PositionConstraint
 from .joints import JointPositionLimits, JointVelocityLimits
 from .sets import ConstraintSet, JointBoxes
-from .distance import DistanceConstraint
 from .sphere import KeepOutSphere, SphereConstraint
 
 __all__ = [
