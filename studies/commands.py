@@ -28,9 +28,9 @@ def _progress(msg: str) -> None:
 
 
 def _studies() -> dict[str, Study]:
-    from .paper import STUDIES
+    from . import case3, paper
 
-    return STUDIES
+    return {**paper.STUDIES, **case3.STUDIES}
 
 
 def parse_added(text: str) -> MethodSpec:
@@ -126,6 +126,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
 
     from . import reproduction
+    from .case3 import distance_columns, write_distance_figure
     from .figures import write_figures
     from .paper import paper_latex, paper_layout
 
@@ -150,8 +151,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     results = []
     for result in outputs:
         result.metadata["jobs"] = args.jobs
+        result = distance_columns(result)  # Case III's distance columns (other studies unchanged)
         paths = write_study(result, out, layout=paper_layout, latex=paper_latex)
-        figures = write_figures(result, out)
+        figures = write_figures(result, out) + [p for p in [write_distance_figure(result, out)] if p]
         replays = [] if args.no_replays else _write_replays(result, out)
         results.append(result)
         _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']}, {len(figures)} figures"

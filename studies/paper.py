@@ -45,7 +45,8 @@ from redres.trajectories import QuinticCircle
 
 __all__ = [
     "STUDIES", "PAPER", "SETUP_NOTES", "CASE_I", "CASE_I_VELOCITY", "CASE_II", "case_one", "case_two",
-    "paper_layout", "paper_latex", "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
+    "paper_layout", "paper_latex", "METHODS",
+    "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
     "DURATION", "DT", "CIRCLE_RADIUS_I", "CIRCLE_RADIUS_II", "SPHERE_RADIUS",
 ]
 
@@ -136,6 +137,9 @@ _METHODS: tuple[tuple[str, str, dict[str, Any], str], ...] = (
     ("pink-quadprog", "pink", {"solver": "quadprog"}, "Pink (quadprog)"),
 )
 
+
+#: The methods of every paper study (and of the Case III studies of :mod:`.case3`).
+METHODS = _METHODS
 
 #: Set-up notes of this study's method columns (why a column exists or is set
 #: up so); what a method does is told by its resolver class.

@@ -21,7 +21,7 @@ from redres.resolver import make_resolver
 from redres.simulate import simulate
 from redres.study import StudyResult, versions
 
-from . import paper
+from . import case3, paper
 from .figures import DETAIL_METHODS
 from .report_text import DIFFERENCE_NOTES, NOTATION, choices, method_notes
 
@@ -144,6 +144,8 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
     """Write ``out/REPRODUCTION.md`` from the three studies' results and the extra
     runs ``sens`` (:func:`sensitivity_runs`, run here when not given)."""
     sens = sensitivity_runs() if sens is None else sens
+    extra = case3.report_section(results)  # the studies of ours, after the paper's
+    results = [r for r in results if r.study.name in paper.STUDIES]
     cells = _cell_table(results)
     with_paper = cells[cells["paper ✓"] != "—"]
     agree = with_paper[with_paper["paper ✓"] == with_paper["our ✓"]]
@@ -241,6 +243,7 @@ def write_reproduction_report(results: list[StudyResult], out: Path, sens: dict 
         "",
         _sns_text(results, sens),
         "",
+        *extra,
     ]
     return write_text(Path(out) / "REPRODUCTION.md", "\n".join(lines))
 

@@ -60,22 +60,24 @@ _EMPTY = -1
 _RANK_TOL = 1e-10  # a 2x2 H with det < _RANK_TOL·tr² is taken as rank one (parallel segments)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """A × b for two (3,) vectors (np.cross costs ten times more on small vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _cross(a, b) -> list[float]:
+    """a × b of two 3-vectors given as sequences of floats (a list)."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
-def _quadratic_pinv(H: np.ndarray, w: np.ndarray) -> float:
-    """``wᵀ H⁺ w`` for a symmetric positive semi-definite H of size 1 or 2."""
-    if H.shape[0] == 1:
-        return float(w[0] * w[0] / H[0, 0]) if H[0, 0] > 0.0 else 0.0
-    tr = H[0, 0] + H[1, 1]
-    det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _quadratic_pinv(h11: float, h12: float, h22: float, w1: float, w2: float) -> float:
+    """``wᵀ H⁺ w`` for the symmetric positive semi-definite 2×2 H = [[h11, h12], [h12, h22]]."""
+    tr = h11 + h22
     if tr <= 0.0:
         return 0.0
+    det = h11 * h22 - h12 * h12
     if det > _RANK_TOL * tr * tr:
-        return float((H[1, 1] * w[0] * w[0] - 2.0 * H[0, 1] * w[0] * w[1] + H[0, 0] * w[1] * w[1]) / det)
-    return float(w @ H @ w) / (tr * tr)  # rank one: H⁺ = H / tr²
+        return (h22 * w1 * w1 - 2.0 * h12 * w1 * w2 + h11 * w2 * w2) / det
+    return (h11 * w1 * w1 + 2.0 * h12 * w1 * w2 + h22 * w2 * w2) / (tr * tr)  # rank one: H⁺ = H / tr²
 
 
 class NearestPairs:
@@ -143,6 +145,8 @@ class NearestPairs:
                 if k > 0:
                     idx = model.joints[k].idx_v
                     self._mask[j, idx:idx + model.joints[k].nv] = 1.0
+        self._joint_int = [tuple(int(j) for j in p) for p in self._joint]
+        self._pair_mask = self._mask[self._joint]  # (pairs, 2, n)
         self.distance = np.full(rows, self.activation)
         self.gradient = np.zeros((rows, robot.n))
         self.rate, self.drift = np.zeros(rows), np.zeros(rows)
@@ -173,55 +177,61 @@ class NearestPairs:
             gd.activateCollisionPair(k)
         return self
 
-    def _point_motion(self, joint: int, c: np.ndarray, J: np.ndarray, data, dq: np.ndarray):
-        """Velocity (3,), angular velocity (3,) and drift acceleration (3,) of a point c fixed on ``joint``."""
-        if joint == 0:
-            z = np.zeros(3)
-            return z, z, z
-        V = J @ (self._mask[joint] * dq)
-        w = V[3:]
-        v = V[:3] + _cross(w, c)
-        a = data.oMi[joint].act(data.a[joint])  # spatial drift acceleration, world frame
-        acc = a.linear + _cross(a.angular, c) + _cross(w, v)
-        return v, w, acc
-
     def _row(self, r: int, k: int, d: float, res, J: np.ndarray, data, dq: np.ndarray) -> None:
-        n = np.asarray(res.normal, dtype=float)
-        (r1, r2), (j1, j2) = self._radius[k], (int(j) for j in self._joint[k])
-        c1 = res.getNearestPoint1() - r1 * n
-        c2 = res.getNearestPoint2() + r2 * n
-        nJ = n @ J[:3]
-        g = self._mask[j2] * (nJ + _cross(c2, n) @ J[3:]) - self._mask[j1] * (nJ + _cross(c1, n) @ J[3:])
-        v1, w1, a1 = self._point_motion(j1, c1, J, data, dq)
-        v2, w2, a2 = self._point_motion(j2, c2, J, data, dq)
-        ddelta = v2 - v1
-        drift = n @ (a2 - a1)
+        # 3-vectors as lists of floats: numpy's per-call cost dominates on vectors this small
+        n = res.normal.tolist()
+        (r1, r2), (j1, j2) = self._radius[k], self._joint_int[k]
+        p1, p2 = res.getNearestPoint1().tolist(), res.getNearestPoint2().tolist()
+        c1 = [p1[i] - r1 * n[i] for i in range(3)]
+        c2 = [p2[i] + r2 * n[i] for i in range(3)]
+        x1, x2 = _cross(c1, n), _cross(c2, n)
+        mask = self._pair_mask[k]  # (2, n): the joints that move each object
+        JW = np.array([n + x1, n + x2]) @ J  # nᵀJ_v + (c × n)ᵀJ_ω of each object (2, n)
+        g = JW[1] * mask[1] - JW[0] * mask[0]
+        V = ((mask * dq) @ J.T).tolist()  # spatial velocities [v_O; ω] of both objects (2, 6)
+        w1, w2 = V[0][3:], V[1][3:]
+        wc1, wc2 = _cross(w1, c1), _cross(w2, c2)
+        v1 = [V[0][i] + wc1[i] for i in range(3)]
+        v2 = [V[1][i] + wc2[i] for i in range(3)]
+        drift = 0.0  # nᵀ(a₂ − a₁): a = a_O + α × c + ω × ċ, nᵀ(α × c) = αᵀ(c × n)
+        for j, x, w, v, sign in ((j1, x1, w1, v1, -1.0), (j2, x2, w2, v2, 1.0)):
+            if j:
+                a = data.oMi[j].act(data.a[j]).vector.tolist()  # spatial drift, world frame
+                drift += sign * (_dot(n, a[:3]) + _dot(x, a[3:]) + _dot(n, _cross(w, v)))
         if self._analytic[k]:
             phi = max(d + r1 + r2, _CORE_FLOOR)
-            perp = ddelta - n * (n @ ddelta)
-            drift += perp @ perp / phi
-            drift -= self._sliding(k, n, c1, c2, w1, w2, perp / phi, phi)
+            dd = [v2[i] - v1[i] for i in range(3)]
+            nd = _dot(n, dd)
+            perp = [dd[i] - nd * n[i] for i in range(3)]
+            drift += _dot(perp, perp) / phi
+            if self._half[k, 0] or self._half[k, 1]:
+                drift -= self._sliding(k, n, (c1, c2), (w1, w2), [x / phi for x in perp], phi)
         self.distance[r], self.gradient[r], self.rate[r], self.drift[r], self.pair[r] = d, g, g @ dq, drift, k
 
-    def _sliding(self, k, n, c1, c2, w1, w2, ndot, phi) -> float:
+    def _sliding(self, k, n, cores, omegas, ndot, phi) -> float:
         """``wᵀ H⁺ w`` of the witness points that slide inside a segment (module docstring)."""
-        U, dU = [], []
-        for side, (c, w, sign) in enumerate(((c1, w1, -1.0), (c2, w2, 1.0))):
+        U, w = [], []
+        for side, sign in ((0, -1.0), (1, 1.0)):
             half = self._half[k, side]
             if half == 0.0:
                 continue
             placement = self.data.oMg[int(self._gid[k, side])]
-            e = placement.rotation[:, 2]
-            s = e @ (c - placement.translation)
+            e = placement.rotation[:, 2].tolist()
+            o = placement.translation.tolist()
+            c = cores[side]
+            s = e[0] * (c[0] - o[0]) + e[1] * (c[1] - o[1]) + e[2] * (c[2] - o[2])
             if abs(s) < half * (1.0 - 1e-9) - 1e-12:  # inside the segment: the witness slides
-                U.append(sign * e)
-                dU.append(sign * _cross(w, e))
+                u = [sign * x for x in e]
+                U.append(u)
+                w.append(_dot(ndot, u) + sign * _dot(n, _cross(omegas[side], e)))
         if not U:
             return 0.0
-        U, dU = np.array(U), np.array(dU)
-        wv = U @ ndot + dU @ n
-        UP = U - np.outer(U @ n, n)
-        return _quadratic_pinv(UP @ UP.T / phi, wv)
+        pu = [[u[i] - _dot(u, n) * n[i] for i in range(3)] for u in U]  # P u
+        if len(U) == 1:
+            h = _dot(pu[0], pu[0]) / phi
+            return w[0] * w[0] / h if h > 0.0 else 0.0
+        return _quadratic_pinv(_dot(pu[0], pu[0]) / phi, _dot(pu[0], pu[1]) / phi, _dot(pu[1], pu[1]) / phi,
+                               w[0], w[1])
 
     def pair_names(self) -> list[tuple[str, str] | None]:
         """The object names of each row's pair after :meth:`compute` (None: no pair within activation)."""
