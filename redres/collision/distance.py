@@ -61,7 +61,7 @@ _RANK_TOL = 1e-10  # a 2x2 H with det < _RANK_TOL·tr² is taken as rank one (pa
 
 
 def _cross(a, b) -> list[float]:
-    """a × b of two 3-vectors given as sequences of floats (a list)."""
+    """A × b of two 3-vectors given as sequences of floats (a list)."""
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
