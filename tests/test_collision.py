@@ -187,3 +187,11 @@ def test_urdf_collision_geometry_gives_distances():
     f = block.evaluate(robot, q, np.zeros(robot.n), 0.0).tau / block.gain
     a, b = block.pair_names()[0]
     assert f[0] == pytest.approx(_coal_distance(robot, geom, a, b, q), abs=1e-6)
+
+
+def test_the_distance_row_cost_is_measured_beside_the_vjwln_step():
+    from redres_studies.distance_cost import distance_row_cost
+
+    out = distance_row_cost(pairs=20, repeat=3, rounds=2)
+    assert out["distance_row_us"] > 0 and out["vjwln_table4_us"] > 0
+    assert out["ratio"] == pytest.approx(out["distance_row_us"] / out["vjwln_table4_us"])
