@@ -123,7 +123,7 @@ class RedundancyResolver(ABC):
             if not self.supports(block):
                 raise UnsupportedConstraintError(
                     f"resolver {self.name!r} cannot express constraint {block.name!r} "
-                    f"({type(block).__name__}, kind {block.kind.value!r}); it would be ignored, so the run is refused"
+                    f"({type(block).__name__}); it would be ignored, so the run is refused"
                 )
         self.problem = problem
 

@@ -110,14 +110,13 @@ def _nearest(log, inst) -> tuple[float, float, str]:
     if not np.isfinite(margins).any():
         return np.nan, np.nan, ""
     k = int(np.nanargmin(np.where(np.isfinite(margins), margins, np.inf).min(axis=1)))
-    row = int(np.nanargmin(margins[k]))
     robot = inst.robot
-    block.bind(robot)
+    block.bind(robot)  # fresh slots: filled nearest first, so row 0 is then the nearest pair
     q = log.q[k]
     robot.update(q, np.zeros(robot.n))
     block.evaluate(robot, q, np.zeros(robot.n), float(log.t[k]))
-    pair = block.pair_names()[row]
-    return float(margins[k, row]), float(log.t[k]), "–".join(pair) if pair else "none within activation"
+    pair = block.pair_names()[0]
+    return float(np.nanmin(margins[k])), float(log.t[k]), "–".join(pair) if pair else "none within activation"
 
 
 def distance_columns(result: StudyResult) -> StudyResult:

@@ -94,7 +94,7 @@ def test_gpm_steers_with_the_new_class_without_a_guarantee():
 @pytest.mark.parametrize("method", ["sns"])
 def test_joint_space_methods_refuse_the_new_class_by_name(method):
     inst, wall = _wall_scenario()
-    with pytest.raises(UnsupportedConstraintError, match="'wall' .HalfSpace, kind 'position'"):
+    with pytest.raises(UnsupportedConstraintError, match="'wall' .HalfSpace."):
         _run(inst, make_resolver(method), [wall], 0.01)
 
 
@@ -102,7 +102,7 @@ def test_joint_space_methods_refuse_the_new_class_by_name(method):
 def test_the_general_form_is_refused_by_name_where_it_cannot_be_expressed(method):
     inst = paper.case_one()
     rate = FunctionConstraint(lambda q, dq: dq[:1], -1.0, 1.0, size=1, name="rate")
-    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint, kind 'general'"):
+    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint."):
         simulate(inst.robot, inst.task, inst.trajectory, make_resolver(method), inst.q0,
                  constraints=[rate], dt=inst.dt, duration=0.01)
 

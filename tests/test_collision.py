@@ -195,3 +195,32 @@ def test_the_distance_row_cost_is_measured_beside_the_vjwln_step():
     out = distance_row_cost(pairs=20, repeat=3, rounds=2)
     assert out["distance_row_us"] > 0 and out["vjwln_table4_us"] > 0
     assert out["ratio"] == pytest.approx(out["distance_row_us"] / out["vjwln_table4_us"])
+
+
+def test_rows_keep_their_pair_while_it_stays_near_and_the_nearest_displaces_the_farthest():
+    robot = paper_arm()
+    elbow = _elbow(robot, Q0_CASE_I)
+    robot, geom = _arm_with([Obstacle("east", "sphere", (0.05,), elbow + [0.25, 0.0, 0.0]),
+                             Obstacle("west", "sphere", (0.05,), elbow - [0.25, 0.0, 0.0])])
+    pairs = [("joint3_link0", "east"), ("joint3_link0", "west")]
+
+    def order(near, q):
+        robot.update(q, np.zeros(7))
+        near.compute(robot, np.zeros(7))
+        return [p[1] if p else None for p in near.pair_names()], near.distance.copy()
+
+    sticky = NearestPairs(robot, geom, pairs, 2, 1.0)
+    first, _ = order(sticky, Q0_CASE_I)
+    shifted = None
+    for dq1 in (0.4, -0.4):
+        q = Q0_CASE_I + np.array([dq1, 0, 0, 0, 0, 0, 0])
+        fresh, _ = order(NearestPairs(robot, geom, pairs, 2, 1.0), q)
+        if fresh != first:
+            shifted = q
+            break
+    assert shifted is not None  # turning the shoulder swaps which ball is nearer
+    kept, d = order(sticky, shifted)
+    assert kept == first and d[0] > d[1]  # the rows kept their pairs, now farthest first
+    one = NearestPairs(robot, geom, pairs, 1, 1.0)
+    assert order(one, Q0_CASE_I)[0] == first[:1]
+    assert order(one, shifted)[0] == first[1:]  # one row: the nearer pair displaces the farther

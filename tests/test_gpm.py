@@ -150,7 +150,7 @@ def test_the_general_form_is_refused_by_name():
     robot = paper_arm()
     task = FramePositionTask(robot, "tool")
     cs = ConstraintSet([FunctionConstraint(lambda q, dq: dq[:1], -1.0, 1.0, size=1, name="rate")]).bind(robot)
-    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint, kind 'general'"):
+    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint."):
         GPMResolver().reset(Problem(robot, task, cs, 1e-3))
 
 

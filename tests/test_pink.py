@@ -75,7 +75,7 @@ def test_the_general_form_is_refused_by_name():
 
     inst = paper.case_one()
     rate = FunctionConstraint(lambda q, dq: dq[:1], -1.0, 1.0, size=1, name="rate")
-    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint, kind 'general'"):
+    with pytest.raises(UnsupportedConstraintError, match="'rate' .FunctionConstraint."):
         simulate(inst.robot, inst.task, inst.trajectory, make_resolver("pink"), inst.q0,
                  constraints=[rate], dt=inst.dt, duration=0.01)
 

@@ -4,12 +4,20 @@
 collision pairs are exactly the candidate pairs. Each evaluation:
 
 1. ``pin.updateGeometryPlacements`` (from the joint placements of
-   :meth:`redres.kinematics.Robot.update`), then ``pin.computeDistances``:
-   coal computes every candidate pair in one C++ call and returns the
-   nearest; only the ``rows`` nearest pairs are ever read in Python (the
-   next nearest by deactivating the found pair and asking again). Pairs
-   farther than the activation distance are not read at all: that is the
-   broad phase, and it keeps the Python cost per row, not per pair.
+   :meth:`redres.kinematics.Robot.update`). The rows are *slots*: a pair
+   in a slot keeps it from one evaluation to the next (one
+   ``pin.computeDistance`` each) while it stays within the activation
+   distance; then ``pin.computeDistances`` over the other pairs (coal
+   computes all of them in one C++ call and returns the nearest) fills a
+   free slot with the nearest, or displaces the farthest row when it is
+   nearer than that row, and again until nothing nearer is within the
+   activation distance. Pairs farther than the activation distance are not
+   read in Python at all: that is the broad phase, and it keeps the Python
+   cost per row, not per pair. Slots matter for Proposition 1: a row that
+   jumped from one pair to another would jump in ḋ (its virtual variable
+   with it); a slot changes pair only when the pair leaves the activation
+   distance, or when more pairs than rows are near at once (give enough
+   rows: as many as pairs can be near together).
 2. For each row, with coal's witness points p₁, p₂ and unit normal n (from
    object 1 to object 2, ``d = nᵀ(p₂ − p₁)``, negative when the shapes
    overlap), the gradient
@@ -38,8 +46,9 @@ collision pairs are exactly the candidate pairs. Each evaluation:
    witness points and the normal are frozen over the step (an
    approximation; their distance is coal's GJK, to its tolerance).
 
-The nearest pair changes where two pairs are equally near: the row stays
-continuous there, its gradient jumps (the minimum of smooth distances).
+Within one pair the witness points can jump too (two capsules turning
+parallel, a sphere passing a segment's end): the distance stays continuous
+and its gradient is then one of the one-sided limits.
 """
 
 from __future__ import annotations
@@ -81,7 +90,7 @@ def _quadratic_pinv(h11: float, h12: float, h22: float, w1: float, w2: float) ->
 
 
 class NearestPairs:
-    """The ``rows`` nearest of the candidate ``pairs`` of ``geometry``, within ``activation``.
+    """The ``rows`` nearest of the candidate ``pairs`` of ``geometry``, within ``activation``, in slots.
 
     Parameters
     ----------
@@ -94,8 +103,9 @@ class NearestPairs:
 
     After :meth:`compute`: ``distance`` (rows,) [m], ``gradient`` (rows, n)
     [m/rad], ``rate`` (rows,) [m/s], ``drift`` (rows,) [m/s²] and ``pair``
-    (rows,) the candidate index (−1: no pair within the activation distance;
-    its row is then left at ``activation``, zero gradient, rate and drift).
+    (rows,) the candidate index (−1: a free slot; its row is then left at
+    ``activation``, zero gradient, rate and drift). On the first call (or
+    after :meth:`clear`) the rows are filled nearest first.
 
     Raises
     ------
@@ -151,28 +161,49 @@ class NearestPairs:
         self.gradient = np.zeros((rows, robot.n))
         self.rate, self.drift = np.zeros(rows), np.zeros(rows)
         self.pair = np.full(rows, _EMPTY)
+        self._npairs = len(ids)
 
     def compute(self, robot: Robot, dq: np.ndarray) -> NearestPairs:
-        """Fill the rows at the state of ``robot`` (updated at (q, q̇)); returns self."""
+        """Fill the rows at the state of ``robot`` (updated at (q, q̇)); returns self.
+
+        Rows are slots that keep their pair from one call to the next while
+        the pair stays within the activation distance and among the ``rows``
+        nearest (see the class docstring).
+        """
         gm, gd = self.geometry, self.data
         pin.updateGeometryPlacements(self.model, robot.data, gm, gd)
         self.distance.fill(self.activation)
         self.gradient.fill(0.0)
         self.rate.fill(0.0)
         self.drift.fill(0.0)
-        self.pair.fill(_EMPTY)
+        J, data, slots = robot.data.J, robot.data, self.pair
         off = []
-        J = robot.data.J
-        for r in range(self.rows):
+        for r in range(self.rows):  # the pairs already in a slot: one coal call each
+            k = int(slots[r])
+            if k == _EMPTY:
+                continue
+            pin.computeDistance(gm, gd, k)
+            res = gd.distanceResults[k]
+            if res.min_distance <= self.activation:
+                self._row(r, k, res.min_distance, res, J, data, dq)
+                off.append(k)
+            else:
+                slots[r] = _EMPTY
+        for k in off:
+            gd.deactivateCollisionPair(k)
+        while len(off) < self._npairs:  # the nearest other pairs fill free slots, or displace the farthest row
             k = int(pin.computeDistances(gm, gd))
             res = gd.distanceResults[k]
             d = res.min_distance
             if not d <= self.activation:
                 break
-            self._row(r, k, d, res, J, robot.data, dq)
-            if r + 1 < self.rows:
-                gd.deactivateCollisionPair(k)
-                off.append(k)
+            free = np.flatnonzero(slots == _EMPTY)
+            r = int(free[0]) if free.size else int(np.argmax(self.distance))
+            if not free.size and not d < self.distance[r]:
+                break
+            self._row(r, k, d, res, J, data, dq)
+            gd.deactivateCollisionPair(k)
+            off.append(k)
         for k in off:
             gd.activateCollisionPair(k)
         return self
@@ -232,6 +263,10 @@ class NearestPairs:
             return w[0] * w[0] / h if h > 0.0 else 0.0
         return _quadratic_pinv(_dot(pu[0], pu[0]) / phi, _dot(pu[0], pu[1]) / phi, _dot(pu[1], pu[1]) / phi,
                                w[0], w[1])
+
+    def clear(self) -> None:
+        """Empty every slot (the next :meth:`compute` fills them nearest first)."""
+        self.pair.fill(_EMPTY)
 
     def pair_names(self) -> list[tuple[str, str] | None]:
         """The object names of each row's pair after :meth:`compute` (None: no pair within activation)."""

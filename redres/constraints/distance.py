@@ -23,8 +23,12 @@ __all__ = ["DistanceConstraint"]
 class DistanceConstraint(Constraint):
     """The ``rows`` nearest candidate pairs keep ``d ≥ d_safe`` [m], through Proposition 1.
 
-    Row i is the i-th smallest distance among the candidate ``pairs``
-    (object names of ``geometry``), ``f_i = d_i − d_safe ≥ 0`` with gain k:
+    The rows hold the ``rows`` nearest candidate ``pairs`` (object names of
+    ``geometry``), each pair keeping its row while it stays near (slots, see
+    :mod:`redres.collision.distance`: a row's pair changes only when it
+    leaves the activation distance or when more pairs than rows are near at
+    once, so give as many rows as pairs can be near together).
+    Row i is ``f_i = d_i − d_safe ≥ 0`` with gain k:
     ``c = ḋ = ∇d q̇``, ``A = ∇d``, ``k_c = d̈ at q̈ = 0``, ``τ = k f``,
     ``τ̇ = k ḋ``, thresholds ``[0, +inf)`` (kind ``POSITION``). The maths of
     the gradient and the drift are in :mod:`redres.collision.distance`.
@@ -89,7 +93,7 @@ class DistanceConstraint(Constraint):
         """Build the pairs' private geometry data for ``robot`` (once per run)."""
         super().bind(robot)
         self.nearest = NearestPairs(robot, self.geometry, self.pairs, self.size, self.activation)
-        self._q = None
+        self._q = None  # the q of the last evaluation (margin reuses it); slots start empty each run
 
     def _compute(self, robot, q, dq):
         self.nearest.compute(robot, dq)

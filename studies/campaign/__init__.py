@@ -18,6 +18,7 @@ workers), :mod:`.cli` (the ``redres campaign`` command).
 
 from .client import dask_client
 from .families import FAMILIES, Family, get_family, random_plane, register_family, urdf_family
+from .obstacles import OBSTACLE_FAMILY  # registers the case1-obstacles family
 from .methods import DEFAULT_METHOD_IDS, default_methods, parse_method, resolve_methods
 from .runner import CampaignResult, parse_seeds, run_campaign
 from .stats import paired_comparison, summarize, unsolved_scenarios, wilson_interval
@@ -25,7 +26,7 @@ from .store import KEY, TIMING_COLUMNS
 from .throughput import measure_throughput
 
 __all__ = [
-    "dask_client", "FAMILIES", "Family", "get_family", "random_plane", "register_family", "urdf_family",
+    "dask_client", "OBSTACLE_FAMILY", "FAMILIES", "Family", "get_family", "random_plane", "register_family", "urdf_family",
     "DEFAULT_METHOD_IDS", "default_methods", "parse_method", "resolve_methods", "CampaignResult",
     "parse_seeds", "run_campaign", "paired_comparison", "summarize", "unsolved_scenarios",
     "wilson_interval", "KEY", "TIMING_COLUMNS", "measure_throughput",
