@@ -18,8 +18,8 @@ workers), :mod:`.cli` (the ``redres campaign`` command).
 
 from .client import dask_client
 from .families import FAMILIES, Family, get_family, random_plane, register_family, urdf_family
-from .obstacles import OBSTACLE_FAMILY  # registers the case1-obstacles family
 from .methods import DEFAULT_METHOD_IDS, default_methods, parse_method, resolve_methods
+from .obstacles import OBSTACLE_FAMILY  # registers the case1-obstacles family
 from .runner import CampaignResult, parse_seeds, run_campaign
 from .stats import paired_comparison, summarize, unsolved_scenarios, wilson_interval
 from .store import KEY, TIMING_COLUMNS
