@@ -26,7 +26,8 @@ from .store import KEY, TIMING_COLUMNS
 from .throughput import measure_throughput
 
 __all__ = [
-    "dask_client", "OBSTACLE_FAMILY", "FAMILIES", "Family", "get_family", "random_plane", "register_family", "urdf_family",
+    "dask_client", "OBSTACLE_FAMILY",
+    "FAMILIES", "Family", "get_family", "random_plane", "register_family", "urdf_family",
     "DEFAULT_METHOD_IDS", "default_methods", "parse_method", "resolve_methods", "CampaignResult",
     "parse_seeds", "run_campaign", "paired_comparison", "summarize", "unsolved_scenarios",
     "wilson_interval", "KEY", "TIMING_COLUMNS", "measure_throughput",
