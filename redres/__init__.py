@@ -11,10 +11,13 @@ harness (:mod:`redres.study`, :mod:`redres.report`).
 from importlib import metadata as _metadata
 
 from .constraints import (
+    ConstraintKind,
     ConstraintSet,
+    DistanceConstraint,
     FunctionConstraint,
     JointPositionLimits,
     JointVelocityLimits,
+    KeepOutSphere,
     PositionConstraint,
     SphereConstraint,
 )
@@ -37,5 +40,5 @@ __all__ = [
     "example_robot", "load_urdf", "paper_arm", "paper_dual_arm", "RedundancyResolver",
     "available_resolvers", "make_resolver", "register", "SimulationLog", "simulate", "DivergenceBounds",
     "FramePositionTask", "RelativePositionTask", "CallableTrajectory", "QuinticCircle",
-    "__version__",
+    "ConstraintKind", "DistanceConstraint", "KeepOutSphere", "__version__",
 ]
