@@ -31,12 +31,15 @@ import pandas as pd
 
 from redres.collision import Obstacle, add_obstacles, capsule_geometry, link_pairs
 from redres.constraints import DistanceConstraint
+from redres.latex import latex_table
+from redres.report import column_label, format_number, method_layout
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study, StudyResult
 
 from . import paper
 
 __all__ = ["STUDIES", "CASE_III", "CASE_III_DUAL", "case_three", "case_three_dual", "distance_columns",
-           "write_distance_figure", "report_section", "BALL_CENTER", "BALL_RADIUS", "D_SAFE", "ARM_D_SAFE",
+           "write_distance_figure", "report_section", "case3_layout", "case3_latex", "BALL_CENTER",
+           "BALL_RADIUS", "D_SAFE", "ARM_D_SAFE",
            "ACTIVATION"]
 
 BALL_CENTER = (0.475, 0.41, 0.38)  # [m], world frame: on LN's elbow path near t = 7.4 s
@@ -139,6 +142,32 @@ def distance_columns(result: StudyResult) -> StudyResult:
         table.insert(at + offset, key, column)
     result.table = table
     return result
+
+
+def case3_layout(table: pd.DataFrame) -> pd.DataFrame:
+    """Methods as columns; the rows of :func:`redres.report.method_layout` plus the nearest distance [m]."""
+    shown = method_layout(table)
+    shown.loc["Min. distance [m]"] = [format_number(rec["min_distance"]) if rec["status"] == "completed" else "—"
+                                      for rec in table.to_dict("records")]
+    return shown
+
+
+def case3_latex(result: StudyResult) -> dict[str, str]:
+    """``""``: one column (IAE, verdict, nearest distance), methods as rows; ``"-full"``: a ``table*``
+    with the maximum violation too. The cells are the Markdown table's."""
+    shown = case3_layout(result.table).T
+    shown.index = [column_label(rec) for rec in result.table.to_dict("records")]
+    d_safe = result.study.scenario.settings["d_safe"]
+    notes = [f"Ours, not in the paper. Min. distance: the smallest distance of the constrained shapes over the "
+             f"run, in m (d_safe = {d_safe} m; negative: they overlap)."]
+    full = notes + ["Max. violation: the largest excess over a limit, in its units (rad or m)."]
+    name, title = result.study.name, result.study.title
+    return {
+        "": latex_table(shown.drop(columns="Max. violation"), caption=title, label=f"tab:{name}", stub="Method",
+                        notes=notes, legend={"—": "no value"}),
+        "-full": latex_table(shown, caption=f"{title}, with the violations", label=f"tab:{name}-full", wide=True,
+                             stub="Method", notes=full, legend={"—": "no value"}),
+    }
 
 
 def write_distance_figure(result: StudyResult, out: Path) -> Path | None:

@@ -126,7 +126,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
 
     from . import reproduction
-    from .case3 import distance_columns, write_distance_figure
+    from .case3 import STUDIES as CASE3
+    from .case3 import case3_latex, case3_layout, distance_columns, write_distance_figure
     from .figures import write_figures
     from .paper import paper_latex, paper_layout
 
@@ -152,7 +153,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for result in outputs:
         result.metadata["jobs"] = args.jobs
         result = distance_columns(result)  # Case III's distance columns (other studies unchanged)
-        paths = write_study(result, out, layout=paper_layout, latex=paper_latex)
+        ours = result.study.name in CASE3
+        paths = write_study(result, out, layout=case3_layout if ours else paper_layout,
+                            latex=case3_latex if ours else paper_latex)
         figures = write_figures(result, out) + [p for p in [write_distance_figure(result, out)] if p]
         replays = [] if args.no_replays else _write_replays(result, out)
         results.append(result)

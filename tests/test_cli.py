@@ -193,11 +193,14 @@ def test_the_reproduction_writes_every_documented_file(reproduced):
             path = reproduced / (f"figures/{table}{suffix}" if suffix.endswith("png") else f"{table}{suffix}")
             assert path.stat().st_size > 0, path
     assert (reproduced / "figures" / "table5_vjwln_paths.png").exists()
+    for study in ("case3", "case3-dual"):  # ours, with the nearest distance
+        assert "min_distance" in pd.read_csv(reproduced / f"{study}.csv").columns
+        assert (reproduced / "figures" / f"{study}_distance.png").stat().st_size > 0
     assert not list(reproduced.rglob("*.tmp"))
     report = (reproduced / "REPRODUCTION.md").read_text(encoding="utf-8")
     assert "NOTES.md" not in report
     for section in ("## Choices where the paper is silent", "## The paper's notation, corrected",
-                    "### How each method meets the constraints"):
+                    "### How each method meets the constraints", "## Case III (ours, not in the paper)"):
         assert section in report
     assert "`pink-quadprog` (`pink` with solver = 'quadprog')" in report  # generated from the study
     assert "It refuses the constraints of table4" in report  # gwln's velocity limits, from the results

@@ -224,7 +224,7 @@ def test_every_committed_table_compiles_in_its_layout(name, tmp_path):
 
 def test_every_freshly_reproduced_table_compiles_in_its_layout(reproduced, tmp_path):
     written = sorted(p.relative_to(reproduced).as_posix() for p in reproduced.rglob("*.tex"))
-    assert written == [f"{n}{s}.tex" for n in TABLES for s in ("-full", "")]
+    assert written == sorted(f"{n}{s}.tex" for n in (*TABLES, "case3", "case3-dual") for s in ("-full", ""))
     for name in written:
         check_file((reproduced / name).read_text(encoding="ascii"), name, tmp_path)
 
