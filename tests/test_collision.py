@@ -224,3 +224,39 @@ def test_rows_keep_their_pair_while_it_stays_near_and_the_nearest_displaces_the_
     one = NearestPairs(robot, geom, pairs, 1, 1.0)
     assert order(one, Q0_CASE_I)[0] == first[:1]
     assert order(one, shifted)[0] == first[1:]  # one row: the nearer pair displaces the farther
+
+
+def test_a_moving_ball_enters_the_rate_and_the_drift(rng):
+    """The ball moves along p(t); c = ḋ (∂d/∂t included) and v̇ = A q̈ + k_c + τ̇ against the exact motion."""
+    robot = paper_arm()
+    start = _elbow(robot, Q0_CASE_I) + np.array([0.05, -0.02, -0.25])
+
+    def path(t):
+        w = 2.0
+        return (start + 0.05 * np.array([np.sin(w * t), np.cos(w * t), t]),
+                0.05 * np.array([w * np.cos(w * t), -w * np.sin(w * t), 1.0]),
+                0.05 * np.array([-w * w * np.sin(w * t), -w * w * np.cos(w * t), 0.0]))
+
+    robot, geom = _arm_with([Obstacle("ball", "sphere", (0.08,), start)])
+    block = DistanceConstraint(geom, link_pairs(geom, "joint", ["ball"]), 0.0, rows=2, activation=1.0, gain=1.5,
+                               paths={"ball": path})
+    block.bind(robot)
+    q, dq, ddq, t, h = Q0_CASE_I + rng.uniform(-0.01, 0.01, 7), rng.uniform(-0.5, 0.5, 7), rng.uniform(-2, 2, 7), 0.3, 1e-5
+
+    def terms(s):
+        qs, dqs = q + s * dq + 0.5 * s * s * ddq, dq + s * ddq
+        robot.update(qs, dqs)
+        return block.evaluate(robot, qs, dqs, t + s)
+
+    def f(s):
+        return terms(s).tau / block.gain
+
+    def v(s):
+        out = terms(s)
+        return out.c + out.tau
+
+    now = terms(0.0)
+    np.testing.assert_allclose(now.c, (f(h) - f(-h)) / (2 * h), atol=1e-7)  # ḋ with the ball's motion
+    np.testing.assert_allclose((v(h) - v(-h)) / (2 * h), now.A @ ddq + now.kc + now.dtau, atol=1e-5)
+    with pytest.raises(InputError, match="not an object fixed in the world"):
+        DistanceConstraint(geom, link_pairs(geom, "joint", ["ball"]), 0.0, paths={"joint1_link0": path}).bind(robot)

@@ -53,7 +53,7 @@ and its gradient is then one of the one-sided limits.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -100,6 +100,10 @@ class NearestPairs:
         :func:`~redres.collision.link_pairs`), at least ``rows`` of them.
     rows : how many nearest pairs to report (fixed per run).
     activation : pairs farther than this [m] are not reported.
+    paths : obstacle name → its motion, a callable ``t -> (p, ṗ, p̈)`` (3,) each
+        [m, m/s, m/s²] (e.g. a redres trajectory): the obstacle's origin moves
+        along it (its rotation stays), and ``rate`` and ``drift`` then hold
+        the whole ḋ and d̈ (at q̈ = 0), the obstacle's motion included.
 
     After :meth:`compute`: ``distance`` (rows,) [m], ``gradient`` (rows, n)
     [m/rad], ``rate`` (rows,) [m/s], ``drift`` (rows,) [m/s²] and ``pair``
@@ -115,7 +119,7 @@ class NearestPairs:
     """
 
     def __init__(self, robot: Robot, geometry: pin.GeometryModel, pairs: Sequence[tuple[str, str]],
-                 rows: int, activation: float):
+                 rows: int, activation: float, paths: Mapping[str, Callable] | None = None):
         model = robot.model
         gm = geometry.clone()
         gm.removeAllCollisionPairs()
@@ -162,15 +166,29 @@ class NearestPairs:
         self.rate, self.drift = np.zeros(rows), np.zeros(rows)
         self.pair = np.full(rows, _EMPTY)
         self._npairs = len(ids)
+        self._paths = []  # (geometry id, path, rotation) of the moving obstacles
+        for obstacle, path in dict(paths or {}).items():
+            if obstacle not in names or gm.geometryObjects[gm.getGeometryId(obstacle)].parentJoint != 0:
+                raise InputError(f"distance: a path is given for {obstacle!r}, which is not an object fixed in "
+                                 f"the world (objects: {names})")
+            if not callable(path):
+                raise InputError(f"distance: the path of {obstacle!r} must be callable t -> (p, dp, ddp), got {path!r}")
+            gid = gm.getGeometryId(obstacle)
+            self._paths.append((gid, path, gm.geometryObjects[gid].placement.rotation.copy()))
+        self._motion: dict[int, tuple[list[float], list[float]]] = {}  # geometry id → (ṗ, p̈) at this t
 
-    def compute(self, robot: Robot, dq: np.ndarray) -> NearestPairs:
+    def compute(self, robot: Robot, dq: np.ndarray, t: float = 0.0) -> NearestPairs:
         """Fill the rows at the state of ``robot`` (updated at (q, q̇)); returns self.
 
         Rows are slots that keep their pair from one call to the next while
         the pair stays within the activation distance and among the ``rows``
-        nearest (see the class docstring).
+        nearest (see the class docstring). ``t`` [s] places the moving obstacles.
         """
         gm, gd = self.geometry, self.data
+        for gid, path, rotation in self._paths:
+            p, v, a = (np.asarray(x, dtype=float).reshape(3) for x in path(t))
+            gm.geometryObjects[gid].placement = pin.SE3(rotation, p)
+            self._motion[gid] = (v.tolist(), a.tolist())
         pin.updateGeometryPlacements(self.model, robot.data, gm, gd)
         self.distance.fill(self.activation)
         self.gradient.fill(0.0)
@@ -224,11 +242,17 @@ class NearestPairs:
         wc1, wc2 = _cross(w1, c1), _cross(w2, c2)
         v1 = [V[0][i] + wc1[i] for i in range(3)]
         v2 = [V[1][i] + wc2[i] for i in range(3)]
-        drift = 0.0  # nᵀ(a₂ − a₁): a = a_O + α × c + ω × ċ, nᵀ(α × c) = αᵀ(c × n)
-        for j, x, w, v, sign in ((j1, x1, w1, v1, -1.0), (j2, x2, w2, v2, 1.0)):
+        drift = moving = 0.0  # nᵀ(a₂ − a₁): a = a_O + α × c + ω × ċ, nᵀ(α × c) = αᵀ(c × n)
+        for side, (j, x, w, v, sign) in enumerate(((j1, x1, w1, v1, -1.0), (j2, x2, w2, v2, 1.0))):
             if j:
                 a = data.oMi[j].act(data.a[j]).vector.tolist()  # spatial drift, world frame
                 drift += sign * (_dot(n, a[:3]) + _dot(x, a[3:]) + _dot(n, _cross(w, v)))
+            elif self._motion:
+                motion = self._motion.get(int(self._gid[k, side]))
+                if motion is not None:  # a moving obstacle: it translates, ω = 0
+                    v[:] = motion[0]
+                    drift += sign * _dot(n, motion[1])
+                    moving += sign * _dot(n, motion[0])
         if self._analytic[k]:
             phi = max(d + r1 + r2, _CORE_FLOOR)
             dd = [v2[i] - v1[i] for i in range(3)]
@@ -237,7 +261,7 @@ class NearestPairs:
             drift += _dot(perp, perp) / phi
             if self._half[k, 0] or self._half[k, 1]:
                 drift -= self._sliding(k, n, (c1, c2), (w1, w2), [x / phi for x in perp], phi)
-        self.distance[r], self.gradient[r], self.rate[r], self.drift[r], self.pair[r] = d, g, g @ dq, drift, k
+        self.distance[r], self.gradient[r], self.rate[r], self.drift[r], self.pair[r] = d, g, g @ dq + moving, drift, k
 
     def _sliding(self, k, n, cores, omegas, ndot, phi) -> float:
         """``wᵀ H⁺ w`` of the witness points that slide inside a segment (module docstring)."""

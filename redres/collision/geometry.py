@@ -11,7 +11,8 @@ boxes, capsules, meshes), so that distances come from coal through
 - :func:`urdf_collision_geometry`: a URDF's own collision geometry
   (``pin.buildGeomFromUrdf`` with ``COLLISION``);
 - :class:`Obstacle` and :func:`add_obstacles`: spheres, boxes and capsules
-  fixed in the world;
+  placed in the world (to move one along a path, give the path to the
+  :class:`~redres.constraints.DistanceConstraint`: ``paths={name: path}``);
 - :func:`link_pairs`, :func:`self_collision_pairs`: candidate pairs by name.
 
 Lengths in m. Object names are ``<joint>_link<k>`` for the capsules.

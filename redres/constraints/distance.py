@@ -7,7 +7,7 @@ arm, for the candidate pairs given).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -55,6 +55,12 @@ class DistanceConstraint(Constraint):
     activation : the activation distance [m], > d_safe (None: d_safe + 0.2).
     rows : number of rows (nearest pairs), ≥ 1.
     gain : Proposition-1 gain k > 0 [1/s].
+    paths : obstacle name → its motion ``t -> (p, ṗ, p̈)`` [m, m/s, m/s²] for
+        obstacles that move (see :class:`~redres.collision.NearestPairs`).
+        Then ``f`` depends on t too: ``c`` is the whole ḋ (∂d/∂t included,
+        as :class:`~redres.constraints.ConstraintKind` asks) and ``k_c`` the
+        whole d̈ at q̈ = 0 (the rate terms (37)–(38) only enter as
+        ``k_c + τ̇``); ``τ`` stays ``k f``.
     name : the block's name.
 
     Raises
@@ -67,7 +73,8 @@ class DistanceConstraint(Constraint):
     kind = ConstraintKind.POSITION
 
     def __init__(self, geometry, pairs: Sequence[tuple[str, str]], d_safe: float, *,
-                 activation: float | None = None, rows: int = 1, gain: float = 1.0, name: str = "distance"):
+                 activation: float | None = None, rows: int = 1, gain: float = 1.0,
+                 paths: Mapping[str, Callable] | None = None, name: str = "distance"):
         if not isinstance(name, str):
             raise InputError(f"a constraint name must be a string, got {name!r}")
         import pinocchio as pin
@@ -79,6 +86,7 @@ class DistanceConstraint(Constraint):
             raise InputError(f"{name}: pairs must be a list of (name, name) object pairs, got {pairs!r}")
         self.name = name
         self.geometry, self.pairs = geometry, [tuple(p) for p in pairs]
+        self.paths = dict(paths or {})
         self.d_safe = positive_number(d_safe, f"{name}: d_safe [m]", allow_zero=True)
         act = self.d_safe + 0.2 if activation is None else positive_number(activation, f"{name}: activation [m]")
         if not act > self.d_safe:
@@ -92,25 +100,25 @@ class DistanceConstraint(Constraint):
     def bind(self, robot: Robot) -> None:
         """Build the pairs' private geometry data for ``robot`` (once per run)."""
         super().bind(robot)
-        self.nearest = NearestPairs(robot, self.geometry, self.pairs, self.size, self.activation)
+        self.nearest = NearestPairs(robot, self.geometry, self.pairs, self.size, self.activation, self.paths)
         self._q = None  # the q of the last evaluation (margin reuses it); slots start empty each run
 
-    def _compute(self, robot, q, dq):
-        self.nearest.compute(robot, dq)
-        self._q = q.copy()
+    def _compute(self, robot, q, dq, t):
+        self.nearest.compute(robot, dq, t)
+        self._q, self._t = q.copy(), t
         return self.nearest
 
     def evaluate(self, robot, q, dq, t):
         """Terms of Proposition 1 on ``d − d_safe`` for the nearest pairs at (q, q̇)."""
-        p = self._compute(robot, q, dq)
+        p = self._compute(robot, q, dq, t)
         f = p.distance - self.d_safe
         c = p.rate.copy()
         return ConstraintTerms(c, p.gradient, p.drift.copy(), self.gain * f, self.gain * c)
 
     def margin(self, robot, q, dq, t):
         """``d_i − d_safe`` (rows,) [m] (reuses the evaluation at the same q)."""
-        if self._q is None or not np.array_equal(q, self._q):
-            self._compute(robot, q, dq)
+        if self._q is None or t != self._t or not np.array_equal(q, self._q):
+            self._compute(robot, q, dq, t)
         return self.nearest.distance - self.d_safe
 
     def pair_names(self) -> list[tuple[str, str] | None]:
@@ -120,4 +128,4 @@ class DistanceConstraint(Constraint):
     def describe(self):
         """The base description plus pairs, d_safe [m], activation [m] and gain [1/s]."""
         return {**super().describe(), "pairs": [list(p) for p in self.pairs], "d_safe": self.d_safe,
-                "activation": self.activation, "gain": self.gain}
+                "activation": self.activation, "gain": self.gain, "moving": sorted(self.paths)}
