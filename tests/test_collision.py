@@ -241,7 +241,8 @@ def test_a_moving_ball_enters_the_rate_and_the_drift(rng):
     block = DistanceConstraint(geom, link_pairs(geom, "joint", ["ball"]), 0.0, rows=2, activation=1.0, gain=1.5,
                                paths={"ball": path})
     block.bind(robot)
-    q, dq, ddq, t, h = Q0_CASE_I + rng.uniform(-0.01, 0.01, 7), rng.uniform(-0.5, 0.5, 7), rng.uniform(-2, 2, 7), 0.3, 1e-5
+    q, dq, ddq = Q0_CASE_I + rng.uniform(-0.01, 0.01, 7), rng.uniform(-0.5, 0.5, 7), rng.uniform(-2, 2, 7)
+    t, h = 0.3, 1e-5
 
     def terms(s):
         qs, dqs = q + s * dq + 0.5 * s * s * ddq, dq + s * ddq
