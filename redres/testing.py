@@ -42,9 +42,11 @@ import numpy as np
 from .constraints import (
     Constraint,
     ConstraintSet,
+    DistanceConstraint,
     FunctionConstraint,
     JointPositionLimits,
     JointVelocityLimits,
+    KeepOutSphere,
     SphereConstraint,
 )
 from .errors import ResolverConformanceError, UnsupportedConstraintError
@@ -235,12 +237,18 @@ def check_inputs_unchanged(cls: type[RedundancyResolver], params: dict | None = 
 
 def _candidate_constraints() -> list[Constraint]:
     """One constraint of every shipped type, each feasible at the check's start."""
+    from .collision import Obstacle, add_obstacles, capsule_geometry, link_pairs
+
     s = _setup()
     centre = s.robot.forward_position(Q0, "tool")
+    far = centre + np.array([0.5, 0.5, 0.5])
+    geometry = add_obstacles(capsule_geometry(s.robot), [Obstacle("ball", "sphere", (0.05,), far)])
     return [
         JointPositionLimits(np.full(7, -3.1), np.full(7, 3.1)),
         JointVelocityLimits(np.full(7, -2.0), np.full(7, 2.0)),
         SphereConstraint("tool", centre + np.array([0.0, 0.0, 0.01]), 0.2),
+        KeepOutSphere("tool", far, 0.05),
+        DistanceConstraint(geometry, link_pairs(geometry, "joint", ["ball"]), 0.01),
         FunctionConstraint(lambda q, dq: dq[:1], np.array([-2.0]), np.array([2.0]), size=1,
                            dc_ddq=lambda q, dq: np.eye(1, 7), dc_dq=lambda q, dq: np.zeros((1, 7)),
                            name="custom"),
