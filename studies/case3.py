@@ -205,10 +205,12 @@ def _verdicts(table: pd.DataFrame) -> list[str]:
     for rec in table.to_dict("records"):
         label = f"{rec['label']} (`{rec['method']}`)"
         if rec["status"] != "completed":
-            reason = str(rec.get("error", "")).split(":", 1)[0]
-            lines.append(f"- {label}: {rec['status']} ({reason}).")
+            message = str(rec.get("error", ""))
+            reason = message.split(": ", 1)[-1].split(". ", 1)[0].rstrip(".")  # without the error class
+            lines.append(f"- {label}: {rec['status']}: {reason}.")
             continue
-        kept = "keeps every constraint" if rec["satisfied"] else f"breaks {rec.get('violated') or 'a constraint'}"
+        broken = str(rec.get("violated") or "a constraint").replace(" ", ", ")
+        kept = "keeps every constraint" if rec["satisfied"] else f"breaks {broken}"
         lines.append(f"- {label}: {kept}; nearest distance {rec['min_distance']:.3g} m at "
                      f"t = {rec['min_distance_time']:.2f} s ({rec['min_distance_pair']}), IAE {rec['iae']:.3g} m.")
     return lines
@@ -222,8 +224,13 @@ def report_section(results: list[StudyResult]) -> list[str]:
     lines = ["## Case III (ours, not in the paper): obstacles and collisions", "",
              "Distances between collision shapes (capsules about the links, a ball) come from coal through "
              "Pinocchio, each candidate pair's gradient from its witness points and normal, and the nearest "
-             "pair is one row `d − d_safe ≥ 0` of (34) through Proposition 1 (k = 1). The set-up is in "
-             "`redres_studies.case3`; the paper has no such case, so there is nothing to compare with.", ""]
+             "pair is one row `d − d_safe ≥ 0` of (34) through Proposition 1 (k = 1); pairs farther than the "
+             "activation distance are not rows. Every method translates the row by its kind (a position-type "
+             "f(q)): `vjwln` and `hqp` as a row of (34), GWLN as a virtual joint (it needs r ≤ n), GPM as a "
+             "repulsive index (no guarantee), Pink as its own discrete barrier on the linearized distance (a "
+             "curved f can then be exceeded by a second-order amount in the step); SNS is joint-space by design. "
+             "The set-up is in `redres_studies.case3`; the paper has no such case, so there is nothing to "
+             "compare with.", ""]
     for res in ours:
         settings = res.study.scenario.settings
         lines += [f"### {res.study.title}", "", res.study.scenario.description + f" (d_safe = {settings['d_safe']} m).",
