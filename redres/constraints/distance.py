@@ -121,6 +121,17 @@ class DistanceConstraint(Constraint):
             self._compute(robot, q, dq, t)
         return self.nearest.distance - self.d_safe
 
+    def world_spheres(self) -> list[dict]:
+        """The spheres fixed in the world among the geometry's objects (for replays): name, center [m], radius [m]."""
+        import coal
+
+        out = []
+        for obj in self.geometry.geometryObjects:
+            if obj.parentJoint == 0 and isinstance(obj.geometry, coal.Sphere):
+                out.append({"type": "sphere", "name": obj.name, "center": obj.placement.translation.tolist(),
+                            "radius": float(obj.geometry.radius)})
+        return out
+
     def pair_names(self) -> list[tuple[str, str] | None]:
         """The pair of each row at the last evaluation (None: inactive row)."""
         return self.nearest.pair_names()

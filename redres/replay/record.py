@@ -10,7 +10,9 @@ the record says what they belong to, so that a viewer can rebuild the scene:
 - ``limits``: each joint's position limits [rad] (from the run's
   :class:`~redres.constraints.JointPositionLimits`, else the model's);
 - ``obstacles``: the spheres of :class:`~redres.constraints.SphereConstraint`
-  (frame, centre [m], radius [m]); ``constraints``: every block's description;
+  (frame, centre [m], radius [m]) and the balls fixed in the world of a
+  :class:`~redres.constraints.DistanceConstraint` (frame None);
+  ``constraints``: every block's description;
 - ``geometry``: ``"links"`` (a cylinder per link between successive joint
   frames: the DH arms, which have no visual geometry) or ``"urdf"`` (the
   URDF's visual meshes).
@@ -103,6 +105,8 @@ def run_record(robot: Robot, task=None, constraints=None, *, dt: float | None = 
     obstacles = [{"type": "sphere", "frame": b.frame, "center": [float(c) for c in b.center],
                   "radius": float(b.radius), "name": b.name}
                  for b in blocks if type(b).__name__ == "SphereConstraint"]
+    for b in blocks:  # the obstacle balls of distance constraints
+        obstacles += [{**o, "frame": None} for o in getattr(b, "world_spheres", list)()]
     source = robot.source
     urdf = source is not None and source.get("builder") in ("load_urdf", "example_robot")
     described = []
