@@ -11,10 +11,13 @@ harness (:mod:`redres.study`, :mod:`redres.report`).
 from importlib import metadata as _metadata
 
 from .constraints import (
+    ConstraintKind,
     ConstraintSet,
+    DistanceConstraint,
     FunctionConstraint,
     JointPositionLimits,
     JointVelocityLimits,
+    KeepOutSphere,
     PositionConstraint,
     SphereConstraint,
 )
@@ -41,5 +44,5 @@ __all__ = [
     "FrameOrientationTask", "FramePoseTask", "PostureTask", "TaskStack", "HeldOrientation", "HeldTrajectory",
     "SlerpOrientation",
     "StackedTrajectory", "pose_trajectory",
-    "__version__",
+    "ConstraintKind", "DistanceConstraint", "KeepOutSphere", "__version__",
 ]

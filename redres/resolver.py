@@ -168,7 +168,12 @@ class RedundancyResolver(ABC):
         self.problem = problem
 
     def supports(self, constraint: Constraint) -> bool:
-        """Whether this method can express ``constraint`` (default: every type)."""
+        """Whether this method can express ``constraint`` (default: every type).
+
+        Decide by ``constraint.kind`` (:class:`~redres.constraints.ConstraintKind`),
+        not by class, so that a new block of a kind the method handles works
+        without an edit of the method.
+        """
         return True
 
     @abstractmethod

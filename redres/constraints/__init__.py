@@ -8,7 +8,9 @@ terms into its own form. Modules, one job each:
   and the Proposition-1 gain check;
 - :mod:`.fd`: the one finite-difference helper;
 - :mod:`.joints`: joint position (48) and velocity (49) boxes;
-- :mod:`.sphere`: a frame inside a sphere (50);
+- :mod:`.sphere`: a frame inside a sphere (50), or outside one;
+- :mod:`.distance`: distances between collision shapes (coal, via
+  :mod:`redres.collision`) above a safety distance;
 - :mod:`.functions`: user constraints from callables;
 - :mod:`.sets`: :class:`ConstraintSet` (the stacked rows of a scenario) and
   :class:`JointBoxes`.
@@ -16,20 +18,24 @@ terms into its own form. Modules, one job each:
 All blocks are vectorized: a box over n joints is one object.
 """
 
-from .base import Constraint, ConstraintTerms, proposition1_gain, thresholds
+from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
+from .distance import DistanceConstraint
 from .fd import FD_STEP, central_difference, central_jacobian
 from .functions import FunctionConstraint, PositionConstraint
 from .joints import JointPositionLimits, JointVelocityLimits
 from .sets import ConstraintSet, JointBoxes
-from .sphere import SphereConstraint
+from .sphere import KeepOutSphere, SphereConstraint
 
 __all__ = [
+    "ConstraintKind",
     "ConstraintTerms",
     "JointBoxes",
     "Constraint",
     "JointPositionLimits",
     "JointVelocityLimits",
     "SphereConstraint",
+    "KeepOutSphere",
+    "DistanceConstraint",
     "PositionConstraint",
     "FunctionConstraint",
     "ConstraintSet",
