@@ -25,10 +25,13 @@ is taken as frozen over the step: ∂f/∂t is not in these rows.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from redres.constraints import ConstraintKind, ConstraintSet
 from redres.errors import InputError
+from redres.kinematics import Robot
 
 try:  # pin-pink is a core dependency
     from pink.limits import Limit as _PinkLimit
@@ -88,7 +91,7 @@ class PositionTypeLimit(_PinkLimit):
         if self.evaluate:
             q = np.asarray(configuration.q, dtype=float)
             zero = np.zeros(cs.n)
-            cs.robot.update(q, zero)
+            cast(Robot, cs.robot).update(q, zero)
             cs.evaluate(q, zero, self.t)
         f_hi = cs.tau[self._hi_rows] / self._k_hi
         f_lo = cs.tau[self._lo_rows] / self._k_lo

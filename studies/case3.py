@@ -108,7 +108,9 @@ def _distance_block(constraints) -> tuple[int, DistanceConstraint] | None:
 
 def _nearest(log, inst) -> tuple[float, float, str]:
     """(min distance [m], its time [s], its pair "a–b") of the first distance block over the run."""
-    start, block = _distance_block(inst.constraints)
+    found = _distance_block(inst.constraints)
+    assert found is not None  # the caller checked
+    start, block = found
     margins = log.margins[:, start:start + block.size] + block.d_safe
     if not np.isfinite(margins).any():
         return np.nan, np.nan, ""
@@ -130,7 +132,7 @@ def distance_columns(result: StudyResult) -> StudyResult:
     inst = result.study.scenario.build()
     if _distance_block(inst.constraints) is None:
         return result
-    values = {"min_distance": [], "min_distance_time": [], "min_distance_pair": []}
+    values: dict[str, list] = {"min_distance": [], "min_distance_time": [], "min_distance_pair": []}
     for method in result.table["method"]:
         log = result.logs.get(method)
         d, t, pair = _nearest(log, result.study.scenario.build()) if log is not None else (np.nan, np.nan, "")

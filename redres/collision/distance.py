@@ -69,6 +69,14 @@ _EMPTY = -1
 _RANK_TOL = 1e-10  # a 2x2 H with det < _RANK_TOL·tr² is taken as rank one (parallel segments)
 
 
+def object_pair(pair) -> tuple[str, str]:
+    """``pair`` as a (name, name) tuple of two geometry object names; InputError otherwise."""
+    if isinstance(pair, str) or not isinstance(pair, Sequence) or len(pair) != 2 \
+            or not all(isinstance(x, str) for x in pair):
+        raise InputError(f"distance: a pair must be two geometry object names, got {pair!r}")
+    return pair[0], pair[1]
+
+
 def _cross(a, b) -> list[float]:
     """A × b of two 3-vectors given as sequences of floats (a list)."""
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
@@ -124,14 +132,14 @@ class NearestPairs:
         gm = geometry.clone()
         gm.removeAllCollisionPairs()
         names = [g.name for g in gm.geometryObjects]
-        pairs = [tuple(p) for p in pairs]
+        pairs = [object_pair(p) for p in pairs]
         if len(pairs) < rows:
             raise InputError(f"distance: {len(pairs)} candidate pair(s) for {rows} row(s); expected at least {rows}")
         for obj in gm.geometryObjects:
             if obj.parentJoint >= model.njoints:
                 raise InputError(f"geometry object {obj.name!r} is on joint {obj.parentJoint}, "
                                  f"but the robot has {model.njoints - 1} joints: built for another model?")
-        ids = []
+        ids: list[tuple[int, int]] = []
         for a, b in pairs:
             for x in (a, b):
                 if x not in names:

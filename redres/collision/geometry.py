@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -76,7 +77,8 @@ def capsule_geometry(robot: Robot, radius: float | Sequence[float] = DH_LINK_RAD
     if np.ndim(radius) == 0:
         radii = [positive_number(radius, "capsule_geometry: radius [m]")] * robot.n
     else:
-        radii = [positive_number(r, f"capsule_geometry: radius[{i}] [m]") for i, r in enumerate(radius)]
+        radii = [positive_number(r, f"capsule_geometry: radius[{i}] [m]")
+                 for i, r in enumerate(cast(Sequence[float], radius))]
         if len(radii) != robot.n:
             raise InputError(f"capsule_geometry: {len(radii)} radii given for a robot with {robot.n} joints")
     geom = pin.GeometryModel()

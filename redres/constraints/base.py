@@ -148,6 +148,10 @@ class Constraint(ABC):
     size: int
     lower: np.ndarray
     upper: np.ndarray
+    # promised by the kinds that have them (see ConstraintKind); not set on GENERAL blocks
+    index: np.ndarray  # (size,) joint indices of a joint box
+    bounds: tuple[np.ndarray, np.ndarray]  # raw (lower, upper) of a box or position-type block
+    gain: float  # Proposition 1's k [1/s] of a position-type block
 
     def bind(self, robot: Robot) -> None:
         """Resolve frames or joint names against ``robot`` (called once per run)."""

@@ -12,6 +12,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from ..collision import NearestPairs
+from ..collision.distance import object_pair
 from ..errors import InputError
 from ..kinematics import Robot
 from ..validation import positive_integer, positive_number
@@ -85,7 +86,7 @@ class DistanceConstraint(Constraint):
                 isinstance(p, (tuple, list)) and len(p) == 2 and all(isinstance(x, str) for x in p) for p in pairs):
             raise InputError(f"{name}: pairs must be a list of (name, name) object pairs, got {pairs!r}")
         self.name = name
-        self.geometry, self.pairs = geometry, [tuple(p) for p in pairs]
+        self.geometry, self.pairs = geometry, [object_pair(p) for p in pairs]
         self.paths = dict(paths or {})
         self.d_safe = positive_number(d_safe, f"{name}: d_safe [m]", allow_zero=True)
         act = self.d_safe + 0.2 if activation is None else positive_number(activation, f"{name}: activation [m]")

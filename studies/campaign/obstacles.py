@@ -81,7 +81,8 @@ def _draw(rng: np.random.Generator, robot: str):
         centre = _link_point(arm, q0, rng) + rng.uniform(*BALL_OFFSET) * _unit(rng)
         if np.min(np.linalg.norm(path - centre, axis=1)) < ball_radius + DH_LINK_RADIUS + D_SAFE + PATH_CLEARANCE:
             continue
-        ball = Obstacle(f"ball{len(balls)}", "sphere", (ball_radius,), centre)
+        x, y, z = (float(c) for c in centre)
+        ball = Obstacle(f"ball{len(balls)}", "sphere", (ball_radius,), (x, y, z))
         trial = add_obstacles(capsule_geometry(arm), [ball])
         near = NearestPairs(arm, trial, link_pairs(trial, "joint", [ball.name]), 1, 10.0)
         arm.update(q0, np.zeros(arm.n))
