@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .lapack import eigmin_sym
+
 __all__ = ["variable_damping", "damp_gram"]
 
 
@@ -23,8 +25,9 @@ def damp_gram(M: np.ndarray, threshold: float, damping_max: float) -> tuple[np.n
     σ is the smallest eigenvalue of M (= σ̃²_min of (13) when M = J W⁻¹ Jᵀ),
     compared with ``threshold`` (ε, in the units of σ), ``damping_max`` = λ_max.
     """
-    sigma = float(np.linalg.eigvalsh(M)[0])
+    sigma = eigmin_sym(M)  # LAPACK dsyevd, as np.linalg.eigvalsh, without its wrapper
     lam2 = variable_damping(sigma, threshold, damping_max)
     if lam2 > 0.0:
-        M = M + lam2 * np.eye(M.shape[0])
+        M = M.copy()
+        M.flat[:: M.shape[0] + 1] += lam2
     return M, sigma, lam2

@@ -9,7 +9,7 @@
   variable damping (13) of :mod:`redres.damping` — the weighted (WLN),
   damped (DLS) and plain (LN) least-norm solutions in one place.
 
-Cost: one SVD or one m×m solve; no validation (callers pass consistent shapes
+Cost: one SVD or one m×m solve (LAPACK called directly, :mod:`redres.lapack`); no validation (callers pass consistent shapes
 built once per run).
 """
 
@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .damping import damp_gram
+from .lapack import solve
 
 __all__ = ["SVDSplit", "pinv_null", "damped_least_norm", "RANK_RTOL"]
 
@@ -74,4 +75,4 @@ def damped_least_norm(J: np.ndarray, y: np.ndarray, *, winv: np.ndarray | None =
     """
     JW = J if winv is None else J * winv
     M, sigma, lam2 = damp_gram(JW @ J.T, threshold, damping_max)
-    return JW.T @ np.linalg.solve(M, y), sigma, lam2
+    return JW.T @ solve(M, y), sigma, lam2

@@ -53,11 +53,15 @@ Cost. This sits inside 1 kHz control loops: matrices stay dense (only
 the :class:`qpsolvers.Problem` is built directly from the caller's arrays
 (no copies), and the finiteness check is one reduction per array (callers
 that check their own data once per step, like the ``hqp`` cascade, pass
-``check_finite=False``).
+``check_finite=False``). The default back-end with its default settings
+(dense data, no ``lb``/``ub``) is called directly, ``proxsuite.proxqp.dense.solve``
+with the arguments qpsolvers would pass it (the same answer bit for bit,
+tested), skipping the front door's ``Problem``/``Solution`` objects.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,6 +124,10 @@ CROSS_CHECK_TOLERANCE: dict[str, float] = {
 _SPARSE_ONLY = frozenset({"osqp", "clarabel"})
 
 _available: list[str] | None = None
+
+
+def _dense(*arrays) -> bool:
+    return all(M is None or isinstance(M, np.ndarray) for M in arrays)
 
 
 def _csc(M):
@@ -247,6 +255,8 @@ def solve_qp(
         x = _unconstrained(P, q)
         if x is not None:
             return QPSolution(x, None, None, None, "closed-form", solver, None)
+    if solver == "proxqp" and lb is None and ub is None and not settings and _dense(P, G, A):
+        return _proxqp_dense(P, q, G, h, A, b)
     if solver in _SPARSE_ONLY:  # they need CSC matrices: convert here, not with a warning
         P = _csc(P)
         G = None if G is None else _csc(G)
@@ -280,6 +290,44 @@ def solve_qp(
         )
     return QPSolution(x, _dual(solution.z), _dual(solution.y), _dual(solution.z_box), "solved", solver,
                       _iterations(solution))
+
+
+def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
+    """ProxQP's dense solver called directly, as qpsolvers calls it with the default settings.
+
+    The same call (``proxsuite.proxqp.dense.solve`` with ``G x ≤ h`` as
+    ``−inf ≤ G x ≤ h``, no warm start, :data:`DEFAULT_SETTINGS`), hence the same
+    answer bit for bit, without building the :class:`qpsolvers.Problem` and
+    :class:`qpsolvers.Solution` around it (tens of µs per call at these sizes).
+    Failures are reported like :func:`solve_qp`'s, with a :class:`qpsolvers.Problem`.
+    """
+    from proxsuite import proxqp
+
+    lower = None if h is None else np.full(h.shape, -np.inf)
+    try:
+        result = proxqp.dense.solve(P, q, A, b, G, lower, h, verbose=False, **_PROXQP_DENSE)
+    except Exception as exc:
+        raise SolverError(f"QP back-end 'proxqp' raised {type(exc).__name__}: {exc}",
+                          problem=qpsolvers.Problem(P, q, G, h, A, b), detail=exc) from exc
+    x = result.x
+    if result.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+        solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
+        solution.extras = {"info": result.info}
+        raise SolverError(
+            f"QP back-end 'proxqp' found no solution ({_status(solution)}; {q.shape[0]} variables, "
+            f"{0 if G is None else G.shape[0]} inequalities, {0 if A is None else A.shape[0]} equalities)",
+            problem=solution.problem, detail=solution,
+        )
+    if not math.isfinite(x @ x) and not np.all(np.isfinite(x)):  # (the dot may overflow)
+        solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
+        solution.extras = {"info": result.info}
+        raise SolverError(f"QP back-end 'proxqp' returned a non-finite solution {x}",
+                          problem=solution.problem, detail=solution)
+    return QPSolution(x, _dual(result.z), _dual(result.y), None, "solved", "proxqp", int(result.info.iter))
+
+
+#: :data:`DEFAULT_SETTINGS` of ProxQP as keyword arguments of ``proxqp.dense.solve`` (the back-end is the call).
+_PROXQP_DENSE = {k: v for k, v in DEFAULT_SETTINGS["proxqp"].items() if k != "backend"}
 
 
 def _dual(v) -> np.ndarray | None:

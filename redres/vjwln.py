@@ -82,12 +82,14 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
 
 from __future__ import annotations
 
+from math import isfinite
 from typing import NamedTuple
 
 import numpy as np
 
 from .damping import damp_gram
 from .errors import DependentConstraintsError, SolverError
+from .lapack import solve as lapack_solve
 from .linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
@@ -104,9 +106,24 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     ``(2/π) arctan(d/α)`` with d the distance to the threshold the row heads for,
     1 for a row at rest (dv = 0) or heading for an infinite threshold.
     """
-    distance = np.where(dv < 0.0, v - lower, upper - v)
-    w = _TWO_OVER_PI * np.arctan(np.maximum(distance, 0.0) / alpha)
-    return np.where(dv == 0.0, 1.0, w)
+    return _room_weights(_heading_room(v - lower, upper - v, dv), alpha)
+
+
+def _heading_room(lo_room: np.ndarray, hi_room: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """Distance (r,) to the threshold each row heads for (``v − lower`` when dv < 0, else
+    ``upper − v``); +inf for a row at rest (dv = 0), whose weight is then 1."""
+    d = np.where(dv < 0.0, lo_room, hi_room)
+    d[dv == 0.0] = np.inf
+    return d
+
+
+def _room_weights(d: np.ndarray, alpha: float) -> np.ndarray:
+    """``(2/π) arctan(max(d, 0)/α)`` of the distances d (r,), in place (arctan(+inf) gives 1)."""
+    np.maximum(d, 0.0, out=d)
+    d /= alpha
+    np.arctan(d, out=d)
+    d *= _TWO_OVER_PI
+    return d
 
 
 #: A row whose weight is below this binds (it is named in errors and diagnostics).
@@ -228,7 +245,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
             self._nu_prev = self._solve(s, st, k_all, reference, np.ones(cs.size))[1]
             self._real_prev = None
         w = self._direction_weights(cs)
-        w[st.aside] = 1.0
+        if st.aside.size:
+            w[st.aside] = 1.0
         w43 = w
         ddq, nu, diag = self._solve(s, st, k_all, reference, w)
         real = cs.A @ ddq + k_all  # the rate v̇ the command gives each row (37)
@@ -247,12 +265,14 @@ class VirtualJointWLNResolver(RedundancyResolver):
 
     def _direction_weights(self, cs) -> np.ndarray:
         """The weights (43) with the direction of the previous step (module docstring, 1)."""
-        w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
+        lo_room, hi_room = cs.v - cs.lower, cs.upper - cs.v
+        d = _heading_room(lo_room, hi_room, self._nu_prev)
         if self._real_prev is not None and self._weighted and self.realized_direction:
             # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row
-            # the WLN moves away from its limit may still be carried toward it
-            np.minimum(w, virtual_weights(cs.v, self._real_prev, cs.lower, cs.upper, self.alpha), out=w)
-        return w
+            # the WLN moves away from its limit may still be carried toward it. The
+            # weight is monotone in the distance: the smaller weight is the nearer threshold's.
+            np.minimum(d, _heading_room(lo_room, hi_room, self._real_prev), out=d)
+        return _room_weights(d, self.alpha)
 
     def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
         """Discrete-time form of (43): bound each row's move within one step.
@@ -292,11 +312,19 @@ class VirtualJointWLNResolver(RedundancyResolver):
             real = cs.A @ ddq + k_all
 
     def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
-        """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics)."""
+        """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics).
+
+        The two linear systems (the n×n one of (45) on the weighted path and the
+        m×m Gram matrix) go to LAPACK directly (:mod:`redres.lapack`).
+        """
         rows = st.rows
         kk = k_all if rows is None else k_all[rows]
         w_k = w if rows is None else w[rows]
-        winv = w_k if st.n_free == 0 else np.concatenate((w_k, np.ones(st.n_free)))
+        if st.n_free:  # the completion rows K_c q̈: weight 1, no drift
+            winv = np.concatenate((w_k, np.ones(st.n_free)))
+            kk = np.concatenate((kk, np.zeros(st.n_free)))
+        else:
+            winv = w_k
         J = s.J
         if st.T_map is not None:
             T_map = st.T_map  # (42): T_c⁻¹
@@ -305,17 +333,16 @@ class VirtualJointWLNResolver(RedundancyResolver):
             wp = projection_weights(w_k)
             if st.n_free:
                 wp = np.concatenate((wp, np.zeros(st.n_free)))
-            TW = st.T.T * (wp + self.wp_regularization)
-            T_map = np.linalg.solve(TW @ st.T, TW)
+            wp += self.wp_regularization
+            TW = st.T.T * wp
+            T_map = lapack_solve(TW @ st.T, TW)
         J_v = J @ T_map
-        drift = T_map[:, : st.rk] @ kk  # T_c^# (k_c + k_t)
-        b = reference + J @ drift  # ... + J_v (k_c + k_t)
-        JW = J_v * winv
-        M, sigma, lam2 = damp_gram(JW @ J_v.T, self._eps, self._damping_max)
-        nu_v = J_v.T @ np.linalg.solve(M, b)  # ν, with v̇ = W⁻¹ ν (40)
+        b = reference + J_v @ kk  # ... + J_v (k_c + k_t)
+        M, sigma, lam2 = damp_gram((J_v * winv) @ J_v.T, self._eps, self._damping_max)
+        nu_v = lapack_solve(M, b) @ J_v  # ν = J_vᵀ M⁻¹ b, with v̇ = W⁻¹ ν (40)
         dv = winv * nu_v
-        ddq = T_map @ dv - drift  # (42) / (47)
-        if not np.isfinite(ddq).all():
+        ddq = T_map @ (dv - kk)  # (42) / (47): T_c^# (v̇ − k_c − k_t)
+        if not isfinite(ddq @ ddq) and not np.isfinite(ddq).all():  # (the dot may overflow)
             names = self.problem.constraints.row_names
             binding = [f"{names[i]} (w = {w[i]:.2g})" for i in np.flatnonzero(w < BINDING_WEIGHT)]
             raise SolverError(

@@ -91,18 +91,64 @@ class ConstraintSet:
             _read_only(a.view()) for a in (self._c, self._kc, self._tau, self._dtau, self._v, self._A))
         self.row_names = [name for b in self.blocks for name in b.row_names()]
         self.row_families = [b.family for b in self.blocks for _ in range(b.size)]
+        self._plan_evaluation()
         return self
+
+    def _plan_evaluation(self) -> None:
+        """Split the blocks for :meth:`evaluate` (once per run).
+
+        The joint boxes (exactly :class:`JointPositionLimits` and
+        :class:`JointVelocityLimits`) are evaluated together: their rows are
+        joint selections s, ``c = q̇_s``, ``τ = g q_s``, ``τ̇ = g q̇_s`` with
+        g the Proposition-1 gain (0 for a velocity box), ``k_c = 0`` and a
+        constant ``A``, so a few ``take``/``multiply`` calls fill all their rows.
+        Every other block goes through its own ``evaluate``; a block with a
+        constant gradient writes its ``A`` at the first evaluation only.
+        """
+        boxes = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
+                 if type(b) in (JointPositionLimits, JointVelocityLimits)]
+        self._generic = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
+                         if type(b) not in (JointPositionLimits, JointVelocityLimits)]
+        self._a_pending = any(b.constant_gradient for b, _ in self._generic)
+        self._box_rows: slice | np.ndarray | None = None
+        if not boxes:
+            return
+        rows = np.concatenate([np.arange(s.start, s.stop) for _, s in boxes])
+        self._box_joints = np.concatenate([b.index for b, _ in boxes])
+        self._box_gain = np.concatenate([np.full(b.size, b.gain if isinstance(b, JointPositionLimits) else 0.0)
+                                         for b, _ in boxes])
+        contiguous = bool(np.all(np.diff(rows) == 1))
+        self._box_rows = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
+        for b, s in boxes:  # constant terms: written once
+            self._A[s] = b.A
+            self._kc[s] = 0.0
 
     def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintSet:
         """Fill the stacked terms at (q, q̇, t); ``robot`` must have been updated there. Returns self."""
         robot = cast(Robot, self.robot)
-        for block, s in zip(self.blocks, self.slices, strict=True):
+        rows = self._box_rows
+        if rows is not None:  # every joint box at once (see _plan_evaluation)
+            if isinstance(rows, slice):
+                c, tau, dtau = self._c[rows], self._tau[rows], self._dtau[rows]
+                np.take(dq, self._box_joints, out=c)
+                np.take(q, self._box_joints, out=tau)
+            else:
+                c, tau = dq[self._box_joints], q[self._box_joints]
+                dtau = np.empty_like(c)
+            np.multiply(tau, self._box_gain, out=tau)
+            np.multiply(c, self._box_gain, out=dtau)
+            if not isinstance(rows, slice):
+                self._c[rows], self._tau[rows], self._dtau[rows] = c, tau, dtau
+        write_a = self._a_pending
+        for block, s in self._generic:
             terms = block.evaluate(robot, q, dq, t)
             self._c[s] = terms.c
-            self._A[s] = terms.A
+            if write_a or not block.constant_gradient:
+                self._A[s] = terms.A
             self._kc[s] = terms.kc
             self._tau[s] = terms.tau
             self._dtau[s] = terms.dtau
+        self._a_pending = False
         np.add(self._c, self._tau, out=self._v)
         return self
 

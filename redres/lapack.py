@@ -1,0 +1,63 @@
+"""Direct LAPACK calls for the small dense systems of the control loop.
+
+``numpy.linalg.solve`` and ``eigvalsh`` spend most of their time at the sizes of
+a control step (3×3 task Gram matrices, n×n joint-space systems with n ≤ 30) in
+their Python wrappers (type checks, error-state context managers), 5–10 µs per
+call against 1–3 µs for the LAPACK routine itself. The same routines are called
+here through :mod:`scipy.linalg.lapack`:
+
+- :func:`solve`: ``dgesv`` (LU with partial pivoting), the routine behind
+  ``numpy.linalg.solve``;
+- :func:`eigmin_sym`: the smallest eigenvalue from ``dsyevd`` without vectors
+  on the lower triangle, the routine and triangle of ``numpy.linalg.eigvalsh``.
+
+No validation beyond LAPACK's own status: callers pass float arrays of
+consistent shapes built once per run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import lapack
+
+__all__ = ["solve", "eigmin_sym"]
+
+_gesv = lapack.dgesv
+_syevd = lapack.dsyevd
+
+
+def solve(M: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``M⁻¹ B`` for a square M (k, k) and B (k,) or (k, p), by LU (LAPACK ``dgesv``).
+
+    Parameters
+    ----------
+    M : (k, k) float array (not modified).
+    B : (k,) or (k, p) float array (not modified).
+
+    Returns
+    -------
+    X with the shape of B (Fortran-ordered when 2-D).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When M is exactly singular (as ``numpy.linalg.solve``).
+    """
+    x, info = _gesv(M, B)[2:]
+    if info:
+        raise np.linalg.LinAlgError(f"Singular matrix (LAPACK dgesv: U[{info - 1}, {info - 1}] = 0)")
+    return x
+
+
+def eigmin_sym(M: np.ndarray) -> float:
+    """The smallest eigenvalue of a symmetric M (k, k), from its lower triangle (LAPACK ``dsyevd``).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When the eigenvalue iteration does not converge (LAPACK info > 0).
+    """
+    w, _, info = _syevd(M, compute_v=0, lower=1)
+    if info:
+        raise np.linalg.LinAlgError(f"Eigenvalues did not converge (LAPACK dsyevd info {info})")
+    return float(w[0])
