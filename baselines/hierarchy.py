@@ -78,6 +78,8 @@ from redres.errors import InputError, NonFiniteError, ShapeError, ThresholdError
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
 
+from .cascade_buffers import CascadeBuffers
+
 __all__ = ["Level", "level_slack", "HierarchySolution", "solve_hierarchy", "solve_hierarchy_detailed"]
 
 
@@ -197,8 +199,8 @@ def level_slack(level: Level, x: np.ndarray) -> np.ndarray:
         parts.append(level.A @ x - level.b)
     if level.C is not None:
         r = level.C @ x
-        parts.append(r - np.clip(r, level.lower, level.upper))
-    return np.concatenate(parts) if parts else np.zeros(0)
+        parts.append(r - np.minimum(np.maximum(r, level.lower), level.upper))  # (np.clip, without its wrapper)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
 
 
 @dataclass
@@ -235,6 +237,7 @@ def solve_hierarchy_detailed(
     closed_form: bool = True,
     margin: float = 1e-9,
     active_tol: float = 1e-6,
+    workspace: CascadeBuffers | None = None,
 ) -> HierarchySolution:
     """Solve the lexicographic cascade of QPs (module docstring) over x ∈ Rⁿ.
 
@@ -261,6 +264,10 @@ def solve_hierarchy_detailed(
 
     (C_u / C_l: the rows with a finite upper / lower bound; G_fix, h_fix and
     N: the constraints inherited from the levels above).
+
+    ``workspace``: a :class:`~redres_baselines.cascade_buffers.CascadeBuffers`
+    kept by a caller that solves the same cascade every step (the QPs' arrays
+    are then reused; same numbers).
 
     Returns a :class:`HierarchySolution`: x (n,), per level w_k(x) at the
     returned x (:func:`level_slack`, which equals each level's optimal slack
@@ -299,9 +306,12 @@ def solve_hierarchy_detailed(
         h: np.ndarray | None
         Aeq: np.ndarray | None
         beq: np.ndarray | None
-        P = np.zeros((nz, nz))
-        P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
-        qv = np.zeros(nz)
+        if workspace is None:
+            P = np.zeros((nz, nz))
+            P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
+            qv = np.zeros(nz)
+        else:  # the same arrays as every step, constant parts already written
+            P, qv = workspace.cost(k, n, nz, rho2, nw, bool(level.m_eq))
         if level.m_eq:
             A, b = level.equalities()
             P[:n, :n] += A.T @ A
@@ -309,10 +319,15 @@ def solve_hierarchy_detailed(
             np.negative(qv[:n], out=qv[:n])
         if nw:
             C, lo, up, iu, il = level.inequalities()
-            P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
             nu, nl = iu.size, il.size
             nb = nu + nl
-            G = np.zeros((nb + nf, nz))
+            if workspace is None:
+                P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
+                G = np.zeros((nb + nf, nz))
+                G[np.arange(nu), n + iu] = -1.0
+                G[np.arange(nu, nb), n + il] = 1.0
+            else:
+                G = workspace.inequalities(k, n, nz, nf, iu, il)
             Gx = G[:nb, :n]  # this level's rows [C_u; −C_l], reused below
             if nu == nw:
                 Gx[:nu] = C
@@ -322,20 +337,20 @@ def solve_hierarchy_detailed(
                 np.negative(C, out=Gx[nu:])
             else:
                 np.negative(C[il], out=Gx[nu:])
-            G[np.arange(nu), n + iu] = -1.0
-            G[np.arange(nu, nb), n + il] = 1.0
+            hu = up if nu == nw else up[iu]
+            hl = -(lo if nl == nw else lo[il])
             if G_fix is not None and h_fix is not None:  # nf > 0
                 G[nb:, :n] = G_fix
-                h = np.concatenate((up[iu], -lo[il], h_fix))
+                h = np.concatenate((hu, hl, h_fix))
             else:
-                h = np.concatenate((up[iu], -lo[il]))
+                h = np.concatenate((hu, hl))
         elif G_fix is not None and h_fix is not None:  # nf > 0
             G, h = G_fix, h_fix
         else:
             G = h = None
         if N is not None:
             if nw:
-                Aeq = np.zeros((N.shape[0], nz))
+                Aeq = np.zeros((N.shape[0], nz)) if workspace is None else workspace.equalities(k, N.shape[0], nz)
                 Aeq[:, :n] = N
             else:
                 Aeq = N

@@ -55,6 +55,7 @@ from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
+from .cascade_buffers import CascadeBuffers
 from .hierarchy import HierarchySolution, Level, level_slack, solve_hierarchy, solve_hierarchy_detailed
 
 __all__ = ["Level", "solve_hierarchy", "solve_hierarchy_detailed", "HierarchySolution", "level_slack",
@@ -124,6 +125,7 @@ class HQPResolver(RedundancyResolver):
             self._itask, self._icons = 1, 0
         for level in self._levels:
             level.check(n)
+        self._workspace = CascadeBuffers()  # the cascade's QP arrays, reused every step
 
     def step(self, s: StepInput) -> Command:
         lower, upper = self._lower, self._upper  # the arrays of self._cons, refilled in place
@@ -142,7 +144,7 @@ class HQPResolver(RedundancyResolver):
             upper -= k
         sol = solve_hierarchy_detailed(
             self._levels, s.q.size, rho2=self.rho2, solver=self.solver, validate=False,
-            active_tol=self.active_tol,
+            active_tol=self.active_tol, workspace=self._workspace,
         )
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]

@@ -1,0 +1,66 @@
+"""The arrays of the QPs of :func:`~redres_baselines.hierarchy.solve_hierarchy_detailed`, kept between calls.
+
+A control loop solves the same cascade every step: the shapes of its QPs and
+their constant parts (ρ² on the diagonal of P, the identity of the slack block,
+the ±1 slack columns of G) do not change, only the data rows do. A
+:class:`CascadeBuffers` (one per resolver run) allocates each array once per
+shape and writes its constant part once; the cascade then fills in the rows
+that change. The QPs handed to the back-end hold exactly the numbers they
+would hold if built from scratch (tested), so the answers are the same bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["CascadeBuffers"]
+
+#: Distinct shapes kept before the store is emptied (a cascade of a run uses a handful).
+_MAX_ENTRIES = 64
+
+
+class CascadeBuffers:
+    """Arrays of the cascade's QPs by level and shape; see the module docstring."""
+
+    def __init__(self) -> None:
+        self._store: dict[tuple, np.ndarray] = {}
+
+    def _get(self, key: tuple, shape: tuple[int, ...]) -> tuple[np.ndarray, bool]:
+        """The array for ``key`` and whether it is new (zeros, its constant part still to write)."""
+        out = self._store.get(key)
+        if out is not None:
+            return out, False
+        if len(self._store) >= _MAX_ENTRIES:
+            self._store.clear()
+        out = self._store[key] = np.zeros(shape)
+        return out, True
+
+    def cost(self, k: int, n: int, nz: int, rho2: float, nw: int, has_eq: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``(P (nz, nz), q (nz,))`` of level k: ρ² on the x diagonal, 1 on the slack diagonal.
+
+        With equality rows (``has_eq``) ``P[:n, :n]`` is reset to ρ² I here
+        every call, for the caller to add AᵀA, and the caller writes ``q[:n]``;
+        without, both are constant.
+        """
+        P, new = self._get(("P", k, nz, has_eq, rho2), (nz, nz))
+        qv, _ = self._get(("q", k, nz, has_eq), (nz,))
+        if new and nw:
+            P.flat[n * nz + n :: nz + 1] = 1.0
+        if new or has_eq:
+            if has_eq:
+                P[:n, :n] = 0.0
+            P.flat[: n * nz : nz + 1] = rho2
+        return P, qv
+
+    def inequalities(self, k: int, n: int, nz: int, nf: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
+        """G (nu + nl + nf, nz) of level k with its slack columns; the caller writes the x columns."""
+        nu, nb = iu.size, iu.size + il.size
+        G, new = self._get(("G", k, nz, nf, id(iu), id(il)), (nb + nf, nz))
+        if new:
+            G[np.arange(nu), n + iu] = -1.0
+            G[np.arange(nu, nb), n + il] = 1.0
+        return G
+
+    def equalities(self, k: int, rows: int, nz: int) -> np.ndarray:
+        """``[N, 0]`` (rows, nz) of level k, zeros; the caller writes ``[:, :n]``."""
+        return self._get(("Aeq", k, rows, nz), (rows, nz))[0]
