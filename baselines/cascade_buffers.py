@@ -6,7 +6,7 @@ the ±1 slack columns of G) do not change, only the data rows do. A
 :class:`CascadeBuffers` (one per resolver run) allocates each array once per
 shape and writes its constant part once; the cascade then fills in the rows
 that change. The QPs handed to the back-end hold exactly the numbers they
-would hold if built from scratch (tested), so the answers are the same bit for bit.
+would hold if built from scratch (tested), so the answers are the same.
 """
 
 from __future__ import annotations

@@ -55,8 +55,9 @@ the :class:`qpsolvers.Problem` is built directly from the caller's arrays
 that check their own data once per step, like the ``hqp`` cascade, pass
 ``check_finite=False``). The default back-end with its default settings
 (dense data, no ``lb``/``ub``) is called directly, ``proxsuite.proxqp.dense.solve``
-with the arguments qpsolvers would pass it (the same answer bit for bit,
-tested), skipping the front door's ``Problem``/``Solution`` objects.
+with the arguments qpsolvers would pass it (the same answer, tested; ProxQP's
+own round-off varies between identical calls), skipping the front door's
+``Problem``/``Solution`` objects.
 """
 
 from __future__ import annotations
@@ -297,7 +298,7 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
 
     The same call (``proxsuite.proxqp.dense.solve`` with ``G x ≤ h`` as
     ``−inf ≤ G x ≤ h``, no warm start, :data:`DEFAULT_SETTINGS`), hence the same
-    answer bit for bit, without building the :class:`qpsolvers.Problem` and
+    answer, without building the :class:`qpsolvers.Problem` and
     :class:`qpsolvers.Solution` around it (tens of µs per call at these sizes).
     Failures are reported like :func:`solve_qp`'s, with a :class:`qpsolvers.Problem`.
     """

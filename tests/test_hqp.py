@@ -294,12 +294,16 @@ def test_velocity_limits_hold_constraints_first_short_run():
 
 
 def test_back_end_failure_is_recorded_by_simulate(monkeypatch):
-    def broken(problem, **kwargs):
-        solution = qpsolvers.Solution(problem)
-        solution.found = False
-        return solution
+    from proxsuite import proxqp
 
-    monkeypatch.setitem(qpsolvers.solvers.solve_function, "proxqp", broken)
+    solve = proxqp.dense.solve
+
+    def broken(*args, **kwargs):  # ProxQP (called directly by redres.qp) reports that it did not converge
+        result = solve(*args, **kwargs)
+        result.info.status = proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED
+        return result
+
+    monkeypatch.setattr(proxqp.dense, "solve", broken)
     robot, task, traj, cons = _case1()
     log = simulate(robot, task, traj, make_resolver("hqp"), Q0, constraints=cons, duration=0.05)
     assert log.status == "failed"

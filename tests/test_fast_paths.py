@@ -1,0 +1,240 @@
+"""Every fast path of the control step against the straightforward form it replaces.
+
+- :mod:`redres.lapack` against ``numpy.linalg``;
+- vjwln's step (direct LAPACK, no separate drift, weights from the nearer
+  heading threshold) against the textbook form of (40)–(47) with numpy.linalg;
+- :meth:`ConstraintSet.evaluate` (joint boxes at once, constant A written
+  once) against each block's own ``evaluate``;
+- ProxQP called directly (:mod:`redres.qp`) against qpsolvers' front door;
+- the hqp cascade with reused arrays (:class:`CascadeBuffers`) against the
+  cascade built from scratch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+
+from redres import lapack
+from redres.constraints import ConstraintSet, JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.errors import SolverError
+from redres.kinematics import paper_arm
+from redres.qp import DEFAULT_SETTINGS, solve_qp
+from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
+from redres.tasks import FramePositionTask
+from redres.vjwln import projection_weights, virtual_weights
+from redres_baselines.cascade_buffers import CascadeBuffers
+from redres_baselines.hierarchy import solve_hierarchy_detailed
+from redres_studies import paper
+
+from test_hqp import random_hierarchy  # tests/ is on sys.path (rootdir conftest)
+
+# ------------------------------------------------------------ LAPACK
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(1, 15))
+    M = rng.standard_normal((k, k)) + k * np.eye(k)
+    B = rng.standard_normal((k, int(rng.integers(1, 15))))
+    np.testing.assert_allclose(lapack.solve(M, B), np.linalg.solve(M, B), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(lapack.solve(M, B[:, 0]), np.linalg.solve(M, B[:, 0]), rtol=1e-12, atol=1e-12)
+    J = rng.standard_normal((k, k + 3)) * rng.uniform(0.01, 1.0, (k, 1))
+    S = J @ J.T
+    assert lapack.eigmin_sym(S) == np.linalg.eigvalsh(S)[0]  # the same LAPACK routine and triangle
+
+
+def test_lapack_solve_of_a_singular_matrix_raises_like_numpy():
+    with pytest.raises(np.linalg.LinAlgError, match="Singular"):
+        lapack.solve(np.zeros((3, 3)), np.ones(3))
+
+
+# ------------------------------------------------------------ vjwln
+
+
+def test_virtual_weights_equal_the_formula_with_the_at_rest_case():
+    rng = np.random.default_rng(3)
+    v = rng.uniform(-0.2, 1.2, 200)
+    dv = rng.choice([-1.0, 0.0, 1.0], 200) * rng.random(200)
+    lower, upper = np.zeros(200), np.ones(200)
+    upper[::7] = np.inf
+    d = np.where(dv < 0.0, v - lower, upper - v)
+    straightforward = np.where(dv == 0.0, 1.0, 2.0 / np.pi * np.arctan(np.maximum(d, 0.0) / 0.1))
+    np.testing.assert_allclose(virtual_weights(v, dv, lower, upper, 0.1), straightforward, rtol=1e-15, atol=0)
+
+
+def _reference_solve(res, s, w):
+    """(40)–(47) as written, numpy.linalg: the form vjwln's _solve replaces (no set-aside rows)."""
+    cs = s.constraints
+    st = res._cache if res._cache is not None else res._structure(cs.A, cs.row_names)
+    k = cs.kc + cs.dtau
+    winv = np.concatenate((w, np.ones(st.n_free)))
+    if st.T_map is not None:
+        T_map = st.T_map
+    else:
+        wp = np.concatenate((projection_weights(w), np.zeros(st.n_free))) + res.wp_regularization
+        TW = st.T.T * wp
+        T_map = np.linalg.solve(TW @ st.T, TW)
+    J_v = s.J @ T_map
+    drift = T_map[:, : st.rk] @ k
+    e, de = s.x_d - s.x, s.dx_d - s.J @ s.dq
+    b = s.ddx_d - s.Jdot_dq + res._kd * de + res._kp * e + s.J @ drift
+    JW = J_v * winv
+    nu = J_v.T @ np.linalg.solve(JW @ J_v.T, b)
+    return T_map @ (winv * nu) - drift
+
+
+def _step_input(rng, constraints):
+    robot = paper_arm()
+    task = FramePositionTask(robot, "tool")
+    cs = ConstraintSet(constraints).bind(robot)
+    q = paper.Q0_CASE_I + rng.uniform(-0.1, 0.1, 7)
+    dq = rng.uniform(-0.005, 0.005, 7)
+    robot.update(q, dq)
+    cs.evaluate(q, dq, 0.0)
+    x, J, drift = (np.array(a) for a in task.evaluate())
+    s = StepInput(0.0, q, dq, x, J, drift, x + rng.normal(0, 1e-3, 3), rng.normal(0, 0.1, 3),
+                  rng.normal(0, 0.5, 3), cs)
+    return Problem(robot, task, cs, 1e-3), s
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("case", ["exact", "weighted", "weighted-completed"])
+def test_vjwln_solve_equals_the_straightforward_form(seed, case):
+    rng = np.random.default_rng(seed)
+    lo = paper.Q0_CASE_I - rng.uniform(0.11, 0.3, 7)
+    hi = paper.Q0_CASE_I + rng.uniform(0.11, 0.3, 7)
+    constraints = {
+        "exact": [JointPositionLimits(lo, hi)],
+        "weighted": [JointPositionLimits(lo, hi), JointVelocityLimits(-0.3, 0.3)],
+        # r = 8 > n rows spanning only 4 joints: T_c completed by the null space of A
+        "weighted-completed": [JointPositionLimits(lo[:4], hi[:4], joints=range(4)),
+                               JointVelocityLimits(-0.3, 0.3, joints=range(4))],
+    }[case]
+    problem, s = _step_input(rng, constraints)
+    res = make_resolver("vjwln", inverse="weighted" if case != "exact" else "auto")
+    res.reset(problem)
+    w = rng.uniform(0.05, 1.0, problem.constraints.size)
+    st = res._cache
+    ddq = res._solve(s, st, s.constraints.kc + s.constraints.dtau, clik_acceleration(s, res._kp, res._kd), w)[0]
+    np.testing.assert_allclose(ddq, _reference_solve(res, s, w), rtol=1e-10, atol=1e-12)
+
+
+def test_vjwln_weights_take_the_smaller_of_the_two_directions():
+    rng = np.random.default_rng(8)
+    problem, s = _step_input(rng, [JointPositionLimits(paper.Q0_CASE_I - 0.2, paper.Q0_CASE_I + 0.2),
+                                   JointVelocityLimits(-0.3, 0.3)])
+    res = make_resolver("vjwln")
+    res.reset(problem)
+    cs = s.constraints
+    res._nu_prev = rng.choice([-1.0, 0.0, 1.0], cs.size)
+    res._real_prev = rng.choice([-1.0, 0.0, 1.0], cs.size)
+    expected = np.minimum(virtual_weights(cs.v, res._nu_prev, cs.lower, cs.upper, res.alpha),
+                          virtual_weights(cs.v, res._real_prev, cs.lower, cs.upper, res.alpha))
+    np.testing.assert_allclose(res._direction_weights(cs), expected, rtol=1e-15, atol=0)
+
+
+# ------------------------------------------------------------ constraint evaluation
+
+
+@pytest.mark.parametrize("layout", ["boxes", "interleaved", "subsets"])
+def test_constraint_set_evaluation_equals_each_blocks_own(layout):
+    robot = paper_arm()
+    blocks = {
+        "boxes": [JointPositionLimits(paper.Q_MIN, paper.Q_MAX, gain=2.0), JointVelocityLimits(-1.0, 1.0)],
+        "interleaved": [JointPositionLimits(paper.Q_MIN, paper.Q_MAX), SphereConstraint("tool", [0.6, 0.3, 0.4], 0.5),
+                        JointVelocityLimits(-1.0, 1.0)],
+        "subsets": [JointVelocityLimits(-1.0, 1.0, joints=[4, 1]), JointPositionLimits(
+            paper.Q_MIN[[0, 6]], paper.Q_MAX[[0, 6]], joints=[6, 0], gain=3.0)],
+    }[layout]
+    cs = ConstraintSet(blocks).bind(robot)
+    rng = np.random.default_rng(1)
+    for _ in range(3):  # repeated: constant terms written once must stay right
+        q = paper.Q0_CASE_I + rng.uniform(-0.2, 0.2, 7)
+        dq = rng.uniform(-0.5, 0.5, 7)
+        robot.update(q, dq)
+        cs.evaluate(q, dq, 0.3)
+        for block, sl in zip(cs.blocks, cs.slices, strict=True):
+            terms = block.evaluate(robot, q, dq, 0.3)
+            for name in ("c", "A", "kc", "tau", "dtau"):
+                np.testing.assert_array_equal(getattr(cs, name)[sl], getattr(terms, name), err_msg=name)
+        np.testing.assert_array_equal(cs.v, cs.c + cs.tau)
+
+
+# ------------------------------------------------------------ QP back-end
+
+
+def _random_qp(rng, n=7, p=14, me=3):
+    M = rng.standard_normal((n, n))
+    P = M @ M.T + 0.1 * np.eye(n)
+    G, A, x0 = rng.standard_normal((p, n)), rng.standard_normal((me, n)), rng.standard_normal(n)
+    h = G @ x0 + rng.uniform(0.0, 1.0, p)  # feasible at x0, some rows active at the optimum
+    return P, 3.0 * rng.standard_normal(n), G, h, A, A @ x0
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_direct_proxqp_equals_qpsolvers_front_door(seed):
+    P, q, G, h, A, b = _random_qp(np.random.default_rng(seed))
+    direct = solve_qp(P, q, G, h, A, b, solver="proxqp")
+    front = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, h, A, b), "proxqp", **DEFAULT_SETTINGS["proxqp"])
+    # the same call; ProxQP's own results vary at round-off from run to run (memory alignment)
+    np.testing.assert_allclose(direct.x, front.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(direct.z, front.z, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(direct.y, front.y, rtol=0, atol=1e-12)
+
+
+def test_direct_proxqp_reports_an_infeasible_problem():
+    G = np.array([[1.0], [-1.0]])
+    with pytest.raises(SolverError, match="found no solution") as info:
+        solve_qp(np.eye(1), np.zeros(1), G, np.array([-1.0, -1.0]))
+    assert isinstance(info.value.problem, qpsolvers.Problem)
+
+
+# ------------------------------------------------------------ hqp cascade
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_cascade_with_reused_arrays_equals_the_cascade_from_scratch(seed):
+    levels, n = random_hierarchy(seed)
+    buffers = CascadeBuffers()
+    rng = np.random.default_rng(seed)
+    for _ in range(3):  # new data in the same levels, as in a control loop
+        for level in levels:
+            if level.b is not None:
+                level.b[...] = rng.standard_normal(level.b.size)
+        for level in levels:
+            level.check(n)
+        try:
+            plain = solve_hierarchy_detailed(levels, n)
+        except SolverError:
+            with pytest.raises(SolverError):
+                solve_hierarchy_detailed(levels, n, workspace=buffers)
+            continue
+        fast = solve_hierarchy_detailed(levels, n, workspace=buffers)
+        # same QPs; ProxQP itself varies at round-off between identical calls
+        np.testing.assert_allclose(fast.x, plain.x, rtol=0, atol=1e-9)
+        for a, b in zip(fast.active, plain.active, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("priority", ["task-first", "constraints-first"])
+def test_hqp_steps_with_reused_arrays_equal_those_from_scratch(priority):
+    from redres.simulate import simulate
+
+    inst = paper.case_one(True)
+    log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("hqp", priority=priority), inst.q0,
+                   constraints=inst.constraints, duration=0.1)
+    cs = ConstraintSet(inst.constraints).bind(inst.robot)
+    reused, fresh = make_resolver("hqp", priority=priority), make_resolver("hqp", priority=priority)
+    for res in (reused, fresh):
+        res.reset(Problem(inst.robot, inst.task, cs, inst.dt))
+    fresh._workspace = None  # the cascade built from scratch every step
+    for k in range(0, 100, 3):
+        q, dq, t = log.q[k], log.dq[k], float(log.t[k])
+        inst.robot.update(q, dq)
+        x, J, drift = (np.array(a) for a in inst.task.evaluate())
+        cs.evaluate(q, dq, t)
+        s = StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs)
+        np.testing.assert_allclose(reused.step(s).value, fresh.step(s).value, rtol=0, atol=1e-9)
