@@ -26,7 +26,8 @@ def _frame_name(frame, what: str) -> str:
 
 def skew(v: np.ndarray) -> np.ndarray:
     """S(v) with S(v) w = v × w."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    x, y, z = v.tolist()  # Python floats: the 3×3 array is built without numpy scalars
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
 
 
 class Task(ABC):
@@ -103,8 +104,9 @@ class RelativePositionTask(Task):
     def evaluate(self):
         """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
         robot = self.robot
-        R = robot.frame_rotation(self.id_a)
-        d = robot.frame_position(self.id_b) - robot.frame_position(self.id_a)
+        placement_a = robot.data.oMf[self.id_a]  # (Robot.frame_rotation / frame_position in one read)
+        R = placement_a.rotation
+        d = robot.frame_position(self.id_b) - placement_a.translation
         Ja = robot.frame_jacobian(self.id_a)
         Jb = robot.frame_jacobian(self.id_b)
         Sd = skew(d)
