@@ -49,6 +49,8 @@ settings: diagnostics are numeric).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from redres.qp import DEFAULT_SOLVER, check_solver
@@ -148,11 +150,15 @@ class HQPResolver(RedundancyResolver):
         )
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]
-        diag = {"slack_task": float(np.sqrt(wt @ wt))}
+        diag = {"slack_task": math.sqrt(wt @ wt)}
         if self._icons is not None:  # a constraint level (r > 0)
             wc = slacks[self._icons]
-            r = self._C @ ddq
-            diag["slack_constraints"] = float(np.sqrt(wc @ wc))
+            wc2 = wc @ wc
+            diag["slack_constraints"] = math.sqrt(wc2)
             diag["n_active"] = int(np.count_nonzero(sol.active[self._icons]))
-            diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))
+            if wc2 == 0.0:  # every row inside its bounds: none violated
+                diag["n_violated"] = 0
+            else:
+                r = self._C @ ddq
+                diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))
         return Command(ddq, diag)

@@ -185,6 +185,30 @@ def test_direct_proxqp_equals_qpsolvers_front_door(seed):
     np.testing.assert_allclose(direct.y, front.y, rtol=0, atol=1e-12)
 
 
+def test_direct_proxqp_wraps_an_exception_and_a_non_finite_answer(monkeypatch):
+    from proxsuite import proxqp
+
+    solve = proxqp.dense.solve
+    P, q, G, h, A, b = _random_qp(np.random.default_rng(5))
+
+    def raising(*args, **kwargs):
+        raise RuntimeError("segfault avoided")
+
+    monkeypatch.setattr(proxqp.dense, "solve", raising)
+    with pytest.raises(SolverError, match="RuntimeError: segfault avoided") as info:
+        solve_qp(P, q, G, h, A, b)
+    assert isinstance(info.value.__cause__, RuntimeError) and isinstance(info.value.problem, qpsolvers.Problem)
+
+    def nan_answer(*args, **kwargs):
+        result = solve(*args, **kwargs)
+        result.x[:] = np.nan
+        return result
+
+    monkeypatch.setattr(proxqp.dense, "solve", nan_answer)
+    with pytest.raises(SolverError, match="non-finite"):
+        solve_qp(P, q, G, h, A, b)
+
+
 def test_direct_proxqp_reports_an_infeasible_problem():
     G = np.array([[1.0], [-1.0]])
     with pytest.raises(SolverError, match="found no solution") as info:
