@@ -74,6 +74,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from redres import lapack
 from redres.errors import InputError, NonFiniteError, ShapeError, ThresholdError
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
@@ -361,14 +362,14 @@ def solve_hierarchy_detailed(
         if closed_form and G is None and rho2 > 0:
             # min ½xᵀPx + qᵀx s.t. N x = d: KKT [[P, Nᵀ], [N, 0]] [x; λ] = [−q; d]
             if N is None or beq is None:  # (both or neither: no inherited equality)
-                z = np.linalg.solve(P, -qv)
+                z = lapack.solve(P, -qv)
             else:
                 p_eq = N.shape[0]
                 K = np.zeros((n + p_eq, n + p_eq))
                 K[:n, :n] = P
                 K[:n, n:] = N.T
                 K[n:, :n] = N
-                z = np.linalg.solve(K, np.concatenate((-qv, beq)))
+                z = lapack.solve(K, np.concatenate((-qv, beq)))
         if z is None:
             sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
             z = sol.x
@@ -406,7 +407,7 @@ def solve_hierarchy_detailed(
         if len(new_eq) > (N is not None):
             # re-orthonormalize the whole set of hard equalities
             E = np.concatenate(new_eq, axis=0) if len(new_eq) > 1 else new_eq[0]
-            _, S, Vt = np.linalg.svd(E, full_matrices=False)
+            S, Vt = lapack.svd_rows(E)
             rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
             N = Vt[:rank] if rank else None
     if x is None:  # only with validate=False: the check above refuses an empty list

@@ -9,7 +9,9 @@ here through :mod:`scipy.linalg.lapack`:
 - :func:`solve`: ``dgesv`` (LU with partial pivoting), the routine behind
   ``numpy.linalg.solve``;
 - :func:`eigmin_sym`: the smallest eigenvalue from ``dsyevd`` without vectors
-  on the lower triangle, the routine and triangle of ``numpy.linalg.eigvalsh``.
+  on the lower triangle, the routine and triangle of ``numpy.linalg.eigvalsh``;
+- :func:`svd_rows`: the singular values and right singular vectors of a thin
+  SVD from ``dgesdd``, the routine of ``numpy.linalg.svd``.
 
 No validation beyond LAPACK's own status: callers pass float arrays of
 consistent shapes built once per run.
@@ -20,10 +22,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["solve", "eigmin_sym"]
+__all__ = ["solve", "eigmin_sym", "svd_rows"]
 
 _gesv = lapack.dgesv
 _syevd = lapack.dsyevd
+_gesdd = lapack.dgesdd
 
 
 def solve(M: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -61,3 +64,17 @@ def eigmin_sym(M: np.ndarray) -> float:
     if info:
         raise np.linalg.LinAlgError(f"Eigenvalues did not converge (LAPACK dsyevd info {info})")
     return float(w[0])
+
+
+def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(S (k,), Vᵀ (k, n))`` of the thin SVD ``E = U S Vᵀ`` of E (m, n), k = min(m, n) (LAPACK ``dgesdd``).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When the SVD does not converge (LAPACK info > 0).
+    """
+    _, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=0)
+    if info:
+        raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
+    return S, Vt

@@ -44,6 +44,11 @@ def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
     J = rng.standard_normal((k, k + 3)) * rng.uniform(0.01, 1.0, (k, 1))
     S = J @ J.T
     assert lapack.eigmin_sym(S) == np.linalg.eigvalsh(S)[0]  # the same LAPACK routine and triangle
+    E = rng.standard_normal((int(rng.integers(1, 9)), 7))
+    sv, Vt = lapack.svd_rows(E)
+    _, sv_np, Vt_np = np.linalg.svd(E, full_matrices=False)
+    np.testing.assert_allclose(sv, sv_np, rtol=1e-12)
+    np.testing.assert_allclose(np.abs(Vt[:7]), np.abs(Vt_np[:7]), atol=1e-10)  # rows up to their sign
 
 
 def test_lapack_solve_of_a_singular_matrix_raises_like_numpy():
