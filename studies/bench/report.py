@@ -84,7 +84,8 @@ def _profile_section(prof: dict | None) -> list[str]:
     for label, calls, us in prof["top"]:
         lines.append(f"| `{label}` | {calls:.1f} | {us:.1f} |")
     lines += ["", "Cost of single numpy calls at these sizes (µs per call, no profiler): the floor that "
-              "per-call overhead sets on a step made of a dozen such calls:", "",
+              "per-call overhead sets on a step made of a few dozen such calls; the step calls LAPACK "
+              "directly (redres.lapack) instead of numpy.linalg's wrappers:", "",
               "| call | µs |", "|---|---|"]
     for name, us in prof["kernels"].items():
         lines.append(f"| {name} | {us:.2f} |")
