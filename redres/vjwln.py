@@ -97,6 +97,7 @@ from .validation import check_gain, choice, flag, fraction, gain_vector, positiv
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
 _TWO_OVER_PI = 2.0 / np.pi
+_any = np.logical_or.reduce  # ndarray.any without its Python wrapper
 
 
 def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
@@ -254,7 +255,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         if self.step_guard:
             # cheap gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
             reach = cs.v + self._reach * real
-            if (reach < cs.lower).any() or (reach > cs.upper).any():
+            if _any(reach < cs.lower) or _any(reach > cs.upper):
                 ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
         self._nu_prev, self._real_prev = nu, real
         diag["weights"] = w  # final: (43) times the guard's factor
@@ -266,12 +267,17 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def _direction_weights(self, cs) -> np.ndarray:
         """The weights (43) with the direction of the previous step (module docstring, 1)."""
         lo_room, hi_room = cs.v - cs.lower, cs.upper - cs.v
-        d = _heading_room(lo_room, hi_room, self._nu_prev)
-        if self._real_prev is not None and self._weighted and self.realized_direction:
-            # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row
-            # the WLN moves away from its limit may still be carried toward it. The
-            # weight is monotone in the distance: the smaller weight is the nearer threshold's.
-            np.minimum(d, _heading_room(lo_room, hi_room, self._real_prev), out=d)
+        nu = self._nu_prev
+        if self._real_prev is None or not (self._weighted and self.realized_direction):
+            return _room_weights(_heading_room(lo_room, hi_room, nu), self.alpha)
+        # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row the WLN
+        # moves away from its limit may still be carried toward it. The weight grows with
+        # the distance, so the smaller weight is that of the nearer heading threshold.
+        real = self._real_prev
+        if not (np.logical_and.reduce(nu) and np.logical_and.reduce(real)):  # a row at rest in one of them
+            d = np.minimum(_heading_room(lo_room, hi_room, nu), _heading_room(lo_room, hi_room, real))
+        else:
+            d = np.minimum(np.where(nu < 0.0, lo_room, hi_room), np.where(real < 0.0, lo_room, hi_room))
         return _room_weights(d, self.alpha)
 
     def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):

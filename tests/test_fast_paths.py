@@ -127,15 +127,17 @@ def test_vjwln_solve_equals_the_straightforward_form(seed, case):
     np.testing.assert_allclose(ddq, _reference_solve(res, s, w), rtol=1e-10, atol=1e-12)
 
 
-def test_vjwln_weights_take_the_smaller_of_the_two_directions():
+@pytest.mark.parametrize("at_rest", [True, False])
+def test_vjwln_weights_take_the_smaller_of_the_two_directions(at_rest):
     rng = np.random.default_rng(8)
     problem, s = _step_input(rng, [JointPositionLimits(paper.Q0_CASE_I - 0.2, paper.Q0_CASE_I + 0.2),
                                    JointVelocityLimits(-0.3, 0.3)])
     res = make_resolver("vjwln")
     res.reset(problem)
     cs = s.constraints
-    res._nu_prev = rng.choice([-1.0, 0.0, 1.0], cs.size)
-    res._real_prev = rng.choice([-1.0, 0.0, 1.0], cs.size)
+    signs = [-1.0, 0.0, 1.0] if at_rest else [-1.0, 1.0]
+    res._nu_prev = rng.choice(signs, cs.size) * rng.uniform(0.5, 2.0, cs.size)
+    res._real_prev = rng.choice(signs, cs.size) * rng.uniform(0.5, 2.0, cs.size)
     expected = np.minimum(virtual_weights(cs.v, res._nu_prev, cs.lower, cs.upper, res.alpha),
                           virtual_weights(cs.v, res._real_prev, cs.lower, cs.upper, res.alpha))
     np.testing.assert_allclose(res._direction_weights(cs), expected, rtol=1e-15, atol=0)

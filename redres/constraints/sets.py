@@ -119,6 +119,9 @@ class ConstraintSet:
                                          for b, _ in boxes])
         contiguous = bool(np.all(np.diff(rows) == 1))
         self._box_rows = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
+        if contiguous:  # views of the term buffers, filled in place
+            sl = self._box_rows
+            self._box_views = (self._c[sl], self._tau[sl], self._dtau[sl])
         for b, s in boxes:  # constant terms: written once
             self._A[s] = b.A
             self._kc[s] = 0.0
@@ -129,9 +132,9 @@ class ConstraintSet:
         rows = self._box_rows
         if rows is not None:  # every joint box at once (see _plan_evaluation)
             if isinstance(rows, slice):
-                c, tau, dtau = self._c[rows], self._tau[rows], self._dtau[rows]
-                np.take(dq, self._box_joints, out=c)
-                np.take(q, self._box_joints, out=tau)
+                c, tau, dtau = self._box_views
+                dq.take(self._box_joints, out=c)
+                q.take(self._box_joints, out=tau)
             else:
                 c, tau = dq[self._box_joints], q[self._box_joints]
                 dtau = np.empty_like(c)
