@@ -11,7 +11,8 @@ here through :mod:`scipy.linalg.lapack`:
 - :func:`eigmin_sym`: the smallest eigenvalue from ``dsyevd`` without vectors
   on the lower triangle, the routine and triangle of ``numpy.linalg.eigvalsh``;
 - :func:`svd_rows`: the singular values and right singular vectors of a thin
-  SVD from ``dgesdd``, the routine of ``numpy.linalg.svd``.
+  SVD, and :func:`svd`: the full SVD, from ``dgesdd``, the routine of
+  ``numpy.linalg.svd``.
 
 No validation beyond LAPACK's own status: callers pass float arrays of
 consistent shapes built once per run.
@@ -22,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["solve", "eigmin_sym", "svd_rows"]
+__all__ = ["solve", "eigmin_sym", "svd_rows", "svd"]
 
 _gesv = lapack.dgesv
 _syevd = lapack.dsyevd
@@ -78,3 +79,17 @@ def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if info:
         raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
     return S, Vt
+
+
+def svd(E: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(U (m, m), S (min(m, n),), Vᵀ (n, n))`` of the full SVD of E (m, n) (LAPACK ``dgesdd``).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When the SVD does not converge (LAPACK info > 0).
+    """
+    U, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=1)
+    if info:
+        raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
+    return U, S, Vt

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .damping import damp_gram
-from .lapack import solve
+from .lapack import solve, svd
 
 __all__ = ["SVDSplit", "pinv_null", "damped_least_norm", "RANK_RTOL"]
 
@@ -45,7 +45,7 @@ def pinv_null(A: np.ndarray) -> SVDSplit:
     of Jacobians computed by kinematics).
     """
     r, n = A.shape
-    U, S, Vt = np.linalg.svd(A)
+    U, S, Vt = svd(A)  # LAPACK dgesdd, as np.linalg.svd
     tol = max(r, n) * np.finfo(float).eps * S[0] * RANK_RTOL
     rank = int(np.sum(S > tol))
     pinv = Vt[:rank].T @ (U[:, :rank].T / S[:rank, None])

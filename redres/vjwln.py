@@ -98,6 +98,7 @@ __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
 _TWO_OVER_PI = 2.0 / np.pi
 _any = np.logical_or.reduce  # ndarray.any without its Python wrapper
+_NONE = np.zeros(0, dtype=np.intp)  # no row set aside
 
 
 def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
@@ -213,7 +214,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         ``T = [A_k; K_c]`` (r_k + n − rank, n), inverted per step with W_p.
         """
         keep = np.einsum("ij,ij->i", A, A) > self.grad_tol**2
-        Ak = A[keep]
+        every = bool(np.logical_and.reduce(keep))
+        Ak = A if every else A[keep]
         rk, n = Ak.shape
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
@@ -228,10 +230,12 @@ class VirtualJointWLNResolver(RedundancyResolver):
                     f"(Remark 1). Remove the duplicate, or use inverse='weighted' (eq. 45)."
                 )
         n_free = null.shape[1]
-        rows = None if keep.all() else np.flatnonzero(keep)
-        T = np.concatenate((Ak, null.T), axis=0)
-        T_map = None if self._weighted else np.concatenate((pinv, null), axis=1)
-        return _Structure(rows, np.flatnonzero(~keep), rk, n_free, T, T_map)
+        rows = None if every else np.flatnonzero(keep)
+        aside = _NONE if every else np.flatnonzero(~keep)
+        if self._weighted:
+            return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None)
+        T_map = pinv if n_free == 0 else np.concatenate((pinv, null), axis=1)
+        return _Structure(rows, aside, rk, n_free, None, T_map)
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
@@ -375,5 +379,5 @@ class _Structure(NamedTuple):
     aside: np.ndarray  # indices of the rows set aside at this step
     rk: int  # number of kept rows
     n_free: int  # rows of the completion K_c
-    T: np.ndarray  # [A_k; K_c]
+    T: np.ndarray | None  # [A_k; K_c] on the weighted path, None on the exact one
     T_map: np.ndarray | None  # T_c⁻¹ on the exact path, None on the weighted one

@@ -49,6 +49,11 @@ def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
     _, sv_np, Vt_np = np.linalg.svd(E, full_matrices=False)
     np.testing.assert_allclose(sv, sv_np, rtol=1e-12)
     np.testing.assert_allclose(np.abs(Vt[:7]), np.abs(Vt_np[:7]), atol=1e-10)  # rows up to their sign
+    U, sv, Vt = lapack.svd(E)
+    U_np, sv_np, Vt_np = np.linalg.svd(E)
+    np.testing.assert_allclose(sv, sv_np, rtol=1e-12)
+    np.testing.assert_allclose(U[:, : sv.size] * sv @ Vt[: sv.size], E, atol=1e-12)
+    np.testing.assert_allclose(Vt @ Vt.T, np.eye(7), atol=1e-12)
 
 
 def test_lapack_solve_of_a_singular_matrix_raises_like_numpy():
