@@ -30,6 +30,11 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
 
 
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    """a × b of two 3-vectors given as lists of floats."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
 class Task(ABC):
     """An m-dimensional task ``x = fk(q)`` on a :class:`Robot`."""
 
@@ -114,10 +119,14 @@ class RelativePositionTask(Task):
         J = R.T @ (Jb[:3] - Ja[:3] + Sd @ Ja[3:])
         va, vb = robot.frame_velocity(self.id_a), robot.frame_velocity(self.id_b)
         aa, ab = robot.frame_drift(self.id_a), robot.frame_drift(self.id_b)
-        Sw = skew(va.angular)
-        dd = vb.linear - va.linear
-        # −α₀ × d = S(d) α₀;  −2ω × ḋ + ω × (ω × d) = −S(ω)(2ḋ − S(ω) d)
-        drift = R.T @ (ab.linear - aa.linear + Sd @ aa.angular - Sw @ (2.0 * dd - Sw @ d))
+        # −α₀ × d = d × α₀;  −2ω × ḋ + ω × (ω × d) = −ω × (2ḋ − ω × d): 3-vector
+        # arithmetic on Python floats (a dozen numpy calls on 3-vectors cost more)
+        w, alpha, dl = va.angular.tolist(), aa.angular.tolist(), d.tolist()
+        ddot, acc = (vb.linear - va.linear).tolist(), (ab.linear - aa.linear).tolist()
+        wd = _cross(w, dl)
+        turn = _cross(w, [2.0 * ddot[i] - wd[i] for i in range(3)])
+        spin = _cross(dl, alpha)
+        drift = R.T @ np.array([acc[i] + spin[i] - turn[i] for i in range(3)])
         return x, J, drift
 
     def describe(self) -> dict:
