@@ -387,7 +387,9 @@ def solve_hierarchy_detailed(
             proj = np.minimum(np.maximum(r, lo), up)
             violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
             # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
-            hk = np.concatenate((np.maximum(up[iu], r[iu]), -np.minimum(lo[il], r[il])))
+            ru = r if iu.size == nw else r[iu]
+            rl = r if il.size == nw else r[il]
+            hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
             hk += margin * (1.0 + np.abs(hk))
             live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
             if violated.any():  # violated rows: kept at their optimal violated value C x = r
@@ -407,7 +409,7 @@ def solve_hierarchy_detailed(
         if len(new_eq) > (N is not None):
             # re-orthonormalize the whole set of hard equalities
             E = np.concatenate(new_eq, axis=0) if len(new_eq) > 1 else new_eq[0]
-            S, Vt = lapack.svd_rows(E)
+            _, S, Vt = np.linalg.svd(E, full_matrices=False)
             rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
             N = Vt[:rank] if rank else None
     if x is None:  # only with validate=False: the check above refuses an empty list
