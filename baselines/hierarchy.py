@@ -200,7 +200,9 @@ def level_slack(level: Level, x: np.ndarray) -> np.ndarray:
         parts.append(level.A @ x - level.b)
     if level.C is not None:
         r = level.C @ x
-        parts.append(r - np.minimum(np.maximum(r, level.lower), level.upper))  # (np.clip, without its wrapper)
+        lower = -np.inf if level.lower is None else level.lower  # (None before Level.check: no bound)
+        upper = np.inf if level.upper is None else level.upper
+        parts.append(r - np.minimum(np.maximum(r, lower), upper))  # (np.clip, without its wrapper)
     return parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
 
 

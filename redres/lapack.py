@@ -10,9 +10,7 @@ here through :mod:`scipy.linalg.lapack`:
   ``numpy.linalg.solve``;
 - :func:`eigmin_sym`: the smallest eigenvalue from ``dsyevd`` without vectors
   on the lower triangle, the routine and triangle of ``numpy.linalg.eigvalsh``;
-- :func:`svd_rows`: the singular values and right singular vectors of a thin
-  SVD, and :func:`svd`: the full SVD, from ``dgesdd``, the routine of
-  ``numpy.linalg.svd``.
+- :func:`svd`: the full SVD from ``dgesdd``, the routine of ``numpy.linalg.svd``.
 
 No validation beyond LAPACK's own status: callers pass float arrays of
 consistent shapes built once per run.
@@ -23,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["solve", "eigmin_sym", "svd_rows", "svd"]
+__all__ = ["solve", "eigmin_sym", "svd"]
 
 _gesv = lapack.dgesv
 _syevd = lapack.dsyevd
@@ -65,20 +63,6 @@ def eigmin_sym(M: np.ndarray) -> float:
     if info:
         raise np.linalg.LinAlgError(f"Eigenvalues did not converge (LAPACK dsyevd info {info})")
     return float(w[0])
-
-
-def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(S (k,), Vᵀ (k, n))`` of the thin SVD ``E = U S Vᵀ`` of E (m, n), k = min(m, n) (LAPACK ``dgesdd``).
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        When the SVD does not converge (LAPACK info > 0).
-    """
-    _, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=0)
-    if info:
-        raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
-    return S, Vt
 
 
 def svd(E: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -9,7 +9,8 @@
   variable damping (13) of :mod:`redres.damping` — the weighted (WLN),
   damped (DLS) and plain (LN) least-norm solutions in one place.
 
-Cost: one SVD or one m×m solve (LAPACK called directly, :mod:`redres.lapack`); no validation (callers pass consistent shapes
+Cost: one SVD or one m×m solve (LAPACK called directly, :mod:`redres.lapack`); no
+validation (callers pass consistent shapes
 built once per run).
 """
 

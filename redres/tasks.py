@@ -31,7 +31,7 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def _cross(a: list[float], b: list[float]) -> list[float]:
-    """a × b of two 3-vectors given as lists of floats."""
+    """The cross product a × b of two 3-vectors given as lists of floats."""
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 

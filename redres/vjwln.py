@@ -83,7 +83,7 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
 from __future__ import annotations
 
 from math import isfinite
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -112,8 +112,11 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
 
 
 def _heading_room(lo_room: np.ndarray, hi_room: np.ndarray, dv: np.ndarray) -> np.ndarray:
-    """Distance (r,) to the threshold each row heads for (``v − lower`` when dv < 0, else
-    ``upper − v``); +inf for a row at rest (dv = 0), whose weight is then 1."""
+    """Distance (r,) to the threshold each row heads for.
+
+    ``v − lower`` when dv < 0, else ``upper − v``; +inf for a row at rest
+    (dv = 0), whose weight is then 1.
+    """
     d = np.where(dv < 0.0, lo_room, hi_room)
     d[dv == 0.0] = np.inf
     return d
@@ -271,7 +274,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def _direction_weights(self, cs) -> np.ndarray:
         """The weights (43) with the direction of the previous step (module docstring, 1)."""
         lo_room, hi_room = cs.v - cs.lower, cs.upper - cs.v
-        nu = self._nu_prev
+        nu = cast(np.ndarray, self._nu_prev)  # set by step() before the weights are read
         if self._real_prev is None or not (self._weighted and self.realized_direction):
             return _room_weights(_heading_room(lo_room, hi_room, nu), self.alpha)
         # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row the WLN
@@ -344,8 +347,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
             if st.n_free:
                 wp = np.concatenate((wp, np.zeros(st.n_free)))
             wp += self.wp_regularization
-            TW = st.T.T * wp
-            T_map = lapack_solve(TW @ st.T, TW)
+            T = cast(np.ndarray, st.T)  # the weighted path keeps T
+            TW = T.T * wp
+            T_map = lapack_solve(TW @ T, TW)
         J_v = J @ T_map
         b = reference + J_v @ kk  # ... + J_v (k_c + k_t)
         M, sigma, lam2 = damp_gram((J_v * winv) @ J_v.T, self._eps, self._damping_max)

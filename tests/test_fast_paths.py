@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
+from test_hqp import random_hierarchy  # tests/ is on sys.path (rootdir conftest)
 
 from redres import lapack
 from redres.constraints import ConstraintSet, JointPositionLimits, JointVelocityLimits, SphereConstraint
@@ -27,8 +28,6 @@ from redres.vjwln import projection_weights, virtual_weights
 from redres_baselines.cascade_buffers import CascadeBuffers
 from redres_baselines.hierarchy import solve_hierarchy_detailed
 from redres_studies import paper
-
-from test_hqp import random_hierarchy  # tests/ is on sys.path (rootdir conftest)
 
 # ------------------------------------------------------------ LAPACK
 
@@ -45,10 +44,6 @@ def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
     S = J @ J.T
     assert lapack.eigmin_sym(S) == np.linalg.eigvalsh(S)[0]  # the same LAPACK routine and triangle
     E = rng.standard_normal((int(rng.integers(1, 9)), 7))
-    sv, Vt = lapack.svd_rows(E)
-    _, sv_np, Vt_np = np.linalg.svd(E, full_matrices=False)
-    np.testing.assert_allclose(sv, sv_np, rtol=1e-12)
-    np.testing.assert_allclose(np.abs(Vt[:7]), np.abs(Vt_np[:7]), atol=1e-10)  # rows up to their sign
     U, sv, Vt = lapack.svd(E)
     U_np, sv_np, Vt_np = np.linalg.svd(E)
     np.testing.assert_allclose(sv, sv_np, rtol=1e-12)

@@ -105,7 +105,8 @@ class ConstraintSet:
         Every other block goes through its own ``evaluate``; a block with a
         constant gradient writes its ``A`` at the first evaluation only.
         """
-        boxes = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
+        boxes = [(cast(JointPositionLimits | JointVelocityLimits, b), s)
+                 for b, s in zip(self.blocks, self.slices, strict=True)
                  if type(b) in (JointPositionLimits, JointVelocityLimits)]
         self._generic = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
                          if type(b) not in (JointPositionLimits, JointVelocityLimits)]
