@@ -74,9 +74,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from redres import lapack
 from redres.errors import InputError, NonFiniteError, ShapeError, ThresholdError
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
+
+from .cascade_buffers import CascadeBuffers
 
 __all__ = ["Level", "level_slack", "HierarchySolution", "solve_hierarchy", "solve_hierarchy_detailed"]
 
@@ -197,8 +200,10 @@ def level_slack(level: Level, x: np.ndarray) -> np.ndarray:
         parts.append(level.A @ x - level.b)
     if level.C is not None:
         r = level.C @ x
-        parts.append(r - np.clip(r, level.lower, level.upper))
-    return np.concatenate(parts) if parts else np.zeros(0)
+        lower = -np.inf if level.lower is None else level.lower  # (None before Level.check: no bound)
+        upper = np.inf if level.upper is None else level.upper
+        parts.append(r - np.minimum(np.maximum(r, lower), upper))  # (np.clip, without its wrapper)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
 
 
 @dataclass
@@ -235,6 +240,7 @@ def solve_hierarchy_detailed(
     closed_form: bool = True,
     margin: float = 1e-9,
     active_tol: float = 1e-6,
+    workspace: CascadeBuffers | None = None,
 ) -> HierarchySolution:
     """Solve the lexicographic cascade of QPs (module docstring) over x ∈ Rⁿ.
 
@@ -261,6 +267,10 @@ def solve_hierarchy_detailed(
 
     (C_u / C_l: the rows with a finite upper / lower bound; G_fix, h_fix and
     N: the constraints inherited from the levels above).
+
+    ``workspace``: a :class:`~redres_baselines.cascade_buffers.CascadeBuffers`
+    kept by a caller that solves the same cascade every step (the QPs' arrays
+    are then reused; same numbers).
 
     Returns a :class:`HierarchySolution`: x (n,), per level w_k(x) at the
     returned x (:func:`level_slack`, which equals each level's optimal slack
@@ -299,9 +309,12 @@ def solve_hierarchy_detailed(
         h: np.ndarray | None
         Aeq: np.ndarray | None
         beq: np.ndarray | None
-        P = np.zeros((nz, nz))
-        P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
-        qv = np.zeros(nz)
+        if workspace is None:
+            P = np.zeros((nz, nz))
+            P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
+            qv = np.zeros(nz)
+        else:  # the same arrays as every step, constant parts already written
+            P, qv = workspace.cost(k, n, nz, rho2, nw, bool(level.m_eq))
         if level.m_eq:
             A, b = level.equalities()
             P[:n, :n] += A.T @ A
@@ -309,10 +322,15 @@ def solve_hierarchy_detailed(
             np.negative(qv[:n], out=qv[:n])
         if nw:
             C, lo, up, iu, il = level.inequalities()
-            P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
             nu, nl = iu.size, il.size
             nb = nu + nl
-            G = np.zeros((nb + nf, nz))
+            if workspace is None:
+                P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
+                G = np.zeros((nb + nf, nz))
+                G[np.arange(nu), n + iu] = -1.0
+                G[np.arange(nu, nb), n + il] = 1.0
+            else:
+                G = workspace.inequalities(k, n, nz, nf, iu, il)
             Gx = G[:nb, :n]  # this level's rows [C_u; −C_l], reused below
             if nu == nw:
                 Gx[:nu] = C
@@ -322,20 +340,20 @@ def solve_hierarchy_detailed(
                 np.negative(C, out=Gx[nu:])
             else:
                 np.negative(C[il], out=Gx[nu:])
-            G[np.arange(nu), n + iu] = -1.0
-            G[np.arange(nu, nb), n + il] = 1.0
+            hu = up if nu == nw else up[iu]
+            hl = -(lo if nl == nw else lo[il])
             if G_fix is not None and h_fix is not None:  # nf > 0
                 G[nb:, :n] = G_fix
-                h = np.concatenate((up[iu], -lo[il], h_fix))
+                h = np.concatenate((hu, hl, h_fix))
             else:
-                h = np.concatenate((up[iu], -lo[il]))
+                h = np.concatenate((hu, hl))
         elif G_fix is not None and h_fix is not None:  # nf > 0
             G, h = G_fix, h_fix
         else:
             G = h = None
         if N is not None:
             if nw:
-                Aeq = np.zeros((N.shape[0], nz))
+                Aeq = np.zeros((N.shape[0], nz)) if workspace is None else workspace.equalities(k, N.shape[0], nz)
                 Aeq[:, :n] = N
             else:
                 Aeq = N
@@ -346,14 +364,14 @@ def solve_hierarchy_detailed(
         if closed_form and G is None and rho2 > 0:
             # min ½xᵀPx + qᵀx s.t. N x = d: KKT [[P, Nᵀ], [N, 0]] [x; λ] = [−q; d]
             if N is None or beq is None:  # (both or neither: no inherited equality)
-                z = np.linalg.solve(P, -qv)
+                z = lapack.solve(P, -qv)
             else:
                 p_eq = N.shape[0]
                 K = np.zeros((n + p_eq, n + p_eq))
                 K[:n, :n] = P
                 K[:n, n:] = N.T
                 K[n:, :n] = N
-                z = np.linalg.solve(K, np.concatenate((-qv, beq)))
+                z = lapack.solve(K, np.concatenate((-qv, beq)))
         if z is None:
             sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
             z = sol.x
@@ -371,7 +389,9 @@ def solve_hierarchy_detailed(
             proj = np.minimum(np.maximum(r, lo), up)
             violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
             # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
-            hk = np.concatenate((np.maximum(up[iu], r[iu]), -np.minimum(lo[il], r[il])))
+            ru = r if iu.size == nw else r[iu]
+            rl = r if il.size == nw else r[il]
+            hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
             hk += margin * (1.0 + np.abs(hk))
             live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
             if violated.any():  # violated rows: kept at their optimal violated value C x = r

@@ -59,6 +59,8 @@ settings: diagnostics are numeric).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from redres.priority import stack_rows
@@ -66,6 +68,7 @@ from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
+from .cascade_buffers import CascadeBuffers
 from .hierarchy import HierarchySolution, Level, level_slack, solve_hierarchy, solve_hierarchy_detailed
 
 __all__ = ["Level", "solve_hierarchy", "solve_hierarchy_detailed", "HierarchySolution", "level_slack",
@@ -145,6 +148,7 @@ class HQPResolver(RedundancyResolver):
         self._itask = self._itasks[0]
         for level in self._levels:
             level.check(n)
+        self._workspace = CascadeBuffers()  # the cascade's QP arrays, reused every step
 
     def step(self, s: StepInput) -> Command:
         lower, upper = self._lower, self._upper  # the arrays of self._cons, refilled in place
@@ -172,18 +176,22 @@ class HQPResolver(RedundancyResolver):
             upper -= k
         sol = solve_hierarchy_detailed(
             self._levels, s.dq.size, rho2=self.rho2, solver=self.solver, validate=False,
-            active_tol=self.active_tol,
+            active_tol=self.active_tol, workspace=self._workspace,
         )
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]
-        diag = {"slack_task": float(np.sqrt(wt @ wt))}
+        diag = {"slack_task": math.sqrt(wt @ wt)}
         for k, i in enumerate(self._itasks[1:], start=2):
             w = slacks[i]
-            diag[f"slack_task{k}"] = float(np.sqrt(w @ w))
+            diag[f"slack_task{k}"] = math.sqrt(w @ w)
         if self._icons is not None:  # a constraint level (r > 0)
             wc = slacks[self._icons]
-            r = self._C @ ddq
-            diag["slack_constraints"] = float(np.sqrt(wc @ wc))
+            wc2 = wc @ wc
+            diag["slack_constraints"] = math.sqrt(wc2)
             diag["n_active"] = int(np.count_nonzero(sol.active[self._icons]))
-            diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))
+            if wc2 == 0.0:  # every row inside its bounds: none violated
+                diag["n_violated"] = 0
+            else:
+                r = self._C @ ddq
+                diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))
         return Command(ddq, diag)

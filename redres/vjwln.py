@@ -93,12 +93,14 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from math import isfinite
+from typing import NamedTuple, cast
 
 import numpy as np
 
 from .damping import damp_gram
 from .errors import DependentConstraintsError, SolverError
+from .lapack import solve as lapack_solve
 from .linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
@@ -106,6 +108,8 @@ from .validation import check_gain, choice, flag, fraction, gain_vector, positiv
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
 _TWO_OVER_PI = 2.0 / np.pi
+_any = np.logical_or.reduce  # ndarray.any without its Python wrapper
+_NONE = np.zeros(0, dtype=np.intp)  # no row set aside
 
 
 def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
@@ -115,9 +119,27 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     ``(2/π) arctan(d/α)`` with d the distance to the threshold the row heads for,
     1 for a row at rest (dv = 0) or heading for an infinite threshold.
     """
-    distance = np.where(dv < 0.0, v - lower, upper - v)
-    w = _TWO_OVER_PI * np.arctan(np.maximum(distance, 0.0) / alpha)
-    return np.where(dv == 0.0, 1.0, w)
+    return _room_weights(_heading_room(v - lower, upper - v, dv), alpha)
+
+
+def _heading_room(lo_room: np.ndarray, hi_room: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """Distance (r,) to the threshold each row heads for.
+
+    ``v − lower`` when dv < 0, else ``upper − v``; +inf for a row at rest
+    (dv = 0), whose weight is then 1.
+    """
+    d = np.where(dv < 0.0, lo_room, hi_room)
+    d[dv == 0.0] = np.inf
+    return d
+
+
+def _room_weights(d: np.ndarray, alpha: float) -> np.ndarray:
+    """``(2/π) arctan(max(d, 0)/α)`` of the distances d (r,), in place (arctan(+inf) gives 1)."""
+    np.maximum(d, 0.0, out=d)
+    d /= alpha
+    np.arctan(d, out=d)
+    d *= _TWO_OVER_PI
+    return d
 
 
 #: A row whose weight is below this binds (it is named in errors and diagnostics).
@@ -206,7 +228,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         ``T = [A_k; K_c]`` (r_k + n − rank, n), inverted per step with W_p.
         """
         keep = np.einsum("ij,ij->i", A, A) > self.grad_tol**2
-        Ak = A[keep]
+        every = bool(np.logical_and.reduce(keep))
+        Ak = A if every else A[keep]
         rk, n = Ak.shape
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
@@ -221,10 +244,12 @@ class VirtualJointWLNResolver(RedundancyResolver):
                     f"(Remark 1). Remove the duplicate, or use inverse='weighted' (eq. 45)."
                 )
         n_free = null.shape[1]
-        rows = None if keep.all() else np.flatnonzero(keep)
-        T = np.concatenate((Ak, null.T), axis=0)
-        T_map = None if self._weighted else np.concatenate((pinv, null), axis=1)
-        return _Structure(rows, np.flatnonzero(~keep), rk, n_free, T, T_map)
+        rows = None if every else np.flatnonzero(keep)
+        aside = _NONE if every else np.flatnonzero(~keep)
+        if self._weighted:
+            return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None)
+        T_map = pinv if n_free == 0 else np.concatenate((pinv, null), axis=1)
+        return _Structure(rows, aside, rk, n_free, None, T_map)
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
@@ -239,7 +264,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
             self._nu_prev = self._solve(s, st, k_all, reference, np.ones(cs.size))[1]
             self._real_prev = None
         w = self._direction_weights(cs)
-        w[st.aside] = 1.0
+        if st.aside.size:
+            w[st.aside] = 1.0
         w43 = w
         ddq, nu, diag = self._solve(s, st, k_all, reference, w)
         real = cs.A @ ddq + k_all  # the rate v̇ the command gives each row (37)
@@ -247,7 +273,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         if self.step_guard:
             # cheap gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
             reach = cs.v + self._reach * real
-            if (reach < cs.lower).any() or (reach > cs.upper).any():
+            if _any(reach < cs.lower) or _any(reach > cs.upper):
                 ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
         self._nu_prev, self._real_prev = nu, real
         diag["weights"] = w  # final: (43) times the guard's factor
@@ -258,12 +284,19 @@ class VirtualJointWLNResolver(RedundancyResolver):
 
     def _direction_weights(self, cs) -> np.ndarray:
         """The weights (43) with the direction of the previous step (module docstring, 1)."""
-        w = virtual_weights(cs.v, self._nu_prev, cs.lower, cs.upper, self.alpha)
-        if self._real_prev is not None and self._weighted and self.realized_direction:
-            # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row
-            # the WLN moves away from its limit may still be carried toward it
-            np.minimum(w, virtual_weights(cs.v, self._real_prev, cs.lower, cs.upper, self.alpha), out=w)
-        return w
+        lo_room, hi_room = cs.v - cs.lower, cs.upper - cs.v
+        nu = cast(np.ndarray, self._nu_prev)  # set by step() before the weights are read
+        if self._real_prev is None or not (self._weighted and self.realized_direction):
+            return _room_weights(_heading_room(lo_room, hi_room, nu), self.alpha)
+        # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row the WLN
+        # moves away from its limit may still be carried toward it. The weight grows with
+        # the distance, so the smaller weight is that of the nearer heading threshold.
+        real = self._real_prev
+        if not (np.logical_and.reduce(nu) and np.logical_and.reduce(real)):  # a row at rest in one of them
+            d = np.minimum(_heading_room(lo_room, hi_room, nu), _heading_room(lo_room, hi_room, real))
+        else:
+            d = np.minimum(np.where(nu < 0.0, lo_room, hi_room), np.where(real < 0.0, lo_room, hi_room))
+        return _room_weights(d, self.alpha)
 
     def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
         """Discrete-time form of (43): bound each row's move within one step.
@@ -303,11 +336,19 @@ class VirtualJointWLNResolver(RedundancyResolver):
             real = cs.A @ ddq + k_all
 
     def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
-        """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics)."""
+        """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics).
+
+        The two linear systems (the n×n one of (45) on the weighted path and the
+        m×m Gram matrix) go to LAPACK directly (:mod:`redres.lapack`).
+        """
         rows = st.rows
         kk = k_all if rows is None else k_all[rows]
         w_k = w if rows is None else w[rows]
-        winv = w_k if st.n_free == 0 else np.concatenate((w_k, np.ones(st.n_free)))
+        if st.n_free:  # the completion rows K_c q̈: weight 1, no drift
+            winv = np.concatenate((w_k, np.ones(st.n_free)))
+            kk = np.concatenate((kk, np.zeros(st.n_free)))
+        else:
+            winv = w_k
         J = s.J
         if st.T_map is not None:
             T_map = st.T_map  # (42): T_c⁻¹
@@ -316,17 +357,17 @@ class VirtualJointWLNResolver(RedundancyResolver):
             wp = projection_weights(w_k)
             if st.n_free:
                 wp = np.concatenate((wp, np.zeros(st.n_free)))
-            TW = st.T.T * (wp + self.wp_regularization)
-            T_map = np.linalg.solve(TW @ st.T, TW)
+            wp += self.wp_regularization
+            T = cast(np.ndarray, st.T)  # the weighted path keeps T
+            TW = T.T * wp
+            T_map = lapack_solve(TW @ T, TW)
         J_v = J @ T_map
-        drift = T_map[:, : st.rk] @ kk  # T_c^# (k_c + k_t)
-        b = reference + J @ drift  # ... + J_v (k_c + k_t)
-        JW = J_v * winv
-        M, sigma, lam2 = damp_gram(JW @ J_v.T, self._eps, self._damping_max)
-        nu_v = J_v.T @ np.linalg.solve(M, b)  # ν, with v̇ = W⁻¹ ν (40)
+        b = reference + J_v @ kk  # ... + J_v (k_c + k_t)
+        M, sigma, lam2 = damp_gram((J_v * winv) @ J_v.T, self._eps, self._damping_max)
+        nu_v = lapack_solve(M, b) @ J_v  # ν = J_vᵀ M⁻¹ b, with v̇ = W⁻¹ ν (40)
         dv = winv * nu_v
-        ddq = T_map @ dv - drift  # (42) / (47)
-        if not np.isfinite(ddq).all():
+        ddq = T_map @ (dv - kk)  # (42) / (47): T_c^# (v̇ − k_c − k_t)
+        if not isfinite(ddq @ ddq) and not np.isfinite(ddq).all():  # (the dot may overflow)
             names = self.problem.constraints.row_names
             binding = [f"{names[i]} (w = {w[i]:.2g})" for i in np.flatnonzero(w < BINDING_WEIGHT)]
             raise SolverError(
@@ -353,5 +394,5 @@ class _Structure(NamedTuple):
     aside: np.ndarray  # indices of the rows set aside at this step
     rk: int  # number of kept rows
     n_free: int  # rows of the completion K_c
-    T: np.ndarray  # [A_k; K_c]
+    T: np.ndarray | None  # [A_k; K_c] on the weighted path, None on the exact one
     T_map: np.ndarray | None  # T_c⁻¹ on the exact path, None on the weighted one

@@ -43,7 +43,8 @@ def _frame_name(frame, what: str) -> str:
 
 def skew(v: np.ndarray) -> np.ndarray:
     """S(v) with S(v) w = v × w."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    x, y, z = v.tolist()  # Python floats: the 3×3 array is built without numpy scalars
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
 
 
 class Task(ABC):

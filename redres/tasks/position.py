@@ -5,10 +5,17 @@ Both are vector-valued: their error is ``x_d − x`` (the base class's) in metre
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..kinematics import Robot
 from .base import Task, _frame_name, skew
 
 __all__ = ["FramePositionTask", "RelativePositionTask"]
+
+
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    """The cross product a × b of two 3-vectors given as lists of floats."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 class FramePositionTask(Task):
@@ -60,8 +67,9 @@ class RelativePositionTask(Task):
     def evaluate(self):
         """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
         robot = self.robot
-        R = robot.frame_rotation(self.id_a)
-        d = robot.frame_position(self.id_b) - robot.frame_position(self.id_a)
+        placement_a = robot.data.oMf[self.id_a]  # (Robot.frame_rotation / frame_position in one read)
+        R = placement_a.rotation
+        d = robot.frame_position(self.id_b) - placement_a.translation
         Ja = robot.frame_jacobian(self.id_a)
         Jb = robot.frame_jacobian(self.id_b)
         Sd = skew(d)
@@ -69,10 +77,14 @@ class RelativePositionTask(Task):
         J = R.T @ (Jb[:3] - Ja[:3] + Sd @ Ja[3:])
         va, vb = robot.frame_velocity(self.id_a), robot.frame_velocity(self.id_b)
         aa, ab = robot.frame_drift(self.id_a), robot.frame_drift(self.id_b)
-        Sw = skew(va.angular)
-        dd = vb.linear - va.linear
-        # −α₀ × d = S(d) α₀;  −2ω × ḋ + ω × (ω × d) = −S(ω)(2ḋ − S(ω) d)
-        drift = R.T @ (ab.linear - aa.linear + Sd @ aa.angular - Sw @ (2.0 * dd - Sw @ d))
+        # −α₀ × d = d × α₀;  −2ω × ḋ + ω × (ω × d) = −ω × (2ḋ − ω × d): 3-vector
+        # arithmetic on Python floats (a dozen numpy calls on 3-vectors cost more)
+        w, alpha, dl = va.angular.tolist(), aa.angular.tolist(), d.tolist()
+        ddot, acc = (vb.linear - va.linear).tolist(), (ab.linear - aa.linear).tolist()
+        wd = _cross(w, dl)
+        turn = _cross(w, [2.0 * ddot[i] - wd[i] for i in range(3)])
+        spin = _cross(dl, alpha)
+        drift = R.T @ np.array([acc[i] + spin[i] - turn[i] for i in range(3)])
         return x, J, drift
 
     def describe(self) -> dict:
