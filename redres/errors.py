@@ -16,7 +16,7 @@ __all__ = [
     "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
     "UnsupportedConstraintError", "UnsupportedTaskError", "SolverError", "SimulationError", "ResolverConformanceError",
     "DivergenceError",
-    "PluginError", "ResolverUnavailableError",
+    "PluginError", "ResolverUnavailableError", "ClusterError",
 ]
 
 
@@ -166,3 +166,7 @@ class PluginError(SimulationError):
 
 class ResolverUnavailableError(RedresError):
     """A resolver's plugin, or a package it needs, cannot be loaded."""
+
+
+class ClusterError(RedresError):
+    """A campaign's Dask cluster cannot compute: every worker is gone and none came back."""

@@ -18,11 +18,13 @@ import pandas as pd
 import pytest
 
 import redres
+from redres.errors import ClusterError
 from redres.metrics import iae
 from redres.resolver import RedundancyResolver
 from redres.study import run_method
 from redres_studies.campaign import TIMING_COLUMNS, dask_client, run_campaign
 from redres_studies.campaign.families import get_family
+from redres_studies.campaign import runner
 from redres_studies.campaign.methods import catalogue
 from redres_studies.campaign.store import KEY, CampaignStore
 
@@ -190,6 +192,22 @@ def test_resume_after_sigint_and_sigkill(client2, tmp_path):
     again = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=1.0,
                          client=client2, report=False)
     assert again.computed == 0
+
+
+def test_a_cluster_left_without_workers_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    """Workers retired for good (no nanny brings them back): ClusterError after the grace time."""
+    monkeypatch.setattr(runner, "NO_WORKER_GRACE", 1.0)
+    with dask_client(workers=1) as client:
+        client.retire_workers(close_workers=True, remove=True)
+        deadline = time.monotonic() + 30
+        while client.nthreads() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not client.nthreads()
+        start = time.monotonic()
+        with pytest.raises(ClusterError, match="run the same command again"):
+            run_campaign(tmp_path, families=["case1"], seeds=1, methods=["ln"], duration=DURATION,
+                         client=client, report=False)
+        assert time.monotonic() - start < 20
 
 
 class CrashingResolver(RedundancyResolver):

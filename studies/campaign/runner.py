@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from redres.errors import InputError
+from redres.errors import ClusterError, InputError
 from redres.resolver import get_resolver_class
 
 from .client import check_address, dask_client, default_workers
@@ -40,7 +40,7 @@ from .store import CampaignStore
 from .worker import CampaignContext, error_row, run_batch
 
 __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
-           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY"]
+           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE"]
 
 #: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
 TARGET_STEPS_PER_TASK = 20_000
@@ -51,6 +51,10 @@ TARGET_STEPS_PER_TASK = 20_000
 SINGLE_ATTEMPTS = 1
 #: Fold the parts into runs.parquet at least this often [s] while running.
 CONSOLIDATE_EVERY = 120.0
+#: With runs still to do and no worker on the cluster for this long [s], stop with
+#: ClusterError instead of waiting for ever (a killed worker's nanny restarts it
+#: within seconds; a cluster whose workers all died, or were all retired, never does).
+NO_WORKER_GRACE = 120.0
 
 
 @dataclass
@@ -129,6 +133,31 @@ def default_batch_size(n_runs: int, workers: int, duration: float | None) -> int
     return max(1, min(target, balance))
 
 
+def _finished(ac, client, grace: float):
+    """The futures of ``ac`` as they finish; :class:`ClusterError` once no worker has been
+    on the cluster for ``grace`` seconds while futures are still pending."""
+    lost_since, last_check = None, 0.0
+    while not ac.is_empty():
+        done = ac.next_batch(block=False)
+        if done:
+            lost_since = None
+            yield from done
+            continue
+        now = time.monotonic()
+        if now - last_check >= 1.0:  # ask the scheduler about once a second
+            last_check = now
+            if client.nthreads():
+                lost_since = None
+            elif lost_since is None:
+                lost_since = now
+            elif now - lost_since > grace:
+                raise ClusterError(
+                    f"no Dask worker has been on the cluster for {grace:.0f} s with runs still to do "
+                    f"(every worker died or was retired, and none came back); the runs that finished "
+                    f"are kept: run the same command again to compute the rest")
+        time.sleep(0.02)
+
+
 def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignStore,
              batch_size: int, progress: bool) -> dict:
     """Compute ``todo`` on ``client``; every finished batch becomes a part file at once."""
@@ -151,7 +180,7 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
     bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
                desc="campaign")
     try:
-        for fut in ac:
+        for fut in _finished(ac, client, NO_WORKER_GRACE):
             batch, attempt = pending.pop(fut)
             try:
                 result = fut.result()
@@ -328,7 +357,7 @@ def run_campaign(
                     n_workers = sum(client.nthreads().values())
                     size = batch_size or default_batch_size(len(todo), n_workers, duration)
                     timing = _execute(client, todo, ctx, store, size, progress)
-            except KeyboardInterrupt:
+            except (KeyboardInterrupt, ClusterError):
                 store.consolidate()  # what finished is kept; the next call computes the rest
                 raise
             timing["batch_size"] = size
