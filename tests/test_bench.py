@@ -50,6 +50,25 @@ def test_scenarios_are_feasible_starts():
         cs.check_start(inst.q0, inst.q0 * 0.0, 0.0)
 
 
+def test_speed_targets_are_ratios_against_pink_in_the_same_run():
+    """The second rung: vjwln's Table 4 step at most 0.30× Pink's, its loop at most 0.45× Pink's loop."""
+    import pandas as pd
+
+    from redres_studies.bench.targets import targets
+
+    for vjwln_step, verdict in ((30.0, "met"), (31.0, "NOT met")):
+        rows = pd.DataFrame([
+            {"method": "pink", "scenario": "table4", "status": "completed", "us_per_step_median": 100.0,
+             "loop_us_median": 200.0},
+            {"method": "vjwln", "scenario": "table4", "status": "completed", "us_per_step_median": vjwln_step,
+             "loop_us_median": 91.0},
+        ])
+        table = targets(rows, None).set_index("target")
+        assert table.loc["vjwln step on Table 4 / Pink's", ""] == verdict
+        assert table.loc["vjwln closed loop on Table 4 / Pink's loop", ""] == "NOT met"  # 0.455
+        assert table.loc["ln step on Table 4 / Pink's", ""] == "—"  # not measured
+
+
 def test_throughput_targets_read_the_measured_table():
     """The campaign targets come from the throughput table: a speed-up is a lower bound."""
     import pandas as pd

@@ -16,6 +16,8 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     (one row per worker count), when it was measured.
     """
     def median(method, scenario, column="us_per_step_median"):
+        if column not in df.columns:
+            return np.nan
         sel = df[(df["method"] == method) & (df["scenario"] == scenario) & (df["status"] == "completed")]
         return float(sel[column].iloc[0]) if len(sel) else np.nan
 
@@ -27,17 +29,20 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
         bound = f"{'≥' if at_least else '≤'} {limit:g}{unit}"
         rows.append({"target": what, "measured": f"{value:.3g}{unit}", "limit": bound, "": ok})
 
-    pink4 = median("pink", "table4")
-    target("vjwln step on Table 4, median", median("vjwln", "table4"), 50, " µs")
-    target("vjwln step on Table 4 / Pink's", median("vjwln", "table4") / pink4, 0.75)
-    target("vjwln-robust step on Table 4 / vjwln's", median("vjwln-robust", "table4") / median("vjwln", "table4"),
-           1.3)
-    target("ln step on Table 3, median", median("ln", "table3"), 15, " µs")
-    target("hqp task-first (two levels) step on Table 3 / Pink's",
-           median("hqp", "table3") / median("pink", "table3"), 2)
-    target("hqp constraints-first (two levels) step on Table 3 / Pink's",
-           median("hqp-constraints-first", "table3") / median("pink", "table3"), 2)
-    target("vjwln step at 28 DOF / at 7 DOF", median("vjwln", "dof-28") / median("vjwln", "dof-7"), 4)
+    pink4, pink4_loop = median("pink", "table4"), median("pink", "table4", "loop_us_median")
+    vjwln4 = median("vjwln", "table4")
+    # the second rung of the speed targets (ratios against Pink in this run)
+    target("vjwln step on Table 4 / Pink's", vjwln4 / pink4, 0.30)
+    target("vjwln closed loop on Table 4 / Pink's loop", median("vjwln", "table4", "loop_us_median") / pink4_loop,
+           0.45)
+    target("ln step on Table 4 / Pink's", median("ln", "table4") / pink4, 0.10)
+    target("vjwln-robust step on Table 4 / vjwln's", median("vjwln-robust", "table4") / vjwln4, 1.3)
+    target("hqp task-first (two levels) step on Table 4 / Pink's", median("hqp", "table4") / pink4, 1.0)
+    target("hqp constraints-first (two levels) step on Table 4 / Pink's",
+           median("hqp-constraints-first", "table4") / pink4, 1.0)
+    target("vjwln closed loop on Table 5 / on Table 4",
+           median("vjwln", "table5", "loop_us_median") / median("vjwln", "table4", "loop_us_median"), 1.5)
+    target("vjwln step at 28 DOF / at 7 DOF", median("vjwln", "dof-28") / median("vjwln", "dof-7"), 2)
     for method in ("vjwln", "ln", "dls"):
         base = median(method, "table3")
         growth = max((median(method, sc) / base) / (r / 7)
@@ -45,7 +50,8 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
         target(f"{method}: cost(r)/cost(7) over r/7, worst of r = 14, 28, 56 (≤ 1: at most linear)", growth, 1)
     if commands:
         target("`redres reproduce --study table3 --method ln vjwln`, wall", commands["table3 ln+vjwln"], 10, " s")
-        target("`redres reproduce` (Tables 3-5, every method, figures, report), wall", commands["all"], 60, " s")
+        # 60 s for Tables 3-5 (the first rung), plus 40 s allowed for the Case III studies added since
+        target("`redres reproduce` (every study, every method, figures, report), wall", commands["all"], 100, " s")
     if throughput is not None and len(throughput):
         two = throughput[throughput["workers"] == 2]
         if len(two):
