@@ -58,7 +58,7 @@ def test_pinks_step_with_the_distance_limit_equals_cvxpy_and_the_row_is_the_barr
     res = make_resolver("pink", solver="quadprog", damping=1e-3)
     res.reset(Problem(robot, task, cs, dt))
     v = res.step(StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs)).value
-    qp = pink.build_ik(res._configuration, [res._task], dt, damping=res.damping, limits=res._limits)
+    qp = pink.build_ik(res._configuration, res._tasks, dt, damping=res.damping, limits=res._limits)
     vel = cp.Variable(7)
     cp.Problem(cp.Minimize(0.5 * cp.quad_form(vel, cp.psd_wrap(qp.P)) + (qp.q / dt) @ vel),
                [qp.G @ vel <= qp.h / dt]).solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12,

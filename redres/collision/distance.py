@@ -62,7 +62,7 @@ from ..errors import InputError
 from ..kinematics import Robot
 from .geometry import shape_core
 
-__all__ = ["NearestPairs"]
+__all__ = ["NearestPairs", "object_pair"]
 
 _CORE_FLOOR = 1e-9  # [m] floor of the core distance φ in the 1/φ terms
 _EMPTY = -1
