@@ -22,9 +22,8 @@ from redres.errors import ClusterError
 from redres.metrics import iae
 from redres.resolver import RedundancyResolver
 from redres.study import run_method
-from redres_studies.campaign import TIMING_COLUMNS, dask_client, run_campaign
+from redres_studies.campaign import TIMING_COLUMNS, dask_client, run_campaign, runner
 from redres_studies.campaign.families import get_family
-from redres_studies.campaign import runner
 from redres_studies.campaign.methods import catalogue
 from redres_studies.campaign.store import KEY, CampaignStore
 
