@@ -105,3 +105,18 @@ def test_every_command_plugin_loads_and_adds_one_subcommand():
         ep.load()(sub)
         assert list(sub.choices) == [name], f"entry point {name!r} added {list(sub.choices)}"
         assert callable(sub.choices[name].get_default("func"))
+
+
+def test_every_package_directory_is_installed():
+    """A package (a directory with __init__.py) missing from pyproject's list works in the
+    source tree but not in an installed redres: every one must be listed."""
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
+    listed = set(config["packages"])
+    prefixes = {directory: name for name, directory in config["package-dir"].items()}
+    for top, name in prefixes.items():
+        for init in sorted((ROOT / top).rglob("__init__.py")):
+            parts = init.parent.relative_to(ROOT / top).parts
+            package = ".".join((name, *parts))
+            assert package in listed, f"{package} ({init.parent}) is not in pyproject's [tool.setuptools] packages"

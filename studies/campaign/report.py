@@ -92,13 +92,31 @@ LATEX_COLUMNS = {
 }
 
 
+#: More method rows than this do not fit one page: summary.tex then has one float per family.
+LATEX_ROWS_PER_PAGE = 44
+
+
 def summary_latex(summary: pd.DataFrame) -> str:
     """``summary.tex``: a ``table*`` of :func:`display_table`'s cells (the Markdown digits),
-    one group of rows per (family, robot), one row per method."""
+    one group of rows per (family, robot), one row per method.
+
+    A summary longer than :data:`LATEX_ROWS_PER_PAGE` rows becomes one float per
+    family (labels ``tab:campaign`` for the first, ``tab:campaign-<family>`` after).
+    """
     table = display_table(summary)
     if table.empty:
         return latex_table(pd.DataFrame({"": ["no runs"]}, index=[""]), caption="Campaign summary",
                            label="tab:campaign", wide=True)
+    if len(table) <= LATEX_ROWS_PER_PAGE:
+        return _summary_float(table, "tab:campaign", "")
+    families = list(dict.fromkeys(table["family"]))
+    return "\n".join(_summary_float(table[table["family"] == family],
+                                     "tab:campaign" if i == 0 else f"tab:campaign-{family}", f" ({family})")
+                      for i, family in enumerate(families))
+
+
+def _summary_float(table: pd.DataFrame, label: str, what: str) -> str:
+    """One ``table*`` of display cells (see :func:`summary_latex`)."""
     index = pd.MultiIndex.from_arrays([table["family"] + " / " + table["robot"], table["method"]])
     columns = [c for c in LATEX_COLUMNS if c in table.columns]
     body = table[columns].set_axis(index).set_axis(
@@ -107,10 +125,13 @@ def summary_latex(summary: pd.DataFrame) -> str:
              "the runs a method accepted, with 95 % Wilson intervals; “solvable”: over the scenarios at "
              "least one method succeeded on. IAE over successful runs; max. violation: 95th percentile "
              "over accepted runs; cost: median time of one resolver step."]
-    return latex_table(body, caption="Campaign summary: how often each method succeeds",
-                       label="tab:campaign", wide=True, stub="Method", notes=notes,
+    # the orientation IAE column makes the table wider than the page at the default spacing
+    narrow = "IAE orient. median [rad·s]" in columns
+    return latex_table(body, caption=f"Campaign summary{what}: how often each method succeeds",
+                       label=label, wide=True, stub="Method", notes=notes,
                        legend={"unsupported": "the method accepted none of these scenarios",
-                               "inf": "a margin that could not be evaluated"})
+                               "inf": "a margin that could not be evaluated"},
+                       tabcolsep="1.5pt" if narrow else None)
 
 
 def _pyplot():
