@@ -32,6 +32,7 @@ __all__ = [
     "load_urdf",
     "example_robot",
     "lock_joints",
+    "link_end_points",
     "PAPER_DH",
     "BAXTER_MOUNTS",
     "EXAMPLE_ROBOTS",
@@ -240,6 +241,17 @@ def lock_joints(robot: Robot, joints: Sequence[str]) -> Robot:
     if robot.source is not None:
         reduced.source = {**robot.source, "locked": [*robot.source.get("locked", []), *joints]}
     return reduced
+
+
+def link_end_points(model: pin.Model, joint: int) -> list[np.ndarray]:
+    """Where the link of ``joint`` ends, in that joint's frame (each (3,) [m]).
+
+    The placements of its child joints, then of the operational frames it carries.
+    """
+    ends = [model.jointPlacements[c].translation for c in range(1, model.njoints) if model.parents[c] == joint]
+    ends += [f.placement.translation for f in model.frames
+             if f.parentJoint == joint and f.type == pin.FrameType.OP_FRAME]
+    return [np.array(end, dtype=float) for end in ends]
 
 
 class Robot:

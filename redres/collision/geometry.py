@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..kinematics import Robot
+from ..kinematics import Robot, link_end_points
 from ..validation import as_vector, positive_number
 
 __all__ = ["DH_LINK_RADIUS", "Obstacle", "capsule_geometry", "urdf_collision_geometry", "add_obstacles",
@@ -83,11 +83,8 @@ def capsule_geometry(robot: Robot, radius: float | Sequence[float] = DH_LINK_RAD
             raise InputError(f"capsule_geometry: {len(radii)} radii given for a robot with {robot.n} joints")
     geom = pin.GeometryModel()
     for j in range(1, model.njoints):
-        ends = [model.jointPlacements[c].translation for c in range(1, model.njoints) if model.parents[c] == j]
-        ends += [f.placement.translation for f in model.frames
-                 if f.parentJoint == j and f.type == pin.FrameType.OP_FRAME]
-        for k, end in enumerate(ends):
-            obj = _segment(f"{model.names[j]}_link{k}", j, np.asarray(end, dtype=float), radii[j - 1])
+        for k, end in enumerate(link_end_points(model, j)):
+            obj = _segment(f"{model.names[j]}_link{k}", j, end, radii[j - 1])
             if obj is not None:
                 geom.addGeometryObject(obj)
     return geom

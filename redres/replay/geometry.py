@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..kinematics import EXAMPLE_ROBOTS, Robot, _example_robot_data_dir
+from ..kinematics import EXAMPLE_ROBOTS, Robot, _example_robot_data_dir, link_end_points
 
 __all__ = ["scene_models", "MAX_TRIANGLES", "LINK_RADIUS"]
 
@@ -56,11 +56,8 @@ def _link_geometry(model: pin.Model) -> pin.GeometryModel:
 
     geom = pin.GeometryModel()
     for j in range(1, model.njoints):
-        targets = [model.jointPlacements[c].translation for c in range(1, model.njoints) if model.parents[c] == j]
-        targets += [f.placement.translation for f in model.frames
-                    if f.parentJoint == j and f.type == pin.FrameType.OP_FRAME]
-        for k, end in enumerate(targets):
-            obj = _link(f"{model.names[j]}_link{k}", j, np.zeros(3), np.asarray(end), LINK_RADIUS)
+        for k, end in enumerate(link_end_points(model, j)):
+            obj = _link(f"{model.names[j]}_link{k}", j, np.zeros(3), end, LINK_RADIUS)
             if obj is not None:
                 geom.addGeometryObject(obj)
     for c in range(1, model.njoints):
