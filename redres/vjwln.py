@@ -13,10 +13,14 @@ in virtual-joint space (40), with CLIK (42), is
 
 where ``T_c^#`` is
 
-- r ≤ n: the exact inverse of ``T_c = [A; K_c]``, ``K_c`` an orthonormal basis
+- r ≤ n: the exact inverse of ``T_c = [A; K_cᵀ]``, ``K_c`` an orthonormal basis
   of the null space of ``A`` (the paper's completion (16)); then
-  ``T_c⁻¹ = [A⁺, K_cᵀ]``. The rows of A must be independent (Remark 1),
-  else :class:`DependentConstraintsError`.
+  ``T_c⁻¹ = [A⁺, K_c]``. The completion rows have weight 1 and no drift, so
+  the step depends on K_c only through the projector ``K_c K_cᵀ = I − A⁺A``
+  (any basis gives the same q̈): it is computed in that form
+  (:func:`~redres.vjwln_kernels.wln_exact`), without an SVD per step when A
+  changes. The rows of A must be independent (Remark 1), else
+  :class:`DependentConstraintsError`.
 - r > n: the weighted left inverse (45) ``(T_cᵀ W_p T_c)⁻¹ T_cᵀ W_p`` with the
   weights (46) plus a small regularization (below). If the rows of A do not
   span the joint space, ``T_c`` is completed by the null space of A as above.
@@ -98,48 +102,26 @@ from typing import NamedTuple, cast
 
 import numpy as np
 
-from .damping import damp_gram
 from .errors import DependentConstraintsError, SolverError
-from .lapack import solve as lapack_solve
 from .linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
+from .vjwln_kernels import WP_MAX, exact_inverse, heading_weights, realized_rate, wln_exact, wln_weighted
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
-_TWO_OVER_PI = 2.0 / np.pi
-_any = np.logical_or.reduce  # ndarray.any without its Python wrapper
 _NONE = np.zeros(0, dtype=np.intp)  # no row set aside
 
 
 def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     """Diagonal of W⁻¹, eq. (43)–(44), for two-sided rows (see module docstring).
 
-    ``v``, ``dv`` (the direction), ``lower``, ``upper``: (r,). Returns w in [0, 1]:
-    ``(2/π) arctan(d/α)`` with d the distance to the threshold the row heads for,
-    1 for a row at rest (dv = 0) or heading for an infinite threshold.
+    ``v``, ``dv`` (the direction), ``lower``, ``upper``: (r,) float arrays.
+    Returns w in [0, 1]: ``(2/π) arctan(d/α)`` with d the distance to the
+    threshold the row heads for, 1 for a row at rest (dv = 0) or heading for
+    an infinite threshold.
     """
-    return _room_weights(_heading_room(v - lower, upper - v, dv), alpha)
-
-
-def _heading_room(lo_room: np.ndarray, hi_room: np.ndarray, dv: np.ndarray) -> np.ndarray:
-    """Distance (r,) to the threshold each row heads for.
-
-    ``v − lower`` when dv < 0, else ``upper − v``; +inf for a row at rest
-    (dv = 0), whose weight is then 1.
-    """
-    d = np.where(dv < 0.0, lo_room, hi_room)
-    d[dv == 0.0] = np.inf
-    return d
-
-
-def _room_weights(d: np.ndarray, alpha: float) -> np.ndarray:
-    """``(2/π) arctan(max(d, 0)/α)`` of the distances d (r,), in place (arctan(+inf) gives 1)."""
-    np.maximum(d, 0.0, out=d)
-    d /= alpha
-    np.arctan(d, out=d)
-    d *= _TWO_OVER_PI
-    return d
+    return heading_weights(v, lower, upper, dv, dv, float(alpha), False)
 
 
 #: A row whose weight is below this binds (it is named in errors and diagnostics).
@@ -151,8 +133,8 @@ _GUARD_PASSES = 3
 #: Motions below this [units of v per step] are round-off, not a crossing.
 _ROUND_OFF = 1e-12
 
-#: W_p's entries are capped here: (46) is +inf at w = 0.
-WP_MAX = 1e12
+#: Rows whose Gram matrix A Aᵀ has λ_min ≥ this · λ_max are independent without an SVD.
+_SCREEN_RCOND = 1e-8
 
 
 def projection_weights(w: np.ndarray) -> np.ndarray:
@@ -222,15 +204,24 @@ class VirtualJointWLNResolver(RedundancyResolver):
 
     # ------------------------------------------------------------ T_c
     def _structure(self, A: np.ndarray, names: list[str]) -> _Structure:
-        """T_c's parts from an SVD of the rows A_k (r_k, n) that are not set aside.
+        """T_c's parts for the rows A_k (r_k, n) of A (r, n) that are not set aside.
 
-        Exact path: ``T_map = T_c⁻¹ = [A_k⁺, K_cᵀ]`` (n, n). Weighted path:
-        ``T = [A_k; K_c]`` (r_k + n − rank, n), inverted per step with W_p.
+        Exact path (r ≤ n): ``A_k⁺`` (n, r_k) and the projector ``K_c K_cᵀ``
+        (n, n) on ker A_k, all :func:`~redres.vjwln_kernels.wln_exact` needs of
+        ``T_c⁻¹ = [A_k⁺, K_c]``; from the Gram matrix A_k A_kᵀ when it is well
+        conditioned, else from an SVD, which also decides the rank. Weighted
+        path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step with W_p.
         """
         keep = np.einsum("ij,ij->i", A, A) > self.grad_tol**2
         every = bool(np.logical_and.reduce(keep))
         Ak = A if every else A[keep]
         rk, n = Ak.shape
+        rows = None if every else np.flatnonzero(keep)
+        aside = _NONE if every else np.flatnonzero(~keep)
+        if rk and not self._weighted:
+            pinv, proj, independent = exact_inverse(Ak, _SCREEN_RCOND)
+            if independent:
+                return _Structure(rows, aside, rk, n - rk, None, pinv, proj)
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
         else:
@@ -244,12 +235,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
                     f"(Remark 1). Remove the duplicate, or use inverse='weighted' (eq. 45)."
                 )
         n_free = null.shape[1]
-        rows = None if every else np.flatnonzero(keep)
-        aside = _NONE if every else np.flatnonzero(~keep)
         if self._weighted:
-            return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None)
-        T_map = pinv if n_free == 0 else np.concatenate((pinv, null), axis=1)
-        return _Structure(rows, aside, rk, n_free, None, T_map)
+            return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None, None)
+        return _Structure(rows, aside, rk, n_free, None, np.ascontiguousarray(pinv), null @ null.T)
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
@@ -261,20 +249,19 @@ class VirtualJointWLNResolver(RedundancyResolver):
         k_all = cs.kc + cs.dtau
         reference = self._reference = clik_acceleration(s, self._kp, self._kd)
         if self._nu_prev is None:  # first step: predictor pass with all weights 1
-            self._nu_prev = self._solve(s, st, k_all, reference, np.ones(cs.size))[1]
+            self._nu_prev = self._solve(s, st, k_all, reference, self._ones)[1]
             self._real_prev = None
         w = self._direction_weights(cs)
         if st.aside.size:
             w[st.aside] = 1.0
         w43 = w
         ddq, nu, diag = self._solve(s, st, k_all, reference, w)
-        real = cs.A @ ddq + k_all  # the rate v̇ the command gives each row (37)
+        # the rate v̇ = A q̈ + k the command gives each row (37), and the guard's cheap
+        # gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
+        real, gate = realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)
         passes = 0
-        if self.step_guard:
-            # cheap gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
-            reach = cs.v + self._reach * real
-            if _any(reach < cs.lower) or _any(reach > cs.upper):
-                ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
+        if self.step_guard and gate:
+            ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
         self._nu_prev, self._real_prev = nu, real
         diag["weights"] = w  # final: (43) times the guard's factor
         diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0) if passes else self._ones
@@ -283,20 +270,17 @@ class VirtualJointWLNResolver(RedundancyResolver):
         return Command(ddq, diag)
 
     def _direction_weights(self, cs) -> np.ndarray:
-        """The weights (43) with the direction of the previous step (module docstring, 1)."""
-        lo_room, hi_room = cs.v - cs.lower, cs.upper - cs.v
+        """The weights (43) with the direction of the previous step (module docstring, 1).
+
+        r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I), and a row
+        the WLN moves away from its limit may still be carried toward it: the
+        weight is the smaller of those read from ν and from the realized rate
+        (the weight grows with the distance: that of the nearer heading threshold).
+        """
         nu = cast(np.ndarray, self._nu_prev)  # set by step() before the weights are read
-        if self._real_prev is None or not (self._weighted and self.realized_direction):
-            return _room_weights(_heading_room(lo_room, hi_room, nu), self.alpha)
-        # r > n: the realized rate differs from the WLN's (T_c T_c^# ≠ I): a row the WLN
-        # moves away from its limit may still be carried toward it. The weight grows with
-        # the distance, so the smaller weight is that of the nearer heading threshold.
         real = self._real_prev
-        if not (np.logical_and.reduce(nu) and np.logical_and.reduce(real)):  # a row at rest in one of them
-            d = np.minimum(_heading_room(lo_room, hi_room, nu), _heading_room(lo_room, hi_room, real))
-        else:
-            d = np.minimum(np.where(nu < 0.0, lo_room, hi_room), np.where(real < 0.0, lo_room, hi_room))
-        return _room_weights(d, self.alpha)
+        both = real is not None and self._weighted and self.realized_direction
+        return heading_weights(cs.v, cs.lower, cs.upper, nu, real if both else nu, self.alpha, both)
 
     def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
         """Discrete-time form of (43): bound each row's move within one step.
@@ -338,55 +322,45 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
         """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics).
 
-        The two linear systems (the n×n one of (45) on the weighted path and the
-        m×m Gram matrix) go to LAPACK directly (:mod:`redres.lapack`).
+        The arithmetic is compiled (:mod:`redres.vjwln_kernels`): (42) through
+        A⁺ and ker A on the exact path, (45)–(47) on the weighted one.
         """
         rows = st.rows
         kk = k_all if rows is None else k_all[rows]
         w_k = w if rows is None else w[rows]
-        if st.n_free:  # the completion rows K_c q̈: weight 1, no drift
-            winv = np.concatenate((w_k, np.ones(st.n_free)))
-            kk = np.concatenate((kk, np.zeros(st.n_free)))
-        else:
-            winv = w_k
-        J = s.J
-        if st.T_map is not None:
-            T_map = st.T_map  # (42): T_c⁻¹
-        else:
-            # (45)–(47): T_c^# = (Tᵀ W_p T)⁻¹ Tᵀ W_p; the completion rows are unconstrained
-            wp = projection_weights(w_k)
-            if st.n_free:
-                wp = np.concatenate((wp, np.zeros(st.n_free)))
-            wp += self.wp_regularization
-            T = cast(np.ndarray, st.T)  # the weighted path keeps T
-            TW = T.T * wp
-            T_map = lapack_solve(TW @ T, TW)
-        J_v = J @ T_map
-        b = reference + J_v @ kk  # ... + J_v (k_c + k_t)
-        M, sigma, lam2 = damp_gram((J_v * winv) @ J_v.T, self._eps, self._damping_max)
-        nu_v = lapack_solve(M, b) @ J_v  # ν = J_vᵀ M⁻¹ b, with v̇ = W⁻¹ ν (40)
-        dv = winv * nu_v
-        ddq = T_map @ (dv - kk)  # (42) / (47): T_c^# (v̇ − k_c − k_t)
+        try:
+            if st.T is None:
+                ddq, nu_k, dv_k, sigma, lam2 = wln_exact(s.J, st.pinv, st.proj, w_k, kk, reference,
+                                                         self._eps, self._damping_max)
+            else:
+                ddq, nu_k, dv_k, sigma, lam2 = wln_weighted(s.J, st.T, w_k, kk, st.n_free, reference,
+                                                            self.wp_regularization, self._eps, self._damping_max)
+        except np.linalg.LinAlgError:  # a non-finite or exactly singular system
+            raise self._not_finite(s, w, float("nan")) from None
         if not isfinite(ddq @ ddq) and not np.isfinite(ddq).all():  # (the dot may overflow)
-            names = self.problem.constraints.row_names
-            binding = [f"{names[i]} (w = {w[i]:.2g})" for i in np.flatnonzero(w < BINDING_WEIGHT)]
-            raise SolverError(
-                f"vjwln: the command is not finite at t = {s.t:.4g} s: J_v W⁻¹ J_vᵀ is singular "
-                f"(σ_min = {sigma:.3g}) and the damping (λ_max = {self._damping_max:g}) cannot bound the "
-                f"solution, so the task and the constraints near their limits are incompatible here "
-                f"(Theorem 1's hypothesis fails). Rows that bind: {', '.join(binding) or 'none'}. "
-                f"Raise `damping` (e.g. 0.05 with damping_threshold 1e-3) to trade tracking for the "
-                f"constraints (Remark 4), or use vjwln-robust.",
-                problem={"t": s.t, "q": s.q.copy(), "dq": s.dq.copy(), "weights": w.copy(),
-                         "sigma_min": sigma, "binding": binding},
-            )
+            raise self._not_finite(s, w, sigma)
         if rows is None:
-            return ddq, nu_v[: st.rk], {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv[: st.rk]}
+            return ddq, nu_k, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv_k}
         nu = np.zeros(w.size)
-        nu[rows] = nu_v[: st.rk]
+        nu[rows] = nu_k
         dv_rows = np.zeros(w.size)  # the WLN's virtual velocities of the rows, Fig. 3(g)
-        dv_rows[rows] = dv[: st.rk]
+        dv_rows[rows] = dv_k
         return ddq, nu, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv_rows}
+
+    def _not_finite(self, s: StepInput, w: np.ndarray, sigma: float) -> SolverError:
+        """The error for a command that is not finite, naming σ_min and the binding rows."""
+        names = self.problem.constraints.row_names
+        binding = [f"{names[i]} (w = {w[i]:.2g})" for i in np.flatnonzero(w < BINDING_WEIGHT)]
+        return SolverError(
+            f"vjwln: the command is not finite at t = {s.t:.4g} s: J_v W⁻¹ J_vᵀ is singular "
+            f"(σ_min = {sigma:.3g}) and the damping (λ_max = {self._damping_max:g}) cannot bound the "
+            f"solution, so the task and the constraints near their limits are incompatible here "
+            f"(Theorem 1's hypothesis fails). Rows that bind: {', '.join(binding) or 'none'}. "
+            f"Raise `damping` (e.g. 0.05 with damping_threshold 1e-3) to trade tracking for the "
+            f"constraints (Remark 4), or use vjwln-robust.",
+            problem={"t": s.t, "q": s.q.copy(), "dq": s.dq.copy(), "weights": w.copy(),
+                     "sigma_min": sigma, "binding": binding},
+        )
 
 
 class _Structure(NamedTuple):
@@ -394,5 +368,6 @@ class _Structure(NamedTuple):
     aside: np.ndarray  # indices of the rows set aside at this step
     rk: int  # number of kept rows
     n_free: int  # rows of the completion K_c
-    T: np.ndarray | None  # [A_k; K_c] on the weighted path, None on the exact one
-    T_map: np.ndarray | None  # T_c⁻¹ on the exact path, None on the weighted one
+    T: np.ndarray | None  # [A_k; K_cᵀ] on the weighted path, None on the exact one
+    pinv: np.ndarray | None  # A_k⁺ (n, r_k) on the exact path
+    proj: np.ndarray | None  # K_c K_cᵀ (n, n), the projector on ker A_k, on the exact path

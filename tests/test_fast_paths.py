@@ -15,16 +15,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
+import scipy.linalg
 from test_hqp import random_hierarchy  # tests/ is on sys.path (rootdir conftest)
 
 from redres import lapack
-from redres.constraints import ConstraintSet, JointPositionLimits, JointVelocityLimits, SphereConstraint
+from redres.constraints import (
+    ConstraintSet,
+    JointPositionLimits,
+    JointVelocityLimits,
+    PositionConstraint,
+    SphereConstraint,
+)
 from redres.errors import SolverError
 from redres.kinematics import paper_arm
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.tasks import FramePositionTask
 from redres.vjwln import projection_weights, virtual_weights
+from redres.vjwln_kernels import exact_inverse
 from redres_baselines.cascade_buffers import CascadeBuffers
 from redres_baselines.hierarchy import solve_hierarchy_detailed
 from redres_studies import paper
@@ -71,19 +79,21 @@ def test_virtual_weights_equal_the_formula_with_the_at_rest_case():
 
 
 def _reference_solve(res, s, w):
-    """(40)–(47) as written, numpy.linalg: the form vjwln's _solve replaces (no set-aside rows)."""
+    """(40)–(47) as written, numpy.linalg, T_c with an explicit null-space basis K_c (no set-aside rows)."""
     cs = s.constraints
-    st = res._cache if res._cache is not None else res._structure(cs.A, cs.row_names)
+    A = cs.A
+    K = scipy.linalg.null_space(A)
     k = cs.kc + cs.dtau
-    winv = np.concatenate((w, np.ones(st.n_free)))
-    if st.T_map is not None:
-        T_map = st.T_map
+    winv = np.concatenate((w, np.ones(K.shape[1])))
+    if not res._weighted:
+        T_map = np.concatenate((np.linalg.pinv(A), K), axis=1)  # T_c⁻¹ = [A⁺, K_c]
     else:
-        wp = np.concatenate((projection_weights(w), np.zeros(st.n_free))) + res.wp_regularization
-        TW = st.T.T * wp
-        T_map = np.linalg.solve(TW @ st.T, TW)
+        T = np.concatenate((A, K.T), axis=0)
+        wp = np.concatenate((projection_weights(w), np.zeros(K.shape[1]))) + res.wp_regularization
+        TW = T.T * wp
+        T_map = np.linalg.solve(TW @ T, TW)
     J_v = s.J @ T_map
-    drift = T_map[:, : st.rk] @ k
+    drift = T_map[:, : cs.size] @ k
     e, de = s.x_d - s.x, s.dx_d - s.J @ s.dq
     b = s.ddx_d - s.Jdot_dq + res._kd * de + res._kp * e + s.J @ drift
     JW = J_v * winv
@@ -106,13 +116,23 @@ def _step_input(rng, constraints):
 
 
 @pytest.mark.parametrize("seed", range(6))
-@pytest.mark.parametrize("case", ["exact", "weighted", "weighted-completed"])
+@pytest.mark.parametrize("case", ["exact", "exact-partial", "exact-sphere", "exact-ill-conditioned", "weighted",
+                                  "weighted-completed"])
 def test_vjwln_solve_equals_the_straightforward_form(seed, case):
     rng = np.random.default_rng(seed)
     lo = paper.Q0_CASE_I - rng.uniform(0.11, 0.3, 7)
     hi = paper.Q0_CASE_I + rng.uniform(0.11, 0.3, 7)
     constraints = {
         "exact": [JointPositionLimits(lo, hi)],
+        # r = 4 < n: T_c⁻¹ = [A⁺, K_c] with a 3-dimensional completion (the projector form)
+        "exact-partial": [JointPositionLimits(lo[:4], hi[:4], joints=range(4))],
+        # a task-space row: A changes every step (no cached structure)
+        "exact-sphere": [JointPositionLimits(lo[:3], hi[:3], joints=range(3)),
+                         SphereConstraint("tool", [0.0, 0.0, 0.5], 2.0)],
+        # two nearly parallel rows: the Gram screen refuses them, the SVD decides (independent)
+        "exact-ill-conditioned": [JointPositionLimits(lo[:2], hi[:2], joints=[0, 1], gain=1.0),
+                                  PositionConstraint(lambda q: q[:1] + 1e-5 * q[1:2], -9.0, 9.0, size=1,
+                                                     gradient=lambda q: np.array([[1.0, 1e-5, 0, 0, 0, 0, 0]]))],
         "weighted": [JointPositionLimits(lo, hi), JointVelocityLimits(-0.3, 0.3)],
         # r = 8 > n rows spanning only 4 joints: T_c completed by the null space of A
         "weighted-completed": [JointPositionLimits(lo[:4], hi[:4], joints=range(4)),
@@ -122,9 +142,36 @@ def test_vjwln_solve_equals_the_straightforward_form(seed, case):
     res = make_resolver("vjwln", inverse="weighted" if case != "exact" else "auto")
     res.reset(problem)
     w = rng.uniform(0.05, 1.0, problem.constraints.size)
-    st = res._cache
+    st = res._cache if res._cache is not None else res._structure(s.constraints.A, s.constraints.row_names)
+    assert st.rows is None
     ddq = res._solve(s, st, s.constraints.kc + s.constraints.dtau, clik_acceleration(s, res._kp, res._kd), w)[0]
     np.testing.assert_allclose(ddq, _reference_solve(res, s, w), rtol=1e-10, atol=1e-12)
+
+
+def test_the_gram_screen_passes_independent_rows_and_leaves_near_dependent_ones_to_the_svd():
+    rng = np.random.default_rng(4)
+    for r in (1, 3, 7):
+        A = rng.standard_normal((r, 7))
+        pinv, proj, ok = exact_inverse(A, 1e-8)
+        assert ok
+        np.testing.assert_allclose(pinv, np.linalg.pinv(A), rtol=1e-10, atol=1e-12)
+        K = scipy.linalg.null_space(A)
+        np.testing.assert_allclose(proj, K @ K.T, atol=1e-12)
+    near = np.array([[1.0, 0, 0, 0, 0, 0, 0], [1.0, 1e-5, 0, 0, 0, 0, 0]])
+    assert not exact_inverse(near, 1e-8)[2]
+
+
+@pytest.mark.parametrize("bad", ["overflow", "nan"])
+def test_a_command_that_is_not_finite_is_a_solver_error_naming_sigma(bad):
+    rng = np.random.default_rng(2)
+    problem, s = _step_input(rng, [JointPositionLimits(paper.Q0_CASE_I - 0.2, paper.Q0_CASE_I + 0.2)])
+    res = make_resolver("vjwln")
+    res.reset(problem)
+    value = 1e308 if bad == "overflow" else np.nan
+    s = StepInput(s.t, s.q, s.dq, s.x, s.J, s.Jdot_dq, s.x_d, s.dx_d, np.full(3, value), s.constraints)
+    with pytest.raises(SolverError, match="not finite at t = 0 s.*σ_min") as info:
+        res.step(s)
+    assert "weights" in info.value.problem
 
 
 @pytest.mark.parametrize("at_rest", [True, False])

@@ -1,0 +1,173 @@
+"""Compiled kernels of the vjwln step (numba): the weights (43)–(44) and the WLN solves (40)–(47).
+
+A vjwln step on a 7-joint arm is a few dozen operations on arrays of 3 to 30
+entries; through numpy each costs a call (about a µs), which made the step a
+chain of per-call overheads. These kernels do the same arithmetic in
+compiled loops and LAPACK calls (numba's ``np.linalg``). They hold no state
+and validate nothing: :class:`redres.vjwln.VirtualJointWLNResolver` builds
+consistent inputs once per run and reads their outputs. The formulas, the
+choices behind them and the equation numbers are in :mod:`redres.vjwln`'s
+docstring; ``tests/test_vjwln_kernels.py`` checks every kernel against the
+plain numpy form of the same equations.
+
+Compiled once per machine (numba's on-disk cache, ``cache=True``), then
+loaded in a few milliseconds by every process.
+"""
+
+from __future__ import annotations
+
+from math import atan, inf, pi
+
+import numpy as np
+from numba import njit
+
+__all__ = ["heading_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse"]
+
+_TWO_OVER_PI = 2.0 / pi
+
+#: W_p's entries are capped here: (46) is +inf at w = 0.
+WP_MAX = 1e12
+
+
+@njit(cache=True, inline="always")
+def _heading_room(v: float, lower: float, upper: float, direction: float) -> float:
+    """Distance to the threshold a row heads for: ``v − lower`` down, ``upper − v`` up, +inf at rest."""
+    if direction < 0.0:
+        return v - lower
+    if direction > 0.0:
+        return upper - v
+    return inf
+
+
+@njit(cache=True)
+def heading_weights(v, lower, upper, nu, real, alpha, use_real):
+    """Diagonal of W⁻¹ (r,), eq. (43)–(44) for two-sided rows: ``(2/π) arctan(max(d, 0)/α)``.
+
+    ``v``, ``lower``, ``upper``: the rows' virtual joints and thresholds (r,);
+    ``nu`` (r,): the previous step's ν, whose signs are the directions; with
+    ``use_real`` (the weighted path, r > n) d is the smaller of the distances
+    read from ν and from ``real`` (r,), the previous realized rate. A row at
+    rest (direction 0) heads for no threshold (weight 1).
+    """
+    r = v.shape[0]
+    w = np.empty(r)
+    for i in range(r):
+        d = _heading_room(v[i], lower[i], upper[i], nu[i])
+        if use_real:
+            d = min(d, _heading_room(v[i], lower[i], upper[i], real[i]))
+        w[i] = _TWO_OVER_PI * atan(max(d, 0.0) / alpha)
+    return w
+
+
+@njit(cache=True)
+def _damped_solve(gram, b, eps, damping_max):
+    """``(M⁻¹ b, σ, λ²)`` with ``M = gram + λ² I`` and the variable damping (13) on σ = λ_min(gram)."""
+    sigma = np.linalg.eigvalsh(gram)[0]
+    lam2 = 0.0
+    if sigma < eps and damping_max != 0.0:
+        lam2 = (1.0 - max(sigma, 0.0) / eps) * damping_max * damping_max
+        gram = gram.copy()
+        for i in range(gram.shape[0]):
+            gram[i, i] += lam2
+    return np.linalg.solve(gram, b), sigma, lam2
+
+
+@njit(cache=True)
+def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
+    """The WLN step (40)/(42) for r ≤ n through T_c⁻¹ = [A⁺, K_c], written without K_c.
+
+    Parameters: ``J`` (m, n) task Jacobian; ``pinv`` = A⁺ (n, r); ``proj`` =
+    K_c K_cᵀ = I − A⁺A (n, n), the projector on ker A; ``w`` (r,) the
+    diagonal of W⁻¹ on the constraint rows (the completion rows have weight 1);
+    ``k`` (r,) = k_c + k_t; ``reference`` (m,) the CLIK acceleration; ``eps``,
+    ``damping_max``: ε and λ_max of (13).
+
+    With J_v = J [A⁺, K_c] and W⁻¹ = diag(w, I), everything the step needs
+    depends on K_c only through K_c K_cᵀ (any orthonormal basis gives the same
+    q̈):
+
+        J_v W⁻¹ J_vᵀ = (J A⁺) diag(w) (J A⁺)ᵀ + J P Jᵀ,   b = reference + J A⁺ k,
+        y = (J_v W⁻¹ J_vᵀ + λ² I)⁻¹ b,   ν = (J A⁺)ᵀ y,   v̇ = w ν,
+        q̈ = A⁺ (v̇ − k) + P Jᵀ y.
+
+    Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)``: ν and v̇ of the constraint rows.
+    """
+    JA = J @ pinv
+    JP = J @ proj
+    gram = (JA * w) @ JA.T + JP @ J.T
+    b = reference + JA @ k
+    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
+    nu = y @ JA
+    dv = w * nu
+    ddq = pinv @ (dv - k) + y @ JP
+    return ddq, nu, dv, sigma, lam2
+
+
+@njit(cache=True)
+def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_max):
+    """The WLN step (40) for r > n through the weighted left inverse (45)–(47).
+
+    ``T`` = [A; K_cᵀ] (r + n_free, n): the constraint rows, then the completion
+    rows (weight 1, no drift, W_p = 0 before the regularization); ``w``, ``k``
+    (r,) as in :func:`wln_exact`; ``wp_regularization`` = ρ_p of W_p + ρ_p I.
+
+        W_p = (1 − w)² / (0.1 (w² + 8 w))  (46), capped at WP_MAX,
+        T_c^# = (Tᵀ W_p T)⁻¹ Tᵀ W_p  (45),   J_v = J T_c^#,
+        ν = J_vᵀ (J_v W⁻¹ J_vᵀ + λ² I)⁻¹ (reference + J_v k),   v̇ = W⁻¹ ν,
+        q̈ = T_c^# (v̇ − k)  (47).
+
+    Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)`` of the constraint rows.
+    """
+    r = w.shape[0]
+    rows = r + n_free
+    winv = np.ones(rows)
+    kk = np.zeros(rows)
+    wp = np.full(rows, wp_regularization)
+    for i in range(r):
+        winv[i] = w[i]
+        kk[i] = k[i]
+        wc = max(w[i], 1e-13)
+        wp[i] += min((1.0 - wc) ** 2 / (0.1 * (wc * wc + 8.0 * wc)), WP_MAX)
+    TW = T.T * wp
+    T_map = np.linalg.solve(TW @ T, TW)
+    J_v = J @ T_map
+    b = reference + J_v @ kk
+    y, sigma, lam2 = _damped_solve((J_v * winv) @ J_v.T, b, eps, damping_max)
+    nu = y @ J_v
+    dv = winv * nu
+    ddq = T_map @ (dv - kk)
+    return ddq, nu[:r], dv[:r], sigma, lam2
+
+
+@njit(cache=True)
+def realized_rate(A, ddq, k, v, lower, upper, reach):
+    """The rate ``v̇ = A q̈ + k`` (37) each row gets (r,), and whether a row may be over its step share.
+
+    The step guard's cheap gate: a row can use more than its share of the room
+    within one step only if ``v + reach v̇`` leaves [lower, upper]
+    (``reach`` = dt / step_fraction).
+    """
+    real = A @ ddq + k
+    gate = False
+    for i in range(real.shape[0]):
+        x = v[i] + reach * real[i]
+        if x < lower[i] or x > upper[i]:
+            gate = True
+    return real, gate
+
+
+@njit(cache=True)
+def exact_inverse(A, rcond):
+    """``(A⁺ (n, r), I − A⁺A (n, n), ok)`` of independent rows A (r, n) from the Gram matrix A Aᵀ.
+
+    ``ok`` is False when λ_min(A Aᵀ) < rcond · λ_max(A Aᵀ): the rows may be
+    dependent, and the caller decides with an SVD (this test only screens).
+    """
+    r, n = A.shape
+    gram = A @ A.T
+    lam = np.linalg.eigvalsh(gram)
+    if not lam[0] >= rcond * lam[r - 1]:
+        return np.zeros((n, r)), np.zeros((n, n)), False
+    pinv = np.linalg.solve(gram, A).T
+    proj = np.eye(n) - pinv @ A
+    return pinv, proj, True
