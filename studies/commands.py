@@ -77,7 +77,7 @@ def _run(name: str, methods: list[str] | None, extra: tuple[MethodSpec, ...], ex
 def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]], tuple[MethodSpec, ...]]:
     """Check every argument; the (study, method ids) jobs to run and the added methods."""
     studies = _studies()
-    names = list(studies) if args.study == "all" else [args.study]
+    names = list(studies) if "all" in args.study else list(dict.fromkeys(args.study))
     for name in names:
         if name not in studies:
             raise UnknownStudyError(name, [*studies, "all"])
@@ -133,7 +133,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     jobs, extra = _plan(args)
     out = output_directory(args.out)
-    report = args.study == "all" and not args.method and not extra
+    report = "all" in args.study and not args.method and not extra
     start = time.perf_counter()
     if args.jobs > 1:
         # the methods run on a local Dask cluster (the campaigns' executor), the
@@ -173,7 +173,8 @@ def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
     """Add ``redres reproduce`` (the paper's studies, the reproduction report)."""
     names = list(_studies())
     p = subparsers.add_parser("reproduce", help=f"recompute the paper's studies ({', '.join(names)})")
-    p.add_argument("--study", default="all", help=f"{', '.join(names)} or all (default)")
+    p.add_argument("--study", nargs="+", default=["all"],
+                   help=f"one or more of {', '.join(names)}, or all (default: the report too)")
     p.add_argument("--out", default="reports", help="output directory (default: reports/)")
     p.add_argument("--method", nargs="+", help="only these method ids (e.g. ln vjwln)")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),

@@ -69,6 +69,17 @@ def test_reproduce_command_writes_the_documented_files(tmp_path, capsys):
     assert "\\toprule" in (tmp_path / "table3.tex").read_text()
 
 
+def test_reproduce_runs_several_named_studies_without_the_report(tmp_path, capsys):
+    assert main(["reproduce", "--study", "table3", "table5", "--method", "ln", "--no-replays", "--jobs", "1",
+                 "--out", str(tmp_path)]) == 0
+    for name in ("table3", "table5"):
+        assert list(pd.read_csv(tmp_path / f"{name}.csv")["method"]) == ["ln"]
+    assert not (tmp_path / "table4.csv").exists()
+    assert not (tmp_path / "REPRODUCTION.md").exists()  # the report needs every study
+    assert main(["reproduce", "--study", "table3", "table9"]) == 2
+    assert "'table9' is not a known study" in capsys.readouterr().err
+
+
 def test_reproduce_reports_unknown_names(capsys):
     assert main(["reproduce", "--study", "table9"]) == 2
     assert "'table9' is not a known study" in capsys.readouterr().err
