@@ -191,7 +191,7 @@ def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
-    run_bench(output_directory(args.out), quick=args.quick)
+    run_bench(output_directory(args.out), quick=args.quick, versus=args.versus)
     return 0
 
 
@@ -200,4 +200,7 @@ def register_bench(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("bench", help="per-step cost of every resolver beside Pink")
     p.add_argument("--out", default="reports", help="output directory (default: reports/)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
+    p.add_argument("--versus", metavar="PYTHON",
+                   help="also time `redres reproduce` of Tables 3-5 side by side with the installation of an "
+                        "earlier commit whose interpreter this is (e.g. a worktree's .venv/bin/python)")
     p.set_defaults(func=_cmd_bench)

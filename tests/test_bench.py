@@ -83,3 +83,53 @@ def test_throughput_targets_read_the_measured_table():
         table = targets(rows, None, tp).set_index("target")
         assert table.loc["campaign: 2 workers' speed-up over 1 worker", ""] == verdict
         assert table.loc["campaign: scheduling overhead / compute, worst worker count", ""] == "met"
+
+
+def test_side_by_side_alternates_the_sides_and_runs_the_methods_the_baseline_completed(monkeypatch):
+    """``reproduce_versus`` without the long runs: the commands it issues and the speed-up it reports."""
+    import sys
+
+    from redres_studies.bench import versus
+    from redres_studies.bench.targets import targets
+
+    issued = []
+
+    def fake_run(command):
+        side = "current" if command[0] == sys.executable else "baseline"
+        issued.append((side, command))
+        table = command[command.index("--study") + 1]
+        if side == "baseline":  # write the baseline's table: Pink refused on table5
+            out = command[command.index("--out") + 1]
+            refused = table == "table5"
+            status = ["completed", "unsupported" if refused else "completed"]
+            pd.DataFrame({"method": ["ln", "pink"], "status": status}).to_csv(_mkdir(out) / f"{table}.csv",
+                                                                              index=False)
+            return 30.0
+        return 20.0
+
+    monkeypatch.setattr(versus, "_run", fake_run)
+    monkeypatch.setattr(versus, "baseline_commit", lambda python: "abc1234")
+    df = versus.reproduce_versus("/old/python", rounds=2)
+    assert [side for side, _ in issued] == ["baseline", "current"] * 3 + ["current", "baseline"] * 3
+    current5 = [c for side, c in issued if side == "current" and "table5" in c]
+    assert all(c[c.index("--method") + 1:c.index("--jobs")] == ["ln"] for c in current5)
+    assert all("--no-replays" in c for side, c in issued if side == "current")
+    assert list(df["methods"]) == ["ln pink", "ln pink", "ln"] * 2
+    table = targets(pd.DataFrame(columns=["method", "scenario", "status"]), None, versus=df,
+                    baseline="abc1234").set_index("target")
+    row = table.loc["`redres reproduce` of Tables 3–5 (replays off), speed-up over abc1234 side by side"]
+    assert row["measured"] == "1.5" and row[""] == "met"
+
+
+def _mkdir(path):
+    from pathlib import Path
+
+    Path(path).mkdir(parents=True, exist_ok=True)
+    return Path(path)
+
+
+def test_side_by_side_refuses_an_interpreter_without_redres(tmp_path):
+    from redres_studies.bench.versus import baseline_commit
+
+    with pytest.raises(InputError, match="cannot run"):
+        baseline_commit(tmp_path / "no-python")

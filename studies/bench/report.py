@@ -13,7 +13,7 @@ from redres.atomic import write_text
 from redres.study import versions
 
 from .scenarios import REFERENCE, SCENARIOS
-from .targets import targets
+from .targets import targets, versus_speedup
 from .timing import BenchSettings
 
 __all__ = ["hardware_line", "write_report"]
@@ -92,10 +92,27 @@ def _profile_section(prof: dict | None) -> list[str]:
     return lines
 
 
+def _versus_section(versus: pd.DataFrame | None, baseline: str) -> list[str]:
+    """The side-by-side comparison with an earlier commit (:mod:`redres_studies.bench.versus`)."""
+    lines = ["## Against an earlier commit, side by side", ""]
+    if versus is None or versus.empty:
+        return lines + ["Not measured in this run (`redres bench --versus PYTHON`, PYTHON the interpreter of an "
+                        "installation of the earlier commit; see the README's speed section).", ""]
+    lines += [f"`redres reproduce --study T --jobs 1` in an installation of commit {baseline} and in this one, "
+              "alternating which goes first; this one runs the methods the baseline completed, without the 3D "
+              "replays (`redres_studies.bench.versus`). Wall times in seconds, each command its own process:", "",
+              versus.drop(columns="methods").to_markdown(index=False, floatfmt=".3g"), "",
+              f"Methods: {'; '.join(f'{t}: {m}' for t, m in versus.groupby('table')['methods'].first().items())}.",
+              "",
+              f"Speed-up over the three tables (sum of the per-table medians): {versus_speedup(versus):.2f}×.", ""]
+    return lines
+
+
 def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings: BenchSettings,
                  studies: pd.DataFrame | None, prof: dict | None, elapsed: float,
                  commands: dict[str, float] | None = None,
-                 throughput: pd.DataFrame | None = None) -> Path:
+                 throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
+                 baseline: str = "") -> Path:
     """``out/bench.md`` from the benchmark rows (generated; no hand-written numbers)."""
     df = _with_ratios(df)
     lines = ["# redres bench: per-step compute cost", "",
@@ -154,8 +171,9 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                   "`case1` × ln, vjwln, 2 s each) on a local Dask cluster of 1 and 2 worker processes. "
                   "*Overhead* is the time between a worker's consecutive tasks over the time spent in runs.", "",
                   throughput.to_markdown(index=False, floatfmt=".3g"), ""]
+    lines += _versus_section(versus, baseline)
     lines += ["## Targets", "", "The speed targets of the project's issues against this run:", "",
-              targets(df, commands, throughput).to_markdown(index=False), ""]
+              targets(df, commands, throughput, versus, baseline).to_markdown(index=False), ""]
     lines += _profile_section(prof)
     lines.append("")
     path = out / "bench.md"

@@ -20,6 +20,7 @@ from .profile import profile_vjwln
 from .report import write_report
 from .scenarios import REFERENCE, SCENARIOS, VARIANTS
 from .timing import BenchSettings, time_resolver
+from .versus import baseline_commit, reproduce_versus
 
 __all__ = ["COLUMNS", "run_bench"]
 
@@ -44,7 +45,7 @@ COLUMNS = ["method", "scenario", "n_dof", "n_constraints", "us_per_step_median",
 
 def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None = None,
               methods: Sequence[str] | None = None, profile: bool | None = None,
-              progress: Callable[[str], None] | None = None) -> dict:
+              versus: str | Path | None = None, progress: Callable[[str], None] | None = None) -> dict:
     """Benchmark every resolver on ``scenarios`` (default all of :data:`SCENARIOS`).
 
     Writes ``out/bench.csv``, ``out/bench.md``, ``out/figures/bench_dof.png``
@@ -52,6 +53,9 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
     rows as a DataFrame (key ``table``). ``quick`` uses fewer repetitions and
     skips the whole-study timing; the study timing runs only with the full
     scenario list, the vjwln profile too unless ``profile`` says otherwise.
+    ``versus``: the Python interpreter of an installation of an earlier commit,
+    to time ``redres reproduce`` of Tables 3–5 side by side with it
+    (:mod:`~redres_studies.bench.versus`).
     """
     if progress is None:
         import sys
@@ -116,7 +120,12 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
             prof = profile_vjwln(settings.profile_steps)
         except RedresError as exc:  # vjwln itself failing is reported, not fatal
             progress(f"vjwln profile failed: {exc}")
+    side_by_side, baseline = None, ""
+    if versus is not None:
+        baseline = baseline_commit(versus)
+        progress(f"redres reproduce of Tables 3-5 side by side with {baseline} ({versus})...")
+        side_by_side = reproduce_versus(versus, progress=progress)
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
-                           throughput)
+                           throughput, side_by_side, baseline)
     progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")
     return {"csv": csv_path, "md": md_path, "figures": figures, "table": df}

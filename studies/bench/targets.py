@@ -5,15 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["targets"]
+__all__ = ["targets", "versus_speedup"]
 
 
 def targets(df: pd.DataFrame, commands: dict[str, float] | None,
-            throughput: pd.DataFrame | None = None) -> pd.DataFrame:
+            throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
+            baseline: str = "") -> pd.DataFrame:
     """The speed targets of the issues, each with the value this run measured.
 
     ``throughput`` is :func:`redres_studies.campaign.measure_throughput`'s table
-    (one row per worker count), when it was measured.
+    (one row per worker count), ``versus`` :func:`~redres_studies.bench.versus.reproduce_versus`'s
+    against the commit ``baseline``, when they were measured.
     """
     def median(method, scenario, column="us_per_step_median"):
         if column not in df.columns:
@@ -59,4 +61,13 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
                    at_least=True)
         target("campaign: scheduling overhead / compute, worst worker count",
                float(throughput["overhead"].max()), 0.05)
+    if versus is not None and len(versus):
+        target(f"`redres reproduce` of Tables 3–5 (replays off), speed-up over {baseline} side by side",
+               versus_speedup(versus), 1.5, at_least=True)
     return pd.DataFrame(rows)
+
+
+def versus_speedup(versus: pd.DataFrame) -> float:
+    """Baseline over current wall time of the three tables, each side's median over the rounds."""
+    per = versus.groupby("table")[["baseline_s", "current_s"]].median()
+    return float(per["baseline_s"].sum() / per["current_s"].sum())

@@ -1,0 +1,114 @@
+"""Side by side with an earlier commit: ``redres reproduce`` of Tables 3–5 in two installations.
+
+Absolute times differ by more than 2× between machines of the same kind, so a
+speed-up against an earlier commit is only meaningful measured on one machine
+in one session. :func:`reproduce_versus` runs ``redres reproduce --study T
+--jobs 1`` for T = table3, table4, table5 with the earlier installation's
+interpreter (the *baseline*, e.g. a ``git worktree`` of that commit with its
+own venv) and with this one, alternating which goes first in each round so
+that a drift of the machine's load hits both alike. For a like-for-like
+comparison this installation runs exactly the methods the baseline completed
+in the same round (read back from the baseline's ``T.csv``: a method the
+baseline refused, such as Pink on Table 5 before it could express the
+sphere, costs it nothing and is left out here too), without the 3D replays
+(``--no-replays``; the baseline may predate them). Each command is its own
+process, so interpreter start-up and imports are counted on both sides.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+
+from redres.errors import InputError, RedresError
+
+__all__ = ["TABLES", "baseline_commit", "reproduce_versus"]
+
+TABLES = ("table3", "table4", "table5")
+
+
+def _run(command: list[str]) -> float:
+    """Wall time [s] of ``command``; a non-zero exit raises, quoting the last error lines."""
+    start = time.perf_counter()
+    done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        tail = " | ".join(done.stderr.strip().splitlines()[-3:])
+        raise RedresError(f"`{' '.join(command)}` exited with status {done.returncode}: {tail}")
+    return wall
+
+
+def baseline_commit(python: str | Path) -> str:
+    """The git commit the baseline interpreter's ``redres`` is installed from (``unknown`` if not a checkout)."""
+    where = "import pathlib, redres; print(pathlib.Path(redres.__file__).parents[1])"
+    try:
+        probe = subprocess.run([str(python), "-c", where], capture_output=True, text=True)
+    except OSError as exc:
+        raise InputError(f"--versus: cannot run {python!r} ({exc}); expected the Python interpreter of an "
+                         "installation of an earlier redres commit") from None
+    if probe.returncode != 0:
+        raise InputError(f"--versus: {python} cannot import redres (expected the Python of an installation of an "
+                         f"earlier redres commit): {probe.stderr.strip().splitlines()[-1:] or probe.returncode}")
+    root = probe.stdout.strip()
+    rev = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    return rev.stdout.strip() if rev.returncode == 0 else "unknown"
+
+
+def reproduce_versus(python: str | Path, rounds: int = 2,
+                     progress: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Wall time of ``redres reproduce --study T --jobs 1`` here and in the baseline, per table and round.
+
+    Parameters
+    ----------
+    python : the baseline installation's Python interpreter.
+    rounds : how many times each (table, side) runs; the sides alternate which goes first.
+
+    Returns
+    -------
+    One row per (round, table): ``baseline_s``, ``current_s``, ``methods`` (the
+    method ids both ran), ``speedup`` = baseline / current.
+
+    Raises
+    ------
+    InputError
+        ``python`` cannot import redres.
+    RedresError
+        A command failed.
+    """
+    python = str(python)
+    baseline_commit(python)  # a clear error before the first long run
+    methods: dict[str, list[str]] = {}  # per table: the methods the baseline completed (first round)
+    rows = []
+    for k in range(rounds):
+        for table in TABLES:
+            with tempfile.TemporaryDirectory() as tmp:
+                base_out, cur_out = Path(tmp) / "baseline", Path(tmp) / "current"
+                walls = {}
+                if k % 2 == 1:  # odd rounds: this installation first
+                    walls["current"] = _run(_current_command(table, methods[table], cur_out))
+                walls["baseline"] = _run([python, "-m", "redres.cli", "reproduce", "--study", table, "--jobs", "1",
+                                          "--out", str(base_out)])
+                if table not in methods:
+                    done = pd.read_csv(base_out / f"{table}.csv")
+                    methods[table] = [str(m) for m in done.loc[done["status"] == "completed", "method"]]
+                if k % 2 == 0:
+                    walls["current"] = _run(_current_command(table, methods[table], cur_out))
+            rows.append({"round": k + 1, "table": table, "baseline_s": walls["baseline"],
+                         "current_s": walls["current"], "methods": " ".join(methods[table]),
+                         "speedup": walls["baseline"] / walls["current"]})
+            if progress:
+                progress(f"versus {table} round {k + 1}: baseline {walls['baseline']:.1f} s, "
+                         f"current {walls['current']:.1f} s")
+    return pd.DataFrame(rows)
+
+
+def _current_command(table: str, methods: list[str], out: Path) -> list[str]:
+    """This installation's ``reproduce`` of ``table`` with the baseline's completed methods, no replays."""
+    return [sys.executable, "-m", "redres.cli", "reproduce", "--study", table, "--method", *methods, "--jobs", "1",
+            "--no-replays", "--out", str(out)]
