@@ -18,7 +18,8 @@ and a distance constraint ``d(q) ≥ d_safe`` through Proposition 1
 Every method runs with its defaults, as in Tables 3–5. The table has the
 paper studies' columns plus ``min_distance`` [m] (the smallest distance of
 any row over the run), ``min_distance_time`` [s] and ``min_distance_pair``
-(the objects of that row then); the figure ``<study>_distance.png`` draws
+(the objects of that row then; every pair within ``TIE_DISTANCE`` = 1 µm of
+it, by name, when active rows hold several at d_safe); the figure ``<study>_distance.png`` draws
 each method's nearest distance over time against d_safe.
 """
 
@@ -28,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pinocchio as pin
 
 from redres.collision import Obstacle, add_obstacles, capsule_geometry, link_pairs
 from redres.constraints import DistanceConstraint
@@ -97,6 +99,10 @@ STUDIES = {
 }
 
 
+#: Pairs whose distances differ by less than this [m] are reported together as the nearest.
+TIE_DISTANCE = 1e-6
+
+
 def _distance_block(constraints) -> tuple[int, DistanceConstraint] | None:
     start = 0
     for block in constraints:
@@ -116,12 +122,17 @@ def _nearest(log, inst) -> tuple[float, float, str]:
         return np.nan, np.nan, ""
     k = int(np.nanargmin(np.where(np.isfinite(margins), margins, np.inf).min(axis=1)))
     robot = inst.robot
-    block.bind(robot)  # fresh slots: filled nearest first, so row 0 is then the nearest pair
+    block.bind(robot)
     q = log.q[k]
     robot.update(q, np.zeros(robot.n))
     block.evaluate(robot, q, np.zeros(robot.n), float(log.t[k]))
-    pair = block.pair_names()[0]
-    return float(np.nanmin(margins[k])), float(log.t[k]), "–".join(pair) if pair else "none within activation"
+    # every candidate pair within TIE_DISTANCE of the nearest, by name: when two pairs are
+    # (nearly) equally near, round-off between runs must not decide which one is named
+    nearest = block.nearest  # evaluate() placed the objects at (q, t)
+    d = np.array([pin.computeDistance(nearest.geometry, nearest.data, i).min_distance
+                  for i in range(len(nearest.names))])
+    near = sorted("–".join(nearest.names[i]) for i in np.flatnonzero(d <= d.min() + TIE_DISTANCE))
+    return float(np.nanmin(margins[k])), float(log.t[k]), ", ".join(near)
 
 
 def distance_columns(result: StudyResult) -> StudyResult:
