@@ -68,7 +68,8 @@ itself). The built-in blocks:
   function of q alone, unsupported.
 
 r ≤ n is required (T must be square): more virtual joints raise
-:class:`~redres.errors.ConstraintError`; dependent gradient rows raise
+:class:`~redres.errors.UnsupportedConstraintError` (the run is reported
+``unsupported``: GWLN cannot express the set-up); dependent gradient rows raise
 :class:`~redres.errors.DependentConstraintsError`.
 
 Diagnostics: ``sigma_min``, ``damping`` (λ²), ``weights`` (r,) (the w_i of
@@ -81,7 +82,7 @@ from __future__ import annotations
 import numpy as np
 
 from redres.constraints import Constraint, ConstraintKind
-from redres.errors import ConstraintError, DependentConstraintsError
+from redres.errors import DependentConstraintsError, UnsupportedConstraintError
 from redres.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity
 from redres.validation import check_gain, choice, gain_vector, positive_number
@@ -180,7 +181,7 @@ class GWLNResolver(RedundancyResolver):
         self._rows = np.concatenate(rows) if rows else np.zeros(0, int)
         r = self._rows.size
         if r > n:
-            raise ConstraintError(
+            raise UnsupportedConstraintError(
                 f"gwln: {r} virtual joints for a robot with {n} joints; GWLN needs r <= n "
                 f"(T(q) of (16) must be square). Use a method that handles r > n (e.g. vjwln)."
             )

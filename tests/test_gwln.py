@@ -11,7 +11,7 @@ from redres.constraints import (
     PositionConstraint,
     SphereConstraint,
 )
-from redres.errors import ConstraintError, DependentConstraintsError, InputError, UnsupportedConstraintError
+from redres.errors import DependentConstraintsError, InputError, UnsupportedConstraintError
 from redres.kinematics import paper_arm
 from redres.resolver import Problem, StepInput, make_resolver
 from redres.simulate import simulate
@@ -139,7 +139,7 @@ def test_sphere_at_its_centre_is_set_aside():
 
 def test_too_many_virtual_joints():
     sphere, _ = _sphere_and_function(Q0)
-    with pytest.raises(ConstraintError, match="8 virtual joints"):
+    with pytest.raises(UnsupportedConstraintError, match="8 virtual joints"):
         _setup([JointPositionLimits(QMIN, QMAX), sphere])
 
 
