@@ -286,6 +286,16 @@ def test_merge_settings_extends():
     assert set(merged["methods"]) == {"ln", "sns"} and set(merged["families"]) == {"x", "y"}
 
 
+def test_a_later_session_keeps_the_method_order_of_the_first():
+    """Rewriting a report with fewer methods must not reorder its tables (new methods go last)."""
+    first = {"duration": 1.0, "method_order": ["vjwln", "sns", "ln"]}
+    assert merge_settings(first, {"duration": 1.0, "method_order": ["ln"]}, "d")["method_order"] == \
+        ["vjwln", "sns", "ln"]
+    assert merge_settings(first, {"duration": 1.0, "method_order": ["dls", "sns"]}, "d")["method_order"] == \
+        ["vjwln", "sns", "ln", "dls"]
+    assert merge_settings({}, {"duration": 1.0, "method_order": ["ln"]}, "d")["method_order"] == ["ln"]
+
+
 def test_wilson_interval_is_exact_at_the_ends_and_contains_the_rate():
     """All or no successes: the interval ends exactly at 1 or 0 (no rounding past the rate)."""
     from redres_studies.campaign.stats import wilson_interval

@@ -213,8 +213,12 @@ def merge_settings(previous: dict, new: dict, out: Path) -> dict:
         merged["methods"][method] = spec
     for name, family in new.get("families", {}).items():
         merged.setdefault("families", {})[name] = family
+    # the report lists methods in the order they were first asked for: a later session
+    # with fewer methods (or others) keeps that order and appends its new ones
+    order = list(merged.get("method_order", []))
+    merged["method_order"] = order + [m for m in new.get("method_order", []) if m not in order]
     for key, value in new.items():
-        if key not in ("methods", "families", "sessions"):
+        if key not in ("methods", "families", "sessions", "method_order"):
             merged[key] = value
     return merged
 
