@@ -133,3 +133,25 @@ def test_side_by_side_refuses_an_interpreter_without_redres(tmp_path):
 
     with pytest.raises(InputError, match="cannot run"):
         baseline_commit(tmp_path / "no-python")
+
+
+def test_pinks_side_by_side_probe_runs_in_an_installation_and_feeds_its_target(monkeypatch):
+    import sys
+
+    from redres_studies.bench import versus
+    from redres_studies.bench.targets import targets
+
+    real = versus._pink_times(sys.executable)  # the probe the baseline runs too, here in this installation
+    assert real["step"] > 0 and real["loop"] > real["step"] * 0.5
+    calls = []
+
+    def fake(python):
+        calls.append(python == sys.executable)
+        return {"step": 100.0 if python == sys.executable else 98.0, "loop": 200.0}
+
+    monkeypatch.setattr(versus, "_pink_times", fake)
+    df = versus.pink_versus("/old/python", rounds=3)
+    assert calls == [False, True, True, False, False, True]  # alternating which side goes first
+    table = targets(pd.DataFrame(columns=["method", "scenario", "status"]), None, pink=df,
+                    baseline="abc").set_index("target")
+    assert table.loc["Pink's step on Table 4 / at abc, side by side (median of rounds)", ""] == "met"  # 1.02

@@ -92,7 +92,7 @@ def _profile_section(prof: dict | None) -> list[str]:
     return lines
 
 
-def _versus_section(versus: pd.DataFrame | None, baseline: str) -> list[str]:
+def _versus_section(versus: pd.DataFrame | None, baseline: str, pink: pd.DataFrame | None) -> list[str]:
     """The side-by-side comparison with an earlier commit (:mod:`redres_studies.bench.versus`)."""
     lines = ["## Against an earlier commit, side by side", ""]
     if versus is None or versus.empty:
@@ -105,6 +105,9 @@ def _versus_section(versus: pd.DataFrame | None, baseline: str) -> list[str]:
               f"Methods: {'; '.join(f'{t}: {m}' for t, m in versus.groupby('table')['methods'].first().items())}.",
               "",
               f"Speed-up over the three tables (sum of the per-table medians): {versus_speedup(versus):.2f}×.", ""]
+    if pink is not None and not pink.empty:
+        lines += ["Pink, the reference of every ratio, timed the same way in both installations (the bench's "
+                  "Table 4 scenario, full settings; µs):", "", pink.to_markdown(index=False, floatfmt=".1f"), ""]
     return lines
 
 
@@ -112,7 +115,7 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                  studies: pd.DataFrame | None, prof: dict | None, elapsed: float,
                  commands: dict[str, float] | None = None,
                  throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
-                 baseline: str = "") -> Path:
+                 baseline: str = "", pink: pd.DataFrame | None = None) -> Path:
     """``out/bench.md`` from the benchmark rows (generated; no hand-written numbers)."""
     df = _with_ratios(df)
     lines = ["# redres bench: per-step compute cost", "",
@@ -171,9 +174,9 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                   "`case1` × ln, vjwln, 2 s each) on a local Dask cluster of 1 and 2 worker processes. "
                   "*Overhead* is the time between a worker's consecutive tasks over the time spent in runs.", "",
                   throughput.to_markdown(index=False, floatfmt=".3g"), ""]
-    lines += _versus_section(versus, baseline)
+    lines += _versus_section(versus, baseline, pink)
     lines += ["## Targets", "", "The speed targets of the project's issues against this run:", "",
-              targets(df, commands, throughput, versus, baseline).to_markdown(index=False), ""]
+              targets(df, commands, throughput, versus, baseline, pink).to_markdown(index=False), ""]
     lines += _profile_section(prof)
     lines.append("")
     path = out / "bench.md"

@@ -20,7 +20,7 @@ from .profile import profile_vjwln
 from .report import write_report
 from .scenarios import REFERENCE, SCENARIOS, VARIANTS
 from .timing import BenchSettings, time_resolver
-from .versus import baseline_commit, reproduce_versus
+from .versus import baseline_commit, pink_versus, reproduce_versus
 
 __all__ = ["COLUMNS", "run_bench"]
 
@@ -120,12 +120,13 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
             prof = profile_vjwln(settings.profile_steps)
         except RedresError as exc:  # vjwln itself failing is reported, not fatal
             progress(f"vjwln profile failed: {exc}")
-    side_by_side, baseline = None, ""
+    side_by_side, pink, baseline = None, None, ""
     if versus is not None:
         baseline = baseline_commit(versus)
-        progress(f"redres reproduce of Tables 3-5 side by side with {baseline} ({versus})...")
+        progress(f"Pink and redres reproduce of Tables 3-5 side by side with {baseline} ({versus})...")
+        pink = pink_versus(versus, progress=progress)
         side_by_side = reproduce_versus(versus, progress=progress)
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
-                           throughput, side_by_side, baseline)
+                           throughput, side_by_side, baseline, pink)
     progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")
     return {"csv": csv_path, "md": md_path, "figures": figures, "table": df}

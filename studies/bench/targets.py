@@ -10,12 +10,13 @@ __all__ = ["targets", "versus_speedup"]
 
 def targets(df: pd.DataFrame, commands: dict[str, float] | None,
             throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
-            baseline: str = "") -> pd.DataFrame:
+            baseline: str = "", pink: pd.DataFrame | None = None) -> pd.DataFrame:
     """The speed targets of the issues, each with the value this run measured.
 
     ``throughput`` is :func:`redres_studies.campaign.measure_throughput`'s table
     (one row per worker count), ``versus`` :func:`~redres_studies.bench.versus.reproduce_versus`'s
-    against the commit ``baseline``, when they were measured.
+    against the commit ``baseline`` and ``pink`` :func:`~redres_studies.bench.versus.pink_versus`'s,
+    when they were measured.
     """
     def median(method, scenario, column="us_per_step_median"):
         if column not in df.columns:
@@ -64,6 +65,9 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     if versus is not None and len(versus):
         target(f"`redres reproduce` of Tables 3–5 (replays off), speed-up over {baseline} side by side",
                versus_speedup(versus), 1.5, at_least=True)
+    if pink is not None and len(pink):
+        target(f"Pink's step on Table 4 / at {baseline}, side by side (median of rounds)",
+               float(pink["current_step_us"].median() / pink["baseline_step_us"].median()), 1.05)
     return pd.DataFrame(rows)
 
 

@@ -13,10 +13,16 @@ baseline refused, such as Pink on Table 5 before it could express the
 sphere, costs it nothing and is left out here too), without the 3D replays
 (``--no-replays``; the baseline may predate them). Each command is its own
 process, so interpreter start-up and imports are counted on both sides.
+
+:func:`pink_versus` times Pink's step on the bench's Table 4 scenario in both
+installations the same way (``redres_studies.bench.time_resolver`` with the
+full settings, alternating): Pink is the reference of every ratio, so its
+set-up must not have grown slower.
 """
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import tempfile
@@ -28,7 +34,7 @@ import pandas as pd
 
 from redres.errors import InputError, RedresError
 
-__all__ = ["TABLES", "baseline_commit", "reproduce_versus"]
+__all__ = ["TABLES", "baseline_commit", "reproduce_versus", "pink_versus"]
 
 TABLES = ("table3", "table4", "table5")
 
@@ -112,3 +118,42 @@ def _current_command(table: str, methods: list[str], out: Path) -> list[str]:
     """This installation's ``reproduce`` of ``table`` with the baseline's completed methods, no replays."""
     return [sys.executable, "-m", "redres.cli", "reproduce", "--study", table, "--method", *methods, "--jobs", "1",
             "--no-replays", "--out", str(out)]
+
+
+_PINK_PROBE = (
+    "import json; from redres_studies.bench import BenchSettings, SCENARIOS, time_resolver; "
+    "r = time_resolver('pink', SCENARIOS['table4'], BenchSettings.for_mode(False)); "
+    "print(json.dumps({'status': r['status'], 'step': r['us_per_step_median'], 'loop': r['loop_us_median']}))"
+)
+
+
+def _pink_times(python: str) -> dict:
+    done = subprocess.run([python, "-c", _PINK_PROBE], capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = " | ".join(done.stderr.strip().splitlines()[-3:])
+        raise RedresError(f"timing Pink with {python} failed (status {done.returncode}): {tail}")
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    if out["status"] != "completed":
+        raise RedresError(f"Pink did not complete the bench's table4 scenario with {python}: {out['status']}")
+    return out
+
+
+def pink_versus(python: str | Path, rounds: int = 3,
+                progress: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Pink's median step and loop [µs] on the bench's Table 4 scenario, here and in the baseline, per round.
+
+    Returns one row per round: ``baseline_step_us``, ``current_step_us``,
+    ``baseline_loop_us``, ``current_loop_us``; the sides alternate which runs first.
+    """
+    python = str(python)
+    rows = []
+    for k in range(rounds):
+        sides = ("baseline", "current") if k % 2 == 0 else ("current", "baseline")
+        times = {side: _pink_times(python if side == "baseline" else sys.executable) for side in sides}
+        rows.append({"round": k + 1, "baseline_step_us": times["baseline"]["step"],
+                     "current_step_us": times["current"]["step"], "baseline_loop_us": times["baseline"]["loop"],
+                     "current_loop_us": times["current"]["loop"]})
+        if progress:
+            progress(f"Pink side by side, round {k + 1}: step {times['baseline']['step']:.1f} µs (baseline), "
+                     f"{times['current']['step']:.1f} µs (current)")
+    return pd.DataFrame(rows)
