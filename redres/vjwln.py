@@ -106,7 +106,15 @@ from .errors import DependentConstraintsError, SolverError
 from .linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
-from .vjwln_kernels import WP_MAX, exact_inverse, heading_weights, realized_rate, wln_exact, wln_weighted
+from .vjwln_kernels import (
+    WP_MAX,
+    exact_inverse,
+    heading_weights,
+    realized_rate,
+    spans_joint_space,
+    wln_exact,
+    wln_weighted,
+)
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
@@ -210,7 +218,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         (n, n) on ker A_k, all :func:`~redres.vjwln_kernels.wln_exact` needs of
         ``T_c⁻¹ = [A_k⁺, K_c]``; from the Gram matrix A_k A_kᵀ when it is well
         conditioned, else from an SVD, which also decides the rank. Weighted
-        path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step with W_p.
+        path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step with W_p;
+        without an SVD (T = A_k) when A_kᵀA_k is well conditioned.
         """
         keep = np.einsum("ij,ij->i", A, A) > self.grad_tol**2
         every = bool(np.logical_and.reduce(keep))
@@ -222,6 +231,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
             pinv, proj, independent = exact_inverse(Ak, _SCREEN_RCOND)
             if independent:
                 return _Structure(rows, aside, rk, n - rk, None, pinv, proj)
+        elif rk >= n and spans_joint_space(Ak, _SCREEN_RCOND):  # weighted, no completion needed
+            return _Structure(rows, aside, rk, 0, np.array(Ak), None, None)
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
         else:

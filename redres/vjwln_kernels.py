@@ -21,7 +21,7 @@ from math import atan, inf, pi
 import numpy as np
 from numba import njit
 
-__all__ = ["heading_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse"]
+__all__ = ["heading_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse", "spans_joint_space"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -171,3 +171,14 @@ def exact_inverse(A, rcond):
     pinv = np.linalg.solve(gram, A).T
     proj = np.eye(n) - pinv @ A
     return pinv, proj, True
+
+
+@njit(cache=True)
+def spans_joint_space(A, rcond):
+    """Whether the rows A (r, n), r ≥ n, clearly span the joint space: λ_min(AᵀA) ≥ rcond · λ_max(AᵀA).
+
+    Then the weighted path needs no completion of T_c (K_c is empty). False
+    only screens: the caller decides with an SVD.
+    """
+    lam = np.linalg.eigvalsh(A.T @ A)
+    return lam[0] >= rcond * lam[lam.shape[0] - 1]

@@ -117,7 +117,7 @@ def _step_input(rng, constraints):
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("case", ["exact", "exact-partial", "exact-sphere", "exact-ill-conditioned", "weighted",
-                                  "weighted-completed"])
+                                  "weighted-completed", "weighted-sphere"])
 def test_vjwln_solve_equals_the_straightforward_form(seed, case):
     rng = np.random.default_rng(seed)
     lo = paper.Q0_CASE_I - rng.uniform(0.11, 0.3, 7)
@@ -137,6 +137,9 @@ def test_vjwln_solve_equals_the_straightforward_form(seed, case):
         # r = 8 > n rows spanning only 4 joints: T_c completed by the null space of A
         "weighted-completed": [JointPositionLimits(lo[:4], hi[:4], joints=range(4)),
                                JointVelocityLimits(-0.3, 0.3, joints=range(4))],
+        # r = 15 > n with a row that changes every step: T = A, no SVD
+        "weighted-sphere": [JointPositionLimits(lo, hi), JointVelocityLimits(-0.3, 0.3),
+                            SphereConstraint("tool", [0.0, 0.0, 0.5], 2.0)],
     }[case]
     problem, s = _step_input(rng, constraints)
     res = make_resolver("vjwln", inverse="weighted" if case != "exact" else "auto")
