@@ -77,6 +77,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from redres.constraints import Constraint
+from redres.lapack import eigmin_sym, solve
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector, positive_number
 
@@ -145,18 +146,18 @@ def sns_solve(J: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
     for it in range(1, n + 2):
         JW = J * free
         M = JW @ JW.T
-        sigma = float(np.linalg.eigvalsh(M)[0]) if m else 0.0
+        sigma = eigmin_sym(M) if m else 0.0
         if sigma < rank_tol:
             break
         rhs[:, 0] = b
         rhs[:, 1] = offset - J @ uN
-        Y = np.linalg.solve(M, rhs)
+        Y = solve(M, rhs)
         P = JW.T @ Y  # (n, 2): (J W)⁺ b, (J W)⁺ (offset − J u_N)
         a = P[:, 0]
         c = uN + P[:, 1]  # saturated rows of (J W)⁺ are zero: they keep u_N
         u = a + c
         s_last = (a, c, sigma)
-        if np.all(u >= lower - tol) and np.all(u <= upper + tol):
+        if (u >= lower - tol).all() and (u <= upper + tol).all():
             return SNSResult(u, 1.0, ~free, it, True, sigma)
         s, j = task_scaling(a, c, lower, upper, free)
         if s >= 0.0 and (best is None or s > best[0]):
@@ -192,11 +193,12 @@ def acceleration_bounds(q, dq, q_min, q_max, dq_min, dq_max, dt: float, max_acce
     vel_lo = (v_lo - dq) / dt
     vel_hi = (v_hi - dq) / dt
     # priority intersection: clip the lower-priority interval into the higher one
-    lo = np.clip(vel_lo, pos_lo, pos_hi)
-    hi = np.clip(vel_hi, pos_lo, pos_hi)
+    # (np.clip(x, a, b) is minimum(maximum(x, a), b), written out: the ufuncs without its wrapper)
+    lo = np.minimum(np.maximum(vel_lo, pos_lo), pos_hi)
+    hi = np.minimum(np.maximum(vel_hi, pos_lo), pos_hi)
     conflict = (vel_lo > pos_hi) | (vel_hi < pos_lo)
-    lo2 = np.clip(-A, lo, hi)
-    hi2 = np.clip(A, lo, hi)
+    lo2 = np.minimum(np.maximum(-A, lo), hi)
+    hi2 = np.minimum(np.maximum(A, lo), hi)
     conflict |= (-A > hi) | (A < lo)
     return lo2, hi2, conflict
 
