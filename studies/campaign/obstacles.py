@@ -11,7 +11,8 @@ so that every scenario is feasible for the task and starts inside its
 constraints; draws that fail are drawn again (from the same generator, so
 the scenario still depends on the seed only). The constraints are the limits
 (48) and the distance rows (two per ball: the nearest link ↔ ball pairs,
-d_safe = :data:`D_SAFE`). Importing the module registers the family.
+d_safe = :data:`D_SAFE`, gain :data:`DISTANCE_GAIN`). Importing the module
+registers the family.
 """
 
 from __future__ import annotations
@@ -28,13 +29,18 @@ from redres_studies.paper import Q_MAX, Q_MIN
 
 from .families import CASE1_DURATION, CASE1_RADIUS, START_MARGIN, Family, _circle, random_plane, register_family
 
-__all__ = ["MAX_BALLS", "BALL_RADIUS", "BALL_OFFSET", "D_SAFE", "START_CLEARANCE", "PATH_CLEARANCE",
-           "OBSTACLE_FAMILY"]
+__all__ = ["MAX_BALLS", "BALL_RADIUS", "BALL_OFFSET", "D_SAFE", "DISTANCE_GAIN", "START_CLEARANCE",
+           "PATH_CLEARANCE", "OBSTACLE_FAMILY"]
 
 MAX_BALLS = 3
 BALL_RADIUS = (0.04, 0.08)  # [m]
 BALL_OFFSET = (0.12, 0.30)  # [m] from a point of the arm at the start
 D_SAFE = 0.02  # [m]
+#: Proposition-1 gain of the distance rows [1/s]. A pair becomes a row at the activation distance
+#: (d_safe + 0.2 m) with its approach speed: it starts inside its virtual bound (ḋ + k (d − d_safe) ≥ 0)
+#: up to 1 m/s. With k = 1 (up to 0.2 m/s) links approaching a ball at 0.25 m/s entered outside it,
+#: where no weighting can bring them back (Theorem 1 assumes a start inside).
+DISTANCE_GAIN = 5.0
 START_CLEARANCE = 0.05  # [m] beyond d_safe
 PATH_CLEARANCE = 0.02  # [m] between the tool's circle and a ball, beyond the link radius and d_safe
 _TRIES = 200
@@ -92,8 +98,9 @@ def _draw(rng: np.random.Generator, robot: str):
         raise RuntimeError(f"no ball could be placed in {_TRIES} draws")
     add_obstacles(geometry, balls)
     pairs = link_pairs(geometry, "joint", [b.name for b in balls])
-    distance = DistanceConstraint(geometry, pairs, D_SAFE, rows=min(len(pairs), 2 * len(balls)), gain=1.0,
-                                  name="distance[arm-balls]")  # two links may be near one ball at once
+    # two rows per ball: two links may be near one ball at once
+    distance = DistanceConstraint(geometry, pairs, D_SAFE, rows=min(len(pairs), 2 * len(balls)),
+                                  gain=DISTANCE_GAIN, name="distance[arm-balls]")
     constraints = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0), distance]
     inst = ScenarioInstance(arm, task, trajectory, constraints, q0)
     return inst, {"plane_u": u, "plane_w": w, "balls": len(balls),
@@ -110,5 +117,6 @@ OBSTACLE_FAMILY = register_family(Family(
               "arm at the start, random direction",
      "kept if": f"start ≥ d_safe + {START_CLEARANCE} m from it; tool circle ≥ link radius + d_safe + "
                 f"{PATH_CLEARANCE} m from it",
-     "distance": f"nearest link capsule (radius {DH_LINK_RADIUS} m) ↔ ball, d_safe = {D_SAFE} m", "dt": "1 ms"},
+     "distance": f"nearest link capsule (radius {DH_LINK_RADIUS} m) ↔ ball, d_safe = {D_SAFE} m, "
+                 f"gain {DISTANCE_GAIN} /s", "dt": "1 ms"},
 ))
