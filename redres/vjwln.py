@@ -93,6 +93,12 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    passed that bound (never in Tables 3–5). Diagnostics: ``weights`` (final;
    1 − w is how much of a row's WLN motion is suppressed), ``step_scale``
    (the guard's factor per row), ``guard_passes``.
+7. *Rows outside their bounds.* Theorem 1 assumes every virtual joint starts
+   inside [lower, upper]. A row that is outside (a start in violation, or a
+   distance row whose pair entered faster than the gain allows: see
+   :class:`~redres.constraints.DistanceConstraint`) gets w = 0, which stops
+   it but cannot bring it back. The diagnostic ``n_outside`` counts them per
+   step, so that a violation can be told from a failure of the scheme.
 """
 
 from __future__ import annotations
@@ -269,7 +275,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         ddq, nu, diag = self._solve(s, st, k_all, reference, w)
         # the rate v̇ = A q̈ + k the command gives each row (37), and the guard's cheap
         # gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
-        real, gate = realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)
+        real, gate, outside = realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)
         passes = 0
         if self.step_guard and gate:
             ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
@@ -278,6 +284,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0) if passes else self._ones
         diag["guard_passes"] = passes
         diag["n_set_aside"] = cs.size - st.rk
+        diag["n_outside"] = outside
         return Command(ddq, diag)
 
     def _direction_weights(self, cs) -> np.ndarray:

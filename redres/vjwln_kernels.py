@@ -141,19 +141,24 @@ def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_
 
 @njit(cache=True)
 def realized_rate(A, ddq, k, v, lower, upper, reach):
-    """The rate ``v̇ = A q̈ + k`` (37) each row gets (r,), and whether a row may be over its step share.
+    """The rate ``v̇ = A q̈ + k`` (37) each row gets (r,), the guard's gate and the rows outside their bounds.
 
     The step guard's cheap gate: a row can use more than its share of the room
     within one step only if ``v + reach v̇`` leaves [lower, upper]
-    (``reach`` = dt / step_fraction).
+    (``reach`` = dt / step_fraction). Also counts the rows whose virtual joint
+    is already outside [lower, upper] (Theorem 1 assumes none: the weights
+    can stop such a row, not bring it back). Returns ``(v̇, gate, outside)``.
     """
     real = A @ ddq + k
     gate = False
+    outside = 0
     for i in range(real.shape[0]):
         x = v[i] + reach * real[i]
         if x < lower[i] or x > upper[i]:
             gate = True
-    return real, gate
+        if v[i] < lower[i] or v[i] > upper[i]:
+            outside += 1
+    return real, gate, outside
 
 
 @njit(cache=True)

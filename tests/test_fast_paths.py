@@ -319,3 +319,15 @@ def test_hqp_steps_with_reused_arrays_equal_those_from_scratch(priority):
         cs.evaluate(q, dq, t)
         s = StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs)
         np.testing.assert_allclose(reused.step(s).value, fresh.step(s).value, rtol=0, atol=1e-9)
+
+
+def test_vjwln_counts_the_rows_outside_their_virtual_bounds():
+    """Theorem 1 assumes none; the diagnostic tells such a row from a failure of the scheme."""
+    rng = np.random.default_rng(5)
+    lo, hi = paper.Q0_CASE_I - 0.2, paper.Q0_CASE_I + 0.2
+    lo[2] = paper.Q0_CASE_I[2] + 0.15  # joint 3 starts below its lower limit
+    problem, s = _step_input(rng, [JointPositionLimits(lo, hi)])
+    res = make_resolver("vjwln")
+    res.reset(problem)
+    diag = res.step(s).diagnostics
+    assert diag["n_outside"] == 1 and s.constraints.v[2] < s.constraints.lower[2]
