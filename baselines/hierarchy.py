@@ -61,6 +61,13 @@ at its centre) constrain nothing and are not passed on. A row with one
 infinite bound is one-sided (one G row); a row with two infinite bounds has a
 free slack (0 at the optimum).
 
+Closed forms. Most control steps leave every constraint row inside its
+interval: the level's optimum without inequality rows (a least squares with
+the inherited equalities, solved exactly) then keeps every row, and it is the
+optimum of the level's QP (the same problem, all inequality duals 0); the
+back-end is called only for a level where some row would be active or
+violated.
+
 Active rows. :func:`solve_hierarchy_detailed` also says which inequality
 rows are active at the returned x, from the duals the back-end returns
 (:class:`redres.qp.QPSolution`), not from distances to the bounds.
@@ -134,11 +141,15 @@ def solve_hierarchy_detailed(
     levels do not fix it; ``quadprog`` then refuses the QP, P must be ≻ 0).
     ``solver``: a back-end from :func:`redres.qp.available_solvers`;
     ``settings`` override its defaults. ``validate=False`` skips the shape/threshold checks (for callers that
-    build consistent levels every step). ``closed_form``: a QP_k with no
-    inequality at all (its own or inherited) — an equality-constrained least
-    squares — is solved exactly from its KKT system with NumPy instead of by
-    the back-end (the task level of "task-first"); ``False`` sends every level
-    to the back-end. ``margin``: every inherited inequality bound is widened
+    build consistent levels every step). ``closed_form``: each QP_k is first
+    solved without its inequality rows (own and inherited), an
+    equality-constrained least squares solved exactly from its KKT system
+    (:func:`_equality_optimum`); when that x₀ keeps every inequality row
+    (``G x₀ ≤ h`` with w = 0) it is QP_k's optimum — the KKT conditions of
+    QP_k hold with every inequality dual 0, and QP_k is strictly convex —
+    and no back-end is called (every row of that QP then counts as inactive);
+    otherwise the back-end solves QP_k. ``False`` sends every level to the
+    back-end. ``margin``: every inherited inequality bound is widened
     by ``margin·(1 + |bound|)`` — the back-ends' own accuracy — so that the
     accumulated round-off of the levels above cannot make a QP infeasible.
 
@@ -246,17 +257,15 @@ def solve_hierarchy_detailed(
         else:
             Aeq = beq = None
         z = None
-        if closed_form and G is None and rho2 > 0:
-            # min ½xᵀPx + qᵀx s.t. N x = d: KKT [[P, Nᵀ], [N, 0]] [x; λ] = [−q; d]
-            if N is None or beq is None:  # (both or neither: no inherited equality)
-                z = lapack.solve(P, -qv)
-            else:
-                p_eq = N.shape[0]
-                K = np.zeros((n + p_eq, n + p_eq))
-                K[:n, :n] = P
-                K[:n, n:] = N.T
-                K[n:, :n] = N
-                z = lapack.solve(K, np.concatenate((-qv, beq)))
+        if closed_form and rho2 > 0:
+            # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
+            z = _equality_optimum(P, qv, n, N, beq, bool(level.m_eq))
+            if G is not None and h is not None:
+                if np.all(G[:, :n] @ z <= h):  # KKT of QP_k with every inequality dual 0: its optimum
+                    if h.size:  # (as a back-end's duals: none of these rows is active)
+                        last_duals = (np.zeros(h.size), offsets[k], level if nw else None, fix_owner)
+                else:
+                    z = None  # some row would be violated or active: the back-end decides
         if z is None:
             sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
             z = sol.x
@@ -305,6 +314,27 @@ def solve_hierarchy_detailed(
         _read_active(active_flat, *last_duals, active_tol)
     active = [active_flat[offsets[k]:offsets[k + 1]] for k in range(len(levels))]
     return HierarchySolution(x, [level_slack(level, x) for level in levels], active)
+
+
+def _equality_optimum(P, q, n, N, d, has_eq) -> np.ndarray:
+    """argmin_x ½xᵀP_x x + q_xᵀx s.t. N x = d (x (n,)), P_x = P[:n, :n] ≻ 0, q_x = q[:n].
+
+    Without equality rows of its own (``has_eq`` False) the level's cost in x
+    is ½ρ²‖x‖² (q_x = 0): x = Nᵀd, the least-norm point of N x = d (N has
+    orthonormal rows), or 0. Otherwise the KKT system
+    [[P_x, Nᵀ], [N, 0]] [x; λ] = [−q_x; d] (or P_x x = −q_x without N).
+    """
+    if not has_eq:
+        return np.zeros(n) if N is None else N.T @ d
+    Px = P if P.shape[0] == n else P[:n, :n]
+    if N is None:
+        return lapack.solve(Px, -q[:n])
+    p_eq = N.shape[0]
+    K = np.zeros((n + p_eq, n + p_eq))
+    K[:n, :n] = Px
+    K[:n, n:] = N.T
+    K[n:, :n] = N
+    return lapack.solve(K, np.concatenate((-q[:n], d)))[:n]
 
 
 def _read_active(active, z, offset, level, fix_owner, tol) -> None:

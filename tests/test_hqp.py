@@ -293,6 +293,11 @@ def test_velocity_limits_hold_constraints_first_short_run():
     assert np.min(log.margins[:, vel]) > -1e-4
 
 
+#: Joint 4 starts on its Proposition-1 threshold (v = q̇ + q = q_max, gain 1) moving outwards: q̈ = 0
+#: would leave it, so the constraint level of step 0 needs the back-end (no closed form).
+_DQ0_OUTWARD = np.array([0.0, 0.0, 0.0, QMAX[3] - Q0[3], 0.0, 0.0, 0.0])
+
+
 def test_back_end_failure_is_recorded_by_simulate(monkeypatch):
     from proxsuite import proxqp
 
@@ -305,7 +310,8 @@ def test_back_end_failure_is_recorded_by_simulate(monkeypatch):
 
     monkeypatch.setattr(proxqp.dense, "solve", broken)
     robot, task, traj, cons = _case1()
-    log = simulate(robot, task, traj, make_resolver("hqp"), Q0, constraints=cons, duration=0.05)
+    log = simulate(robot, task, traj, make_resolver("hqp", priority="constraints-first"), Q0, constraints=cons,
+                   dq0=_DQ0_OUTWARD, duration=0.05)
     assert log.status == "failed"
     assert log.failed_step == 0
     assert "SolverError" in log.error and "found no solution" in log.error
@@ -321,7 +327,8 @@ def test_back_end_failure_raises_from_step(monkeypatch):
     from redres.errors import SimulationError
 
     with pytest.raises(SimulationError) as info:
-        simulate(robot, task, traj, resolver, Q0, constraints=cons, duration=0.01, record_failure=False)
+        simulate(robot, task, traj, resolver, Q0, constraints=cons, dq0=_DQ0_OUTWARD, duration=0.01,
+                 record_failure=False)
     assert isinstance(info.value.__cause__, SolverError)
     assert isinstance(info.value.__cause__.problem, qpsolvers.Problem)
 
