@@ -383,3 +383,62 @@ def test_nan_gradient_is_an_error_not_a_hang(solver, priority):
     with pytest.raises(NonFiniteError, match="holds nan"):
         solve_hierarchy_detailed(levels, 7, solver=solver)
     assert time.perf_counter() - start < 1.0
+
+
+# ------------------------------------------------------------ closed forms against the back-end cascade
+
+@functools.cache
+def _recorded_case1(priority: str):
+    """Case I with velocity limits, 5 s of hqp: the rows become active from 4.05 s, violated from 4.05 s / 4.88 s."""
+    from redres_studies import paper
+
+    inst = paper.case_one(True)
+    log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("hqp", priority=priority), inst.q0,
+                   constraints=inst.constraints, duration=5.0)
+    assert log.status == "completed", log.error
+    return inst, log
+
+
+@pytest.mark.parametrize("priority", ["task-first", "constraints-first"])
+def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
+    """Each step's q̈ (closed forms where exact) against the cascade sent whole to the back-ends.
+
+    The steps replayed hold inactive, active and violated constraint rows; the
+    references are the same levels solved with ``closed_form=False`` through
+    qpsolvers' front door (ProxQP with explicit settings, and quadprog) and
+    the independent cvxpy cascade, to the back-ends' cross-check tolerances.
+    """
+    from redres.constraints import ConstraintSet
+    from redres.qp import DEFAULT_SETTINGS
+    from redres.resolver import Problem, StepInput
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    inst, log = _recorded_case1(priority)
+    cs = ConstraintSet(inst.constraints).bind(inst.robot)
+    res = make_resolver("hqp", priority=priority)
+    res.reset(Problem(inst.robot, inst.task, cs, inst.dt))
+    n = inst.robot.n
+    active = np.asarray(log.diagnostics["n_active"])
+    violated = np.asarray(log.diagnostics["n_violated"])
+    steps = [int(idx[i]) for idx in (np.flatnonzero(active == 0), np.flatnonzero(active), np.flatnonzero(violated))
+             for i in np.linspace(0, idx.size - 1, 8).astype(int)]
+    seen = {"inactive": 0, "active": 0, "violated": 0}
+    proxqp_front_door = {k: v for k, v in DEFAULT_SETTINGS["proxqp"].items()}  # settings: not the direct call
+    for k in steps:
+        q, dq, t = log.q[k], log.dq[k], float(log.t[k])
+        inst.robot.update(q, dq)
+        x, J, drift = (np.array(a) for a in inst.task.evaluate())
+        cs.evaluate(q, dq, t)
+        cmd = res.step(StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs))
+        seen["inactive"] += cmd.diagnostics["n_active"] == 0
+        seen["active"] += cmd.diagnostics["n_active"] > 0
+        seen["violated"] += cmd.diagnostics["n_violated"] > 0
+        refs = {
+            "proxqp": solve_hierarchy_detailed(res._levels, n, closed_form=False, settings=proxqp_front_door).x,
+            "quadprog": solve_hierarchy_detailed(res._levels, n, closed_form=False, solver="quadprog").x,
+            "cvxpy": cvxpy_cascade(res._levels, n, RHO2)[0],
+        }
+        for name, ref in refs.items():
+            tol = max(CROSS_CHECK_TOLERANCE[name], CROSS_CHECK_TOLERANCE["proxqp"]) * (1.0 + np.max(np.abs(ref)))
+            assert np.max(np.abs(cmd.value - ref)) <= tol, (k, name, cmd.value - ref)
+    assert min(seen.values()) >= 5, seen
