@@ -261,9 +261,9 @@ def solve_hierarchy_detailed(
             # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
             z = _equality_optimum(P, qv, n, N, beq, bool(level.m_eq))
             if G is not None and h is not None:
-                if np.all(G[:, :n] @ z <= h):  # KKT of QP_k with every inequality dual 0: its optimum
-                    if h.size:  # (as a back-end's duals: none of these rows is active)
-                        last_duals = (np.zeros(h.size), offsets[k], level if nw else None, fix_owner)
+                if (G[:, :n] @ z <= h).all():  # KKT of QP_k with every inequality dual 0: its optimum
+                    if h.size:  # (as a back-end's duals would say: none of these rows is active)
+                        last_duals = (None, offsets[k], level if nw else None, fix_owner)
                 else:
                     z = None  # some row would be violated or active: the back-end decides
         if z is None:
@@ -345,6 +345,12 @@ def _read_active(active, z, offset, level, fix_owner, tol) -> None:
     the interior-point ones (inactive duals ~1e-12). ``level`` is None when
     the QP has no inequality rows of its own.
     """
+    if z is None:  # a level solved in closed form: no row of its QP is active
+        if level is not None:
+            active[offset:offset + level.m_in] = False
+        if fix_owner is not None:
+            active[fix_owner] = False
+        return
     on = z > tol * (1.0 + float(np.maximum.reduce(z)))
     start = 0
     if level is not None:

@@ -442,3 +442,21 @@ def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
             tol = max(CROSS_CHECK_TOLERANCE[name], CROSS_CHECK_TOLERANCE["proxqp"]) * (1.0 + np.max(np.abs(ref)))
             assert np.max(np.abs(cmd.value - ref)) <= tol, (k, name, cmd.value - ref)
     assert min(seen.values()) >= 5, seen
+
+
+@pytest.mark.parametrize("priority", ["task-first", "constraints-first"])
+@pytest.mark.parametrize("where", ["A", "b", "C", "lower", "upper"])
+def test_nan_is_an_error_on_the_closed_form_path(where, priority):
+    """Wide bounds (no back-end call without the NaN): the NaN is still named, wherever it is."""
+    from redres.errors import NonFiniteError
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    rng = np.random.default_rng(4)
+    task = Level.equality(rng.standard_normal((3, 7)), rng.standard_normal(3))
+    cons = Level.inequality(rng.standard_normal((7, 7)), -1e3 * np.ones(7), 1e3 * np.ones(7))
+    levels = [task, cons] if priority == "task-first" else [cons, task]
+    solve_hierarchy_detailed(levels, 7)  # finite: fine
+    array = getattr(task if where in ("A", "b") else cons, where)
+    array.flat[2] = np.nan
+    with pytest.raises(NonFiniteError, match=f"{where} holds nan"):
+        solve_hierarchy_detailed(levels, 7, validate=False)  # (as hqp calls it: no threshold check)
