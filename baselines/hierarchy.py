@@ -257,11 +257,13 @@ def solve_hierarchy_detailed(
         else:
             Aeq = beq = None
         z = None
+        inside = False  # every inequality row of QP_k holds at the closed-form x (w = 0)
         if closed_form and rho2 > 0:
             # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
             z = _equality_optimum(P, qv, n, N, beq, bool(level.m_eq))
             if G is not None and h is not None:
-                if (G[:, :n] @ z <= h).all():  # KKT of QP_k with every inequality dual 0: its optimum
+                inside = bool((G[:, :n] @ z <= h).all())
+                if inside:  # KKT of QP_k with every inequality dual 0: its optimum
                     if h.size:  # (as a back-end's duals would say: none of these rows is active)
                         last_duals = (None, offsets[k], level if nw else None, fix_owner)
                 else:
@@ -279,16 +281,20 @@ def solve_hierarchy_detailed(
         if level.m_eq:  # equalities fixed at their optimal residual A x = A x_k
             new_eq.append(level.equalities()[0])
         if nw:
-            r = C @ x
-            proj = np.minimum(np.maximum(r, lo), up)
-            violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
-            # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
-            ru = r if iu.size == nw else r[iu]
-            rl = r if il.size == nw else r[il]
-            hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
-            hk += margin * (1.0 + np.abs(hk))
+            if inside and h is not None:  # C x within [l, u]: none violated, the bounds [u; −l] = h[:nb] kept
+                violated = None
+                hk = h[:nb] + margin * (1.0 + np.abs(h[:nb]))
+            else:
+                r = C @ x
+                proj = np.minimum(np.maximum(r, lo), up)
+                violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
+                # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
+                ru = r if iu.size == nw else r[iu]
+                rl = r if il.size == nw else r[il]
+                hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
+                hk += margin * (1.0 + np.abs(hk))
             live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
-            if violated.any():  # violated rows: kept at their optimal violated value C x = r
+            if violated is not None and violated.any():  # violated rows: kept at their optimal value C x = r
                 new_eq.append(C[violated])
                 live &= ~np.concatenate((violated[iu], violated[il]))
                 active_flat[offsets[k]:offsets[k + 1]] |= violated  # beyond a bound: active for good
