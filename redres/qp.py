@@ -57,7 +57,8 @@ that check their own data once per step, like the ``hqp`` cascade, pass
 (dense data, no ``lb``/``ub``) is called directly, ``proxsuite.proxqp.dense.solve``
 with the arguments qpsolvers would pass it (the same answer, tested; ProxQP's
 own round-off varies between identical calls), skipping the front door's
-``Problem``/``Solution`` objects.
+``Problem``/``Solution`` objects; so is ``daqp`` (``daqp.solve``, the same
+answer as through qpsolvers, tested).
 """
 
 from __future__ import annotations
@@ -256,8 +257,11 @@ def solve_qp(
         x = _unconstrained(P, q)
         if x is not None:
             return QPSolution(x, None, None, None, "closed-form", solver, None)
-    if solver == "proxqp" and lb is None and ub is None and not settings and _dense(P, G, A):
-        return _proxqp_dense(P, q, G, h, A, b)
+    if lb is None and ub is None and not settings and _dense(P, G, A):
+        if solver == "proxqp":
+            return _proxqp_dense(P, q, G, h, A, b)
+        if solver == "daqp":
+            return _daqp_dense(P, q, G, h, A, b)
     if solver in _SPARSE_ONLY:  # they need CSC matrices: convert here, not with a warning
         P = _csc(P)
         G = None if G is None else _csc(G)
@@ -325,6 +329,42 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
         raise SolverError(f"QP back-end 'proxqp' returned a non-finite solution {x}",
                           problem=solution.problem, detail=solution)
     return QPSolution(x, _dual(result.z), _dual(result.y), None, "solved", "proxqp", int(result.info.iter))
+
+
+def _daqp_dense(P, q, G, h, A, b) -> QPSolution:
+    """DAQP called directly, as qpsolvers calls it with the default settings.
+
+    The same call (``daqp.solve`` on the rows [G; A] with upper bounds [h; b],
+    lower bounds −1e30 and the equality rows flagged by sense 5, no start
+    point, :data:`DEFAULT_SETTINGS`), hence the same answer, without the
+    :class:`qpsolvers.Problem` / :class:`qpsolvers.Solution` around it. The
+    multipliers of the rows are ``z`` (inequalities, ≥ 0) and ``y``
+    (equalities). Failures are reported like :func:`solve_qp`'s.
+    """
+    import daqp
+
+    mi = 0 if G is None else G.shape[0]
+    me = 0 if A is None else A.shape[0]
+    if mi and me:
+        rows, upper = np.concatenate((G, A)), np.concatenate((h, b))
+    else:
+        rows, upper = (G, h) if mi else (A, b)
+    sense = np.zeros(mi + me, dtype=np.intc)
+    sense[mi:] = 5  # equality rows
+    try:
+        x, _, exitflag, info = daqp.solve(P, q, rows, upper, np.full(mi + me, -1e30), sense, primal_start=None,
+                                          **DEFAULT_SETTINGS["daqp"])
+    except Exception as exc:
+        raise SolverError(f"QP back-end 'daqp' raised {type(exc).__name__}: {exc}",
+                          problem=qpsolvers.Problem(P, q, G, h, A, b), detail=exc) from exc
+    if exitflag <= 0 or not np.all(np.isfinite(x)):
+        solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
+        solution.extras = {"exitflag": exitflag, **info}
+        what = f"found no solution (exit flag {exitflag}; " if exitflag <= 0 else "returned a non-finite solution ("
+        raise SolverError(f"QP back-end 'daqp' {what}{q.shape[0]} variables, {mi} inequalities, {me} equalities)",
+                          problem=solution.problem, detail=solution)
+    lam = info["lam"]
+    return QPSolution(x, _dual(lam[:mi]), _dual(lam[mi:]), None, "solved", "daqp", int(info["iterations"]))
 
 
 #: :data:`DEFAULT_SETTINGS` of ProxQP as keyword arguments of ``proxqp.dense.solve`` (the back-end is the call).

@@ -5,7 +5,7 @@
   heading threshold) against the textbook form of (40)–(47) with numpy.linalg;
 - :meth:`ConstraintSet.evaluate` (joint boxes at once, constant A written
   once) against each block's own ``evaluate``;
-- ProxQP called directly (:mod:`redres.qp`) against qpsolvers' front door;
+- ProxQP and DAQP called directly (:mod:`redres.qp`) against qpsolvers' front door;
 - the hqp cascade with reused arrays (:class:`CascadeBuffers`) against the
   cascade built from scratch.
 """
@@ -221,6 +221,56 @@ def test_direct_proxqp_reports_an_infeasible_problem():
     with pytest.raises(SolverError, match="found no solution") as info:
         solve_qp(np.eye(1), np.zeros(1), G, np.array([-1.0, -1.0]))
     assert isinstance(info.value.problem, qpsolvers.Problem)
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("blocks", ["G, A", "G", "A"])
+def test_direct_daqp_equals_qpsolvers_front_door(seed, blocks):
+    """Bit for bit: the same DAQP call (deterministic), with both row blocks or one of them."""
+    P, q, G, h, A, b = _random_qp(np.random.default_rng(seed))
+    if blocks == "G":
+        A = b = None
+    elif blocks == "A":
+        G = h = None
+    direct = solve_qp(P, q, G, h, A, b, solver="daqp")
+    front = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, h, A, b), "daqp", **DEFAULT_SETTINGS["daqp"])
+    assert front.found and direct.solver == "daqp" and direct.iterations >= 1
+    np.testing.assert_array_equal(direct.x, front.x)
+    for mine, theirs in ((direct.z, front.z), (direct.y, front.y)):
+        if mine is None:
+            assert theirs is None or theirs.size == 0
+        else:
+            np.testing.assert_array_equal(mine, theirs)
+    if G is not None:
+        assert np.count_nonzero(direct.z > 1e-9) >= 1  # some row active: the duals are read
+
+
+def test_direct_daqp_wraps_an_exception_an_infeasible_problem_and_a_non_finite_answer(monkeypatch):
+    import daqp
+
+    solve = daqp.solve
+    G = np.array([[1.0], [-1.0]])
+    with pytest.raises(SolverError, match="daqp' found no solution") as info:
+        solve_qp(np.eye(1), np.zeros(1), G, np.array([-1.0, -1.0]), solver="daqp")
+    assert isinstance(info.value.problem, qpsolvers.Problem)
+    assert isinstance(info.value.detail, qpsolvers.Solution)
+    P, q, G, h, A, b = _random_qp(np.random.default_rng(5))
+
+    def raising(*args, **kwargs):
+        raise RuntimeError("segfault avoided")
+
+    monkeypatch.setattr(daqp, "solve", raising)
+    with pytest.raises(SolverError, match="RuntimeError: segfault avoided") as info:
+        solve_qp(P, q, G, h, A, b, solver="daqp")
+    assert isinstance(info.value.__cause__, RuntimeError) and isinstance(info.value.problem, qpsolvers.Problem)
+
+    def nan_answer(*args, **kwargs):
+        x, obj, flag, info = solve(*args, **kwargs)
+        return np.full_like(x, np.nan), obj, flag, info
+
+    monkeypatch.setattr(daqp, "solve", nan_answer)
+    with pytest.raises(SolverError, match="non-finite"):
+        solve_qp(P, q, G, h, A, b, solver="daqp")
 
 
 # ------------------------------------------------------------ hqp cascade

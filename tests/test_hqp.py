@@ -321,9 +321,9 @@ def test_back_end_failure_raises_from_step(monkeypatch):
     def broken(problem, **kwargs):
         raise ValueError("bad matrix")
 
-    monkeypatch.setitem(qpsolvers.solvers.solve_function, "daqp", broken)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "quadprog", broken)
     robot, task, traj, cons = _case1()
-    resolver = make_resolver("hqp", priority="constraints-first", solver="daqp")
+    resolver = make_resolver("hqp", priority="constraints-first", solver="quadprog")
     from redres.errors import SimulationError
 
     with pytest.raises(SimulationError) as info:

@@ -97,10 +97,10 @@ def test_back_end_returning_nothing_raises(monkeypatch):
         solution.x = None
         return solution
 
-    monkeypatch.setitem(qpsolvers.solvers.solve_function, "daqp", broken)  # (proxqp: test_fast_paths)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "quadprog", broken)  # (proxqp, daqp: test_fast_paths)
     P, q, G, h, A, b = _random_qp(1)
     with pytest.raises(SolverError, match="found no solution") as info:
-        solve_qp(P, q, G, h, A, b, solver="daqp")
+        solve_qp(P, q, G, h, A, b, solver="quadprog")
     assert isinstance(info.value.problem, qpsolvers.Problem)
     np.testing.assert_array_equal(info.value.problem.P, P)
     assert isinstance(info.value.detail, qpsolvers.Solution)
@@ -110,10 +110,10 @@ def test_back_end_exception_is_wrapped_and_chained(monkeypatch):
     def broken(problem, **kwargs):
         raise RuntimeError("segfault avoided")
 
-    monkeypatch.setitem(qpsolvers.solvers.solve_function, "daqp", broken)  # (proxqp: test_fast_paths)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "quadprog", broken)  # (proxqp, daqp: test_fast_paths)
     P, q, G, h, *_ = _random_qp(2)
     with pytest.raises(SolverError, match="RuntimeError: segfault avoided") as info:
-        solve_qp(P, q, G, h, solver="daqp")
+        solve_qp(P, q, G, h, solver="quadprog")
     assert isinstance(info.value.__cause__, RuntimeError)
     assert info.value.detail is info.value.__cause__
     assert isinstance(info.value.problem, qpsolvers.Problem)
@@ -126,10 +126,10 @@ def test_non_finite_solution_raises(monkeypatch):
         solution.x = np.full(problem.q.shape, np.nan)
         return solution
 
-    monkeypatch.setitem(qpsolvers.solvers.solve_function, "daqp", broken)  # (proxqp: test_fast_paths)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "quadprog", broken)  # (proxqp, daqp: test_fast_paths)
     P, q, G, h, *_ = _random_qp(3)
     with pytest.raises(SolverError, match="non-finite"):
-        solve_qp(P, q, G, h, solver="daqp")
+        solve_qp(P, q, G, h, solver="quadprog")
 
 
 def test_unconstrained_qp_is_a_linear_solve_for_every_name(monkeypatch):
