@@ -31,6 +31,11 @@ A row whose gradient A_i vanishes (the sphere at its centre) is kept: q̈ cannot
 move it, its slack says by how much it is violated (0 when inside), and it
 constrains nothing below.
 
+Cost. Most steps keep every constraint row inside its interval: the cascade
+then solves each level in closed form (a least squares, exact) and calls the
+QP back-end only for a level where a row would be active or violated (see
+:mod:`redres_baselines.hierarchy`); the answers are those of the QPs.
+
 The task level is ``J q̈ = ẍ_d − J̇q̇ + K_D ė + K_P e`` (CLIK (42), K_P = 15,
 K_D = 7 by default). ``priority="task-first"`` orders the levels
 [task, constraints] (the paper's [23]†), ``"constraints-first"`` orders them
@@ -50,7 +55,8 @@ Diagnostics per step: ``slack_task`` and ``slack_constraints`` (‖w_k‖ of eac
 level at the returned q̈: m/s² for the task, the units of v̇ for the
 constraints), ``n_active`` (constraint rows active at the returned q̈: read from the QP back-end's duals, a
 dual above ``active_tol`` relative to the largest one, and every row kept at
-a violated value), ``n_violated``
+a violated value; 0 for a level solved in closed form, whose rows all hold
+with zero duals), ``n_violated``
 (constraint rows whose slack exceeds ``slack_tol·(1 + |C_i q̈|)``: the QP did
 not keep them inside the discretized (34), because of a higher level or of the
 ρ² trade-off). The back-end name is the ``solver`` parameter (recorded in the run's
