@@ -460,3 +460,29 @@ def test_nan_is_an_error_on_the_closed_form_path(where, priority):
     array.flat[2] = np.nan
     with pytest.raises(NonFiniteError, match=f"{where} holds nan"):
         solve_hierarchy_detailed(levels, 7, validate=False)  # (as hqp calls it: no threshold check)
+
+
+def test_closed_forms_replace_back_end_calls_on_inequality_levels(monkeypatch):
+    """The random set exercises the closed form of levels with inequality rows (not only pure equality ones).
+
+    Counted: back-end QPs with inequality rows, with and without closed forms;
+    the answers are checked against cvxpy in the tests above.
+    """
+    import redres_baselines.hierarchy as hierarchy
+
+    calls = {"with": 0}
+    solve = hierarchy.solve_qp
+
+    def counting(P, q, G, h, *args, **kwargs):
+        calls["with"] += G is not None and G.shape[0] > 0
+        return solve(P, q, G, h, *args, **kwargs)
+
+    monkeypatch.setattr(hierarchy, "solve_qp", counting)
+    counts = {}
+    for closed_form in (False, True):
+        calls["with"] = 0
+        for seed in range(N_PROBLEMS):
+            levels, n = random_hierarchy(seed)
+            solve_hierarchy(levels, n, rho2=RHO2, closed_form=closed_form)
+        counts[closed_form] = calls["with"]
+    assert 0 < counts[True] <= counts[False] - 5, counts  # (the set is built to hold active rows)
