@@ -61,6 +61,13 @@ at its centre) constrain nothing and are not passed on. A row with one
 infinite bound is one-sided (one G row); a row with two infinite bounds has a
 free slack (0 at the optimum).
 
+Closed forms. Most control steps leave every constraint row inside its
+interval: the level's optimum without inequality rows (a least squares with
+the inherited equalities, solved exactly) then keeps every row, and it is the
+optimum of the level's QP (the same problem, all inequality duals 0); the
+back-end is called only for a level where some row would be active or
+violated.
+
 Active rows. :func:`solve_hierarchy_detailed` also says which inequality
 rows are active at the returned x, from the duals the back-end returns
 (:class:`redres.qp.QPSolution`), not from distances to the bounds.
@@ -68,23 +75,20 @@ rows are active at the returned x, from the duals the back-end returns
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from redres import lapack
-from redres.errors import InputError, NonFiniteError, ShapeError, ThresholdError
+from redres.errors import InputError
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
 
 from .cascade_buffers import CascadeBuffers
+from .hierarchy_levels import Level, check_finite_levels, level_slack
 
 __all__ = ["Level", "level_slack", "HierarchySolution", "solve_hierarchy", "solve_hierarchy_detailed"]
-
-
-_sum = np.add.reduce  # a sum without the method-call overhead of ndarray.sum (per-step checks)
 
 #: Relative singular-value threshold of the accumulated hard equalities.
 _RANK_TOL = 1e-9
@@ -92,118 +96,6 @@ _RANK_TOL = 1e-9
 _ZERO_ROW = 1e-24
 #: Relative slack above which an inequality row counts as violated (kept as an equality).
 _VIOLATED = 1e-7
-
-
-@dataclass
-class Level:
-    """One priority level: equalities ``A x = b`` and/or inequalities ``lower ≤ C x ≤ upper``.
-
-    ``A`` (m_e, n), ``b`` (m_e,); ``C`` (m_i, n), ``lower``/``upper`` (m_i,)
-    with ±inf for a missing side (``lower=None``: −inf, ``upper=None``: +inf).
-    Either part may be ``None``. Arrays are used as given (no copies): a
-    resolver may refill them in place every step.
-    """
-
-    A: np.ndarray | None = None
-    b: np.ndarray | None = None
-    C: np.ndarray | None = None
-    lower: np.ndarray | None = None
-    upper: np.ndarray | None = None
-    name: str = ""
-    # filled by check(): sizes and the rows with a finite upper / lower bound
-    m_eq: int = field(default=0, init=False, repr=False)
-    m_in: int = field(default=0, init=False, repr=False)
-    iu: np.ndarray | None = field(default=None, init=False, repr=False)
-    il: np.ndarray | None = field(default=None, init=False, repr=False)
-
-    @classmethod
-    def equality(cls, A, b, name: str = "") -> Level:
-        return cls(A=A, b=b, name=name)
-
-    @classmethod
-    def inequality(cls, C, lower=None, upper=None, name: str = "") -> Level:
-        return cls(C=C, lower=lower, upper=upper, name=name)
-
-    def check(self, n: int) -> Level:
-        """Validate against ``n`` variables; fill missing bounds with ±inf.
-
-        Also records which bounds are finite: call it again after changing
-        shapes or the finiteness of a bound (values may change freely).
-        """
-        label = f"level {self.name!r}" if self.name else "level"
-        if (self.A is None) != (self.b is None):
-            raise InputError(f"{label}: give both A and b (or neither)")
-        if self.A is not None and self.b is not None:
-            if self.A.ndim != 2 or self.A.shape[1] != n or self.b.shape != (self.A.shape[0],):
-                raise ShapeError(
-                    f"{label}: A must be (m, {n}) and b (m,), got A {self.A.shape}, b {self.b.shape}"
-                )
-            self.m_eq = self.A.shape[0]
-        if self.C is not None:
-            if self.C.ndim != 2 or self.C.shape[1] != n:
-                raise ShapeError(f"{label}: C must be (m, {n}), got {self.C.shape}")
-            m = self.C.shape[0]
-            if self.lower is None:
-                self.lower = np.full(m, -np.inf)
-            if self.upper is None:
-                self.upper = np.full(m, np.inf)
-            if self.lower.shape != (m,) or self.upper.shape != (m,):
-                raise ShapeError(
-                    f"{label}: lower and upper must be ({m},), got {self.lower.shape}, {self.upper.shape}"
-                )
-            bad = np.flatnonzero(~(self.lower <= self.upper))
-            if bad.size:
-                i = int(bad[0])
-                raise ThresholdError(
-                    f"{label}: row {i} has lower {self.lower[i]} > upper {self.upper[i]} "
-                    f"(or NaN); expected lower <= upper"
-                )
-            self.m_in = m
-            self.iu = np.flatnonzero(self.upper < np.inf)
-            self.il = np.flatnonzero(self.lower > -np.inf)
-        elif self.lower is not None or self.upper is not None:
-            raise InputError(f"{label}: bounds given without C")
-        return self
-
-    def equalities(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(A (m_eq, n), b (m_eq,))`` of a level with equality rows.
-
-        Raises
-        ------
-        InputError
-            When the level has no equality rows.
-        """
-        if self.A is None or self.b is None:
-            raise InputError(f"level {self.name!r} has no equality rows (A, b)")
-        return self.A, self.b
-
-    def inequalities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(C (m_in, n), lower, upper (m_in,), iu, il)`` of a checked level with inequality rows.
-
-        ``iu`` / ``il``: indices of the rows with a finite upper / lower bound.
-
-        Raises
-        ------
-        InputError
-            When the level has no inequality rows or :meth:`check` has not run.
-        """
-        C, lower, upper, iu, il = self.C, self.lower, self.upper, self.iu, self.il
-        if C is None or lower is None or upper is None or iu is None or il is None:
-            raise InputError(f"level {self.name!r} has no checked inequality rows (C, lower, upper)")
-        return C, lower, upper, iu, il
-
-
-def level_slack(level: Level, x: np.ndarray) -> np.ndarray:
-    """w(x) = [A x − b ; C x − Π_[lower, upper](C x)] of one level, shape (m_e + m_i,)."""
-    parts = []
-    if level.A is not None:
-        parts.append(level.A @ x - level.b)
-    if level.C is not None:
-        r = level.C @ x
-        lower = -np.inf if level.lower is None else level.lower  # (None before Level.check: no bound)
-        upper = np.inf if level.upper is None else level.upper
-        parts.append(r - np.minimum(np.maximum(r, lower), upper))  # (np.clip, without its wrapper)
-    return parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
 
 
 @dataclass
@@ -249,11 +141,15 @@ def solve_hierarchy_detailed(
     levels do not fix it; ``quadprog`` then refuses the QP, P must be ≻ 0).
     ``solver``: a back-end from :func:`redres.qp.available_solvers`;
     ``settings`` override its defaults. ``validate=False`` skips the shape/threshold checks (for callers that
-    build consistent levels every step). ``closed_form``: a QP_k with no
-    inequality at all (its own or inherited) — an equality-constrained least
-    squares — is solved exactly from its KKT system with NumPy instead of by
-    the back-end (the task level of "task-first"); ``False`` sends every level
-    to the back-end. ``margin``: every inherited inequality bound is widened
+    build consistent levels every step). ``closed_form``: each QP_k is first
+    solved without its inequality rows (own and inherited), an
+    equality-constrained least squares solved exactly from its KKT system
+    (:func:`_equality_optimum`); when that x₀ keeps every inequality row
+    (``G x₀ ≤ h`` with w = 0) it is QP_k's optimum — the KKT conditions of
+    QP_k hold with every inequality dual 0, and QP_k is strictly convex —
+    and no back-end is called (every row of that QP then counts as inactive);
+    otherwise the back-end solves QP_k. ``False`` sends every level to the
+    back-end. ``margin``: every inherited inequality bound is widened
     by ``margin·(1 + |bound|)`` — the back-ends' own accuracy — so that the
     accumulated round-off of the levels above cannot make a QP infeasible.
 
@@ -291,7 +187,7 @@ def solve_hierarchy_detailed(
     h_fix: np.ndarray | None = None
     x: np.ndarray | None = None
     last = len(levels) - 1
-    _check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
+    check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
     # activity of every inequality row of every level, flat; offsets[k] = first row of level k
     offsets = [0]
     for level in levels:
@@ -361,17 +257,17 @@ def solve_hierarchy_detailed(
         else:
             Aeq = beq = None
         z = None
-        if closed_form and G is None and rho2 > 0:
-            # min ½xᵀPx + qᵀx s.t. N x = d: KKT [[P, Nᵀ], [N, 0]] [x; λ] = [−q; d]
-            if N is None or beq is None:  # (both or neither: no inherited equality)
-                z = lapack.solve(P, -qv)
-            else:
-                p_eq = N.shape[0]
-                K = np.zeros((n + p_eq, n + p_eq))
-                K[:n, :n] = P
-                K[:n, n:] = N.T
-                K[n:, :n] = N
-                z = lapack.solve(K, np.concatenate((-qv, beq)))
+        inside = False  # every inequality row of QP_k holds at the closed-form x (w = 0)
+        if closed_form and rho2 > 0:
+            # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
+            z = _equality_optimum(P, qv, n, N, beq, bool(level.m_eq))
+            if G is not None and h is not None:
+                inside = bool((G[:, :n] @ z <= h).all())
+                if inside:  # KKT of QP_k with every inequality dual 0: its optimum
+                    if h.size:  # (as a back-end's duals would say: none of these rows is active)
+                        last_duals = (None, offsets[k], level if nw else None, fix_owner)
+                else:
+                    z = None  # some row would be violated or active: the back-end decides
         if z is None:
             sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
             z = sol.x
@@ -385,16 +281,20 @@ def solve_hierarchy_detailed(
         if level.m_eq:  # equalities fixed at their optimal residual A x = A x_k
             new_eq.append(level.equalities()[0])
         if nw:
-            r = C @ x
-            proj = np.minimum(np.maximum(r, lo), up)
-            violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
-            # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
-            ru = r if iu.size == nw else r[iu]
-            rl = r if il.size == nw else r[il]
-            hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
-            hk += margin * (1.0 + np.abs(hk))
+            if inside and h is not None:  # C x within [l, u]: none violated, the bounds [u; −l] = h[:nb] kept
+                violated = None
+                hk = h[:nb] + margin * (1.0 + np.abs(h[:nb]))
+            else:
+                r = C @ x
+                proj = np.minimum(np.maximum(r, lo), up)
+                violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
+                # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
+                ru = r if iu.size == nw else r[iu]
+                rl = r if il.size == nw else r[il]
+                hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
+                hk += margin * (1.0 + np.abs(hk))
             live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
-            if violated.any():  # violated rows: kept at their optimal violated value C x = r
+            if violated is not None and violated.any():  # violated rows: kept at their optimal value C x = r
                 new_eq.append(C[violated])
                 live &= ~np.concatenate((violated[iu], violated[il]))
                 active_flat[offsets[k]:offsets[k + 1]] |= violated  # beyond a bound: active for good
@@ -422,6 +322,27 @@ def solve_hierarchy_detailed(
     return HierarchySolution(x, [level_slack(level, x) for level in levels], active)
 
 
+def _equality_optimum(P, q, n, N, d, has_eq) -> np.ndarray:
+    """argmin_x ½xᵀP_x x + q_xᵀx s.t. N x = d (x (n,)), P_x = P[:n, :n] ≻ 0, q_x = q[:n].
+
+    Without equality rows of its own (``has_eq`` False) the level's cost in x
+    is ½ρ²‖x‖² (q_x = 0): x = Nᵀd, the least-norm point of N x = d (N has
+    orthonormal rows), or 0. Otherwise the KKT system
+    [[P_x, Nᵀ], [N, 0]] [x; λ] = [−q_x; d] (or P_x x = −q_x without N).
+    """
+    if not has_eq:
+        return np.zeros(n) if N is None else N.T @ d
+    Px = P if P.shape[0] == n else P[:n, :n]
+    if N is None:
+        return lapack.solve(Px, -q[:n])
+    p_eq = N.shape[0]
+    K = np.zeros((n + p_eq, n + p_eq))
+    K[:n, :n] = Px
+    K[:n, n:] = N.T
+    K[n:, :n] = N
+    return lapack.solve(K, np.concatenate((-q[:n], d)))[:n]
+
+
 def _read_active(active, z, offset, level, fix_owner, tol) -> None:
     """Update the flat activity mask from the duals z of one QP's rows [own upper; own lower; inherited].
 
@@ -430,6 +351,12 @@ def _read_active(active, z, offset, level, fix_owner, tol) -> None:
     the interior-point ones (inactive duals ~1e-12). ``level`` is None when
     the QP has no inequality rows of its own.
     """
+    if z is None:  # a level solved in closed form: no row of its QP is active
+        if level is not None:
+            active[offset:offset + level.m_in] = False
+        if fix_owner is not None:
+            active[fix_owner] = False
+        return
     on = z > tol * (1.0 + float(np.maximum.reduce(z)))
     start = 0
     if level is not None:
@@ -441,34 +368,3 @@ def _read_active(active, z, offset, level, fix_owner, tol) -> None:
     if fix_owner is not None:  # inherited rows, recomputed at this x (violated rows are not among them)
         active[fix_owner] = False
         active[fix_owner[on[start:start + fix_owner.size]]] = True
-
-
-def _check_finite_levels(levels: Sequence[Level]) -> None:
-    """NaN (or inf outside the bounds) in a level's data raises :class:`NonFiniteError` naming it.
-
-    One sum per array (NaN and inf propagate through a sum); the entry is
-    looked for only when a sum is not finite.
-    """
-    for k, level in enumerate(levels):
-        total = 0.0
-        bounds = 0.0
-        if level.A is not None and level.b is not None:  # both or neither (Level.check)
-            total += float(_sum(level.A, None)) + float(_sum(level.b))
-        if level.C is not None:
-            total += float(_sum(level.C, None))
-            if level.lower is not None and level.upper is not None:  # filled by Level.check
-                bounds = float(_sum(level.lower)) + float(_sum(level.upper))
-        if math.isfinite(total) and not math.isnan(bounds):
-            continue
-        for what, M, inf_ok in (("A", level.A, False), ("b", level.b, False), ("C", level.C, False),
-                                ("lower", level.lower, True), ("upper", level.upper, True)):
-            if M is None:
-                continue
-            bad = np.isnan(M) if inf_ok else ~np.isfinite(M)
-            if bad.any():
-                where = tuple(int(i) for i in np.argwhere(bad)[0])
-                label = level.name or f"level {k}"
-                raise NonFiniteError(
-                    f"hqp: {label} {what} holds {M[where]} at index {where[0] if len(where) == 1 else where}; "
-                    f"a NaN in a task or constraint term never reaches the QP back-end"
-                )

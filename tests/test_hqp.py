@@ -293,6 +293,11 @@ def test_velocity_limits_hold_constraints_first_short_run():
     assert np.min(log.margins[:, vel]) > -1e-4
 
 
+#: Joint 4 starts on its Proposition-1 threshold (v = q̇ + q = q_max, gain 1) moving outwards: q̈ = 0
+#: would leave it, so the constraint level of step 0 needs the back-end (no closed form).
+_DQ0_OUTWARD = np.array([0.0, 0.0, 0.0, QMAX[3] - Q0[3], 0.0, 0.0, 0.0])
+
+
 def test_back_end_failure_is_recorded_by_simulate(monkeypatch):
     from proxsuite import proxqp
 
@@ -305,7 +310,8 @@ def test_back_end_failure_is_recorded_by_simulate(monkeypatch):
 
     monkeypatch.setattr(proxqp.dense, "solve", broken)
     robot, task, traj, cons = _case1()
-    log = simulate(robot, task, traj, make_resolver("hqp"), Q0, constraints=cons, duration=0.05)
+    log = simulate(robot, task, traj, make_resolver("hqp", priority="constraints-first"), Q0, constraints=cons,
+                   dq0=_DQ0_OUTWARD, duration=0.05)
     assert log.status == "failed"
     assert log.failed_step == 0
     assert "SolverError" in log.error and "found no solution" in log.error
@@ -315,13 +321,14 @@ def test_back_end_failure_raises_from_step(monkeypatch):
     def broken(problem, **kwargs):
         raise ValueError("bad matrix")
 
-    monkeypatch.setitem(qpsolvers.solvers.solve_function, "daqp", broken)
+    monkeypatch.setitem(qpsolvers.solvers.solve_function, "quadprog", broken)
     robot, task, traj, cons = _case1()
-    resolver = make_resolver("hqp", priority="constraints-first", solver="daqp")
+    resolver = make_resolver("hqp", priority="constraints-first", solver="quadprog")
     from redres.errors import SimulationError
 
     with pytest.raises(SimulationError) as info:
-        simulate(robot, task, traj, resolver, Q0, constraints=cons, duration=0.01, record_failure=False)
+        simulate(robot, task, traj, resolver, Q0, constraints=cons, dq0=_DQ0_OUTWARD, duration=0.01,
+                 record_failure=False)
     assert isinstance(info.value.__cause__, SolverError)
     assert isinstance(info.value.__cause__.problem, qpsolvers.Problem)
 
@@ -376,3 +383,106 @@ def test_nan_gradient_is_an_error_not_a_hang(solver, priority):
     with pytest.raises(NonFiniteError, match="holds nan"):
         solve_hierarchy_detailed(levels, 7, solver=solver)
     assert time.perf_counter() - start < 1.0
+
+
+# ------------------------------------------------------------ closed forms against the back-end cascade
+
+@functools.cache
+def _recorded_case1(priority: str):
+    """Case I with velocity limits, 5 s of hqp: the rows become active from 4.05 s, violated from 4.05 s / 4.88 s."""
+    from redres_studies import paper
+
+    inst = paper.case_one(True)
+    log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("hqp", priority=priority), inst.q0,
+                   constraints=inst.constraints, duration=5.0)
+    assert log.status == "completed", log.error
+    return inst, log
+
+
+@pytest.mark.parametrize("priority", ["task-first", "constraints-first"])
+def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
+    """Each step's q̈ (closed forms where exact) against the cascade sent whole to the back-ends.
+
+    The steps replayed hold inactive, active and violated constraint rows; the
+    references are the same levels solved with ``closed_form=False`` through
+    qpsolvers' front door (ProxQP with explicit settings, and quadprog) and
+    the independent cvxpy cascade, to the back-ends' cross-check tolerances.
+    """
+    from redres.constraints import ConstraintSet
+    from redres.qp import DEFAULT_SETTINGS
+    from redres.resolver import Problem, StepInput
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    inst, log = _recorded_case1(priority)
+    cs = ConstraintSet(inst.constraints).bind(inst.robot)
+    res = make_resolver("hqp", priority=priority)
+    res.reset(Problem(inst.robot, inst.task, cs, inst.dt))
+    n = inst.robot.n
+    active = np.asarray(log.diagnostics["n_active"])
+    violated = np.asarray(log.diagnostics["n_violated"])
+    steps = [int(idx[i]) for idx in (np.flatnonzero(active == 0), np.flatnonzero(active), np.flatnonzero(violated))
+             for i in np.linspace(0, idx.size - 1, 8).astype(int)]
+    seen = {"inactive": 0, "active": 0, "violated": 0}
+    proxqp_front_door = {k: v for k, v in DEFAULT_SETTINGS["proxqp"].items()}  # settings: not the direct call
+    for k in steps:
+        q, dq, t = log.q[k], log.dq[k], float(log.t[k])
+        inst.robot.update(q, dq)
+        x, J, drift = (np.array(a) for a in inst.task.evaluate())
+        cs.evaluate(q, dq, t)
+        cmd = res.step(StepInput(t, q, dq, x, J, drift, *inst.trajectory(t), cs))
+        seen["inactive"] += cmd.diagnostics["n_active"] == 0
+        seen["active"] += cmd.diagnostics["n_active"] > 0
+        seen["violated"] += cmd.diagnostics["n_violated"] > 0
+        refs = {
+            "proxqp": solve_hierarchy_detailed(res._levels, n, closed_form=False, settings=proxqp_front_door).x,
+            "quadprog": solve_hierarchy_detailed(res._levels, n, closed_form=False, solver="quadprog").x,
+            "cvxpy": cvxpy_cascade(res._levels, n, RHO2)[0],
+        }
+        for name, ref in refs.items():
+            tol = max(CROSS_CHECK_TOLERANCE[name], CROSS_CHECK_TOLERANCE["proxqp"]) * (1.0 + np.max(np.abs(ref)))
+            assert np.max(np.abs(cmd.value - ref)) <= tol, (k, name, cmd.value - ref)
+    assert min(seen.values()) >= 5, seen
+
+
+@pytest.mark.parametrize("priority", ["task-first", "constraints-first"])
+@pytest.mark.parametrize("where", ["A", "b", "C", "lower", "upper"])
+def test_nan_is_an_error_on_the_closed_form_path(where, priority):
+    """Wide bounds (no back-end call without the NaN): the NaN is still named, wherever it is."""
+    from redres.errors import NonFiniteError
+    from redres_baselines.hqp import solve_hierarchy_detailed
+
+    rng = np.random.default_rng(4)
+    task = Level.equality(rng.standard_normal((3, 7)), rng.standard_normal(3))
+    cons = Level.inequality(rng.standard_normal((7, 7)), -1e3 * np.ones(7), 1e3 * np.ones(7))
+    levels = [task, cons] if priority == "task-first" else [cons, task]
+    solve_hierarchy_detailed(levels, 7)  # finite: fine
+    array = getattr(task if where in ("A", "b") else cons, where)
+    array.flat[2] = np.nan
+    with pytest.raises(NonFiniteError, match=f"{where} holds nan"):
+        solve_hierarchy_detailed(levels, 7, validate=False)  # (as hqp calls it: no threshold check)
+
+
+def test_closed_forms_replace_back_end_calls_on_inequality_levels(monkeypatch):
+    """The random set exercises the closed form of levels with inequality rows (not only pure equality ones).
+
+    Counted: back-end QPs with inequality rows, with and without closed forms;
+    the answers are checked against cvxpy in the tests above.
+    """
+    import redres_baselines.hierarchy as hierarchy
+
+    calls = {"with": 0}
+    solve = hierarchy.solve_qp
+
+    def counting(P, q, G, h, *args, **kwargs):
+        calls["with"] += G is not None and G.shape[0] > 0
+        return solve(P, q, G, h, *args, **kwargs)
+
+    monkeypatch.setattr(hierarchy, "solve_qp", counting)
+    counts = {}
+    for closed_form in (False, True):
+        calls["with"] = 0
+        for seed in range(N_PROBLEMS):
+            levels, n = random_hierarchy(seed)
+            solve_hierarchy(levels, n, rho2=RHO2, closed_form=closed_form)
+        counts[closed_form] = calls["with"]
+    assert 0 < counts[True] <= counts[False] - 5, counts  # (the set is built to hold active rows)
