@@ -194,7 +194,7 @@ def solve_hierarchy_detailed(
         offsets.append(offsets[-1] + level.m_in)
     active_flat = np.zeros(offsets[-1], dtype=bool)
     fix_owner: np.ndarray | None = None  # flat index (into active_flat) of each inherited inequality row
-    last_duals: tuple[np.ndarray, int, Level | None, np.ndarray | None] | None = None
+    last_duals: tuple[np.ndarray | None, int, Level | None, np.ndarray | None] | None = None
     for k, level in enumerate(levels):
         if N is not None and N.shape[0] == n:
             break  # the levels above fix x completely: nothing is left to choose

@@ -28,20 +28,29 @@ __all__ = ["BenchSettings", "BlockTimer", "frozen_input", "time_resolver"]
 
 @dataclass(frozen=True)
 class BenchSettings:
-    """Repetitions: ``warmup`` untimed steps, then ``blocks`` timed blocks of ``block_steps``."""
+    """Repetitions: ``warmup`` untimed steps, then ``blocks`` timed blocks of ``block_steps``.
+
+    ``blocks = None``: as many blocks as the scenario's whole run holds after
+    the warm-up, so the medians cover every phase of the run (constraints
+    inactive at the start, active later), not only its first seconds.
+    """
 
     warmup: int
-    blocks: int
+    blocks: int | None
     block_steps: int
     study_cost: bool
     profile_steps: int
 
     @classmethod
     def for_mode(cls, quick: bool) -> BenchSettings:
-        """The quick (smoke-test) or the full settings."""
+        """The quick (smoke-test) or the full settings (the whole run of each scenario)."""
         if quick:
             return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100)
-        return cls(warmup=200, blocks=60, block_steps=50, study_cost=True, profile_steps=2000)
+        return cls(warmup=200, blocks=None, block_steps=50, study_cost=True, profile_steps=2000)
+
+    def blocks_for(self, run_steps: int) -> int:
+        """The number of timed blocks for a scenario of ``run_steps`` steps."""
+        return self.blocks if self.blocks is not None else max(1, (run_steps - self.warmup) // self.block_steps)
 
 
 def _read_only_copy(a: np.ndarray) -> np.ndarray:
@@ -164,9 +173,10 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
     nan3 = {"median": np.nan, "p95": np.nan, "min": np.nan}
     step = loop = nan3
     sim = np.nan
-    W, B, K = settings.warmup, settings.blocks, settings.block_steps
+    W, B, K = settings.warmup, settings.blocks or 0, settings.block_steps
     try:
         inst = scenario.build()
+        B = settings.blocks_for(int(round(inst.duration / inst.dt)) if inst.duration else 3200)
         cs = ConstraintSet(inst.constraints).bind(inst.robot)
         row["n_dof"], row["n_constraints"] = inst.robot.n, cs.size
         resolver = make_resolver(method, **(params or {}))

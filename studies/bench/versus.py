@@ -15,8 +15,8 @@ sphere, costs it nothing and is left out here too), without the 3D replays
 process, so interpreter start-up and imports are counted on both sides.
 
 :func:`pink_versus` times Pink's step on the bench's Table 4 scenario in both
-installations the same way (``redres_studies.bench.time_resolver`` with the
-full settings, alternating): Pink is the reference of every ratio, so its
+installations the same way (``redres_studies.bench.time_resolver``, 60 blocks
+of 50 steps after 200, the window both versions can time; alternating): Pink is the reference of every ratio, so its
 set-up must not have grown slower.
 """
 
@@ -122,7 +122,8 @@ def _current_command(table: str, methods: list[str], out: Path) -> list[str]:
 
 _PINK_PROBE = (
     "import json; from redres_studies.bench import BenchSettings, SCENARIOS, time_resolver; "
-    "r = time_resolver('pink', SCENARIOS['table4'], BenchSettings.for_mode(False)); "
+    "r = time_resolver('pink', SCENARIOS['table4'], BenchSettings(warmup=200, blocks=60, block_steps=50, "
+    "study_cost=False, profile_steps=0)); "
     "print(json.dumps({'status': r['status'], 'step': r['us_per_step_median'], 'loop': r['loop_us_median']}))"
 )
 
