@@ -9,19 +9,20 @@
   variable damping (13) of :mod:`redres.damping` — the weighted (WLN),
   damped (DLS) and plain (LN) least-norm solutions in one place.
 
-Cost: one SVD or one m×m solve (LAPACK called directly, :mod:`redres.lapack`); no
-validation (callers pass consistent shapes
-built once per run).
+Cost: one SVD (LAPACK called directly, :mod:`redres.lapack`) or one compiled
+m×m solve (:mod:`redres.kernels`); no validation (callers pass consistent
+shapes built once per run).
 """
 
 from __future__ import annotations
 
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
 
-from .damping import damp_gram
-from .lapack import solve, svd
+from .kernels import damped_least_norm as _compiled
+from .lapack import svd
 
 __all__ = ["SVDSplit", "pinv_null", "damped_least_norm", "RANK_RTOL"]
 
@@ -72,8 +73,18 @@ def damped_least_norm(J: np.ndarray, y: np.ndarray, *, winv: np.ndarray | None =
     Raises
     ------
     numpy.linalg.LinAlgError
-        When J W⁻¹ Jᵀ + λ² I is exactly singular.
+        When J W⁻¹ Jᵀ + λ² I is exactly singular, or J or y is not finite.
+
+    Compiled (:func:`redres.kernels.damped_least_norm`).
     """
-    JW = J if winv is None else J * winv
-    M, sigma, lam2 = damp_gram(JW @ J.T, threshold, damping_max)
-    return JW.T @ solve(M, y), sigma, lam2
+    x, sigma, lam2 = _compiled(J, y, _ones(J.shape[1]) if winv is None else winv, float(threshold),
+                               float(damping_max))
+    return x, float(sigma), float(lam2)
+
+
+@cache
+def _ones(n: int) -> np.ndarray:
+    """A read-only (n,) array of ones (W = I), made once per size."""
+    ones = np.ones(n)
+    ones.flags.writeable = False
+    return ones

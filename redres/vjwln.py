@@ -18,7 +18,7 @@ where ``T_c^#`` is
   ``T_c⁻¹ = [A⁺, K_c]``. The completion rows have weight 1 and no drift, so
   the step depends on K_c only through the projector ``K_c K_cᵀ = I − A⁺A``
   (any basis gives the same q̈): it is computed in that form
-  (:func:`~redres.vjwln_kernels.wln_exact`), without an SVD per step when A
+  (:func:`~redres.kernels.wln_exact`), without an SVD per step when A
   changes. The rows of A must be independent (Remark 1), else
   :class:`DependentConstraintsError`.
 - r > n: the weighted left inverse (45) ``(T_cᵀ W_p T_c)⁻¹ T_cᵀ W_p`` with the
@@ -109,10 +109,7 @@ from typing import NamedTuple, cast
 import numpy as np
 
 from .errors import DependentConstraintsError, SolverError
-from .linalg import pinv_null
-from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
-from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
-from .vjwln_kernels import (
+from .kernels import (
     WP_MAX,
     exact_inverse,
     heading_weights,
@@ -121,6 +118,9 @@ from .vjwln_kernels import (
     wln_exact,
     wln_weighted,
 )
+from .linalg import pinv_null
+from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
 
@@ -221,7 +221,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         """T_c's parts for the rows A_k (r_k, n) of A (r, n) that are not set aside.
 
         Exact path (r ≤ n): ``A_k⁺`` (n, r_k) and the projector ``K_c K_cᵀ``
-        (n, n) on ker A_k, all :func:`~redres.vjwln_kernels.wln_exact` needs of
+        (n, n) on ker A_k, all :func:`~redres.kernels.wln_exact` needs of
         ``T_c⁻¹ = [A_k⁺, K_c]``; from the Gram matrix A_k A_kᵀ when it is well
         conditioned, else from an SVD, which also decides the rank. Weighted
         path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step with W_p;
@@ -340,7 +340,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
         """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics).
 
-        The arithmetic is compiled (:mod:`redres.vjwln_kernels`): (42) through
+        The arithmetic is compiled (:mod:`redres.kernels`): (42) through
         A⁺ and ker A on the exact path, (45)–(47) on the weighted one.
         """
         rows = st.rows

@@ -1,6 +1,6 @@
 """Every fast path of the control step against the straightforward form it replaces.
 
-- :mod:`redres.lapack` against ``numpy.linalg``;
+- :mod:`redres.lapack` and the compiled damped least norm against ``numpy.linalg``;
 - vjwln's step (direct LAPACK, no separate drift, weights from the nearer
   heading threshold) against the textbook form of (40)–(47) with numpy.linalg;
 - :meth:`ConstraintSet.evaluate` (joint boxes at once, constant A written
@@ -32,7 +32,7 @@ from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.tasks import FramePositionTask
 from redres.vjwln import projection_weights, virtual_weights
-from redres.vjwln_kernels import exact_inverse
+from redres.kernels import exact_inverse
 from redres_baselines.cascade_buffers import CascadeBuffers
 from redres_baselines.hierarchy import solve_hierarchy_detailed
 from redres_studies import paper
@@ -57,6 +57,25 @@ def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
     np.testing.assert_allclose(sv, sv_np, rtol=1e-12)
     np.testing.assert_allclose(U[:, : sv.size] * sv @ Vt[: sv.size], E, atol=1e-12)
     np.testing.assert_allclose(Vt @ Vt.T, np.eye(7), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_compiled_damped_least_norm_equals_the_numpy_form(seed):
+    from redres.linalg import damped_least_norm
+
+    rng = np.random.default_rng(seed)
+    m, n = int(rng.integers(1, 7)), int(rng.integers(7, 15))
+    J = rng.standard_normal((m, n)) * rng.uniform(0.01, 1.0, (m, 1))
+    y = rng.standard_normal(m)
+    winv = rng.uniform(0.0, 1.0, n) if seed % 2 else None
+    JW = J if winv is None else J * winv
+    M = JW @ J.T
+    sigma = np.linalg.eigvalsh(M)[0]
+    eps = 2.0 * sigma if seed % 4 < 2 else 0.5 * sigma  # damped, or not
+    lam2 = (1.0 - sigma / eps) * 0.1**2 if sigma < eps else 0.0
+    x, s, l2 = damped_least_norm(J, y, winv=winv, threshold=eps, damping_max=0.1)
+    np.testing.assert_allclose(x, JW.T @ np.linalg.solve(M + lam2 * np.eye(m), y), rtol=1e-10, atol=1e-12)
+    assert s == pytest.approx(sigma, rel=1e-12) and l2 == pytest.approx(lam2, rel=1e-12, abs=0.0)
 
 
 def test_lapack_solve_of_a_singular_matrix_raises_like_numpy():

@@ -1,14 +1,15 @@
-"""Compiled kernels of the vjwln step (numba): the weights (43)–(44) and the WLN solves (40)–(47).
+"""Compiled kernels of the control step (numba).
 
-A vjwln step on a 7-joint arm is a few dozen operations on arrays of 3 to 30
+vjwln's weights (43)–(44) and WLN solves (40)–(47), and the damped least
+norm the other WLN-type methods share. A step on a 7-joint arm is a few dozen operations on arrays of 3 to 30
 entries; through numpy each costs a call (about a µs), which made the step a
-chain of per-call overheads. These kernels do the same arithmetic in
-compiled loops and LAPACK calls (numba's ``np.linalg``). They hold no state
-and validate nothing: :class:`redres.vjwln.VirtualJointWLNResolver` builds
-consistent inputs once per run and reads their outputs. The formulas, the
-choices behind them and the equation numbers are in :mod:`redres.vjwln`'s
-docstring; ``tests/test_vjwln_kernels.py`` checks every kernel against the
-plain numpy form of the same equations.
+chain of per-call overheads. These kernels do the same arithmetic, in the
+same order, in compiled loops and LAPACK calls (numba's ``np.linalg``). They
+hold no state and validate nothing: the resolvers build consistent inputs
+once per run and read their outputs. The formulas, the choices behind them
+and the equation numbers are in :mod:`redres.vjwln`'s and
+:mod:`redres.linalg`'s docstrings; ``tests/test_fast_paths.py`` checks every
+kernel against the plain numpy form of the same equations.
 
 Compiled once per machine (numba's on-disk cache, ``cache=True``), then
 loaded in a few milliseconds by every process.
@@ -21,7 +22,8 @@ from math import atan, inf, pi
 import numpy as np
 from numba import njit
 
-__all__ = ["heading_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse", "spans_joint_space"]
+__all__ = ["heading_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse", "spans_joint_space",
+           "damped_least_norm", "variable_damping"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -60,16 +62,35 @@ def heading_weights(v, lower, upper, nu, real, alpha, use_real):
 
 
 @njit(cache=True)
+def variable_damping(sigma, threshold, damping_max):
+    """λ² of eq. (13): ``(1 − σ/ε) λ_max²`` if σ < ε else 0 (σ = σ̃²_min, ε = threshold)."""
+    if sigma >= threshold or damping_max == 0.0:
+        return 0.0
+    return (1.0 - max(sigma, 0.0) / threshold) * damping_max**2
+
+
+@njit(cache=True)
 def _damped_solve(gram, b, eps, damping_max):
     """``(M⁻¹ b, σ, λ²)`` with ``M = gram + λ² I`` and the variable damping (13) on σ = λ_min(gram)."""
     sigma = np.linalg.eigvalsh(gram)[0]
-    lam2 = 0.0
-    if sigma < eps and damping_max != 0.0:
-        lam2 = (1.0 - max(sigma, 0.0) / eps) * damping_max * damping_max
+    lam2 = variable_damping(sigma, eps, damping_max)
+    if lam2 > 0.0:
         gram = gram.copy()
         for i in range(gram.shape[0]):
             gram[i, i] += lam2
     return np.linalg.solve(gram, b), sigma, lam2
+
+
+@njit(cache=True)
+def damped_least_norm(J, y, winv, threshold, damping_max):
+    """``(W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹ y, σ, λ²)`` with the variable damping (13) on σ = λ_min(J W⁻¹ Jᵀ).
+
+    ``J`` (m, n), ``y`` (m,), ``winv`` (n,) the diagonal of W⁻¹ (ones: the
+    DLS / LN case), ``threshold`` ε and ``damping_max`` λ_max of (13).
+    """
+    JW = J * winv
+    x, sigma, lam2 = _damped_solve(JW @ J.T, y, threshold, damping_max)
+    return JW.T @ x, sigma, lam2
 
 
 @njit(cache=True)
