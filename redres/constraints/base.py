@@ -161,6 +161,17 @@ class Constraint(ABC):
     def evaluate(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintTerms:
         """Terms at (q, q̇, t); ``robot`` has been updated at (q, q̇)."""
 
+    def evaluate_into(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float, c: np.ndarray,
+                      A: np.ndarray, kc: np.ndarray, tau: np.ndarray, dtau: np.ndarray) -> None:
+        """:meth:`evaluate`'s terms written into the given views: c, kc, tau, dtau (size,), A (size, n).
+
+        What :class:`ConstraintSet` calls when a subclass overrides it (a block
+        that can fill the stacked buffers without building its own arrays);
+        this default copies from :meth:`evaluate`.
+        """
+        terms = self.evaluate(robot, q, dq, t)
+        c[:], A[:], kc[:], tau[:], dtau[:] = terms.c, terms.A, terms.kc, terms.tau, terms.dtau
+
     @abstractmethod
     def margin(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
         """Signed distance (size,) to violating the user's constraint (< 0: violated)."""

@@ -23,6 +23,11 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _writes_into(block: Constraint) -> bool:
+    """Whether the block's class fills the stacked buffers itself (overrides ``evaluate_into``)."""
+    return type(block).evaluate_into is not Constraint.evaluate_into
+
+
 @dataclass
 class JointBoxes:
     """The joint boxes of a constraint set, intersected per joint (n,) arrays.
@@ -103,14 +108,20 @@ class ConstraintSet:
         entries of the configuration, ``q_index``), ``τ̇ = g q̇_s`` with
         g the Proposition-1 gain (0 for a velocity box), ``k_c = 0`` and a
         constant ``A``, so a few ``take``/``multiply`` calls fill all their rows.
-        Every other block goes through its own ``evaluate``; a block with a
-        constant gradient writes its ``A`` at the first evaluation only.
+        Every other block goes through its own ``evaluate``, or, when its class
+        overrides :meth:`Constraint.evaluate_into`, writes straight into views
+        of the stacked buffers (cut here, once); a block with a constant
+        gradient that goes through ``evaluate`` writes its ``A`` at the first
+        evaluation only.
         """
         boxes = [(cast(JointPositionLimits | JointVelocityLimits, b), s)
                  for b, s in zip(self.blocks, self.slices, strict=True)
                  if type(b) in (JointPositionLimits, JointVelocityLimits)]
         self._generic = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
                          if type(b) not in (JointPositionLimits, JointVelocityLimits)]
+        self._into = [(b.evaluate_into, (self._c[s], self._A[s], self._kc[s], self._tau[s], self._dtau[s]))
+                      for b, s in self._generic if _writes_into(b)]
+        self._generic = [(b, s) for b, s in self._generic if not _writes_into(b)]
         self._a_pending = any(b.constant_gradient for b, _ in self._generic)
         self._box_rows: slice | np.ndarray | None = None
         if not boxes:
@@ -155,6 +166,8 @@ class ConstraintSet:
             self._tau[s] = terms.tau
             self._dtau[s] = terms.dtau
         self._a_pending = False
+        for evaluate_into, views in self._into:
+            evaluate_into(robot, q, dq, t, *views)
         np.add(self._c, self._tau, out=self._v)
         return self
 

@@ -7,7 +7,10 @@ distances between shapes are :class:`~redres.constraints.DistanceConstraint`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from pinocchio import LOCAL_WORLD_ALIGNED, getFrameJacobian
 
 from ..errors import InputError
 from ..kinematics import Robot
@@ -71,26 +74,40 @@ class SphereConstraint(Constraint):
         """Resolve the frame against ``robot`` (once per run)."""
         super().bind(robot)
         self.frame_id = robot.frame_id(self.frame)
-        self._zero_row = np.zeros((1, robot.n))
 
     def evaluate(self, robot, q, dq, t):
         """Terms (50) at (q, q̇, t); zero ``c``, ``A`` and ``k_c`` within ``center_tolerance`` of the centre."""
-        delta = robot.frame_position(self.frame_id) - self.center
-        dist = np.sqrt(delta @ delta)
-        tau = np.array([self.gain * self._sign * (self.radius - dist)])
+        terms = ConstraintTerms(np.empty(1), np.empty((1, robot.n)), np.empty(1), np.empty(1), np.empty(1))
+        self.evaluate_into(robot, q, dq, t, terms.c, terms.A, terms.kc, terms.tau, terms.dtau)
+        return terms
+
+    def evaluate_into(self, robot, q, dq, t, c, A, kc, tau, dtau):
+        """:meth:`evaluate`'s terms written into ``c``, ``A`` (1, n), ``kc``, ``tau``, ``dtau`` (1,).
+
+        Scalar arithmetic on floats: the frame's velocity ``ṗ`` and drift ``a₀``
+        come from :meth:`Robot.frame_motion` (shared with a task on the same
+        frame), the only array operation is the row ``A = −uᵀ J_p``.
+        """
+        fid = self.frame_id
+        delta = robot.data.oMf[fid].translation - self.center
+        dist = math.sqrt(delta @ delta)  # numpy's dot: the same rounding as the distance of margin()
+        x0, x1, x2 = delta.tolist()
+        sign, gain = self._sign, self.gain
+        tau[0] = gain * sign * (self.radius - dist)
         if dist < self.center_tolerance:
-            zero = np.zeros(1)
-            return ConstraintTerms(zero, self._zero_row, zero, tau, zero)
-        u = delta / dist
-        Jp = robot.frame_jacobian(self.frame_id)[:3]
-        A = -(u @ Jp)
-        pdot = Jp @ dq
-        radial = u @ pdot
-        c = -radial
-        kc = -(pdot @ pdot - radial * radial) / dist - u @ robot.frame_drift(self.frame_id).linear
-        if self._sign < 0:  # keep out: every term of f = ‖δ‖ − radius changes sign
-            A, c, kc = -A, -c, -kc
-        return ConstraintTerms(np.array([c]), A[None, :], np.array([kc]), tau, np.array([self.gain * c]))
+            c[0] = kc[0] = dtau[0] = 0.0
+            A.fill(0.0)
+            return
+        u0, u1, u2 = x0 / dist, x1 / dist, x2 / dist
+        (v0, v1, v2, _, _, _), (a0, a1, a2, _, _, _) = robot.frame_motion(fid)
+        radial = u0 * v0 + u1 * v1 + u2 * v2
+        kc_in = -(v0 * v0 + v1 * v1 + v2 * v2 - radial * radial) / dist - (u0 * a0 + u1 * a1 + u2 * a2)
+        # keep in: A = −uᵀ J_p, c = −uᵀṗ; keep out (sign −1): every term of f changes sign
+        np.matmul(np.array((-sign * u0, -sign * u1, -sign * u2)),
+                  getFrameJacobian(robot.model, robot.data, fid, LOCAL_WORLD_ALIGNED)[:3], out=A[0])
+        c[0] = -sign * radial
+        kc[0] = sign * kc_in
+        dtau[0] = -gain * sign * radial
 
     def margin(self, robot, q, dq, t):
         """``radius − ‖δ‖`` (1,) [m]: < 0 once the frame is outside the sphere (keep-out: the opposite)."""

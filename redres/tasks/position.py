@@ -6,16 +6,12 @@ Both are vector-valued: their error is ``x_d − x`` (the base class's) in metre
 from __future__ import annotations
 
 import numpy as np
+from pinocchio import WORLD, getFrameJacobian
 
 from ..kinematics import Robot
-from .base import Task, _frame_name, skew
+from .base import Task, _frame_name
 
 __all__ = ["FramePositionTask", "RelativePositionTask"]
-
-
-def _cross(a: list[float], b: list[float]) -> list[float]:
-    """The cross product a × b of two 3-vectors given as lists of floats."""
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 class FramePositionTask(Task):
@@ -53,6 +49,12 @@ class RelativePositionTask(Task):
 
     For the dual arm (A's joints first) the columns of ``J`` are
     ``R_Aᵀ[−J_pA + S(d) J_ωA, J_pB]``.
+
+    Evaluated with few numpy calls: with the world (spatial) Jacobians
+    ``ΔJ = ⁰J_B − ⁰J_A`` (6, n), whose linear rows are velocities of the points
+    at the world origin, the same J is ``C ΔJ`` with the (3, 6) matrix
+    ``C = R_Aᵀ [I, −S(p_B)]``, whose row i is ``[r_i, p_B × r_i]`` (r_i the
+    i-th column of R_A); C and the drift are 3-vector arithmetic on floats.
     """
 
     dim = 3
@@ -63,28 +65,37 @@ class RelativePositionTask(Task):
         self.frame_b = _frame_name(frame_b, "RelativePositionTask: frame_b")
         self.id_a = robot.frame_id(frame_a)
         self.id_b = robot.frame_id(frame_b)
+        self._C = np.empty((3, 6))  # C = R_Aᵀ [I, −S(p_B)], refilled each evaluate
+        self._C_flat = self._C.reshape(-1)
 
     def evaluate(self):
         """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
         robot = self.robot
-        placement_a = robot.data.oMf[self.id_a]  # (Robot.frame_rotation / frame_position in one read)
+        model, data, ia, ib = robot.model, robot.data, self.id_a, self.id_b
+        oMf = data.oMf
+        placement_a, p_b = oMf[ia], oMf[ib].translation
         R = placement_a.rotation
-        d = robot.frame_position(self.id_b) - placement_a.translation
-        Ja = robot.frame_jacobian(self.id_a)
-        Jb = robot.frame_jacobian(self.id_b)
-        Sd = skew(d)
-        x = R.T @ d
-        J = R.T @ (Jb[:3] - Ja[:3] + Sd @ Ja[3:])
-        va, vb = robot.frame_velocity(self.id_a), robot.frame_velocity(self.id_b)
-        aa, ab = robot.frame_drift(self.id_a), robot.frame_drift(self.id_b)
-        # −α₀ × d = d × α₀;  −2ω × ḋ + ω × (ω × d) = −ω × (2ḋ − ω × d): 3-vector
-        # arithmetic on Python floats (a dozen numpy calls on 3-vectors cost more)
-        w, alpha, dl = va.angular.tolist(), aa.angular.tolist(), d.tolist()
-        ddot, acc = (vb.linear - va.linear).tolist(), (ab.linear - aa.linear).tolist()
-        wd = _cross(w, dl)
-        turn = _cross(w, [2.0 * ddot[i] - wd[i] for i in range(3)])
-        spin = _cross(dl, alpha)
-        drift = R.T @ np.array([acc[i] + spin[i] - turn[i] for i in range(3)])
+        d = p_b - placement_a.translation
+        x = R.T @ d  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        (pb0, pb1, pb2), (d0, d1, d2) = p_b.tolist(), d.tolist()
+        # row i of C: [r_i, p_B × r_i] with r_i = (r0i, r1i, r2i)
+        self._C_flat[:] = (
+            r00, r10, r20, pb1 * r20 - pb2 * r10, pb2 * r00 - pb0 * r20, pb0 * r10 - pb1 * r00,
+            r01, r11, r21, pb1 * r21 - pb2 * r11, pb2 * r01 - pb0 * r21, pb0 * r11 - pb1 * r01,
+            r02, r12, r22, pb1 * r22 - pb2 * r12, pb2 * r02 - pb0 * r22, pb0 * r12 - pb1 * r02,
+        )
+        J = self._C @ (getFrameJacobian(model, data, ib, WORLD) - getFrameJacobian(model, data, ia, WORLD))
+        (va0, va1, va2, w0, w1, w2), (aa0, aa1, aa2, al0, al1, al2) = robot.frame_motion(ia)
+        (vb0, vb1, vb2, _, _, _), (ab0, ab1, ab2, _, _, _) = robot.frame_motion(ib)
+        # g = d̈₀ + d × α₀ − ω × (2ḋ − ω × d) (world), then drift = R_Aᵀ g
+        e0, e1, e2 = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0  # ω × d
+        h0, h1, h2 = 2.0 * (vb0 - va0) - e0, 2.0 * (vb1 - va1) - e1, 2.0 * (vb2 - va2) - e2
+        g0 = ab0 - aa0 + (d1 * al2 - d2 * al1) - (w1 * h2 - w2 * h1)
+        g1 = ab1 - aa1 + (d2 * al0 - d0 * al2) - (w2 * h0 - w0 * h2)
+        g2 = ab2 - aa2 + (d0 * al1 - d1 * al0) - (w0 * h1 - w1 * h0)
+        drift = np.array((r00 * g0 + r10 * g1 + r20 * g2, r01 * g0 + r11 * g1 + r21 * g2,
+                          r02 * g0 + r12 * g1 + r22 * g2))
         return x, J, drift
 
     def describe(self) -> dict:
