@@ -29,7 +29,8 @@ Run safety, checked every step at the cost of a few reductions:
 - a command or state that is non-finite or beyond :class:`DivergenceBounds`
   raises :class:`DivergenceError` naming the quantity, the joint, the value
   and the bound; ``step`` is the last sample whose state is within bounds;
-- the arrays handed to the resolver are read-only views;
+- the arrays handed to the resolver are read-only views (of one buffer per
+  run for the task and trajectory terms, overwritten at the next sample);
 - an exception from user code that is not a redres error (a resolver's
   ``KeyError``, a task's ``ValueError``...) or a command that is not a
   :class:`Command` of shape (n,) raises :class:`PluginError` naming the part,
@@ -184,7 +185,18 @@ def run_loop(
     task_error = getattr(task, "error", None) or _vector_error
     m = task.dim
     m1 = getattr(task, "primary_dim", m)
-    probe = np.empty(task.dim * (n + 3))  # J, J̇q̇, ẋ_d, ẍ_d of one sample: one dot checks them
+    # What the resolver reads of the task and the trajectory, copied into one buffer per sample
+    # (one concatenate, one dot checks it is finite) and handed out as read-only views made once.
+    terms = np.empty(m * (n + 7))
+    filled = terms[:m * (n + 6)]  # J (m, n), then x, J̇q̇, x_d, ẋ_d, ẍ_d, e (m,) each; ė last
+    views = [terms[:m * n].reshape(m, n)] + [terms[m * (n + i):m * (n + i + 1)] for i in range(7)]
+    de_out = terms[m * (n + 6):]  # writable, for ė
+    for view in views:
+        view.setflags(write=False)
+    J_in, x_in, drift_in, x_d_in, dx_d_in, ddx_d_in, e_in, de_in = views
+    e1_in = e_in if m1 == m else e_in[:m1]  # the main task's rows (level 1 of a stack)
+    J_dq = np.empty(m)
+    matmul, subtract = np.matmul, np.subtract
     start_q = np.array(q0, dtype=float)
     flat, model, integrate = robot.nq == n, robot.model, pin.integrate
     travel = np.zeros(n)  # nq ≠ nv: q ⊖ q0 without wrapping continuous joints' angles
@@ -227,23 +239,11 @@ def run_loop(
             stage = "checks"
             if k == 0:
                 _check_shapes(task.dim, n, e=e)
-            concatenate((J.ravel(), drift, dx_d, ddx_d), out=probe)
-            e1 = e if m1 == m else e[:m1]  # the main task's rows (level 1 of a stack)
-            if not (e1 @ e1 <= emax2) or not isfinite(probe @ probe):
-                _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
-            # read-only views: x, J... may be views of Pinocchio's own memory
-            x, J, drift, x_d, dx_d, ddx_d = x.view(), J.view(), drift.view(), x_d.view(), dx_d.view(), ddx_d.view()
-            x.setflags(write=False)
-            J.setflags(write=False)
-            drift.setflags(write=False)
-            x_d.setflags(write=False)
-            dx_d.setflags(write=False)
-            ddx_d.setflags(write=False)
-            e = e.view()
-            e.setflags(write=False)
-            de = dx_d - J @ dq
-            de.setflags(write=False)
-            s = StepInput(t, q, dq, x, J, drift, x_d, dx_d, ddx_d, constraints, e, de)
+            concatenate((J.ravel(), x, drift, x_d, dx_d, ddx_d, e), out=filled)
+            if not (e1_in @ e1_in <= emax2) or not isfinite(filled @ filled):
+                _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1_in, emax)
+            subtract(dx_d_in, matmul(J_in, dq, out=J_dq), out=de_out)  # ė = ẋ_d − J q̇
+            s = StepInput(t, q, dq, x_in, J_in, drift_in, x_d_in, dx_d_in, ddx_d_in, constraints, e_in, de_in)
             stage = "observer"
             for hook in samplers:
                 hook(k, s)

@@ -80,7 +80,8 @@ class QuinticCircle(Trajectory):
             )
         self.radius, self.duration = radius, duration
         self.start_angle, self.turns = start_angle, turns
-        self._basis = np.stack((self.u, self.w))  # (2, dim)
+        self._sweep = 2 * np.pi * self.turns
+        self._axes = list(zip(self.center.tolist(), self.u.tolist(), self.w.tolist(), strict=True))
 
     @classmethod
     def through(cls, start, radius: float, **kwargs) -> QuinticCircle:
@@ -99,20 +100,19 @@ class QuinticCircle(Trajectory):
     def __call__(self, t):
         """``(x_d, ẋ_d, ẍ_d)`` (dim,) on the circle at ``t`` [s] (held at the end point after ``duration``)."""
         s, ds, dds = quintic(t, self.duration)
-        sweep = 2 * np.pi * self.turns
+        sweep = self._sweep
         theta = self.start_angle + sweep * s
         dtheta, ddtheta = sweep * ds, sweep * dds
         c, sn = math.cos(theta), math.sin(theta)
         r = self.radius
-        # x = centre + r·radial; ẋ = r θ̇·tangent; ẍ = r (θ̈·tangent − θ̇²·radial),
-        # as one small matrix product over (u, w): a few µs in a 1 kHz loop
-        coeffs = np.array((
-            (r * c, r * sn),
-            (-r * dtheta * sn, r * dtheta * c),
-            (-r * (ddtheta * sn + dtheta * dtheta * c), r * (ddtheta * c - dtheta * dtheta * sn)),
-        ))
-        out = coeffs @ self._basis
-        out[0] += self.center
+        # x = centre + r·radial; ẋ = r θ̇·tangent; ẍ = r (θ̈·tangent − θ̇²·radial), each
+        # a coefficient of u plus one of w: plain float arithmetic, one array for the three
+        x0, x1 = r * c, r * sn
+        v0, v1 = -r * dtheta * sn, r * dtheta * c
+        a0, a1 = -r * (ddtheta * sn + dtheta * dtheta * c), r * (ddtheta * c - dtheta * dtheta * sn)
+        axes = self._axes
+        out = np.array([(x0 * ui + x1 * wi) + ci for ci, ui, wi in axes] + [v0 * ui + v1 * wi for _, ui, wi in axes]
+                       + [a0 * ui + a1 * wi for _, ui, wi in axes]).reshape(3, -1)
         return out[0], out[1], out[2]
 
     def describe(self):
