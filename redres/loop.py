@@ -195,8 +195,7 @@ def run_loop(
         view.setflags(write=False)
     J_in, x_in, drift_in, x_d_in, dx_d_in, ddx_d_in, e_in, de_in = views
     e1_in = e_in if m1 == m else e_in[:m1]  # the main task's rows (level 1 of a stack)
-    J_dq = np.empty(m)
-    matmul, subtract = np.matmul, np.subtract
+    subtract = np.subtract
     start_q = np.array(q0, dtype=float)
     flat, model, integrate = robot.nq == n, robot.model, pin.integrate
     travel = np.zeros(n)  # nq ≠ nv: q ⊖ q0 without wrapping continuous joints' angles
@@ -240,9 +239,9 @@ def run_loop(
             if k == 0:
                 _check_shapes(task.dim, n, e=e)
             concatenate((J.ravel(), x, drift, x_d, dx_d, ddx_d, e), out=filled)
-            if not (e1_in @ e1_in <= emax2) or not isfinite(filled @ filled):
+            if not (e1_in.dot(e1_in) <= emax2) or not isfinite(filled.dot(filled)):
                 _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1_in, emax)
-            subtract(dx_d_in, matmul(J_in, dq, out=J_dq), out=de_out)  # ė = ẋ_d − J q̇
+            subtract(dx_d_in, J_in.dot(dq), out=de_out)  # ė = ẋ_d − J q̇ (.dot: cheaper than @ here)
             s = StepInput(t, q, dq, x_in, J_in, drift_in, x_d_in, dx_d_in, ddx_d_in, constraints, e_in, de_in)
             stage = "observer"
             for hook in samplers:
@@ -255,7 +254,7 @@ def run_loop(
             command = resolver.step(s)
             wall = clock() - begin
             u = _command_value(command, n, who, k, t)
-            uu = u @ u
+            uu = u.dot(u)
             if not (uu <= (amax2 if second else vmax2)):
                 _check_command(k, t, u, amax if second else vmax, second, names)
             stage = "observer"
@@ -266,7 +265,7 @@ def run_loop(
                 if second:
                     q = q + dt * dq + half_dt2 * u
                     dq = dq + dt * u
-                    if not (dq @ dq <= vmax2):
+                    if not (dq.dot(dq) <= vmax2):
                         _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
                 else:
                     q = q + dt * u
@@ -278,12 +277,12 @@ def run_loop(
                 travel += step
                 if second:
                     dq = dq + dt * u
-                    if not (dq @ dq <= vmax2):
+                    if not (dq.dot(dq) <= vmax2):
                         _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
                 else:
                     dq = u.copy()
                 d = travel
-            if not (d @ d <= dmax2):
+            if not (d.dot(d) <= dmax2):
                 _check_state(k, t, d, dmax, "q − q0", "rad", "max_displacement", names)
             q.setflags(write=False)
             dq.setflags(write=False)

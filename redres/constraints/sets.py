@@ -177,7 +177,7 @@ class ConstraintSet:
         Huge finite terms (beyond 1e154) may overflow the reduction and report
         False; :meth:`nonfinite_term` then finds nothing.
         """
-        return math.isfinite(self._terms @ self._terms)
+        return math.isfinite(self._terms.dot(self._terms))
 
     def nonfinite_term(self) -> str | None:
         """The first non-finite evaluated term as "term of row (value)", or None."""

@@ -90,7 +90,7 @@ class SphereConstraint(Constraint):
         """
         fid = self.frame_id
         delta = robot.data.oMf[fid].translation - self.center
-        dist = math.sqrt(delta @ delta)  # numpy's dot: the same rounding as the distance of margin()
+        dist = math.sqrt(delta.dot(delta))  # numpy's dot: the same rounding as the distance of margin()
         x0, x1, x2 = delta.tolist()
         sign, gain = self._sign, self.gain
         tau[0] = gain * sign * (self.radius - dist)
@@ -103,7 +103,7 @@ class SphereConstraint(Constraint):
         radial = u0 * v0 + u1 * v1 + u2 * v2
         kc_in = -(v0 * v0 + v1 * v1 + v2 * v2 - radial * radial) / dist - (u0 * a0 + u1 * a1 + u2 * a2)
         # keep in: A = −uᵀ J_p, c = −uᵀṗ; keep out (sign −1): every term of f changes sign
-        np.matmul(np.array((-sign * u0, -sign * u1, -sign * u2)),
+        np.dot(np.array((-sign * u0, -sign * u1, -sign * u2)),
                   getFrameJacobian(robot.model, robot.data, fid, LOCAL_WORLD_ALIGNED)[:3], out=A[0])
         c[0] = -sign * radial
         kc[0] = sign * kc_in

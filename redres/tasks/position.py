@@ -52,9 +52,10 @@ class RelativePositionTask(Task):
 
     Evaluated with few numpy calls: with the world (spatial) Jacobians
     ``ΔJ = ⁰J_B − ⁰J_A`` (6, n), whose linear rows are velocities of the points
-    at the world origin, the same J is ``C ΔJ`` with the (3, 6) matrix
-    ``C = R_Aᵀ [I, −S(p_B)]``, whose row i is ``[r_i, p_B × r_i]`` (r_i the
-    i-th column of R_A); C and the drift are 3-vector arithmetic on floats.
+    at the world origin, the same J is ``C ΔJ`` with ``C = R_Aᵀ [I, −S(p_B)]``
+    (3, 6), the top rows of the inverse action matrix of the placement
+    (R_A, p_B): the relative velocity of B's origin seen from A, in A's axes.
+    The drift is 3-vector arithmetic on floats.
     """
 
     dim = 3
@@ -65,8 +66,6 @@ class RelativePositionTask(Task):
         self.frame_b = _frame_name(frame_b, "RelativePositionTask: frame_b")
         self.id_a = robot.frame_id(frame_a)
         self.id_b = robot.frame_id(frame_b)
-        self._C = np.empty((3, 6))  # C = R_Aᵀ [I, −S(p_B)], refilled each evaluate
-        self._C_flat = self._C.reshape(-1)
 
     def evaluate(self):
         """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
@@ -76,16 +75,13 @@ class RelativePositionTask(Task):
         placement_a, p_b = oMf[ia], oMf[ib].translation
         R = placement_a.rotation
         d = p_b - placement_a.translation
-        x = R.T @ d  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
+        x = R.T.dot(d)  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-        (pb0, pb1, pb2), (d0, d1, d2) = p_b.tolist(), d.tolist()
-        # row i of C: [r_i, p_B × r_i] with r_i = (r0i, r1i, r2i)
-        self._C_flat[:] = (
-            r00, r10, r20, pb1 * r20 - pb2 * r10, pb2 * r00 - pb0 * r20, pb0 * r10 - pb1 * r00,
-            r01, r11, r21, pb1 * r21 - pb2 * r11, pb2 * r01 - pb0 * r21, pb0 * r11 - pb1 * r01,
-            r02, r12, r22, pb1 * r22 - pb2 * r12, pb2 * r02 - pb0 * r22, pb0 * r12 - pb1 * r02,
-        )
-        J = self._C @ (getFrameJacobian(model, data, ib, WORLD) - getFrameJacobian(model, data, ia, WORLD))
+        d0, d1, d2 = d.tolist()
+        at_b = placement_a.copy()  # (R_A, p_B)
+        at_b.translation = p_b
+        C = at_b.toActionMatrixInverse()[:3]  # R_Aᵀ [I, −S(p_B)]
+        J = C.dot(getFrameJacobian(model, data, ib, WORLD) - getFrameJacobian(model, data, ia, WORLD))
         (va0, va1, va2, w0, w1, w2), (aa0, aa1, aa2, al0, al1, al2) = robot.frame_motion(ia)
         (vb0, vb1, vb2, _, _, _), (ab0, ab1, ab2, _, _, _) = robot.frame_motion(ib)
         # g = d̈₀ + d × α₀ − ω × (2ḋ − ω × d) (world), then drift = R_Aᵀ g
