@@ -1,0 +1,216 @@
+"""The closed loop's fast paths outside the resolver against the straightforward forms they replace.
+
+- :class:`RelativePositionTask` (world Jacobians, Pinocchio's action matrix,
+  float 3-vectors) against ``R_Aᵀ (J_pB − J_pA + S(d) J_ωA)`` and the drift
+  written with numpy cross products;
+- the sphere (scalar arithmetic, written into the set's buffers) against (50)
+  evaluated with numpy arrays;
+- :meth:`Robot.frame_motion` (read once per update) against Pinocchio;
+- :class:`QuinticCircle` (float arithmetic) against the matrix product over its axes;
+- :func:`run_loop`'s per-run buffer: read-only views whose values are the task's and
+  trajectory's of the sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereConstraint
+from redres.constraints.base import ConstraintTerms
+from redres.kinematics import Robot, paper_arm, paper_dual_arm
+from redres.loop import LoopObserver, run_loop
+from redres.resolver import Command, RedundancyResolver
+from redres.tasks import FramePositionTask, RelativePositionTask
+from redres.trajectories import QuinticCircle, quintic
+
+LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+def _relative_reference(robot, ia, ib):
+    """x, J, J̇q̇ of B relative to A in A's frame, as the class docstring writes them."""
+    R = robot.frame_rotation(ia)
+    d = robot.frame_position(ib) - robot.frame_position(ia)
+    Ja, Jb = robot.frame_jacobian(ia), robot.frame_jacobian(ib)
+    S = np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+    va, vb = robot.frame_velocity(ia), robot.frame_velocity(ib)
+    aa, ab = robot.frame_drift(ia), robot.frame_drift(ib)
+    w, alpha, ddot = va.angular, aa.angular, vb.linear - va.linear
+    drift = R.T @ (ab.linear - aa.linear - np.cross(alpha, d) - 2.0 * np.cross(w, ddot)
+                   + np.cross(w, np.cross(w, d)))
+    return R.T @ d, R.T @ (Jb[:3] - Ja[:3] + S @ Ja[3:]), drift
+
+
+def _dual_arm_with_a_mid_frame() -> Robot:
+    """The dual arm plus a frame "A_mid" on A's fourth joint (off its axis)."""
+    model = paper_dual_arm().model
+    placement = pin.SE3(pin.utils.rotate("x", 0.4), np.array([0.05, 0.02, 0.1]))
+    model.addFrame(pin.Frame("A_mid", model.getJointId("A_joint4"), 0, placement, pin.FrameType.OP_FRAME))
+    return Robot(model)
+
+
+@pytest.mark.parametrize("frames", [("A_tool", "B_tool"), ("B_tool", "A_tool"), ("A_mid", "A_tool")])
+def test_relative_task_equals_the_straightforward_form(frames):
+    """Two arms, either way round, and two frames of one chain (shared joints cancel in ΔJ)."""
+    robot = _dual_arm_with_a_mid_frame()
+    task = RelativePositionTask(robot, *frames)
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q, dq = rng.uniform(-2.0, 2.0, 14), rng.uniform(-2.0, 2.0, 14)
+        robot.update(q, dq)
+        got = task.evaluate()
+        for value, expected in zip(got, _relative_reference(robot, task.id_a, task.id_b), strict=True):
+            np.testing.assert_allclose(value, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()))
+    if frames[0] == "A_mid":  # one chain: arm B's joints do not enter, A's first four move both rigidly
+        J = got[1]
+        assert np.abs(J[:, 7:]).max() == 0.0 and np.abs(J[:, :4]).max() < 1e-12 and np.abs(J[:, 4:7]).max() > 0.1
+
+
+def test_relative_task_value_keeps_numpys_rounding():
+    """x is R_Aᵀ d through numpy, bit for bit (trajectories are built from it)."""
+    robot = paper_dual_arm()
+    task = RelativePositionTask(robot, "A_tool", "B_tool")
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        robot.update(rng.uniform(-2.0, 2.0, 14), np.zeros(14))
+        R = robot.frame_rotation(task.id_a)
+        d = robot.frame_position(task.id_b) - robot.frame_position(task.id_a)
+        np.testing.assert_array_equal(task.evaluate()[0], R.T @ d)
+
+
+def _sphere_reference(block, robot, dq):
+    """(50) with numpy arrays, as first written: ṗ = J_p q̇."""
+    delta = robot.frame_position(block.frame_id) - block.center
+    dist = np.sqrt(delta @ delta)
+    tau = np.array([block.gain * block._sign * (block.radius - dist)])
+    if dist < block.center_tolerance:
+        return np.zeros(1), np.zeros((1, robot.n)), np.zeros(1), tau, np.zeros(1)
+    u = delta / dist
+    Jp = robot.frame_jacobian(block.frame_id)[:3]
+    A, pdot = -(u @ Jp), Jp @ dq
+    c = -(u @ pdot)
+    kc = -(pdot @ pdot - (u @ pdot) ** 2) / dist - u @ robot.frame_drift(block.frame_id).linear
+    if block._sign < 0:
+        A, c, kc = -A, -c, -kc
+    return np.array([c]), A[None, :], np.array([kc]), tau, np.array([block.gain * c])
+
+
+@pytest.mark.parametrize("kind", ["keep-in", "keep-out", "at-centre"])
+def test_sphere_terms_equal_the_straightforward_form(kind):
+    robot = paper_dual_arm()
+    rng = np.random.default_rng(6)
+    q0 = rng.uniform(-1.0, 1.0, 14)
+    robot.update(q0, np.zeros(14))
+    p0 = robot.frame_position(robot.frame_id("A_tool")).copy()
+    block = {"keep-in": SphereConstraint("A_tool", p0 + 0.01, 0.05, gain=2.0),
+             "keep-out": KeepOutSphere("A_tool", p0 + 0.3, 0.05, gain=0.5),
+             "at-centre": SphereConstraint("A_tool", p0, 0.05)}[kind]
+    cs = ConstraintSet([block]).bind(robot)
+    for _ in range(30):
+        q = q0 if kind == "at-centre" else q0 + rng.uniform(-0.05, 0.05, 14)
+        dq = rng.uniform(-1.0, 1.0, 14)
+        robot.update(q, dq)
+        expected = _sphere_reference(block, robot, dq)
+        terms = block.evaluate(robot, q, dq, 0.0)
+        cs.evaluate(q, dq, 0.0)
+        for name, value in zip(("c", "A", "kc", "tau", "dtau"), expected, strict=True):
+            np.testing.assert_allclose(getattr(terms, name), value, rtol=1e-12, atol=1e-12, err_msg=name)
+            np.testing.assert_array_equal(getattr(cs, name), getattr(terms, name), err_msg=name)
+        # what Pink reads (f = τ/k and ∇f = A) keeps its rounding bit for bit
+        np.testing.assert_array_equal(terms.tau, expected[3])
+        np.testing.assert_array_equal(terms.A, expected[1])
+
+
+def test_a_block_without_evaluate_into_is_copied_from_evaluate():
+    """The base class's evaluate_into: what a third-party block gets."""
+
+    class Constant(Constraint):
+        size, name = 2, "constant"
+        lower, upper = np.full(2, -1.0), np.full(2, 1.0)
+
+        def evaluate(self, robot, q, dq, t):
+            return ConstraintTerms(np.array([1.0, 2.0]), np.ones((2, robot.n)), np.array([3.0, 4.0]),
+                                   np.array([5.0, 6.0]), np.array([7.0, 8.0]))
+
+        def margin(self, robot, q, dq, t):
+            return np.ones(2)
+
+    robot = paper_arm()
+    block = Constant()
+    block.bind(robot)
+    c, A, kc, tau, dtau = np.zeros(2), np.zeros((2, 7)), np.zeros(2), np.zeros(2), np.zeros(2)
+    block.evaluate_into(robot, np.zeros(7), np.zeros(7), 0.0, c, A, kc, tau, dtau)
+    assert c.tolist() == [1.0, 2.0] and kc.tolist() == [3.0, 4.0] and dtau.tolist() == [7.0, 8.0]
+    assert A.tolist() == np.ones((2, 7)).tolist() and tau.tolist() == [5.0, 6.0]
+
+
+def test_frame_motion_is_pinocchios_and_is_refreshed_by_update():
+    robot = paper_arm()
+    fid = robot.frame_id("tool")
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        robot.update(rng.uniform(-1.0, 1.0, 7), rng.uniform(-1.0, 1.0, 7))
+        v, a = robot.frame_motion(fid)
+        assert v == pin.getFrameVelocity(robot.model, robot.data, fid, LWA).vector.tolist()
+        assert a == pin.getFrameClassicalAcceleration(robot.model, robot.data, fid, LWA).vector.tolist()
+        assert robot.frame_motion(fid) is robot.frame_motion(fid)  # read once per update
+
+
+@pytest.mark.parametrize("axes", [((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "random"])
+def test_quintic_circle_equals_the_matrix_product_over_its_axes(axes):
+    rng = np.random.default_rng(8)
+    if axes == "random":
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        w = np.cross(u, rng.normal(size=3))
+        axes = (u, w / np.linalg.norm(w))
+    circle = QuinticCircle([0.4, -0.1, 0.3], 0.12, duration=4.0, start_angle=0.3, turns=-1.5, axes=axes)
+    basis = np.array(axes, dtype=float)
+    sweep = 2 * np.pi * -1.5
+    for t in np.linspace(-0.5, 5.0, 301):
+        s, ds, dds = quintic(t, 4.0)
+        theta, dth, ddth = 0.3 + sweep * s, sweep * ds, sweep * dds
+        c, sn = np.cos(theta), np.sin(theta)
+        coeffs = 0.12 * np.array([[c, sn], [-dth * sn, dth * c],
+                                  [-(ddth * sn + dth**2 * c), ddth * c - dth**2 * sn]])
+        expected = coeffs @ basis + [[0.4, -0.1, 0.3], [0, 0, 0], [0, 0, 0]]
+        got = circle(t)
+        for value, row in zip(got, expected, strict=True):
+            np.testing.assert_allclose(value, row, rtol=0, atol=1e-14)
+            assert value.shape == (3,)
+
+
+class _Recorder(LoopObserver):
+    def __init__(self, task, trajectory):
+        self.task, self.trajectory, self.seen = task, trajectory, []
+
+    def on_sample(self, k, s):
+        x, J, drift = self.task.evaluate()
+        x_d, dx_d, ddx_d = self.trajectory(s.t)
+        for value, expected in ((s.x, x), (s.J, J), (s.Jdot_dq, drift), (s.x_d, x_d), (s.dx_d, dx_d),
+                                (s.ddx_d, ddx_d), (s.e, x_d - x), (s.de, dx_d - J @ s.dq)):
+            np.testing.assert_array_equal(value, expected)
+            assert not value.flags.writeable
+        self.seen.append(s.x)
+
+
+def test_the_loop_hands_out_the_samples_terms_as_read_only_views():
+    class Damped(RedundancyResolver):
+        name, order = "damped", 2
+
+        def reset(self, problem):
+            pass
+
+        def step(self, s):
+            return Command(-5.0 * s.dq + np.linalg.pinv(s.J) @ (s.ddx_d - s.Jdot_dq + 10.0 * s.e))
+
+    robot = paper_arm()
+    task = FramePositionTask(robot, "tool")
+    q0 = np.array([0.1, -0.5, 0.2, 1.2, 0.1, 0.6, 0.0])
+    trajectory = QuinticCircle.through(task.value(q0), 0.05, duration=0.05)
+    recorder = _Recorder(task, trajectory)
+    run_loop(robot, task, trajectory, Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 20,
+             observers=(recorder,))
+    assert len(recorder.seen) == 21
+    assert all(x is recorder.seen[0] for x in recorder.seen)  # one view per run, overwritten each sample
