@@ -30,7 +30,9 @@ Run safety, checked every step at the cost of a few reductions:
   raises :class:`DivergenceError` naming the quantity, the joint, the value
   and the bound; ``step`` is the last sample whose state is within bounds;
 - the arrays handed to the resolver are read-only views (of one buffer per
-  run for the task and trajectory terms, overwritten at the next sample);
+  run for the task and trajectory terms, overwritten at the next sample;
+  the :class:`StepInput` itself is one object per run, its t, q and q̇ set
+  at each sample);
 - an exception from user code that is not a redres error (a resolver's
   ``KeyError``, a task's ``ValueError``...) or a command that is not a
   :class:`Command` of shape (n,) raises :class:`PluginError` naming the part,
@@ -102,7 +104,8 @@ class LoopObserver:
 
     A hook left as the base class's no-op is never called, so an observer
     costs only the hooks it defines. The arrays it receives are read-only
-    views valid until the next sample: copy what you keep.
+    views valid until the next sample, and the :class:`StepInput` is one
+    object per run: copy what you keep.
     """
 
     def on_start(self, problem: Problem, steps: int) -> None:
@@ -196,6 +199,8 @@ def run_loop(
     J_in, x_in, drift_in, x_d_in, dx_d_in, ddx_d_in, e_in, de_in = views
     e1_in = e_in if m1 == m else e_in[:m1]  # the main task's rows (level 1 of a stack)
     subtract = np.subtract
+    # one StepInput per run as well: its arrays are the views above; t, q and q̇ are set per sample
+    s = StepInput(0.0, q0, dq0, x_in, J_in, drift_in, x_d_in, dx_d_in, ddx_d_in, constraints, e_in, de_in)
     start_q = np.array(q0, dtype=float)
     flat, model, integrate = robot.nq == n, robot.model, pin.integrate
     travel = np.zeros(n)  # nq ≠ nv: q ⊖ q0 without wrapping continuous joints' angles
@@ -242,7 +247,7 @@ def run_loop(
             if not (e1_in.dot(e1_in) <= emax2) or not isfinite(filled.dot(filled)):
                 _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1_in, emax)
             subtract(dx_d_in, J_in.dot(dq), out=de_out)  # ė = ẋ_d − J q̇ (.dot: cheaper than @ here)
-            s = StepInput(t, q, dq, x_in, J_in, drift_in, x_d_in, dx_d_in, ddx_d_in, constraints, e_in, de_in)
+            s.t, s.q, s.dq = t, q, dq
             stage = "observer"
             for hook in samplers:
                 hook(k, s)

@@ -6,7 +6,7 @@ Both are vector-valued: their error is ``x_d − x`` (the base class's) in metre
 from __future__ import annotations
 
 import numpy as np
-from pinocchio import WORLD, getFrameJacobian
+from pinocchio import LOCAL_WORLD_ALIGNED, WORLD, getFrameClassicalAcceleration, getFrameJacobian
 
 from ..kinematics import Robot
 from .base import Task, _frame_name
@@ -26,10 +26,11 @@ class FramePositionTask(Task):
 
     def evaluate(self):
         """``(p (3,) [m], J_p (3, n), J̇_p q̇ (3,) [m/s²])`` of the frame, world-aligned."""
-        robot = self.robot
-        J = robot.frame_jacobian(self.frame_id)[:3]
-        drift = robot.frame_drift(self.frame_id).linear
-        return robot.frame_position(self.frame_id), J, drift
+        robot, fid = self.robot, self.frame_id
+        model, data = robot.model, robot.data  # Robot.frame_jacobian / frame_drift / frame_position, inlined
+        J = getFrameJacobian(model, data, fid, LOCAL_WORLD_ALIGNED)[:3]
+        drift = getFrameClassicalAcceleration(model, data, fid, LOCAL_WORLD_ALIGNED).linear
+        return data.oMf[fid].translation, J, drift
 
     def describe(self) -> dict:
         """The base description plus the frame name."""
