@@ -290,8 +290,7 @@ class Robot:
         self.data = model.createData()
         self.n = model.nv
         self.nq = model.nq
-        self._zero = np.zeros(self.n)
-        self._motions: dict[int, tuple[list[float], list[float]]] = {}  # frame_motion's, until update
+        self._zero, self._motions = np.zeros(self.n), {}  # _motions: frame_motion's, until the next update
         self.source: dict | None = None
         self._joint_maps()
 
@@ -440,10 +439,9 @@ class Robot:
         The accelerations are computed with q̈ = 0, so a frame's classical
         acceleration read afterwards is the drift term ``J̇ q̇``.
         """
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, dq, self._zero)
-        pin.computeJointJacobians(model, data)
-        pin.updateFramePlacements(model, data)
+        pin.forwardKinematics(self.model, self.data, q, dq, self._zero)
+        pin.computeJointJacobians(self.model, self.data)
+        pin.updateFramePlacements(self.model, self.data)
         self._motions.clear()
 
     def frame_position(self, frame_id: int) -> np.ndarray:
@@ -469,20 +467,10 @@ class Robot:
         )
 
     def frame_motion(self, frame_id: int) -> tuple[list[float], list[float]]:
-        """Velocity and drift of a frame as Python floats, world-aligned: ``([v; ω], [a₀; α₀])``, 6 each.
-
-        :meth:`frame_velocity` and :meth:`frame_drift` read once per :meth:`update`
-        and kept, for the task maps and constraints that share a frame (tool A is
-        read by both the relative task and the sphere of Case II) and work on its
-        3-vectors in plain float arithmetic. Units m/s, rad/s, m/s², rad/s².
-        """
-        motion = self._motions.get(frame_id)
-        if motion is None:
-            model, data = self.model, self.data
-            motion = (pin.getFrameVelocity(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED).np.tolist(),
-                      pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED).np.tolist())
-            self._motions[frame_id] = motion
-        return motion
+        """:meth:`frame_velocity`, :meth:`frame_drift` as 6 floats each, read once per update (shared: read only)."""
+        if frame_id not in self._motions:
+            self._motions[frame_id] = self.frame_velocity(frame_id).np.tolist(), self.frame_drift(frame_id).np.tolist()
+        return self._motions[frame_id]
 
     def forward_position(self, q: np.ndarray, frame: str) -> np.ndarray:
         """Position (3,) of ``frame`` at ``q`` (a convenience outside control loops; see :meth:`as_configuration`)."""
