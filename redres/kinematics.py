@@ -290,7 +290,7 @@ class Robot:
         self.data = model.createData()
         self.n = model.nv
         self.nq = model.nq
-        self._zero = np.zeros(self.n)
+        self._zero, self._motions = np.zeros(self.n), {}  # _motions: frame_motion's, until the next update
         self.source: dict | None = None
         self._joint_maps()
 
@@ -442,6 +442,7 @@ class Robot:
         pin.forwardKinematics(self.model, self.data, q, dq, self._zero)
         pin.computeJointJacobians(self.model, self.data)
         pin.updateFramePlacements(self.model, self.data)
+        self._motions.clear()
 
     def frame_position(self, frame_id: int) -> np.ndarray:
         """World position (3,) of a frame [m], after :meth:`update`."""
@@ -464,6 +465,12 @@ class Robot:
         return pin.getFrameClassicalAcceleration(
             self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED
         )
+
+    def frame_motion(self, frame_id: int) -> tuple[list[float], list[float]]:
+        """:meth:`frame_velocity`, :meth:`frame_drift` as 6 floats each, read once per update (shared: read only)."""
+        if frame_id not in self._motions:
+            self._motions[frame_id] = self.frame_velocity(frame_id).np.tolist(), self.frame_drift(frame_id).np.tolist()
+        return self._motions[frame_id]
 
     def forward_position(self, q: np.ndarray, frame: str) -> np.ndarray:
         """Position (3,) of ``frame`` at ``q`` (a convenience outside control loops; see :meth:`as_configuration`)."""

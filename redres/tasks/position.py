@@ -6,16 +6,12 @@ Both are vector-valued: their error is ``x_d − x`` (the base class's) in metre
 from __future__ import annotations
 
 import numpy as np
+from pinocchio import LOCAL_WORLD_ALIGNED, WORLD, getFrameClassicalAcceleration, getFrameJacobian
 
 from ..kinematics import Robot
-from .base import Task, _frame_name, skew
+from .base import Task, _frame_name
 
 __all__ = ["FramePositionTask", "RelativePositionTask"]
-
-
-def _cross(a: list[float], b: list[float]) -> list[float]:
-    """The cross product a × b of two 3-vectors given as lists of floats."""
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 class FramePositionTask(Task):
@@ -30,10 +26,11 @@ class FramePositionTask(Task):
 
     def evaluate(self):
         """``(p (3,) [m], J_p (3, n), J̇_p q̇ (3,) [m/s²])`` of the frame, world-aligned."""
-        robot = self.robot
-        J = robot.frame_jacobian(self.frame_id)[:3]
-        drift = robot.frame_drift(self.frame_id).linear
-        return robot.frame_position(self.frame_id), J, drift
+        robot, fid = self.robot, self.frame_id
+        model, data = robot.model, robot.data  # Robot.frame_jacobian / frame_drift / frame_position, inlined
+        J = getFrameJacobian(model, data, fid, LOCAL_WORLD_ALIGNED)[:3]
+        drift = getFrameClassicalAcceleration(model, data, fid, LOCAL_WORLD_ALIGNED).linear
+        return data.oMf[fid].translation, J, drift
 
     def describe(self) -> dict:
         """The base description plus the frame name."""
@@ -53,6 +50,13 @@ class RelativePositionTask(Task):
 
     For the dual arm (A's joints first) the columns of ``J`` are
     ``R_Aᵀ[−J_pA + S(d) J_ωA, J_pB]``.
+
+    Evaluated with few numpy calls: with the world (spatial) Jacobians
+    ``ΔJ = ⁰J_B − ⁰J_A`` (6, n), whose linear rows are velocities of the points
+    at the world origin, the same J is ``C ΔJ`` with ``C = R_Aᵀ [I, −S(p_B)]``
+    (3, 6), the top rows of the inverse action matrix of the placement
+    (R_A, p_B): the relative velocity of B's origin seen from A, in A's axes.
+    The drift is 3-vector arithmetic on floats.
     """
 
     dim = 3
@@ -67,24 +71,28 @@ class RelativePositionTask(Task):
     def evaluate(self):
         """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
         robot = self.robot
-        placement_a = robot.data.oMf[self.id_a]  # (Robot.frame_rotation / frame_position in one read)
+        model, data, ia, ib = robot.model, robot.data, self.id_a, self.id_b
+        oMf = data.oMf
+        placement_a, p_b = oMf[ia], oMf[ib].translation
         R = placement_a.rotation
-        d = robot.frame_position(self.id_b) - placement_a.translation
-        Ja = robot.frame_jacobian(self.id_a)
-        Jb = robot.frame_jacobian(self.id_b)
-        Sd = skew(d)
-        x = R.T @ d
-        J = R.T @ (Jb[:3] - Ja[:3] + Sd @ Ja[3:])
-        va, vb = robot.frame_velocity(self.id_a), robot.frame_velocity(self.id_b)
-        aa, ab = robot.frame_drift(self.id_a), robot.frame_drift(self.id_b)
-        # −α₀ × d = d × α₀;  −2ω × ḋ + ω × (ω × d) = −ω × (2ḋ − ω × d): 3-vector
-        # arithmetic on Python floats (a dozen numpy calls on 3-vectors cost more)
-        w, alpha, dl = va.angular.tolist(), aa.angular.tolist(), d.tolist()
-        ddot, acc = (vb.linear - va.linear).tolist(), (ab.linear - aa.linear).tolist()
-        wd = _cross(w, dl)
-        turn = _cross(w, [2.0 * ddot[i] - wd[i] for i in range(3)])
-        spin = _cross(dl, alpha)
-        drift = R.T @ np.array([acc[i] + spin[i] - turn[i] for i in range(3)])
+        d = p_b - placement_a.translation
+        x = R.T.dot(d)  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        d0, d1, d2 = d.tolist()
+        at_b = placement_a.copy()  # (R_A, p_B)
+        at_b.translation = p_b
+        C = at_b.toActionMatrixInverse()[:3]  # R_Aᵀ [I, −S(p_B)]
+        J = C.dot(getFrameJacobian(model, data, ib, WORLD) - getFrameJacobian(model, data, ia, WORLD))
+        (va0, va1, va2, w0, w1, w2), (aa0, aa1, aa2, al0, al1, al2) = robot.frame_motion(ia)
+        (vb0, vb1, vb2, _, _, _), (ab0, ab1, ab2, _, _, _) = robot.frame_motion(ib)
+        # g = d̈₀ + d × α₀ − ω × (2ḋ − ω × d) (world), then drift = R_Aᵀ g
+        e0, e1, e2 = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0  # ω × d
+        h0, h1, h2 = 2.0 * (vb0 - va0) - e0, 2.0 * (vb1 - va1) - e1, 2.0 * (vb2 - va2) - e2
+        g0 = ab0 - aa0 + (d1 * al2 - d2 * al1) - (w1 * h2 - w2 * h1)
+        g1 = ab1 - aa1 + (d2 * al0 - d0 * al2) - (w2 * h0 - w0 * h2)
+        g2 = ab2 - aa2 + (d0 * al1 - d1 * al0) - (w0 * h1 - w1 * h0)
+        drift = np.array((r00 * g0 + r10 * g1 + r20 * g2, r01 * g0 + r11 * g1 + r21 * g2,
+                          r02 * g0 + r12 * g1 + r22 * g2))
         return x, J, drift
 
     def describe(self) -> dict:
