@@ -27,12 +27,12 @@ from redres.constraints import (
     SphereConstraint,
 )
 from redres.errors import SolverError
+from redres.kernels import exact_inverse
 from redres.kinematics import paper_arm
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.tasks import FramePositionTask
 from redres.vjwln import projection_weights, virtual_weights
-from redres.kernels import exact_inverse
 from redres_baselines.cascade_buffers import CascadeBuffers
 from redres_baselines.hierarchy import solve_hierarchy_detailed
 from redres_studies import paper
