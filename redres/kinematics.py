@@ -290,7 +290,8 @@ class Robot:
         self.data = model.createData()
         self.n = model.nv
         self.nq = model.nq
-        self._zero, self._motions = np.zeros(self.n), {}  # _motions: frame_motion's, until the next update
+        self._zero = np.zeros(self.n)
+        self._motions: dict[int, tuple[list[float], list[float]]] = {}  # frame_motion's, until the next update
         self.source: dict | None = None
         self._joint_maps()
 
@@ -462,9 +463,7 @@ class Robot:
 
     def frame_drift(self, frame_id: int) -> pin.Motion:
         """Classical acceleration at q̈ = 0 (``J̇ q̇``), world-aligned: linear and angular."""
-        return pin.getFrameClassicalAcceleration(
-            self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED
-        )
+        return pin.getFrameClassicalAcceleration(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
 
     def frame_motion(self, frame_id: int) -> tuple[list[float], list[float]]:
         """:meth:`frame_velocity`, :meth:`frame_drift` as 6 floats each, read once per update (shared: read only)."""

@@ -73,6 +73,7 @@ def test_reference_campaign_is_complete(reference):
     assert summary["n"].tolist() == [SEEDS] * len(METHODS)
     text = (out / "CAMPAIGN.md").read_text()
     assert "0–7" in text and "U(0.05, 0.3) m" in text and "CPU" in text
+    assert re.search(r"runs computed, 0 already there, [0-9.]+ s, code ([0-9a-f]{7,}(\+changes)?|redres )", text)
 
 
 def test_two_workers_give_the_same_values(reference, client2, tmp_path):

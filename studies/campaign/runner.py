@@ -244,6 +244,30 @@ def _write_replays(out: Path, runs: pd.DataFrame, ctx: CampaignContext, k: int) 
     return written
 
 
+def source_commit() -> str:
+    """The git commit redres runs from (``+changes`` when its sources differ from it), or its version.
+
+    Recorded with every session, so that a store filled over several sessions
+    says which code computed which runs.
+    """
+    import subprocess
+    from importlib import metadata
+
+    import redres
+
+    root = Path(redres.__file__).resolve().parents[1]
+    try:
+        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        if rev.returncode == 0:
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "redres", "baselines",
+                                    "studies"], capture_output=True, text=True, timeout=10).stdout.strip()
+            return rev.stdout.strip() + ("+changes" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return f"redres {metadata.version('redres')}"
+
+
 def run_campaign(
     out: str | Path,
     *,
@@ -365,7 +389,8 @@ def run_campaign(
         where = scheduler or ("given client" if given_client else "local cluster")
         store.record_session({"scheduler": where, "workers": timing["workers"],
                               "computed": len(todo), "skipped": len(plan) - len(todo),
-                              "wall_s": round(timing["wall_s"], 3), "command": command})
+                              "wall_s": round(timing["wall_s"], 3), "command": command,
+                              "code": source_commit()})
         result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
         replays = _write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
         if report:
