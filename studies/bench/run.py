@@ -77,6 +77,12 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
         raise InputError(f"the output path {out} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     commands = command_cost(progress) if settings.study_cost and full else None
+    side_by_side, pink, baseline = None, None, ""
+    if versus is not None:  # first: a baseline that cannot run is known before the long part
+        baseline = baseline_commit(versus)
+        progress(f"Pink and redres reproduce of Tables 3-5 side by side with {baseline} ({versus})...")
+        pink = pink_versus(versus, progress=progress)
+        side_by_side = reproduce_versus(versus, progress=progress)
     method_names, broken = _method_names(methods)
     rows = []
     for scen_name in names:
@@ -120,12 +126,6 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
             prof = profile_vjwln(settings.profile_steps)
         except RedresError as exc:  # vjwln itself failing is reported, not fatal
             progress(f"vjwln profile failed: {exc}")
-    side_by_side, pink, baseline = None, None, ""
-    if versus is not None:
-        baseline = baseline_commit(versus)
-        progress(f"Pink and redres reproduce of Tables 3-5 side by side with {baseline} ({versus})...")
-        pink = pink_versus(versus, progress=progress)
-        side_by_side = reproduce_versus(versus, progress=progress)
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
                            throughput, side_by_side, baseline, pink)
     progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")

@@ -38,11 +38,16 @@ __all__ = ["TABLES", "baseline_commit", "reproduce_versus", "pink_versus"]
 
 TABLES = ("table3", "table4", "table5")
 
+#: Every command runs from here: from a checkout's root, ``python -c`` and ``-m``
+#: would import that checkout's ``redres`` (the current directory comes first on
+#: sys.path), whichever installation the interpreter belongs to.
+_NEUTRAL = tempfile.gettempdir()
+
 
 def _run(command: list[str]) -> float:
     """Wall time [s] of ``command``; a non-zero exit raises, quoting the last error lines."""
     start = time.perf_counter()
-    done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=_NEUTRAL)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         tail = " | ".join(done.stderr.strip().splitlines()[-3:])
@@ -54,7 +59,7 @@ def baseline_commit(python: str | Path) -> str:
     """The git commit the baseline interpreter's ``redres`` is installed from (``unknown`` if not a checkout)."""
     where = "import pathlib, redres; print(pathlib.Path(redres.__file__).parents[1])"
     try:
-        probe = subprocess.run([str(python), "-c", where], capture_output=True, text=True)
+        probe = subprocess.run([str(python), "-c", where], capture_output=True, text=True, cwd=_NEUTRAL)
     except OSError as exc:
         raise InputError(f"--versus: cannot run {python!r} ({exc}); expected the Python interpreter of an "
                          "installation of an earlier redres commit") from None
@@ -129,7 +134,7 @@ _PINK_PROBE = (
 
 
 def _pink_times(python: str) -> dict:
-    done = subprocess.run([python, "-c", _PINK_PROBE], capture_output=True, text=True)
+    done = subprocess.run([python, "-c", _PINK_PROBE], capture_output=True, text=True, cwd=_NEUTRAL)
     if done.returncode != 0:
         tail = " | ".join(done.stderr.strip().splitlines()[-3:])
         raise RedresError(f"timing Pink with {python} failed (status {done.returncode}): {tail}")
