@@ -108,6 +108,8 @@ def _versus_section(versus: pd.DataFrame | None, baseline: str, pink: pd.DataFra
     """The side-by-side comparison with an earlier commit (:mod:`redres_studies.bench.versus`)."""
     lines = ["## Against an earlier commit, side by side", ""]
     if versus is None or versus.empty:
+        if baseline:  # asked for, and it failed
+            return lines + [f"Not measured: the side-by-side run with {baseline}.", ""]
         return lines + ["Not measured in this run (`redres bench --versus PYTHON`, PYTHON the interpreter of an "
                         "installation of the earlier commit; see the README's speed section).", ""]
     lines += [f"`redres reproduce --study T --jobs 1` in an installation of commit {baseline} and in this one, "

@@ -81,8 +81,12 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
     if versus is not None:  # first: a baseline that cannot run is known before the long part
         baseline = baseline_commit(versus)
         progress(f"Pink and redres reproduce of Tables 3-5 side by side with {baseline} ({versus})...")
-        pink = pink_versus(versus, progress=progress)
-        side_by_side = reproduce_versus(versus, progress=progress)
+        try:
+            pink = pink_versus(versus, progress=progress)
+            side_by_side = reproduce_versus(versus, progress=progress)
+        except RedresError as exc:  # the report says so; the rest of the bench still runs
+            progress(f"side by side with {baseline} failed: {exc}")
+            baseline = f"{baseline} (failed: {exc})"
     method_names, broken = _method_names(methods)
     rows = []
     for scen_name in names:

@@ -139,7 +139,7 @@ def _pink_times(python: str) -> dict:
         tail = " | ".join(done.stderr.strip().splitlines()[-3:])
         raise RedresError(f"timing Pink with {python} failed (status {done.returncode}): {tail}")
     out = json.loads(done.stdout.strip().splitlines()[-1])
-    if out["status"] != "completed":
+    if out["status"] not in ("completed", "ok"):  # "ok": the name in versions before the status tree
         raise RedresError(f"Pink did not complete the bench's table4 scenario with {python}: {out['status']}")
     return out
 
