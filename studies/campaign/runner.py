@@ -40,7 +40,7 @@ from .store import CampaignStore
 from .worker import CampaignContext, error_row, run_batch
 
 __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
-           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE"]
+           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE", "source_commit"]
 
 #: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
 TARGET_STEPS_PER_TASK = 20_000
