@@ -37,7 +37,8 @@ def test_the_plugin_commands_are_in_the_help():
     out = _run("-m", "redres", "--help")
     assert out.returncode == 0 and "reproduce" in out.stdout and "bench" in out.stdout
     out = _run("-m", "redres", "reproduce", "--help")
-    assert "table3, table4, table5, case3, case3-dual or all" in out.stdout  # from the study registry
+    # from the study registry (argparse wraps the help: compare without the line breaks)
+    assert "table3, table4, table5, case3, case3-dual, or all" in " ".join(out.stdout.split())
 
 
 def _with_entry_points(monkeypatch, *extra):
