@@ -22,8 +22,8 @@ from math import atan, inf, pi
 import numpy as np
 from numba import njit
 
-__all__ = ["heading_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse", "spans_joint_space",
-           "damped_least_norm", "variable_damping"]
+__all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse",
+           "spans_joint_space", "damped_least_norm", "variable_damping"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -124,6 +124,22 @@ def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
     return ddq, nu, dv, sigma, lam2
 
 
+@njit(cache=True, inline="always")
+def _projection_weight(w: float) -> float:
+    """One entry of W_p, eq. (46): ``(1 − w)² / (0.1 (w² + 8 w))``, capped at ``WP_MAX`` (+inf at w = 0)."""
+    wc = max(w, 1e-13)
+    return min((1.0 - wc) ** 2 / (0.1 * (wc * wc + 8.0 * wc)), WP_MAX)
+
+
+@njit(cache=True)
+def projection_weights(w):
+    """Diagonal of W_p (r,), eq. (46), of the weights w (r,)."""
+    out = np.empty(w.shape[0])
+    for i in range(w.shape[0]):
+        out[i] = _projection_weight(w[i])
+    return out
+
+
 @njit(cache=True)
 def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_max):
     """The WLN step (40) for r > n through the weighted left inverse (45)–(47).
@@ -147,8 +163,7 @@ def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_
     for i in range(r):
         winv[i] = w[i]
         kk[i] = k[i]
-        wc = max(w[i], 1e-13)
-        wp[i] += min((1.0 - wc) ** 2 / (0.1 * (wc * wc + 8.0 * wc)), WP_MAX)
+        wp[i] += _projection_weight(w[i])
     TW = T.T * wp
     T_map = np.linalg.solve(TW @ T, TW)
     J_v = J @ T_map

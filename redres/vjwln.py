@@ -110,7 +110,6 @@ import numpy as np
 
 from .errors import DependentConstraintsError, SolverError
 from .kernels import (
-    WP_MAX,
     exact_inverse,
     heading_weights,
     realized_rate,
@@ -118,6 +117,7 @@ from .kernels import (
     wln_exact,
     wln_weighted,
 )
+from .kernels import projection_weights as _projection_weights
 from .linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
@@ -151,10 +151,9 @@ _ROUND_OFF = 1e-12
 _SCREEN_RCOND = 1e-8
 
 
-def projection_weights(w: np.ndarray) -> np.ndarray:
-    """Diagonal of W_p, eq. (46): ``(1 − w)² / (0.1 (w² + 8 w))``, capped at ``WP_MAX``."""
-    wc = np.maximum(w, 1e-13)
-    return np.minimum((1.0 - wc) ** 2 / (0.1 * (wc * wc + 8.0 * wc)), WP_MAX)
+def projection_weights(w) -> np.ndarray:
+    """Diagonal of W_p, eq. (46): ``(1 − w)² / (0.1 (w² + 8 w))``, capped at :data:`redres.kernels.WP_MAX` (w (r,))."""
+    return _projection_weights(np.asarray(w, dtype=float))
 
 
 class VirtualJointWLNResolver(RedundancyResolver):

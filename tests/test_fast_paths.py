@@ -32,7 +32,7 @@ from redres.kinematics import paper_arm
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.tasks import FramePositionTask
-from redres.vjwln import projection_weights, virtual_weights
+from redres.vjwln import virtual_weights
 from redres_baselines.cascade_buffers import CascadeBuffers
 from redres_baselines.hierarchy import solve_hierarchy_detailed
 from redres_studies import paper
@@ -108,7 +108,9 @@ def _reference_solve(res, s, w):
         T_map = np.concatenate((np.linalg.pinv(A), K), axis=1)  # T_c⁻¹ = [A⁺, K_c]
     else:
         T = np.concatenate((A, K.T), axis=0)
-        wp = np.concatenate((projection_weights(w), np.zeros(K.shape[1]))) + res.wp_regularization
+        wc = np.maximum(w, 1e-13)  # (46), capped: written out, independent of the code under test
+        wp46 = np.minimum((1.0 - wc) ** 2 / (0.1 * (wc * wc + 8.0 * wc)), 1e12)
+        wp = np.concatenate((wp46, np.zeros(K.shape[1]))) + res.wp_regularization
         TW = T.T * wp
         T_map = np.linalg.solve(TW @ T, TW)
     J_v = s.J @ T_map

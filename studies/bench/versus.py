@@ -34,6 +34,8 @@ import pandas as pd
 
 from redres.errors import InputError, RedresError
 
+from ..provenance import git_commit
+
 __all__ = ["TABLES", "baseline_commit", "reproduce_versus", "pink_versus"]
 
 TABLES = ("table3", "table4", "table5")
@@ -66,9 +68,7 @@ def baseline_commit(python: str | Path) -> str:
     if probe.returncode != 0:
         raise InputError(f"--versus: {python} cannot import redres (expected the Python of an installation of an "
                          f"earlier redres commit): {probe.stderr.strip().splitlines()[-1:] or probe.returncode}")
-    root = probe.stdout.strip()
-    rev = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    return rev.stdout.strip() if rev.returncode == 0 else "unknown"
+    return git_commit(probe.stdout.strip()) or "unknown"
 
 
 def reproduce_versus(python: str | Path, rounds: int = 2,

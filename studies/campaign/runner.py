@@ -33,6 +33,7 @@ import pandas as pd
 from redres.errors import ClusterError, InputError
 from redres.resolver import get_resolver_class
 
+from ..provenance import source_commit
 from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
 from .methods import resolve_methods
@@ -40,7 +41,7 @@ from .store import CampaignStore
 from .worker import CampaignContext, error_row, run_batch
 
 __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
-           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE", "source_commit"]
+           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE"]
 
 #: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
 TARGET_STEPS_PER_TASK = 20_000
@@ -242,30 +243,6 @@ def _write_replays(out: Path, runs: pd.DataFrame, ctx: CampaignContext, k: int) 
         path = out / "replays" / rec["method"] / f"{rec['family']}_{rec['robot']}_{rec['seed']}.html"
         written.append((rec, replay_log(log, path, title=f"{rec['method']}: {key[0]} / {key[1]} / seed {key[2]}")))
     return written
-
-
-def source_commit() -> str:
-    """The git commit redres runs from (``+changes`` when its sources differ from it), or its version.
-
-    Recorded with every session, so that a store filled over several sessions
-    says which code computed which runs.
-    """
-    import subprocess
-    from importlib import metadata
-
-    import redres
-
-    root = Path(redres.__file__).resolve().parents[1]
-    try:
-        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, timeout=10)
-        if rev.returncode == 0:
-            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "redres", "baselines",
-                                    "studies"], capture_output=True, text=True, timeout=10).stdout.strip()
-            return rev.stdout.strip() + ("+changes" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return f"redres {metadata.version('redres')}"
 
 
 def run_campaign(
