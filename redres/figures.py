@@ -67,9 +67,22 @@ def _every(samples: int, points: int = 2500) -> slice:
     return slice(None, None, max(1, samples // points))
 
 
-def _save(fig: Any, path: Path) -> Path:
+#: Fixed margins of the figures drawn here (fractions of the figure, as
+#: ``Figure.subplots_adjust`` takes them): set once instead of matplotlib's
+#: ``tight_layout``, which measures every tick label and cost about a third of
+#: each figure's drawing time.
+DETAIL_LAYOUT = {"left": 0.05, "right": 0.985, "bottom": 0.06, "top": 0.93, "wspace": 0.25, "hspace": 0.38}
+ERROR_LAYOUT = {"left": 0.1, "right": 0.98, "bottom": 0.12, "top": 0.92}
+PATH_LAYOUT = {"left": 0.07, "right": 0.98, "bottom": 0.1, "top": 0.85, "wspace": 0.3}
+
+
+def _save(fig: Any, path: Path, layout: dict[str, float] | None = None) -> Path:
+    """Write ``fig`` to ``path`` (PNG, atomically) and close it; ``layout``: fixed margins, else tight_layout."""
     plt = _pyplot()
-    fig.tight_layout()
+    if layout is None:
+        fig.tight_layout()
+    else:
+        fig.subplots_adjust(**layout)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=80, format="png")
     plt.close(fig)
@@ -147,7 +160,7 @@ def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: di
     for ax in axes:
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
-    return _save(fig, path)
+    return _save(fig, path, DETAIL_LAYOUT)
 
 
 def plot_error_comparison(logs: dict[str, SimulationLog], path: Path, title: str) -> Path:
@@ -163,7 +176,7 @@ def plot_error_comparison(logs: dict[str, SimulationLog], path: Path, title: str
     ax.set_ylabel("‖x_d − x‖ [m]")
     ax.set_title(title)
     ax.legend(fontsize=8, ncol=3)
-    return _save(fig, path)
+    return _save(fig, path, ERROR_LAYOUT)
 
 
 def plot_cartesian_path(log: SimulationLog, path: Path, title: str, *, points: np.ndarray | None = None,
@@ -202,4 +215,4 @@ def plot_cartesian_path(log: SimulationLog, path: Path, title: str, *, points: n
             ax.set_title(f"tool path in the sphere ({name}) [m]")
             ax.axis("equal")
     fig.suptitle(title)
-    return _save(fig, path)
+    return _save(fig, path, PATH_LAYOUT)

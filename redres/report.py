@@ -147,10 +147,7 @@ def write_study(result: StudyResult, out: str | Path, *,
         paths[f"tex{suffix}"] = out / f"{name}{suffix}.tex"
     runs.mkdir(parents=True, exist_ok=True)
     for method, log in result.logs.items():
-        frame = log.to_frame(timing=False)  # numpy's writer: 4× faster than DataFrame.to_csv here
-        with atomic_path(runs / f"{method}.csv") as tmp:
-            np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
-                       header=log.csv_header(frame.columns), comments="")
+        log.write_csv(runs / f"{method}.csv")
         if log.run:  # the sidecar a replay rebuilds the scene from (redres.replay.record)
             write_record(runs / f"{method}.json", log.run)
     with atomic_path(paths["timing"]) as tmp:

@@ -111,6 +111,25 @@ class SimulationLog:
         return (f"# {angles}: continuous joints, written as the angle atan2(sin, cos) in (-pi, pi] rad "
                 f"(Pinocchio's configuration holds (cos, sin))\n{names}")
 
+    def write_csv(self, path) -> None:
+        """Write the log (:meth:`to_frame` without the timing column) to ``path`` as CSV, atomically.
+
+        Every number is written in the shortest form that reads back to the
+        same double (pyarrow's writer: lossless, and several times faster than
+        formatting each row in Python); the header is :meth:`csv_header`.
+        """
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+
+        from .atomic import atomic_path
+
+        frame = self.to_frame(timing=False)
+        table = pa.Table.from_arrays([pa.array(frame[c].to_numpy()) for c in frame.columns],
+                                     names=[str(c) for c in frame.columns])
+        with atomic_path(path) as tmp, open(tmp, "wb") as stream:
+            stream.write((self.csv_header(frame.columns) + "\n").encode())
+            pacsv.write_csv(table, stream, pacsv.WriteOptions(include_header=False))
+
     def replay(self, path, *, robot: Robot | None = None, title: str = ""):
         """Write a self-contained 3D replay of this run to ``path`` (HTML); see :mod:`redres.replay`."""
         from .replay import replay_log

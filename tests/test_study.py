@@ -54,6 +54,16 @@ def test_two_runs_write_identical_csv_files(tmp_path):
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes()
 
 
+def test_a_run_log_csv_reads_back_to_the_same_doubles(tmp_path):
+    log = run_study(_short_study([MethodSpec("vjwln", "vjwln")])).logs["vjwln"]
+    log.write_csv(tmp_path / "vjwln.csv")
+    back = pd.read_csv(tmp_path / "vjwln.csv", comment="#", float_precision="round_trip")
+    frame = log.to_frame(timing=False)
+    assert list(back.columns) == list(frame.columns)
+    assert frame["ddq1"].isna().iloc[-1]  # the last sample has no command: NaN survives too
+    np.testing.assert_array_equal(back.to_numpy(dtype=float), frame.to_numpy())  # bitwise, NaN where NaN
+
+
 def test_reproduce_command_writes_the_documented_files(tmp_path, capsys):
     assert main(["reproduce", "--study", "table3", "--method", "ln", "vjwln", "--out", str(tmp_path)]) == 0
     table = pd.read_csv(tmp_path / "table3.csv")

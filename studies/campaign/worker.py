@@ -22,11 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from redres.atomic import atomic_path
 from redres.errors import InputError
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
 from redres.replay.record import write_record
-from redres.report import FLOAT_FORMAT
 from redres.resolver import available_resolvers, register
 from redres.study import MethodSpec, run_method
 
@@ -113,10 +111,7 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
                        failed_step=np.nan if log.failed_step is None else float(log.failed_step))
         metrics.update(timing_metrics(log))
         if ctx.save_dir is not None:
-            frame = log.to_frame(timing=False)
-            with atomic_path(run_log_path(ctx.save_dir, key)) as tmp:
-                np.savetxt(tmp, frame.to_numpy(), delimiter=",", fmt=FLOAT_FORMAT,
-                           header=log.csv_header(frame.columns), comments="")
+            log.write_csv(run_log_path(ctx.save_dir, key))
             if log.run:  # the run's record, for `redres replay` (redres.replay.record)
                 write_record(run_log_path(ctx.save_dir, key).with_suffix(".json"), log.run)
     return {**row, **metrics, **params, "run_s": time.perf_counter() - start}
