@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import platform
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Any
@@ -38,7 +38,8 @@ from .simulate import SimulationLog, simulate
 from .tasks import Task
 from .trajectories import Trajectory
 
-__all__ = ["ScenarioInstance", "Scenario", "MethodSpec", "Study", "StudyResult", "run_study", "run_method", "versions"]
+__all__ = ["ScenarioInstance", "Scenario", "MethodSpec", "Study", "StudyResult", "run_study", "run_studies",
+           "run_method", "versions"]
 
 
 @dataclass
@@ -198,10 +199,37 @@ def run_study(
         (the default) every run happens in this process, which resolvers
         registered at run time with :func:`redres.resolver.register` need.
     """
-    specs = list(study.methods) if methods is None else [study.method(m) for m in methods]
+    return next(run_studies([(study, methods)], progress=progress, executor=executor))
+
+
+def run_studies(
+    jobs: Sequence[tuple[Study, Sequence[str] | None]],
+    *,
+    progress: Callable[[str], None] | None = None,
+    executor: Any = None,
+) -> Iterator[StudyResult]:
+    """:func:`run_study` for several (study, method ids) at once, yielding the results in order.
+
+    The method ids are checked (:class:`~redres.errors.UnknownMethodError`)
+    and, with an ``executor``, every run of every study is submitted when
+    this is called, so the workers never wait for the caller (e.g. writing
+    one study's reports while the next ones run). Without one, each study
+    runs in this process when the iterator reaches it.
+    """
     installed = set(available_resolvers())
-    pending = {spec.method: executor.submit(run_method, study.scenario.build, spec)
-               for spec in specs if executor is not None and spec.resolver in installed}
+    # every method id checked (UnknownMethodError) before anything is submitted
+    chosen = [(study, list(study.methods) if methods is None else [study.method(m) for m in methods])
+              for study, methods in jobs]
+    pending = [{spec.method: executor.submit(run_method, study.scenario.build, spec)
+                for spec in specs if executor is not None and spec.resolver in installed}
+               for study, specs in chosen]
+    return (_collect(study, specs, futures, installed, progress)
+            for (study, specs), futures in zip(chosen, pending, strict=True))
+
+
+def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], installed: set[str],
+             progress: Callable[[str], None] | None) -> StudyResult:
+    """The study's result from its submitted runs (``pending``: method id → future) or runs made here."""
     rows, timing_rows, logs = [], [], {}
     for spec in specs:
         base = {

@@ -67,11 +67,10 @@ def _with_extra(study: Study, extra: tuple[MethodSpec, ...]) -> Study:
     return dataclasses.replace(study, methods=study.methods + extra) if extra else study
 
 
-def _run(name: str, methods: list[str] | None, extra: tuple[MethodSpec, ...], executor=None) -> StudyResult:
-    """Run one study, its methods on ``executor`` when one is given (else in this process)."""
-    from redres.study import run_study
-
-    return run_study(_with_extra(_studies()[name], extra), methods, progress=_progress, executor=executor)
+def _studies_to_run(jobs: list[tuple[str, list[str] | None]], extra: tuple[MethodSpec, ...]) -> list:
+    """The (study with the added methods, method ids) pairs of ``jobs`` for :func:`redres.study.run_studies`."""
+    studies = _studies()
+    return [(_with_extra(studies[name], extra), methods) for name, methods in jobs]
 
 
 def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]], tuple[MethodSpec, ...]]:
@@ -124,6 +123,7 @@ def _write_replays(result: StudyResult, out) -> list:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
+    from redres.study import run_studies
 
     from . import reproduction
     from .case3 import STUDIES as CASE3
@@ -135,22 +135,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = output_directory(args.out)
     report = "all" in args.study and not args.method and not extra
     start = time.perf_counter()
-    if args.jobs > 1:
-        # the methods run on a local Dask cluster (the campaigns' executor), the
-        # report's extra runs beside them; every run is the same computation as
-        # in this process, so the CSVs do not change
-        from .campaign.client import dask_client
 
-        with dask_client(workers=args.jobs) as client:
-            sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
-                            for key in (reproduction.SENSITIVITY_RUNS if report else ())}
-            outputs = [_run(name, methods, extra, client) for name, methods in jobs]
-            sens = {key: f.result() for key, f in sens_futures.items()}
-    else:
-        outputs = [_run(name, methods, extra) for name, methods in jobs]
-        sens = None
-    results = []
-    for result in outputs:
+    def write(result: StudyResult) -> StudyResult:
         result.metadata["jobs"] = args.jobs
         result = distance_columns(result)  # Case III's distance columns (other studies unchanged)
         ours = result.study.name in CASE3
@@ -158,9 +144,27 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                             latex=case3_latex if ours else paper_latex)
         figures = write_figures(result, out) + [p for p in [write_distance_figure(result, out)] if p]
         replays = [] if args.no_replays else _write_replays(result, out)
-        results.append(result)
         _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']}, {len(figures)} figures"
                   f" and {len(replays)} replays")
+        return result
+
+    planned = _studies_to_run(jobs, extra)
+    if args.jobs > 1:
+        # every method of every study runs on a local Dask cluster (the campaigns'
+        # executor), then the report's extra runs, all submitted at once: the
+        # workers keep running while this process writes each study's files.
+        # Every run is the same computation as in this process: the CSVs do not change
+        from .campaign.client import dask_client
+
+        with dask_client(workers=args.jobs) as client:
+            studies = run_studies(planned, progress=_progress, executor=client)
+            sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
+                            for key in (reproduction.SENSITIVITY_RUNS if report else ())}
+            results = [write(r) for r in studies]
+            sens = {key: f.result() for key, f in sens_futures.items()}
+    else:
+        results = [write(r) for r in run_studies(planned, progress=_progress)]
+        sens = None
     if report:
         _progress("writing the reproduction report...")
         path = reproduction.write_reproduction_report(results, out, sens)

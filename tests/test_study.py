@@ -2,6 +2,7 @@ import dataclasses
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from redres.cli import main
 from redres.errors import SolverError
@@ -180,3 +181,40 @@ def test_run_study_on_an_executor_gives_the_same_rows():
         remote = run_study(study, ["ln", "gpm"], executor=pool)
     pd.testing.assert_frame_equal(local.table, remote.table)
     assert list(remote.logs) == ["ln", "gpm"]
+
+
+class _RecordingExecutor:
+    """Runs each submitted call when its result is first asked for, and records the order of events."""
+
+    def __init__(self):
+        self.events = []
+
+    def submit(self, fn, *args):
+        executor, index = self, len([e for e in self.events if e[0] == "submit"])
+        self.events.append(("submit", args[1].method))
+
+        class Future:
+            def result(self):
+                executor.events.append(("result", index))
+                return fn(*args)
+
+        return Future()
+
+
+def test_run_studies_submits_every_run_before_awaiting_one_and_keeps_each_studys_rows():
+    from redres.errors import UnknownMethodError
+    from redres.study import run_studies
+
+    first = _short_study([MethodSpec("ln", "ln"), MethodSpec("dls", "dls")])
+    second = dataclasses.replace(first, name="other")
+    pool = _RecordingExecutor()
+    results = run_studies([(first, None), (second, ["dls"])], executor=pool)
+    assert [e[0] for e in pool.events] == ["submit"] * 3  # all submitted by the call itself
+    one, two = list(results)
+    assert [e[0] for e in pool.events][3:] == ["result"] * 3
+    pd.testing.assert_frame_equal(one.table, run_study(first).table)
+    assert list(two.table["method"]) == ["dls"] and list(two.table["study"]) == ["other"]
+    pool = _RecordingExecutor()
+    with pytest.raises(UnknownMethodError, match="nope"):  # checked before anything is submitted
+        run_studies([(first, None), (second, ["nope"])], executor=pool)
+    assert pool.events == []
