@@ -86,7 +86,7 @@ def test_throughput_targets_read_the_measured_table():
 
 
 def test_side_by_side_alternates_the_sides_and_runs_the_methods_the_baseline_completed(monkeypatch):
-    """``reproduce_versus`` without the long runs: the commands it issues and the speed-up it reports."""
+    """``reproduce_versus`` without the long runs: the commands it issues and the speed-ups it reports."""
     import sys
 
     from redres_studies.bench import versus
@@ -97,28 +97,39 @@ def test_side_by_side_alternates_the_sides_and_runs_the_methods_the_baseline_com
     def fake_run(command):
         side = "current" if command[0] == sys.executable else "baseline"
         issued.append((side, command))
-        table = command[command.index("--study") + 1]
+        studies = command[command.index("--study") + 1:command.index("--study") + 4]
         if side == "baseline":  # write the baseline's table: Pink refused on table5
+            table = studies[0]
             out = command[command.index("--out") + 1]
             refused = table == "table5"
             status = ["completed", "unsupported" if refused else "completed"]
             pd.DataFrame({"method": ["ln", "pink"], "status": status}).to_csv(_mkdir(out) / f"{table}.csv",
                                                                               index=False)
             return 30.0
-        return 20.0
+        return 45.0 if studies == list(versus.TABLES) else 20.0  # the one command: 90 s of work / 45 s
 
     monkeypatch.setattr(versus, "_run", fake_run)
     monkeypatch.setattr(versus, "baseline_commit", lambda python: "abc1234")
     df = versus.reproduce_versus("/old/python", rounds=2)
-    assert [side for side, _ in issued] == ["baseline", "current"] * 3 + ["current", "baseline"] * 3
-    current5 = [c for side, c in issued if side == "current" and "table5" in c]
+    sides = [side for side, _ in issued]
+    assert sides == ["baseline", "current"] * 3 + ["current"] + ["current", "baseline"] * 3 + ["current"]
+    current5 = [c for side, c in issued if side == "current" and c[c.index("--study") + 1] == "table5"]
     assert all(c[c.index("--method") + 1:c.index("--jobs")] == ["ln"] for c in current5)
     assert all("--no-replays" in c for side, c in issued if side == "current")
-    assert list(df["methods"]) == ["ln pink", "ln pink", "ln"] * 2
+    assert all(c[c.index("--jobs") + 1] == "1" for side, c in issued if "--jobs" in c)
+    one = [c for side, c in issued if side == "current" and "table4" in c and "table5" in c]
+    assert len(one) == 2 and all("--jobs" not in c and c[c.index("--method") + 1:c.index("--no-replays")]
+                                 == ["ln", "pink"] for c in one)  # every method the baseline completed somewhere
+    assert list(df["methods"]) == ["ln pink", "ln pink", "ln", "ln pink"] * 2
+    assert list(df.loc[df["table"] == versus.ONE_COMMAND, "baseline_s"]) == [90.0, 90.0]
     table = targets(pd.DataFrame(columns=["method", "scenario", "status"]), None, versus=df,
                     baseline="abc1234").set_index("target")
-    row = table.loc["`redres reproduce` of Tables 3–5 (replays off), speed-up over abc1234 side by side"]
-    assert row["measured"] == "1.5" and row[""] == "met"
+    per_table = table.loc["`redres reproduce` of each of Tables 3–5 in one process (--jobs 1, replays off), "
+                          "speed-up over abc1234 side by side"]
+    assert per_table["measured"] == "1.5" and per_table[""] == "met"
+    whole = table.loc["`redres reproduce --study table3 table4 table5` (replays off, default --jobs), speed-up "
+                      "over abc1234's three commands, side by side"]
+    assert whole["measured"] == "2" and whole[""] == "met"
 
 
 def _mkdir(path):

@@ -15,6 +15,7 @@ from redres.study import versions
 from .scenarios import REFERENCE, SCENARIOS
 from .targets import targets, versus_speedup
 from .timing import BenchSettings
+from .versus import ONE_COMMAND
 
 __all__ = ["hardware_line", "write_report"]
 
@@ -112,13 +113,20 @@ def _versus_section(versus: pd.DataFrame | None, baseline: str, pink: pd.DataFra
             return lines + [f"Not measured: the side-by-side run with {baseline}.", ""]
         return lines + ["Not measured in this run (`redres bench --versus PYTHON`, PYTHON the interpreter of an "
                         "installation of the earlier commit; see the README's speed section).", ""]
+    whole = versus["table"] == ONE_COMMAND
+    methods = versus.groupby("table", sort=False)["methods"].first()
     lines += [f"`redres reproduce --study T --jobs 1` in an installation of commit {baseline} and in this one, "
               "alternating which goes first; this one runs the methods the baseline completed, without the 3D "
-              "replays (`redres_studies.bench.versus`). Wall times in seconds, each command its own process:", "",
+              f"replays. Then, each round, the one command `redres reproduce --study {ONE_COMMAND} --method M... "
+              "--no-replays` here (default `--jobs`: the runs on a local cluster of worker processes), against "
+              "the sum of the baseline's three (`redres_studies.bench.versus`). Wall times in seconds, each "
+              "command its own process:", "",
               versus.drop(columns="methods").to_markdown(index=False, floatfmt=".3g"), "",
-              f"Methods: {'; '.join(f'{t}: {m}' for t, m in versus.groupby('table')['methods'].first().items())}.",
-              "",
-              f"Speed-up over the three tables (sum of the per-table medians): {versus_speedup(versus):.2f}×.", ""]
+              f"Methods: {'; '.join(f'{t}: {m}' for t, m in methods.items())}.",
+              "", f"Speed-up, each table in one process (sum of the per-table medians): {versus_speedup(versus):.2f}×."]
+    if whole.any():
+        lines += [f"Speed-up, the one command (median of the rounds): {versus_speedup(versus, one_command=True):.2f}×."]
+    lines += [""]
     if pink is not None and not pink.empty:
         lines += ["Pink, the reference of every ratio, timed the same way in both installations (the bench's "
                   "Table 4 scenario, full settings; µs):", "", pink.to_markdown(index=False, floatfmt=".1f"), ""]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .versus import ONE_COMMAND
+
 __all__ = ["targets", "versus_speedup"]
 
 
@@ -63,15 +65,26 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
         target("campaign: scheduling overhead / compute, worst worker count",
                float(throughput["overhead"].max()), 0.05)
     if versus is not None and len(versus):
-        target(f"`redres reproduce` of Tables 3–5 (replays off), speed-up over {baseline} side by side",
-               versus_speedup(versus), 1.5, at_least=True)
+        if (versus["table"] == ONE_COMMAND).any():
+            target(f"`redres reproduce --study {ONE_COMMAND}` (replays off, default --jobs), speed-up over "
+                   f"{baseline}'s three commands, side by side", versus_speedup(versus, one_command=True), 1.5,
+                   at_least=True)
+        target(f"`redres reproduce` of each of Tables 3–5 in one process (--jobs 1, replays off), speed-up over "
+               f"{baseline} side by side", versus_speedup(versus), 1.5, at_least=True)
     if pink is not None and len(pink):
         target(f"Pink's step on Table 4 / at {baseline}, side by side (median of rounds)",
                float(pink["current_step_us"].median() / pink["baseline_step_us"].median()), 1.05)
     return pd.DataFrame(rows)
 
 
-def versus_speedup(versus: pd.DataFrame) -> float:
-    """Baseline over current wall time of the three tables, each side's median over the rounds."""
-    per = versus.groupby("table")[["baseline_s", "current_s"]].median()
+def versus_speedup(versus: pd.DataFrame, one_command: bool = False) -> float:
+    """Baseline over current wall time, each side's median over the rounds.
+
+    Of the three per-table rows (sum of the per-table medians), or with
+    ``one_command`` of the rows timing one command for the three tables.
+    """
+    whole = versus["table"] == ONE_COMMAND
+    if one_command:
+        return float(versus.loc[whole, "baseline_s"].median() / versus.loc[whole, "current_s"].median())
+    per = versus[~whole].groupby("table")[["baseline_s", "current_s"]].median()
     return float(per["baseline_s"].sum() / per["current_s"].sum())

@@ -5,14 +5,25 @@ speed-up against an earlier commit is only meaningful measured on one machine
 in one session. :func:`reproduce_versus` runs ``redres reproduce --study T
 --jobs 1`` for T = table3, table4, table5 with the earlier installation's
 interpreter (the *baseline*, e.g. a ``git worktree`` of that commit with its
-own venv) and with this one, alternating which goes first in each round so
-that a drift of the machine's load hits both alike. For a like-for-like
-comparison this installation runs exactly the methods the baseline completed
-in the same round (read back from the baseline's ``T.csv``: a method the
-baseline refused, such as Pink on Table 5 before it could express the
-sphere, costs it nothing and is left out here too), without the 3D replays
-(``--no-replays``; the baseline may predate them). Each command is its own
-process, so interpreter start-up and imports are counted on both sides.
+own venv; at 26a4095 ``--study`` took one study and ran it in one process
+whatever ``--jobs`` said) and with this one, alternating which goes first in
+each round so that a drift of the machine's load hits both alike: the cost of
+the same work in one process each. For a like-for-like comparison this
+installation runs exactly the methods the baseline completed in the same round
+(read back from the baseline's ``T.csv``: a method the baseline refused, such
+as Pink on Table 5 before it could express the sphere, costs it nothing and is
+left out here too), without the 3D replays (``--no-replays``; the baseline may
+predate them). Each command is its own process, so interpreter start-up and
+imports are counted on both sides.
+
+Each round then also times the command a user runs for the three tables here,
+``redres reproduce --study table3 table4 table5 --method M… --no-replays``
+with the default ``--jobs`` (the methods of every study on a local cluster), M
+the methods the baseline completed on any of the tables, against the sum of
+the baseline's three commands of that round (what a user of 26a4095 ran for
+the three tables). (So it runs a method on every table where it exists here,
+e.g. Pink on Table 5, which the baseline refused: work the baseline did not
+do, counted against this side.)
 
 :func:`pink_versus` times Pink's step on the bench's Table 4 scenario in both
 installations the same way (``redres_studies.bench.time_resolver``, 60 blocks
@@ -36,9 +47,12 @@ from redres.errors import InputError, RedresError
 
 from ..provenance import git_commit
 
-__all__ = ["TABLES", "baseline_commit", "reproduce_versus", "pink_versus"]
+__all__ = ["TABLES", "ONE_COMMAND", "baseline_commit", "reproduce_versus", "pink_versus"]
 
 TABLES = ("table3", "table4", "table5")
+
+#: The ``table`` value of the rows timing one command for the three tables.
+ONE_COMMAND = " ".join(TABLES)
 
 #: Every command runs from here: from a checkout's root, ``python -c`` and ``-m``
 #: would import that checkout's ``redres`` (the current directory comes first on
@@ -73,7 +87,7 @@ def baseline_commit(python: str | Path) -> str:
 
 def reproduce_versus(python: str | Path, rounds: int = 2,
                      progress: Callable[[str], None] | None = None) -> pd.DataFrame:
-    """Wall time of ``redres reproduce --study T --jobs 1`` here and in the baseline, per table and round.
+    """Wall times of ``redres reproduce`` of Tables 3–5 here and in the baseline, per table and round.
 
     Parameters
     ----------
@@ -82,8 +96,10 @@ def reproduce_versus(python: str | Path, rounds: int = 2,
 
     Returns
     -------
-    One row per (round, table): ``baseline_s``, ``current_s``, ``methods`` (the
-    method ids both ran), ``speedup`` = baseline / current.
+    One row per (round, table) and one per round with ``table`` =
+    :data:`ONE_COMMAND` (the module docstring): ``baseline_s``,
+    ``current_s``, ``methods`` (the method ids run here), ``speedup`` =
+    baseline / current.
 
     Raises
     ------
@@ -95,34 +111,41 @@ def reproduce_versus(python: str | Path, rounds: int = 2,
     python = str(python)
     baseline_commit(python)  # a clear error before the first long run
     methods: dict[str, list[str]] = {}  # per table: the methods the baseline completed (first round)
-    rows = []
+    rows: list[dict] = []
     for k in range(rounds):
-        for table in TABLES:
-            with tempfile.TemporaryDirectory() as tmp:
-                base_out, cur_out = Path(tmp) / "baseline", Path(tmp) / "current"
+        with tempfile.TemporaryDirectory() as tmp:
+            for table in TABLES:
+                base_out, cur_out = Path(tmp) / "baseline" / table, Path(tmp) / "current" / table
                 walls = {}
                 if k % 2 == 1:  # odd rounds: this installation first
-                    walls["current"] = _run(_current_command(table, methods[table], cur_out))
+                    walls["current"] = _run(_current_command([table], methods[table], cur_out, jobs=1))
                 walls["baseline"] = _run([python, "-m", "redres.cli", "reproduce", "--study", table, "--jobs", "1",
                                           "--out", str(base_out)])
                 if table not in methods:
                     done = pd.read_csv(base_out / f"{table}.csv")
                     methods[table] = [str(m) for m in done.loc[done["status"] == "completed", "method"]]
                 if k % 2 == 0:
-                    walls["current"] = _run(_current_command(table, methods[table], cur_out))
-            rows.append({"round": k + 1, "table": table, "baseline_s": walls["baseline"],
-                         "current_s": walls["current"], "methods": " ".join(methods[table]),
-                         "speedup": walls["baseline"] / walls["current"]})
-            if progress:
-                progress(f"versus {table} round {k + 1}: baseline {walls['baseline']:.1f} s, "
-                         f"current {walls['current']:.1f} s")
+                    walls["current"] = _run(_current_command([table], methods[table], cur_out, jobs=1))
+                rows.append({"round": k + 1, "table": table, "baseline_s": walls["baseline"],
+                             "current_s": walls["current"], "methods": " ".join(methods[table]),
+                             "speedup": walls["baseline"] / walls["current"]})
+                if progress:
+                    progress(f"versus {table} round {k + 1}: baseline {walls['baseline']:.1f} s, "
+                             f"current {walls['current']:.1f} s")
+            union = list(dict.fromkeys(m for table in TABLES for m in methods[table]))
+            whole = _run(_current_command(list(TABLES), union, Path(tmp) / "current" / "all", jobs=None))
+        baseline = float(sum(row["baseline_s"] for row in rows[-len(TABLES):]))
+        rows.append({"round": k + 1, "table": ONE_COMMAND, "baseline_s": baseline, "current_s": whole,
+                     "methods": " ".join(union), "speedup": baseline / whole})
+        if progress:
+            progress(f"versus one command, round {k + 1}: baseline {baseline:.1f} s (three), current {whole:.1f} s")
     return pd.DataFrame(rows)
 
 
-def _current_command(table: str, methods: list[str], out: Path) -> list[str]:
-    """This installation's ``reproduce`` of ``table`` with the baseline's completed methods, no replays."""
-    return [sys.executable, "-m", "redres.cli", "reproduce", "--study", table, "--method", *methods, "--jobs", "1",
-            "--no-replays", "--out", str(out)]
+def _current_command(tables: list[str], methods: list[str], out: Path, jobs: int | None) -> list[str]:
+    """This installation's ``reproduce`` of ``tables`` with ``methods``, no replays (``jobs`` None: the default)."""
+    return [sys.executable, "-m", "redres.cli", "reproduce", "--study", *tables, "--method", *methods,
+            *(["--jobs", str(jobs)] if jobs else []), "--no-replays", "--out", str(out)]
 
 
 _PINK_PROBE = (
@@ -144,7 +167,7 @@ def _pink_times(python: str) -> dict:
     return out
 
 
-def pink_versus(python: str | Path, rounds: int = 3,
+def pink_versus(python: str | Path, rounds: int = 5,
                 progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Pink's median step and loop [µs] on the bench's Table 4 scenario, here and in the baseline, per round.
 
