@@ -153,12 +153,13 @@ def test_pinks_side_by_side_probe_runs_in_an_installation_and_feeds_its_target(m
     from redres_studies.bench.targets import targets
 
     real = versus._pink_times(sys.executable)  # the probe the baseline runs too, here in this installation
-    assert real["step"] > 0 and real["loop"] > real["step"] * 0.5
+    assert 0 < real["step_min"] <= real["step"] and real["loop"] > real["step"] * 0.5
     calls = []
 
     def fake(python):
         calls.append(python == sys.executable)
-        return {"step": 100.0 if python == sys.executable else 98.0, "loop": 200.0}
+        return {"step": 100.0 if python == sys.executable else 98.0, "loop": 200.0,
+                "step_min": 90.0 if python == sys.executable else 80.0}
 
     monkeypatch.setattr(versus, "_pink_times", fake)
     df = versus.pink_versus("/old/python", rounds=3)
@@ -166,3 +167,5 @@ def test_pinks_side_by_side_probe_runs_in_an_installation_and_feeds_its_target(m
     table = targets(pd.DataFrame(columns=["method", "scenario", "status"]), None, pink=df,
                     baseline="abc").set_index("target")
     assert table.loc["Pink's step on Table 4 / at abc, side by side (median of rounds)", ""] == "met"  # 1.02
+    fastest = table.loc["Pink's step on Table 4 / at abc, side by side (fastest block of all rounds)"]
+    assert fastest["measured"] == "1.12" and fastest[""] == "NOT met"

@@ -74,6 +74,9 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     if pink is not None and len(pink):
         target(f"Pink's step on Table 4 / at {baseline}, side by side (median of rounds)",
                float(pink["current_step_us"].median() / pink["baseline_step_us"].median()), 1.05)
+        if "current_step_min_us" in pink:
+            target(f"Pink's step on Table 4 / at {baseline}, side by side (fastest block of all rounds)",
+                   float(pink["current_step_min_us"].min() / pink["baseline_step_min_us"].min()), 1.05)
     return pd.DataFrame(rows)
 
 

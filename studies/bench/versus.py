@@ -152,7 +152,8 @@ _PINK_PROBE = (
     "import json; from redres_studies.bench import BenchSettings, SCENARIOS, time_resolver; "
     "r = time_resolver('pink', SCENARIOS['table4'], BenchSettings(warmup=200, blocks=60, block_steps=50, "
     "study_cost=False, profile_steps=0)); "
-    "print(json.dumps({'status': r['status'], 'step': r['us_per_step_median'], 'loop': r['loop_us_median']}))"
+    "print(json.dumps({'status': r['status'], 'step': r['us_per_step_median'], 'step_min': r['us_per_step_min'], "
+    "'loop': r['loop_us_median']}))"
 )
 
 
@@ -171,7 +172,9 @@ def pink_versus(python: str | Path, rounds: int = 5,
                 progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Pink's median step and loop [µs] on the bench's Table 4 scenario, here and in the baseline, per round.
 
-    Returns one row per round: ``baseline_step_us``, ``current_step_us``,
+    Returns one row per round: ``baseline_step_us``, ``current_step_us`` (medians
+    over the blocks), ``baseline_step_min_us``, ``current_step_min_us`` (the
+    fastest block: a load on the machine only ever adds time),
     ``baseline_loop_us``, ``current_loop_us``; the sides alternate which runs first.
     """
     python = str(python)
@@ -180,8 +183,10 @@ def pink_versus(python: str | Path, rounds: int = 5,
         sides = ("baseline", "current") if k % 2 == 0 else ("current", "baseline")
         times = {side: _pink_times(python if side == "baseline" else sys.executable) for side in sides}
         rows.append({"round": k + 1, "baseline_step_us": times["baseline"]["step"],
-                     "current_step_us": times["current"]["step"], "baseline_loop_us": times["baseline"]["loop"],
-                     "current_loop_us": times["current"]["loop"]})
+                     "current_step_us": times["current"]["step"],
+                     "baseline_step_min_us": times["baseline"]["step_min"],
+                     "current_step_min_us": times["current"]["step_min"],
+                     "baseline_loop_us": times["baseline"]["loop"], "current_loop_us": times["current"]["loop"]})
         if progress:
             progress(f"Pink side by side, round {k + 1}: step {times['baseline']['step']:.1f} µs (baseline), "
                      f"{times['current']['step']:.1f} µs (current)")
