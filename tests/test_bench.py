@@ -85,6 +85,29 @@ def test_throughput_targets_read_the_measured_table():
         assert table.loc["campaign: scheduling overhead / compute, worst worker count", ""] == "met"
 
 
+def test_the_distance_row_target_reads_the_twenty_pair_row_and_the_report_shows_every_count(tmp_path):
+    import pandas as pd
+
+    from redres_studies.bench.costs import distance_cost
+    from redres_studies.bench.report import _distance_section
+    from redres_studies.bench.targets import targets
+
+    rows = pd.DataFrame(columns=["method", "scenario", "status"])
+    measured = pd.DataFrame({"pairs": [5, 20], "distance_row_us": [50.0, 120.0], "vjwln_table4_us": [40.0, 40.0],
+                             "ratio": [1.25, 3.0]})
+    table = targets(rows, None, distance=measured).set_index("target")
+    row = table.loc["one distance row over 20 candidate pairs / the vjwln step on Table 4"]
+    assert row["measured"] == "3" and row[""] == "NOT met"
+    assert "one distance row" not in " ".join(targets(rows, None).set_index("target").index)  # not measured
+    real = distance_cost(pairs=(2,))  # the real measurement, tiny (its own test: test_collision.py)
+    assert list(real.columns) == ["pairs", "distance_row_us", "vjwln_table4_us", "ratio"] and real["ratio"].iloc[0] > 0
+    shown = "\n".join(_distance_section(measured)).splitlines()
+    table_lines = [line.split("|")[1:-1] for line in shown if line.startswith("|")]
+    assert [cell.strip() for cell in table_lines[0]] == ["pairs", "distance_row_us", "vjwln_table4_us", "ratio"]
+    assert [[cell.strip() for cell in line] for line in table_lines[2:]] == [["5", "50", "40", "1.25"],
+                                                                             ["20", "120", "40", "3"]]
+
+
 def test_side_by_side_alternates_the_sides_and_runs_the_methods_the_baseline_completed(monkeypatch):
     """``reproduce_versus`` without the long runs: the commands it issues and the speed-ups it reports."""
     import sys

@@ -15,7 +15,7 @@ from redres.errors import RedresError
 
 from .. import paper
 
-__all__ = ["study_cost", "command_cost"]
+__all__ = ["study_cost", "command_cost", "distance_cost", "DISTANCE_PAIRS"]
 
 
 def study_cost(progress: Callable[[str], None] | None = None) -> pd.DataFrame:
@@ -64,3 +64,19 @@ def command_cost(progress: Callable[[str], None] | None = None) -> dict[str, flo
         if progress:
             progress(f"redres reproduce {' '.join(args)}: {out[key]:.1f} s")
     return out
+
+
+#: Candidate pairs of the distance-row measurement (:func:`distance_cost`).
+DISTANCE_PAIRS = (5, 20, 40)
+
+
+def distance_cost(pairs: tuple[int, ...] = DISTANCE_PAIRS) -> pd.DataFrame:
+    """One distance row (Case III's collision avoidance) beside the vjwln step on Table 4, per pair count.
+
+    :func:`redres_studies.distance_cost.distance_row_cost` for each count of
+    candidate pairs: one row per count with ``pairs``, ``distance_row_us``,
+    ``vjwln_table4_us`` (medians, interleaved) and their ``ratio``.
+    """
+    from ..distance_cost import distance_row_cost
+
+    return pd.DataFrame([{"pairs": p, **distance_row_cost(pairs=p)} for p in pairs])

@@ -105,6 +105,18 @@ def _blocks(settings: BenchSettings) -> str:
     return "as many as it holds:" if settings.blocks is None else str(settings.blocks)
 
 
+def _distance_section(distance: pd.DataFrame | None) -> list[str]:
+    """The cost of one distance row (:func:`~redres_studies.bench.costs.distance_cost`)."""
+    lines = ["## Distance rows (Case III's collision avoidance)", ""]
+    if distance is None or distance.empty:
+        return lines + ["Skipped (quick mode or scenario subset).", ""]
+    return lines + ["One `DistanceConstraint` row over k candidate link–ball pairs of the paper's arm, every "
+                    "pair within the activation distance (coal's distances, witness points, gradient and "
+                    "drift; `redres_studies.distance_cost`), timed interleaved with the `vjwln` step on "
+                    "Table 4's scenario (median µs):", "",
+                    distance.to_markdown(index=False, floatfmt=".3g"), ""]
+
+
 def _versus_section(versus: pd.DataFrame | None, baseline: str, pink: pd.DataFrame | None) -> list[str]:
     """The side-by-side comparison with an earlier commit (:mod:`redres_studies.bench.versus`)."""
     lines = ["## Against an earlier commit, side by side", ""]
@@ -137,7 +149,8 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                  studies: pd.DataFrame | None, prof: dict | None, elapsed: float,
                  commands: dict[str, float] | None = None,
                  throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
-                 baseline: str = "", pink: pd.DataFrame | None = None) -> Path:
+                 baseline: str = "", pink: pd.DataFrame | None = None,
+                 distance: pd.DataFrame | None = None) -> Path:
     """``out/bench.md`` from the benchmark rows (generated; no hand-written numbers)."""
     df = _with_ratios(df)
     lines = ["# redres bench: per-step compute cost", "",
@@ -196,9 +209,10 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                   "`case1` × ln, vjwln, 2 s each) on a local Dask cluster of 1 and 2 worker processes. "
                   "*Overhead* is the time between a worker's consecutive tasks over the time spent in runs.", "",
                   throughput.to_markdown(index=False, floatfmt=".3g"), ""]
+    lines += _distance_section(distance)
     lines += _versus_section(versus, baseline, pink)
     lines += ["## Targets", "", "The speed targets of the project's issues against this run:", "",
-              targets(df, commands, throughput, versus, baseline, pink).to_markdown(index=False), ""]
+              targets(df, commands, throughput, versus, baseline, pink, distance).to_markdown(index=False), ""]
     lines += _profile_section(prof)
     lines.append("")
     path = out / "bench.md"

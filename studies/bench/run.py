@@ -14,7 +14,7 @@ from redres.constraints import ConstraintSet
 from redres.errors import InputError, RedresError, ResolverUnavailableError, UnknownResolverError
 from redres.resolver import available_resolvers, get_resolver_class
 
-from .costs import command_cost, study_cost
+from .costs import command_cost, distance_cost, study_cost
 from .figures import plots
 from .profile import profile_vjwln
 from .report import write_report
@@ -124,6 +124,10 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
 
         progress("campaign throughput on 1 and 2 local Dask workers...")
         throughput = measure_throughput()
+    distance = None
+    if settings.study_cost and full:
+        progress("one distance row (Case III) beside the vjwln step...")
+        distance = distance_cost()
     prof = None
     if full if profile is None else profile:
         try:
@@ -131,6 +135,6 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
         except RedresError as exc:  # vjwln itself failing is reported, not fatal
             progress(f"vjwln profile failed: {exc}")
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
-                           throughput, side_by_side, baseline, pink)
+                           throughput, side_by_side, baseline, pink, distance)
     progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")
     return {"csv": csv_path, "md": md_path, "figures": figures, "table": df}

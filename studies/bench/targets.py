@@ -12,13 +12,14 @@ __all__ = ["targets", "versus_speedup"]
 
 def targets(df: pd.DataFrame, commands: dict[str, float] | None,
             throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
-            baseline: str = "", pink: pd.DataFrame | None = None) -> pd.DataFrame:
+            baseline: str = "", pink: pd.DataFrame | None = None,
+            distance: pd.DataFrame | None = None) -> pd.DataFrame:
     """The speed targets of the issues, each with the value this run measured.
 
     ``throughput`` is :func:`redres_studies.campaign.measure_throughput`'s table
     (one row per worker count), ``versus`` :func:`~redres_studies.bench.versus.reproduce_versus`'s
-    against the commit ``baseline`` and ``pink`` :func:`~redres_studies.bench.versus.pink_versus`'s,
-    when they were measured.
+    against the commit ``baseline``, ``pink`` :func:`~redres_studies.bench.versus.pink_versus`'s and
+    ``distance`` :func:`~redres_studies.bench.costs.distance_cost`'s, when they were measured.
     """
     def median(method, scenario, column="us_per_step_median"):
         if column not in df.columns:
@@ -64,6 +65,9 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
                    at_least=True)
         target("campaign: scheduling overhead / compute, worst worker count",
                float(throughput["overhead"].max()), 0.05)
+    if distance is not None and (distance["pairs"] == 20).any():
+        twenty = distance[distance["pairs"] == 20].iloc[0]
+        target("one distance row over 20 candidate pairs / the vjwln step on Table 4", float(twenty["ratio"]), 1.0)
     if versus is not None and len(versus):
         if (versus["table"] == ONE_COMMAND).any():
             target(f"`redres reproduce --study {ONE_COMMAND}` (replays off, default --jobs), speed-up over "
