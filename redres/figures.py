@@ -155,8 +155,9 @@ def plot_method_detail(log: SimulationLog, path: Path, title: str, *, limits: di
         ax.plot(t, log.margins[sl], lw=1)
         ax.axhline(0.0, color="k", lw=0.8)
     ax.set_title("margins to the user's constraints (< 0: violated)")
-    axes[8].plot(log.t[:-1], log.step_time[:-1] * 1e6, lw=0.5)
-    axes[8].set_title("resolver time per step [µs]")
+    # the first call loads and warms up the resolver (e.g. its compiled kernels): 1000× a step, off the scale
+    axes[8].plot(log.t[1:-1], log.step_time[1:-1] * 1e6, lw=0.5)
+    axes[8].set_title("resolver time per step [µs], after the first")
     for ax in axes:
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
