@@ -36,21 +36,34 @@ class CascadeBuffers:
         return out, True
 
     def cost(self, k: int, n: int, nz: int, rho2: float, nw: int, has_eq: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``(P (nz, nz), q (nz,))`` of level k: ρ² on the x diagonal, 1 on the slack diagonal.
+        """``(P (nz, nz), q (nz,))`` of level k: 1 on the slack diagonal; ρ² I as x block when constant.
 
-        With equality rows (``has_eq``) ``P[:n, :n]`` is reset to ρ² I here
-        every call, for the caller to add AᵀA, and the caller writes ``q[:n]``;
-        without, both are constant.
+        With equality rows (``has_eq``) the caller writes ``P[:n, :n]``
+        (AᵀA + ρ²I) and ``q[:n]`` every call; without, both are constant.
         """
         P, new = self._get(("P", k, nz, has_eq, rho2), (nz, nz))
         qv, _ = self._get(("q", k, nz, has_eq), (nz,))
-        if new and nw:
-            P.flat[n * nz + n :: nz + 1] = 1.0
-        if new or has_eq:
-            if has_eq:
-                P[:n, :n] = 0.0
-            P.flat[: n * nz : nz + 1] = rho2
+        if new:
+            if nw:
+                P.flat[n * nz + n :: nz + 1] = 1.0
+            if not has_eq:
+                P.flat[: n * nz : nz + 1] = rho2
         return P, qv
+
+    def gram(self, k: int, n: int) -> np.ndarray:
+        """An (n, n) array for level k's AᵀA + ρ²I (the caller writes all of it)."""
+        return self._get(("gram", k, n), (n, n))[0]
+
+    def ridge(self, n: int, rho2: float) -> np.ndarray:
+        """ρ² I (n, n), constant."""
+        R, new = self._get(("ridge", n, rho2), (n, n))
+        if new:
+            R.flat[:: n + 1] = rho2
+        return R
+
+    def kkt(self, k: int, n: int, p: int) -> np.ndarray:
+        """The KKT matrix (n + p, n + p) of level k; its block ``[n:, n:]`` stays 0, the caller writes the rest."""
+        return self._get(("kkt", k, n, p), (n + p, n + p))[0]
 
     def inequalities(self, k: int, n: int, nz: int, nf: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
         """G (nu + nl + nf, nz) of level k with its slack columns; the caller writes the x columns."""

@@ -129,6 +129,7 @@ def solve_hierarchy_detailed(
     solver: str = DEFAULT_SOLVER,
     settings: dict | None = None,
     validate: bool = True,
+    check_finite: bool = True,
     closed_form: bool = True,
     margin: float = 1e-9,
     active_tol: float = 1e-6,
@@ -141,10 +142,12 @@ def solve_hierarchy_detailed(
     levels do not fix it; ``quadprog`` then refuses the QP, P must be ≻ 0).
     ``solver``: a back-end from :func:`redres.qp.available_solvers`;
     ``settings`` override its defaults. ``validate=False`` skips the shape/threshold checks (for callers that
-    build consistent levels every step). ``closed_form``: each QP_k is first
+    build consistent levels every step); ``check_finite=False`` skips the NaN
+    check of the levels' data (for callers that check the data they fill the
+    levels from). ``closed_form``: each QP_k is first
     solved without its inequality rows (own and inherited), an
     equality-constrained least squares solved exactly from its KKT system
-    (:func:`_equality_optimum`); when that x₀ keeps every inequality row
+    (:func:`_kkt`); when that x₀ keeps every inequality row
     (``G x₀ ≤ h`` with w = 0) it is QP_k's optimum — the KKT conditions of
     QP_k hold with every inequality dual 0, and QP_k is strictly convex —
     and no back-end is called (every row of that QP then counts as inactive);
@@ -162,7 +165,11 @@ def solve_hierarchy_detailed(
         [N, 0] z = N x_{k−1}
 
     (C_u / C_l: the rows with a finite upper / lower bound; G_fix, h_fix and
-    N: the constraints inherited from the levels above).
+    N: the constraints inherited from the levels above). N is computed when a
+    level needs it: a level without equality rows whose closed form is the
+    point x_{k−1} of the level above (x_{k−1} from a closed form lies in the
+    row space of the kept equalities, so its projection Nᵀ N x_{k−1} is
+    x_{k−1}) and that keeps its rows needs no N.
 
     ``workspace``: a :class:`~redres_baselines.cascade_buffers.CascadeBuffers`
     kept by a caller that solves the same cascade every step (the QPs' arrays
@@ -181,109 +188,119 @@ def solve_hierarchy_detailed(
         check_solver(solver)
         for level in levels:
             level.check(n)
+    if check_finite:
+        check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
     settings = settings or {}
-    N: np.ndarray | None = None  # orthonormal rows spanning the inherited equalities
+    ws = CascadeBuffers() if workspace is None else workspace
+    closed = closed_form and rho2 > 0
+    N: np.ndarray | None = None  # orthonormal rows spanning the kept equalities folded so far
+    groups: list[list[np.ndarray]] = []  # equality rows kept since, one group per level (folded in order)
+    n_rows = 0  # rows of N and of the groups: an upper bound of their rank
+    in_span = False  # x lies in the row space of the kept equalities (x from a closed form)
     G_fix: np.ndarray | None = None  # inherited inequalities G_fix x ≤ h_fix (set together)
     h_fix: np.ndarray | None = None
     x: np.ndarray | None = None
     last = len(levels) - 1
-    check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
     # activity of every inequality row of every level, flat; offsets[k] = first row of level k
     offsets = [0]
     for level in levels:
         offsets.append(offsets[-1] + level.m_in)
     active_flat = np.zeros(offsets[-1], dtype=bool)
+    marked = False  # some row of active_flat set (a violated row)
     fix_owner: np.ndarray | None = None  # flat index (into active_flat) of each inherited inequality row
     last_duals: tuple[np.ndarray | None, int, Level | None, np.ndarray | None] | None = None
+    kept_inside = -1  # the level whose own rows were checked inside their bounds at the returned x
     for k, level in enumerate(levels):
-        if N is not None and N.shape[0] == n:
-            break  # the levels above fix x completely: nothing is left to choose
-        nw = level.m_in
+        if n_rows >= n:  # the kept equalities may fix x: fold them to know
+            N, groups = _fold(N, groups), []
+            n_rows = 0 if N is None else N.shape[0]
+            if n_rows == n:
+                break  # the levels above fix x completely: nothing is left to choose
+        nw, has_eq = level.m_in, level.m_eq > 0
         nz = n + nw
         nf = 0 if G_fix is None else G_fix.shape[0]
-        G: np.ndarray | None
-        h: np.ndarray | None
-        Aeq: np.ndarray | None
-        beq: np.ndarray | None
-        if workspace is None:
-            P = np.zeros((nz, nz))
-            P.flat[: n * nz : nz + 1] = rho2  # ρ² on the diagonal of the x block
-            qv = np.zeros(nz)
-        else:  # the same arrays as every step, constant parts already written
-            P, qv = workspace.cost(k, n, nz, rho2, nw, bool(level.m_eq))
-        if level.m_eq:
-            A, b = level.equalities()
-            P[:n, :n] += A.T @ A
-            np.matmul(b, A, out=qv[:n])
-            np.negative(qv[:n], out=qv[:n])
-        if nw:
-            C, lo, up, iu, il = level.inequalities()
-            nu, nl = iu.size, il.size
-            nb = nu + nl
-            if workspace is None:
-                P.flat[n * nz + n :: nz + 1] = 1.0  # identity on the slack block
-                G = np.zeros((nb + nf, nz))
-                G[np.arange(nu), n + iu] = -1.0
-                G[np.arange(nu, nb), n + il] = 1.0
-            else:
-                G = workspace.inequalities(k, n, nz, nf, iu, il)
-            Gx = G[:nb, :n]  # this level's rows [C_u; −C_l], reused below
-            if nu == nw:
-                Gx[:nu] = C
-            else:
-                Gx[:nu] = C[iu]
-            if nl == nw:
-                np.negative(C, out=Gx[nu:])
-            else:
-                np.negative(C[il], out=Gx[nu:])
-            hu = up if nu == nw else up[iu]
-            hl = -(lo if nl == nw else lo[il])
-            if G_fix is not None and h_fix is not None:  # nf > 0
-                G[nb:, :n] = G_fix
-                h = np.concatenate((hu, hl, h_fix))
-            else:
-                h = np.concatenate((hu, hl))
-        elif G_fix is not None and h_fix is not None:  # nf > 0
-            G, h = G_fix, h_fix
-        else:
-            G = h = None
-        if N is not None:
-            if nw:
-                Aeq = np.zeros((N.shape[0], nz)) if workspace is None else workspace.equalities(k, N.shape[0], nz)
-                Aeq[:, :n] = N
-            else:
-                Aeq = N
-            beq = N @ x
-        else:
-            Aeq = beq = None
+        nb = 0 if not nw else level.iu.size + level.il.size  # this level's G rows
+        Px = rhs = beq = Gx = h_own = None
         z = None
         inside = False  # every inequality row of QP_k holds at the closed-form x (w = 0)
-        if closed_form and rho2 > 0:
-            # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
-            z = _equality_optimum(P, qv, n, N, beq, bool(level.m_eq))
-            if G is not None and h is not None:
-                inside = bool((G[:, :n] @ z <= h).all())
-                if inside:  # KKT of QP_k with every inequality dual 0: its optimum
-                    if h.size:  # (as a back-end's duals would say: none of these rows is active)
-                        last_duals = (None, offsets[k], level if nw else None, fix_owner)
+        if closed:  # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
+            if has_eq:
+                Px, rhs = _gram(level, ws, k, n, rho2)
+                if groups:
+                    N, groups = _fold(N, groups), []
+                if N is None:
+                    z = lapack.solve(Px, rhs)
                 else:
+                    beq = N @ x
+                    z = _kkt(Px, rhs, N, beq, ws, k)
+            elif in_span or (N is None and not groups):  # Nᵀ N x = x, or no equality kept: x = 0
+                z = x if in_span else np.zeros(n)
+            else:
+                if groups:
+                    N, groups = _fold(N, groups), []
+                beq = N @ x
+                z = N.T @ beq
+            if nw or G_fix is not None:
+                inside = True
+                if nw:
+                    r = level.C @ z  # (l ≤ C z ≤ u: the rows G = [C_u; −C_l] of QP_k, ±inf sides hold)
+                    inside = bool((r <= level.upper).all()) and bool((level.lower <= r).all())
+                if inside and G_fix is not None and h_fix is not None:
+                    inside = bool((G_fix @ z <= h_fix).all())
+                if not inside:
                     z = None  # some row would be violated or active: the back-end decides
+                elif nb or nf:  # KKT of QP_k with every inequality dual 0 (none of these rows active)
+                    last_duals = (None, offsets[k], level if nw else None, fix_owner)
         if z is None:
+            P, qv = ws.cost(k, n, nz, rho2, nw, has_eq)
+            if has_eq:
+                if Px is None or rhs is None:
+                    Px, rhs = _gram(level, ws, k, n, rho2)
+                P[:n, :n] = Px
+                np.negative(rhs, out=qv[:n])
+            G: np.ndarray | None = None
+            h: np.ndarray | None = None
+            if nw:
+                G, Gx, h_own = _own_rows(level, ws, k, n, nz, nf)
+                if G_fix is not None and h_fix is not None:  # nf > 0
+                    G[nb:, :n] = G_fix
+                    h = np.concatenate((h_own, h_fix))
+                else:
+                    h = h_own
+            elif G_fix is not None:
+                G, h = G_fix, h_fix
+            if groups:
+                N, groups = _fold(N, groups), []
+            Aeq = None
+            if N is not None:
+                if beq is None:
+                    beq = N @ x
+                if nw:
+                    Aeq = ws.equalities(k, N.shape[0], nz)
+                    Aeq[:, :n] = N
+                else:
+                    Aeq = N
             sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
-            z = sol.x
             if sol.z is not None:  # the duals of the latest back-end QP (read once, below)
                 last_duals = (sol.z, offsets[k], level if nw else None, fix_owner)
-        x = z[:n]
+            x = sol.x[:n]
+            in_span = False
+            kept_inside = -1
+        else:
+            x = z
+            in_span = True  # a closed form lies in the row space of the equalities kept after this level
+            kept_inside = k if nw else -1
         if k == last:
             break
         # ---- keep this level at its optimal slack in the levels below
-        new_eq: list[np.ndarray] = [N] if N is not None else []
-        if level.m_eq:  # equalities fixed at their optimal residual A x = A x_k
-            new_eq.append(level.equalities()[0])
+        group = [level.A] if has_eq else []  # equalities fixed at their optimal residual A x = A x_k
         if nw:
-            if inside and h is not None:  # C x within [l, u]: none violated, the bounds [u; −l] = h[:nb] kept
+            C, lo, up, iu, il = level.C, level.lower, level.upper, level.iu, level.il
+            if Gx is None or h_own is None:
+                _, Gx, h_own = _own_rows(level, ws, k, n, nz, nf)
+            if inside:  # C x within [l, u]: none violated, the bounds [u; −l] kept
                 violated = None
-                hk = h[:nb] + margin * (1.0 + np.abs(h[:nb]))
+                hk = h_own + margin * (1.0 + np.abs(h_own))
             else:
                 r = C @ x
                 proj = np.minimum(np.maximum(r, lo), up)
@@ -291,13 +308,15 @@ def solve_hierarchy_detailed(
                 # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
                 ru = r if iu.size == nw else r[iu]
                 rl = r if il.size == nw else r[il]
+                hu = up if iu.size == nw else up[iu]
                 hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
                 hk += margin * (1.0 + np.abs(hk))
             live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
             if violated is not None and violated.any():  # violated rows: kept at their optimal value C x = r
-                new_eq.append(C[violated])
+                group.append(C[violated])
                 live &= ~np.concatenate((violated[iu], violated[il]))
                 active_flat[offsets[k]:offsets[k + 1]] |= violated  # beyond a bound: active for good
+                marked = True
             owners = np.concatenate((iu, il))
             if live.all():
                 Gk = Gx
@@ -308,39 +327,76 @@ def solve_hierarchy_detailed(
                 h_fix = hk if h_fix is None else np.concatenate((h_fix, hk))
                 owners = owners + offsets[k]
                 fix_owner = owners if fix_owner is None else np.concatenate((fix_owner, owners))
-        if len(new_eq) > (N is not None):
-            # re-orthonormalize the whole set of hard equalities
-            E = np.concatenate(new_eq, axis=0) if len(new_eq) > 1 else new_eq[0]
-            _, S, Vt = np.linalg.svd(E, full_matrices=False)
-            rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
-            N = Vt[:rank] if rank else None
+        if group:
+            groups.append(group)
+            n_rows += sum(E.shape[0] for E in group)
     if x is None:  # only with validate=False: the check above refuses an empty list
         raise InputError("solve_hierarchy needs at least one level")
-    if last_duals is not None:
+    if last_duals is not None and (marked or last_duals[0] is not None):  # (else every row stays inactive)
         _read_active(active_flat, *last_duals, active_tol)
     active = [active_flat[offsets[k]:offsets[k + 1]] for k in range(len(levels))]
-    return HierarchySolution(x, [level_slack(level, x) for level in levels], active)
+    slacks = [level_slack(level, x) if k != kept_inside else _slack_inside(level, x)
+              for k, level in enumerate(levels)]
+    return HierarchySolution(x, slacks, active)
 
 
-def _equality_optimum(P, q, n, N, d, has_eq) -> np.ndarray:
-    """argmin_x ½xᵀP_x x + q_xᵀx s.t. N x = d (x (n,)), P_x = P[:n, :n] ≻ 0, q_x = q[:n].
+def _gram(level: Level, ws: CascadeBuffers, k: int, n: int, rho2: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(AᵀA + ρ²I (n, n), Aᵀb (n,))`` of a level with equality rows (P_x and −q_x of its QP)."""
+    A, b = level.A, level.b
+    Px = np.matmul(A.T, A, out=ws.gram(k, n))
+    Px += ws.ridge(n, rho2)
+    return Px, b @ A
 
-    Without equality rows of its own (``has_eq`` False) the level's cost in x
-    is ½ρ²‖x‖² (q_x = 0): x = Nᵀd, the least-norm point of N x = d (N has
-    orthonormal rows), or 0. Otherwise the KKT system
-    [[P_x, Nᵀ], [N, 0]] [x; λ] = [−q_x; d] (or P_x x = −q_x without N).
+
+def _kkt(Px, rhs, N, d, ws: CascadeBuffers, k: int) -> np.ndarray:
+    """argmin_x ½xᵀP_x x − rhsᵀx s.t. N x = d (x (n,)), P_x ≻ 0 (n, n), N (p, n) orthonormal rows.
+
+    From the KKT system [[P_x, Nᵀ], [N, 0]] [x; λ] = [rhs; d].
     """
-    if not has_eq:
-        return np.zeros(n) if N is None else N.T @ d
-    Px = P if P.shape[0] == n else P[:n, :n]
-    if N is None:
-        return lapack.solve(Px, -q[:n])
-    p_eq = N.shape[0]
-    K = np.zeros((n + p_eq, n + p_eq))
+    n, p = Px.shape[0], N.shape[0]
+    K = ws.kkt(k, n, p)  # K[n:, n:] stays 0
     K[:n, :n] = Px
     K[:n, n:] = N.T
     K[n:, :n] = N
-    return lapack.solve(K, np.concatenate((-q[:n], d)))[:n]
+    return lapack.solve(K, np.concatenate((rhs, d)))[:n]
+
+
+def _own_rows(level: Level, ws: CascadeBuffers, k: int, n: int, nz: int, nf: int):
+    """``(G, G_x, h_own)``: QP_k's G (nb + nf, nz) with this level's rows ``G_x = [C_u; −C_l]`` (nb, n) written, and ``[u; −l]`` (nb,)."""
+    C, lo, up, iu, il = level.C, level.lower, level.upper, level.iu, level.il
+    nw, nu, nl = level.m_in, iu.size, il.size
+    G = ws.inequalities(k, n, nz, nf, iu, il)
+    Gx = G[:nu + nl, :n]
+    if nu == nw:
+        Gx[:nu] = C
+    else:
+        Gx[:nu] = C[iu]
+    if nl == nw:
+        np.negative(C, out=Gx[nu:])
+    else:
+        np.negative(C[il], out=Gx[nu:])
+    hu = up if nu == nw else up[iu]
+    hl = -(lo if nl == nw else lo[il])
+    return G, Gx, np.concatenate((hu, hl))
+
+
+def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | None:
+    """The orthonormal rows spanning N's rows and the groups', one SVD per group (rank-revealing)."""
+    for group in groups:
+        parts = group if N is None else [N, *group]
+        E = np.concatenate(parts, axis=0) if len(parts) > 1 else parts[0]
+        _, S, Vt = np.linalg.svd(E, full_matrices=False)
+        rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
+        N = Vt[:rank] if rank else None
+    return N
+
+
+def _slack_inside(level: Level, x: np.ndarray) -> np.ndarray:
+    """:func:`level_slack` of a level whose inequality rows were found inside their bounds at x: 0 there."""
+    w = np.zeros(level.m_eq + level.m_in)
+    if level.m_eq:
+        np.subtract(level.A @ x, level.b, out=w[:level.m_eq])
+    return w
 
 
 def _read_active(active, z, offset, level, fix_owner, tol) -> None:
