@@ -1,12 +1,14 @@
-"""The arrays of the QPs of :func:`~redres_baselines.hierarchy.solve_hierarchy_detailed`, kept between calls.
+"""The arrays of :func:`~redres_baselines.hierarchy.solve_hierarchy_detailed`, kept between calls.
 
 A control loop solves the same cascade every step: the shapes of its QPs and
 their constant parts (ρ² on the diagonal of P, the identity of the slack block,
 the ±1 slack columns of G) do not change, only the data rows do. A
 :class:`CascadeBuffers` (one per resolver run) allocates each array once per
-shape and writes its constant part once; the cascade then fills in the rows
-that change. The QPs handed to the back-end hold exactly the numbers they
-would hold if built from scratch (tested), so the answers are the same.
+level and shape and writes its constant part once; the cascade then fills in
+the rows that change. The QPs handed to the back-end hold exactly the numbers
+they would hold if built from scratch (tested), so the answers are the same.
+An entry that depends on a level's rows with finite bounds (``iu``, ``il``)
+keeps those index arrays alive, so that their ``id`` in its key is never reused.
 """
 
 from __future__ import annotations
@@ -20,19 +22,20 @@ _MAX_ENTRIES = 64
 
 
 class CascadeBuffers:
-    """Arrays of the cascade's QPs by level and shape; see the module docstring."""
+    """Arrays of the cascade by level and shape; see the module docstring."""
 
     def __init__(self) -> None:
-        self._store: dict[tuple, np.ndarray] = {}
+        self._store: dict[tuple, tuple[np.ndarray, object]] = {}
 
-    def _get(self, key: tuple, shape: tuple[int, ...]) -> tuple[np.ndarray, bool]:
+    def _get(self, key: tuple, shape: tuple[int, ...], dtype=float, keep: object = None) -> tuple[np.ndarray, bool]:
         """The array for ``key`` and whether it is new (zeros, its constant part still to write)."""
-        out = self._store.get(key)
-        if out is not None:
-            return out, False
+        entry = self._store.get(key)
+        if entry is not None:
+            return entry[0], False
         if len(self._store) >= _MAX_ENTRIES:
             self._store.clear()
-        out = self._store[key] = np.zeros(shape)
+        out = np.zeros(shape, dtype=dtype)
+        self._store[key] = (out, keep)
         return out, True
 
     def cost(self, k: int, n: int, nz: int, rho2: float, nw: int, has_eq: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -68,12 +71,30 @@ class CascadeBuffers:
     def inequalities(self, k: int, n: int, nz: int, nf: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
         """G (nu + nl + nf, nz) of level k with its slack columns; the caller writes the x columns."""
         nu, nb = iu.size, iu.size + il.size
-        G, new = self._get(("G", k, nz, nf, id(iu), id(il)), (nb + nf, nz))
+        G, new = self._get(("G", k, nz, nf, id(iu), id(il)), (nb + nf, nz), keep=(iu, il))
         if new:
             G[np.arange(nu), n + iu] = -1.0
             G[np.arange(nu, nb), n + il] = 1.0
         return G
 
+    def bounds(self, k: int, size: int) -> np.ndarray:
+        """An h (size,) of level k (its own rows' bounds first, then the inherited ones; the caller writes it)."""
+        return self._get(("h", k, size), (size,))[0]
+
     def equalities(self, k: int, rows: int, nz: int) -> np.ndarray:
         """``[N, 0]`` (rows, nz) of level k, zeros; the caller writes ``[:, :n]``."""
         return self._get(("Aeq", k, rows, nz), (rows, nz))[0]
+
+    def passed_on(self, k: int, m: int, nb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(hk (nb,), violated (m,) bool, live (nb,) bool)`` of level k's rows passed to the levels below."""
+        hk = self._get(("hk", k, nb), (nb,))[0]
+        violated = self._get(("violated", k, m), (m,), dtype=bool)[0]
+        live = self._get(("live", k, nb), (nb,), dtype=bool)[0]
+        return hk, violated, live
+
+    def owners(self, offset: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
+        """``offset + [iu; il]``: the flat index of each G row of a level (constant)."""
+        rows, new = self._get(("owners", offset, id(iu), id(il)), (iu.size + il.size,), dtype=np.intp, keep=(iu, il))
+        if new:
+            rows[:] = offset + np.concatenate((iu, il))
+        return rows

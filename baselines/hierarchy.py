@@ -85,6 +85,7 @@ from redres.errors import InputError
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
 
+from . import cascade_kernels as kernels
 from .cascade_buffers import CascadeBuffers
 from .hierarchy_levels import Level, check_finite_levels, level_slack
 
@@ -220,7 +221,7 @@ def solve_hierarchy_detailed(
         nz = n + nw
         nf = 0 if G_fix is None else G_fix.shape[0]
         nb = 0 if not nw else level.iu.size + level.il.size  # this level's G rows
-        Px = rhs = beq = Gx = h_own = None
+        Px = rhs = beq = Gx = h = None
         z = None
         inside = False  # every inequality row of QP_k holds at the closed-form x (w = 0)
         if closed:  # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
@@ -231,22 +232,20 @@ def solve_hierarchy_detailed(
                 if N is None:
                     z = lapack.solve(Px, rhs)
                 else:
-                    beq = N @ x
+                    beq = N.dot(x)
                     z = _kkt(Px, rhs, N, beq, ws, k)
             elif in_span or (N is None and not groups):  # Nᵀ N x = x, or no equality kept: x = 0
                 z = x if in_span else np.zeros(n)
             else:
                 if groups:
                     N, groups = _fold(N, groups), []
-                beq = N @ x
-                z = N.T @ beq
+                beq = N.dot(x)
+                z = N.T.dot(beq)
             if nw or G_fix is not None:
-                inside = True
-                if nw:
-                    r = level.C @ z  # (l ≤ C z ≤ u: the rows G = [C_u; −C_l] of QP_k, ±inf sides hold)
-                    inside = bool((r <= level.upper).all()) and bool((level.lower <= r).all())
-                if inside and G_fix is not None and h_fix is not None:
-                    inside = bool((G_fix @ z <= h_fix).all())
+                # l ≤ C z ≤ u (the rows G = [C_u; −C_l] of QP_k; ±inf sides hold), then G_fix z ≤ h_fix
+                inside = not nw or kernels.within(level.C.dot(z), level.lower, level.upper)
+                if inside and G_fix is not None:
+                    inside = kernels.below(G_fix.dot(z), h_fix)
                 if not inside:
                     z = None  # some row would be violated or active: the back-end decides
                 elif nb or nf:  # KKT of QP_k with every inequality dual 0 (none of these rows active)
@@ -259,14 +258,13 @@ def solve_hierarchy_detailed(
                 P[:n, :n] = Px
                 np.negative(rhs, out=qv[:n])
             G: np.ndarray | None = None
-            h: np.ndarray | None = None
             if nw:
-                G, Gx, h_own = _own_rows(level, ws, k, n, nz, nf)
-                if G_fix is not None and h_fix is not None:  # nf > 0
+                G = ws.inequalities(k, n, nz, nf, level.iu, level.il)
+                Gx, h = G[:nb, :n], ws.bounds(k, nb + nf)
+                kernels.own_rows(level.C, level.lower, level.upper, level.iu, level.il, Gx, h)
+                if G_fix is not None:  # nf > 0
                     G[nb:, :n] = G_fix
-                    h = np.concatenate((h_own, h_fix))
-                else:
-                    h = h_own
+                    h[nb:] = h_fix
             elif G_fix is not None:
                 G, h = G_fix, h_fix
             if groups:
@@ -274,7 +272,7 @@ def solve_hierarchy_detailed(
             Aeq = None
             if N is not None:
                 if beq is None:
-                    beq = N @ x
+                    beq = N.dot(x)
                 if nw:
                     Aeq = ws.equalities(k, N.shape[0], nz)
                     Aeq[:, :n] = N
@@ -295,37 +293,28 @@ def solve_hierarchy_detailed(
         # ---- keep this level at its optimal slack in the levels below
         group = [level.A] if has_eq else []  # equalities fixed at their optimal residual A x = A x_k
         if nw:
-            C, lo, up, iu, il = level.C, level.lower, level.upper, level.iu, level.il
-            if Gx is None or h_own is None:
-                _, Gx, h_own = _own_rows(level, ws, k, n, nz, nf)
-            if inside:  # C x within [l, u]: none violated, the bounds [u; −l] kept
-                violated = None
-                hk = h_own + margin * (1.0 + np.abs(h_own))
-            else:
-                r = C @ x
-                proj = np.minimum(np.maximum(r, lo), up)
-                violated = np.abs(r - proj) > _VIOLATED * (1.0 + np.abs(proj))
-                # satisfied rows keep their bounds: min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
-                ru = r if iu.size == nw else r[iu]
-                rl = r if il.size == nw else r[il]
-                hu = up if iu.size == nw else up[iu]
-                hk = np.concatenate((np.maximum(hu, ru), -np.minimum(lo if il.size == nw else lo[il], rl)))
-                hk += margin * (1.0 + np.abs(hk))
-            live = np.einsum("ij,ij->i", Gx, Gx) > _ZERO_ROW  # a zero row constrains nothing
-            if violated is not None and violated.any():  # violated rows: kept at their optimal value C x = r
+            C, iu, il = level.C, level.iu, level.il
+            if Gx is None:
+                Gx = ws.inequalities(k, n, nz, nf, iu, il)[:nb, :n]
+                kernels.own_rows(C, level.lower, level.upper, iu, il, Gx, ws.bounds(k, nb + nf))
+            # violated rows (none when inside) are kept at their optimal value C x = r, as equalities;
+            # satisfied rows keep their bounds, min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
+            hk, violated, live = ws.passed_on(k, nw, nb)
+            r = level.lower if inside else C.dot(x)
+            n_violated, n_live = kernels.keep_rows(C, r, level.lower, level.upper, iu, il, inside, _VIOLATED,
+                                                   _ZERO_ROW, margin, hk, violated, live)
+            if n_violated:
                 group.append(C[violated])
-                live &= ~np.concatenate((violated[iu], violated[il]))
                 active_flat[offsets[k]:offsets[k + 1]] |= violated  # beyond a bound: active for good
                 marked = True
-            owners = np.concatenate((iu, il))
-            if live.all():
+            owners = ws.owners(offsets[k], iu, il)
+            if n_live == nb:
                 Gk = Gx
             else:
                 Gk, hk, owners = Gx[live], hk[live], owners[live]
-            if Gk.shape[0]:
+            if n_live:
                 G_fix = Gk if G_fix is None else np.concatenate((G_fix, Gk), axis=0)
                 h_fix = hk if h_fix is None else np.concatenate((h_fix, hk))
-                owners = owners + offsets[k]
                 fix_owner = owners if fix_owner is None else np.concatenate((fix_owner, owners))
         if group:
             groups.append(group)
@@ -335,17 +324,15 @@ def solve_hierarchy_detailed(
     if last_duals is not None and (marked or last_duals[0] is not None):  # (else every row stays inactive)
         _read_active(active_flat, *last_duals, active_tol)
     active = [active_flat[offsets[k]:offsets[k + 1]] for k in range(len(levels))]
-    slacks = [level_slack(level, x) if k != kept_inside else _slack_inside(level, x)
-              for k, level in enumerate(levels)]
-    return HierarchySolution(x, slacks, active)
+    return HierarchySolution(x, [_slack(level, x, k == kept_inside) for k, level in enumerate(levels)], active)
 
 
 def _gram(level: Level, ws: CascadeBuffers, k: int, n: int, rho2: float) -> tuple[np.ndarray, np.ndarray]:
     """``(AᵀA + ρ²I (n, n), Aᵀb (n,))`` of a level with equality rows (P_x and −q_x of its QP)."""
     A, b = level.A, level.b
-    Px = np.matmul(A.T, A, out=ws.gram(k, n))
+    Px = np.dot(A.T, A, out=ws.gram(k, n))
     Px += ws.ridge(n, rho2)
-    return Px, b @ A
+    return Px, b.dot(A)
 
 
 def _kkt(Px, rhs, N, d, ws: CascadeBuffers, k: int) -> np.ndarray:
@@ -361,25 +348,6 @@ def _kkt(Px, rhs, N, d, ws: CascadeBuffers, k: int) -> np.ndarray:
     return lapack.solve(K, np.concatenate((rhs, d)))[:n]
 
 
-def _own_rows(level: Level, ws: CascadeBuffers, k: int, n: int, nz: int, nf: int):
-    """``(G, G_x, h_own)``: QP_k's G (nb + nf, nz) with this level's rows ``G_x = [C_u; −C_l]`` (nb, n) written, and ``[u; −l]`` (nb,)."""
-    C, lo, up, iu, il = level.C, level.lower, level.upper, level.iu, level.il
-    nw, nu, nl = level.m_in, iu.size, il.size
-    G = ws.inequalities(k, n, nz, nf, iu, il)
-    Gx = G[:nu + nl, :n]
-    if nu == nw:
-        Gx[:nu] = C
-    else:
-        Gx[:nu] = C[iu]
-    if nl == nw:
-        np.negative(C, out=Gx[nu:])
-    else:
-        np.negative(C[il], out=Gx[nu:])
-    hu = up if nu == nw else up[iu]
-    hl = -(lo if nl == nw else lo[il])
-    return G, Gx, np.concatenate((hu, hl))
-
-
 def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | None:
     """The orthonormal rows spanning N's rows and the groups', one SVD per group (rank-revealing)."""
     for group in groups:
@@ -391,11 +359,14 @@ def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | 
     return N
 
 
-def _slack_inside(level: Level, x: np.ndarray) -> np.ndarray:
-    """:func:`level_slack` of a level whose inequality rows were found inside their bounds at x: 0 there."""
-    w = np.zeros(level.m_eq + level.m_in)
-    if level.m_eq:
-        np.subtract(level.A @ x, level.b, out=w[:level.m_eq])
+def _slack(level: Level, x: np.ndarray, inside: bool) -> np.ndarray:
+    """:func:`level_slack` of a checked level at x; its inequality part is 0 when found ``inside`` its bounds at x."""
+    m_eq = level.m_eq
+    w = np.zeros(m_eq + level.m_in)
+    if m_eq:
+        np.subtract(level.A.dot(x), level.b, out=w[:m_eq])
+    if level.m_in and not inside:
+        kernels.slack_into(level.C.dot(x), level.lower, level.upper, w[m_eq:])
     return w
 
 

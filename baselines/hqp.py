@@ -71,11 +71,13 @@ import numpy as np
 
 from redres.priority import stack_rows
 from redres.qp import DEFAULT_SOLVER, check_solver
-from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from redres.resolver import Command, Problem, RedundancyResolver, StepInput
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
+from . import cascade_kernels as kernels
 from .cascade_buffers import CascadeBuffers
 from .hierarchy import HierarchySolution, Level, level_slack, solve_hierarchy, solve_hierarchy_detailed
+from .hierarchy_levels import check_finite_levels
 
 __all__ = ["Level", "solve_hierarchy", "solve_hierarchy_detailed", "HierarchySolution", "level_slack",
            "HQPResolver", "PRIORITIES"]
@@ -133,15 +135,18 @@ class HQPResolver(RedundancyResolver):
         self._cons = Level(C=self._C, lower=self._lower, upper=self._upper, name="constraints")
         self._k = np.zeros(r)
         rows = stack_rows(problem.task)
-        # one equality level per task level: (A, b, rows, √w or None when the weights are 1)
+        # the whole task (J, reference) as filled each step; one equality level per task level:
+        # (A, b, rows, √w or None when the weights are 1), A and b these arrays when the task is one level
+        self._J, self._ref = np.zeros((m, n)), np.zeros(m)
         self._stack = []
         tasks = []
+        single = len(rows) == 1 and bool(np.all(rows[0][1] == 1.0))
         for k, (sl, sw) in enumerate(rows):
             size = sl.stop - sl.start
-            A, b = np.zeros((size, n)), np.zeros(size)
+            A, b = (self._J, self._ref) if single else (np.zeros((size, n)), np.zeros(size))
             self._stack.append((A, b, sl, None if np.all(sw == 1.0) else sw))
             tasks.append(Level(A=A, b=b, name="task" if k == 0 else f"task{k + 1}"))
-        self._A, self._b = self._stack[0][0], self._stack[0][1]
+        self._single = single
         if r == 0:
             self._levels = tasks
             self._itasks, self._icons = list(range(len(tasks))), None
@@ -157,47 +162,38 @@ class HQPResolver(RedundancyResolver):
         self._workspace = CascadeBuffers()  # the cascade's QP arrays, reused every step
 
     def step(self, s: StepInput) -> Command:
-        lower, upper = self._lower, self._upper  # the arrays of self._cons, refilled in place
-        ref = clik_acceleration(s, self._kp, self._kd)
-        if len(self._stack) == 1 and self._stack[0][3] is None:
-            self._A[...] = s.J
-            self._b[...] = ref
-        else:
+        cs = s.constraints
+        # the levels' data, and one sum that is finite unless one of them (or v) is not
+        total = kernels.hqp_rows(s.J, s.ddx_d, s.Jdot_dq, s.de, s.e, self._kp, self._kd, cs.A, cs.kc, cs.dtau, cs.v,
+                                 cs.lower, cs.upper, self._inv_dt, self._J, self._ref, self._C, self._k,
+                                 self._lower, self._upper)
+        if not math.isfinite(total):
+            check_finite_levels(self._levels)  # names the entry (nothing to name: an overflow of the sum)
+        if not self._single:
             for A, b, rows, sw in self._stack:
-                A[...] = s.J[rows]
-                b[...] = ref[rows]
+                A[...] = self._J[rows]
+                b[...] = self._ref[rows]
                 if sw is not None:
                     A *= sw[:, None]
                     b *= sw
-        if self._r:
-            cs = s.constraints
-            k = np.add(cs.kc, cs.dtau, out=self._k)
-            self._C[...] = cs.A
-            # (lower − v)/dt − k ≤ A q̈ ≤ (upper − v)/dt − k   (one-step (34))
-            np.subtract(cs.lower, cs.v, out=lower)
-            lower *= self._inv_dt
-            lower -= k
-            np.subtract(cs.upper, cs.v, out=upper)
-            upper *= self._inv_dt
-            upper -= k
         sol = solve_hierarchy_detailed(
-            self._levels, s.dq.size, rho2=self.rho2, solver=self.solver, validate=False,
+            self._levels, s.dq.size, rho2=self.rho2, solver=self.solver, validate=False, check_finite=False,
             active_tol=self.active_tol, workspace=self._workspace,
         )
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]
-        diag = {"slack_task": math.sqrt(wt @ wt)}
+        diag = {"slack_task": math.sqrt(wt.dot(wt))}
         for k, i in enumerate(self._itasks[1:], start=2):
             w = slacks[i]
-            diag[f"slack_task{k}"] = math.sqrt(w @ w)
+            diag[f"slack_task{k}"] = math.sqrt(w.dot(w))
         if self._icons is not None:  # a constraint level (r > 0)
             wc = slacks[self._icons]
-            wc2 = wc @ wc
+            wc2 = wc.dot(wc)
             diag["slack_constraints"] = math.sqrt(wc2)
             diag["n_active"] = int(np.count_nonzero(sol.active[self._icons]))
             if wc2 == 0.0:  # every row inside its bounds: none violated
                 diag["n_violated"] = 0
             else:
-                r = self._C @ ddq
+                r = self._C.dot(ddq)
                 diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))
         return Command(ddq, diag)
