@@ -64,9 +64,9 @@ class CascadeBuffers:
             R.flat[:: n + 1] = rho2
         return R
 
-    def kkt(self, k: int, n: int, p: int) -> np.ndarray:
-        """The KKT matrix (n + p, n + p) of level k; its block ``[n:, n:]`` stays 0, the caller writes the rest."""
-        return self._get(("kkt", k, n, p), (n + p, n + p))[0]
+    def kkt(self, k: int, n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(K (n + p, n + p), B (n + p,))``: level k's KKT matrix (``K[n:, n:]`` stays 0) and right-hand side."""
+        return self._get(("kkt", k, n, p), (n + p, n + p))[0], self._get(("kkt-rhs", k, n + p), (n + p,))[0]
 
     def inequalities(self, k: int, n: int, nz: int, nf: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
         """G (nu + nl + nf, nz) of level k with its slack columns; the caller writes the x columns."""
@@ -85,16 +85,16 @@ class CascadeBuffers:
         """``[N, 0]`` (rows, nz) of level k, zeros; the caller writes ``[:, :n]``."""
         return self._get(("Aeq", k, rows, nz), (rows, nz))[0]
 
-    def passed_on(self, k: int, m: int, nb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(hk (nb,), violated (m,) bool, live (nb,) bool)`` of level k's rows passed to the levels below."""
-        hk = self._get(("hk", k, nb), (nb,))[0]
-        violated = self._get(("violated", k, m), (m,), dtype=bool)[0]
-        live = self._get(("live", k, nb), (nb,), dtype=bool)[0]
-        return hk, violated, live
+    def passed_on(self, k: int, m: int, nb: int, n: int):
+        """``(violated (m,) bool, Gk (nb, n), hk (nb,), owners (nb,) intp, E (m, n))``: level k's rows passed below.
 
-    def owners(self, offset: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
-        """``offset + [iu; il]``: the flat index of each G row of a level (constant)."""
-        rows, new = self._get(("owners", offset, id(iu), id(il)), (iu.size + il.size,), dtype=np.intp, keep=(iu, il))
-        if new:
-            rows[:] = offset + np.concatenate((iu, il))
-        return rows
+        Written by :func:`~redres_baselines.cascade_kernels.keep_rows` (its leading rows).
+        """
+        entry = self._store.get(("passed", k, m, nb, n))
+        if entry is None:
+            arrays = (np.zeros(m, dtype=bool), np.zeros((nb, n)), np.zeros(nb), np.zeros(nb, dtype=np.intp),
+                      np.zeros((m, n)))
+            if len(self._store) >= _MAX_ENTRIES:
+                self._store.clear()
+            self._store[("passed", k, m, nb, n)] = entry = (arrays, None)
+        return entry[0]

@@ -16,9 +16,11 @@ Compiled once per machine (numba's on-disk cache).
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
-__all__ = ["hqp_rows", "within", "below", "own_rows", "keep_rows", "slack_into"]
+__all__ = ["hqp_rows", "within", "below", "own_rows", "keep_rows", "mark_active", "kkt_solve",
+           "count_violated", "slack_into"]
 
 
 @njit(cache=True)
@@ -88,17 +90,21 @@ def own_rows(C, lower, upper, iu, il, Gx, h):
 
 
 @njit(cache=True)
-def keep_rows(C, r, lower, upper, iu, il, inside, violated_tol, zero_row, margin, hk, violated, live):
+def keep_rows(C, r, lower, upper, iu, il, inside, violated_tol, zero_row, margin, offset,
+              violated, active, Gk, hk, owners, E):
     """How a level's inequality rows pass to the levels below (see :mod:`redres_baselines.hierarchy`).
 
     ``r`` = C x at the level's optimum x (unused when ``inside``: every row is
     then within its bounds). Row i is violated when ``|r_i − Π(r_i)| >
     violated_tol·(1 + |Π(r_i)|)`` (Π: the clip to [l_i, u_i]; never when
-    ``inside``). The G rows ``[C_u; −C_l]`` get the bounds ``hk = [max(u, r);
-    −min(l, r)]`` (``[u; −l]`` when ``inside``) widened by ``margin·(1 + |hk|)``,
-    and ``live`` is False for a G row whose C row is violated or has
-    ``‖C_i‖² ≤ zero_row``. Writes ``hk``, ``live`` (nu + nl,) and ``violated``
-    (m,); returns ``(number violated, number live)``.
+    ``inside``): ``violated[i]`` is set, so is ``active[offset + i]``, and its
+    row C_i is appended to E (kept as an equality). Every other G row of
+    ``[C_u; −C_l]`` whose C row has ``‖C_i‖² > zero_row`` is appended to
+    ``Gk`` with the bound ``max(u_i, r_i)`` (upper side) or ``−min(l_i, r_i)``
+    (lower side) (u_i, −l_i when ``inside``) widened by ``margin·(1 + |bound|)``
+    in ``hk`` and ``offset + i`` in ``owners``.
+
+    Returns ``(number of violated rows, number of rows appended to Gk)``.
     """
     m, n = C.shape
     n_violated = 0
@@ -108,22 +114,89 @@ def keep_rows(C, r, lower, upper, iu, il, inside, violated_tol, zero_row, margin
             proj = min(max(r[i], lower[i]), upper[i])
             bad = abs(r[i] - proj) > violated_tol * (1.0 + abs(proj))
         violated[i] = bad
-        n_violated += bad
+        if bad:
+            active[offset + i] = True
+            E[n_violated, :] = C[i, :]
+            n_violated += 1
     nu = iu.shape[0]
     n_live = 0
     for t in range(nu + il.shape[0]):
         i = iu[t] if t < nu else il[t - nu]
-        if t < nu:
-            bound = upper[i] if inside else max(upper[i], r[i])
-        else:
-            bound = -lower[i] if inside else -min(lower[i], r[i])
-        hk[t] = bound + margin * (1.0 + abs(bound))
+        if violated[i]:
+            continue
         norm2 = 0.0
         for j in range(n):
             norm2 += C[i, j] * C[i, j]
-        live[t] = norm2 > zero_row and not violated[i]
-        n_live += live[t]
+        if not norm2 > zero_row:  # a zero row constrains nothing
+            continue
+        if t < nu:
+            bound = upper[i] if inside else max(upper[i], r[i])
+            Gk[n_live, :] = C[i, :]
+        else:
+            bound = -lower[i] if inside else -min(lower[i], r[i])
+            for j in range(n):
+                Gk[n_live, j] = -C[i, j]
+        hk[n_live] = bound + margin * (1.0 + abs(bound))
+        owners[n_live] = offset + i
+        n_live += 1
     return n_violated, n_live
+
+
+@njit(cache=True)
+def mark_active(active, z, offset, own, iu, il, fix_owner, tol):
+    """Set the activity of a QP's rows from its duals z (rows: [own upper; own lower; inherited]).
+
+    A row is active when its dual exceeds ``tol·(1 + max z)``. ``own``: the QP
+    has rows of its own (level rows ``offset + i`` of the flat mask, ``iu`` /
+    ``il`` its rows with a finite upper / lower bound); ``fix_owner``: the flat
+    index of each inherited row (may be empty). Every row named is first reset.
+    """
+    threshold = tol * (1.0 + z.max())
+    start = 0
+    if own:
+        nu, nl = iu.shape[0], il.shape[0]
+        for i in range(nu):
+            active[offset + iu[i]] = False
+        for i in range(nl):
+            active[offset + il[i]] = False
+        for t in range(nu):
+            if z[t] > threshold:
+                active[offset + iu[t]] = True
+        for t in range(nl):
+            if z[nu + t] > threshold:
+                active[offset + il[t]] = True
+        start = nu + nl
+    for t in range(fix_owner.shape[0]):
+        active[fix_owner[t]] = False
+    for t in range(fix_owner.shape[0]):
+        if z[start + t] > threshold:
+            active[fix_owner[t]] = True
+
+
+@njit(cache=True)
+def kkt_solve(Px, rhs, N, d, K, B):
+    """x of the KKT system ``[[P_x, Nᵀ], [N, 0]] [x; λ] = [rhs; d]`` (LAPACK gesv, as :func:`redres.lapack.solve`).
+
+    ``K`` (n + p, n + p) with ``K[n:, n:]`` = 0 and ``B`` (n + p,) are the
+    caller's work arrays (overwritten).
+    """
+    n, p = Px.shape[0], N.shape[0]
+    K[:n, :n] = Px
+    K[:n, n:] = N.T
+    K[n:, :n] = N
+    B[:n] = rhs
+    B[n:] = d
+    return np.linalg.solve(K, B)[:n]
+
+
+@njit(cache=True)
+def count_violated(w, r, tol):
+    """The number of rows with ``|w_i| > tol·(1 + |r_i − w_i|)`` (w: slacks, r: row values C x)."""
+    count = 0
+    for i in range(w.shape[0]):
+        if abs(w[i]) > tol * (1.0 + abs(r[i] - w[i])):
+            count += 1
+    return count
 
 
 @njit(cache=True)

@@ -97,6 +97,8 @@ _RANK_TOL = 1e-9
 _ZERO_ROW = 1e-24
 #: Relative slack above which an inequality row counts as violated (kept as an equality).
 _VIOLATED = 1e-7
+#: No rows (an empty index array for the kernels).
+_NO_ROWS = np.zeros(0, dtype=np.intp)
 
 
 @dataclass
@@ -290,29 +292,21 @@ def solve_hierarchy_detailed(
             kept_inside = k if nw else -1
         if k == last:
             break
-        # ---- keep this level at its optimal slack in the levels below
-        group = [level.A] if has_eq else []  # equalities fixed at their optimal residual A x = A x_k
+        # ---- keep this level at its optimal slack in the levels below: violated rows (none when inside) at
+        # their optimal value C x = r, as equalities; satisfied rows within their bounds, min(l, r) ≤ C x ≤
+        # max(u, r) (= l, u up to round-off); the equalities at their optimal residual A x = A x_k
+        group = [level.A] if has_eq else []
         if nw:
-            C, iu, il = level.C, level.iu, level.il
-            if Gx is None:
-                Gx = ws.inequalities(k, n, nz, nf, iu, il)[:nb, :n]
-                kernels.own_rows(C, level.lower, level.upper, iu, il, Gx, ws.bounds(k, nb + nf))
-            # violated rows (none when inside) are kept at their optimal value C x = r, as equalities;
-            # satisfied rows keep their bounds, min(l, r) ≤ C x ≤ max(u, r) (= l, u up to round-off)
-            hk, violated, live = ws.passed_on(k, nw, nb)
-            r = level.lower if inside else C.dot(x)
-            n_violated, n_live = kernels.keep_rows(C, r, level.lower, level.upper, iu, il, inside, _VIOLATED,
-                                                   _ZERO_ROW, margin, hk, violated, live)
+            C = level.C
+            violated, Gk, hk, owners, E = ws.passed_on(k, nw, nb, n)
+            n_violated, n_live = kernels.keep_rows(
+                C, level.lower if inside else C.dot(x), level.lower, level.upper, level.iu, level.il, inside,
+                _VIOLATED, _ZERO_ROW, margin, offsets[k], violated, active_flat, Gk, hk, owners, E)
             if n_violated:
-                group.append(C[violated])
-                active_flat[offsets[k]:offsets[k + 1]] |= violated  # beyond a bound: active for good
+                group.append(E[:n_violated].copy())
                 marked = True
-            owners = ws.owners(offsets[k], iu, il)
-            if n_live == nb:
-                Gk = Gx
-            else:
-                Gk, hk, owners = Gx[live], hk[live], owners[live]
             if n_live:
+                Gk, hk, owners = Gk[:n_live], hk[:n_live], owners[:n_live]
                 G_fix = Gk if G_fix is None else np.concatenate((G_fix, Gk), axis=0)
                 h_fix = hk if h_fix is None else np.concatenate((h_fix, hk))
                 fix_owner = owners if fix_owner is None else np.concatenate((fix_owner, owners))
@@ -340,12 +334,8 @@ def _kkt(Px, rhs, N, d, ws: CascadeBuffers, k: int) -> np.ndarray:
 
     From the KKT system [[P_x, Nᵀ], [N, 0]] [x; λ] = [rhs; d].
     """
-    n, p = Px.shape[0], N.shape[0]
-    K = ws.kkt(k, n, p)  # K[n:, n:] stays 0
-    K[:n, :n] = Px
-    K[:n, n:] = N.T
-    K[n:, :n] = N
-    return lapack.solve(K, np.concatenate((rhs, d)))[:n]
+    K, B = ws.kkt(k, Px.shape[0], N.shape[0])
+    return kernels.kkt_solve(Px, rhs, N, d, K, B)
 
 
 def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | None:
@@ -384,14 +374,6 @@ def _read_active(active, z, offset, level, fix_owner, tol) -> None:
         if fix_owner is not None:
             active[fix_owner] = False
         return
-    on = z > tol * (1.0 + float(np.maximum.reduce(z)))
-    start = 0
-    if level is not None:
-        nu, nl = level.iu.size, level.il.size
-        active[offset:offset + level.m_in] = False
-        active[offset + level.iu[on[:nu]]] = True
-        active[offset + level.il[on[nu:nu + nl]]] = True
-        start = nu + nl
-    if fix_owner is not None:  # inherited rows, recomputed at this x (violated rows are not among them)
-        active[fix_owner] = False
-        active[fix_owner[on[start:start + fix_owner.size]]] = True
+    own = level is not None
+    kernels.mark_active(active, z, offset, own, level.iu if own else _NO_ROWS, level.il if own else _NO_ROWS,
+                        _NO_ROWS if fix_owner is None else fix_owner, tol)

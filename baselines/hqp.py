@@ -194,6 +194,5 @@ class HQPResolver(RedundancyResolver):
             if wc2 == 0.0:  # every row inside its bounds: none violated
                 diag["n_violated"] = 0
             else:
-                r = self._C.dot(ddq)
-                diag["n_violated"] = int(np.count_nonzero(np.abs(wc) > self.slack_tol * (1.0 + np.abs(r - wc))))
+                diag["n_violated"] = kernels.count_violated(wc, self._C.dot(ddq), self.slack_tol)
         return Command(ddq, diag)

@@ -128,8 +128,9 @@ _SPARSE_ONLY = frozenset({"osqp", "clarabel"})
 _available: list[str] | None = None
 
 
-def _dense(*arrays) -> bool:
-    return all(M is None or isinstance(M, np.ndarray) for M in arrays)
+def _dense(P, G, A) -> bool:
+    return isinstance(P, np.ndarray) and (G is None or isinstance(G, np.ndarray)) and (
+        A is None or isinstance(A, np.ndarray))
 
 
 def _csc(M):
@@ -159,7 +160,9 @@ def check_solver(solver: Any) -> str:
     UnknownSolverError
         Listing the installed back-ends.
     """
-    if not isinstance(solver, str) or solver not in available_solvers():
+    if _available is None:
+        available_solvers()
+    if not isinstance(solver, str) or solver not in _available:  # (once per QP: no copy of the list)
         raise UnknownSolverError(solver, available_solvers())
     return solver
 
@@ -308,7 +311,7 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
     """
     from proxsuite import proxqp
 
-    lower = None if h is None else np.full(h.shape, -np.inf)
+    lower = None if h is None else _minus_inf(h.shape[0])
     try:
         result = proxqp.dense.solve(P, q, A, b, G, lower, h, verbose=False, **_PROXQP_DENSE)
     except Exception as exc:
@@ -323,7 +326,7 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
             f"{0 if G is None else G.shape[0]} inequalities, {0 if A is None else A.shape[0]} equalities)",
             problem=solution.problem, detail=solution,
         )
-    if not math.isfinite(x @ x) and not np.all(np.isfinite(x)):  # (the dot may overflow)
+    if not math.isfinite(x.dot(x)) and not np.all(np.isfinite(x)):  # (the dot may overflow)
         solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
         solution.extras = {"info": result.info}
         raise SolverError(f"QP back-end 'proxqp' returned a non-finite solution {x}",
@@ -372,7 +375,21 @@ _PROXQP_DENSE = {k: v for k, v in DEFAULT_SETTINGS["proxqp"].items() if k != "ba
 
 
 def _dual(v) -> np.ndarray | None:
+    if isinstance(v, np.ndarray):  # (the back-ends' usual answer: no conversion)
+        return None if v.size == 0 else v if v.dtype == np.float64 else v.astype(float)
     return None if v is None or np.size(v) == 0 else np.asarray(v, dtype=float)
+
+
+_MINUS_INF: dict[int, np.ndarray] = {}
+
+
+def _minus_inf(p: int) -> np.ndarray:
+    """A read-only (p,) array of −inf (ProxQP's lower bounds of ``G x ≤ h``), one per size."""
+    out = _MINUS_INF.get(p)
+    if out is None:
+        out = _MINUS_INF[p] = np.full(p, -np.inf)
+        out.setflags(write=False)
+    return out
 
 
 def _iterations(solution) -> int | None:
