@@ -13,6 +13,8 @@ keeps those index arrays alive, so that their ``id`` in its key is never reused.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["CascadeBuffers"]
@@ -25,7 +27,7 @@ class CascadeBuffers:
     """Arrays of the cascade by level and shape; see the module docstring."""
 
     def __init__(self) -> None:
-        self._store: dict[tuple, tuple[np.ndarray, object]] = {}
+        self._store: dict[tuple, tuple[np.ndarray, Any]] = {}  # (array, what it keeps alive or holds)
 
     def _get(self, key: tuple, shape: tuple[int, ...], dtype=float, keep: object = None) -> tuple[np.ndarray, bool]:
         """The array for ``key`` and whether it is new (zeros, its constant part still to write)."""
@@ -85,16 +87,18 @@ class CascadeBuffers:
         """``[N, 0]`` (rows, nz) of level k, zeros; the caller writes ``[:, :n]``."""
         return self._get(("Aeq", k, rows, nz), (rows, nz))[0]
 
-    def passed_on(self, k: int, m: int, nb: int, n: int):
+    def passed_on(self, k: int, m: int, nb: int, n: int) -> tuple[np.ndarray, ...]:
         """``(violated (m,) bool, Gk (nb, n), hk (nb,), owners (nb,) intp, E (m, n))``: level k's rows passed below.
 
         Written by :func:`~redres_baselines.cascade_kernels.keep_rows` (its leading rows).
         """
-        entry = self._store.get(("passed", k, m, nb, n))
-        if entry is None:
-            arrays = (np.zeros(m, dtype=bool), np.zeros((nb, n)), np.zeros(nb), np.zeros(nb, dtype=np.intp),
-                      np.zeros((m, n)))
-            if len(self._store) >= _MAX_ENTRIES:
-                self._store.clear()
-            self._store[("passed", k, m, nb, n)] = entry = (arrays, None)
-        return entry[0]
+        key = ("passed", k, m, nb, n)
+        entry = self._store.get(key)
+        if entry is not None:
+            return entry[1]  # (the arrays are the entry's second item)
+        arrays = (np.zeros(m, dtype=bool), np.zeros((nb, n)), np.zeros(nb), np.zeros(nb, dtype=np.intp),
+                  np.zeros((m, n)))
+        if len(self._store) >= _MAX_ENTRIES:
+            self._store.clear()
+        self._store[key] = (arrays[0], arrays)
+        return arrays

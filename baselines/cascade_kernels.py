@@ -180,7 +180,7 @@ def kkt_solve(Px, rhs, N, d, K, B):
     ``K`` (n + p, n + p) with ``K[n:, n:]`` = 0 and ``B`` (n + p,) are the
     caller's work arrays (overwritten).
     """
-    n, p = Px.shape[0], N.shape[0]
+    n = Px.shape[0]
     K[:n, :n] = Px
     K[:n, n:] = N.T
     K[n:, :n] = N

@@ -77,6 +77,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -202,7 +203,7 @@ def solve_hierarchy_detailed(
     in_span = False  # x lies in the row space of the kept equalities (x from a closed form)
     G_fix: np.ndarray | None = None  # inherited inequalities G_fix x ≤ h_fix (set together)
     h_fix: np.ndarray | None = None
-    x: np.ndarray | None = None
+    x: Any = None  # (n,) once the first level is solved
     last = len(levels) - 1
     # activity of every inequality row of every level, flat; offsets[k] = first row of level k
     offsets = [0]
@@ -219,16 +220,17 @@ def solve_hierarchy_detailed(
             n_rows = 0 if N is None else N.shape[0]
             if n_rows == n:
                 break  # the levels above fix x completely: nothing is left to choose
+        A, b, C, lo, up, iu, il = _arrays(level)
         nw, has_eq = level.m_in, level.m_eq > 0
         nz = n + nw
         nf = 0 if G_fix is None else G_fix.shape[0]
-        nb = 0 if not nw else level.iu.size + level.il.size  # this level's G rows
+        nb = 0 if not nw else iu.size + il.size  # this level's G rows
         Px = rhs = beq = Gx = h = None
         z = None
         inside = False  # every inequality row of QP_k holds at the closed-form x (w = 0)
         if closed:  # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
             if has_eq:
-                Px, rhs = _gram(level, ws, k, n, rho2)
+                Px, rhs = _gram(A, b, ws, k, n, rho2)
                 if groups:
                     N, groups = _fold(N, groups), []
                 if N is None:
@@ -236,16 +238,19 @@ def solve_hierarchy_detailed(
                 else:
                     beq = N.dot(x)
                     z = _kkt(Px, rhs, N, beq, ws, k)
-            elif in_span or (N is None and not groups):  # Nᵀ N x = x, or no equality kept: x = 0
-                z = x if in_span else np.zeros(n)
+            elif in_span:  # x lies in the row space of the kept equalities: Nᵀ N x = x
+                z = x
             else:
                 if groups:
                     N, groups = _fold(N, groups), []
-                beq = N.dot(x)
-                z = N.T.dot(beq)
+                if N is None:  # no equality kept: the least norm, 0
+                    z = np.zeros(n)
+                else:
+                    beq = N.dot(x)
+                    z = N.T.dot(beq)
             if nw or G_fix is not None:
                 # l ≤ C z ≤ u (the rows G = [C_u; −C_l] of QP_k; ±inf sides hold), then G_fix z ≤ h_fix
-                inside = not nw or kernels.within(level.C.dot(z), level.lower, level.upper)
+                inside = not nw or kernels.within(C.dot(z), lo, up)
                 if inside and G_fix is not None:
                     inside = kernels.below(G_fix.dot(z), h_fix)
                 if not inside:
@@ -256,14 +261,14 @@ def solve_hierarchy_detailed(
             P, qv = ws.cost(k, n, nz, rho2, nw, has_eq)
             if has_eq:
                 if Px is None or rhs is None:
-                    Px, rhs = _gram(level, ws, k, n, rho2)
+                    Px, rhs = _gram(A, b, ws, k, n, rho2)
                 P[:n, :n] = Px
                 np.negative(rhs, out=qv[:n])
             G: np.ndarray | None = None
             if nw:
-                G = ws.inequalities(k, n, nz, nf, level.iu, level.il)
+                G = ws.inequalities(k, n, nz, nf, iu, il)
                 Gx, h = G[:nb, :n], ws.bounds(k, nb + nf)
-                kernels.own_rows(level.C, level.lower, level.upper, level.iu, level.il, Gx, h)
+                kernels.own_rows(C, lo, up, iu, il, Gx, h)
                 if G_fix is not None:  # nf > 0
                     G[nb:, :n] = G_fix
                     h[nb:] = h_fix
@@ -295,13 +300,12 @@ def solve_hierarchy_detailed(
         # ---- keep this level at its optimal slack in the levels below: violated rows (none when inside) at
         # their optimal value C x = r, as equalities; satisfied rows within their bounds, min(l, r) ≤ C x ≤
         # max(u, r) (= l, u up to round-off); the equalities at their optimal residual A x = A x_k
-        group = [level.A] if has_eq else []
+        group = [A] if has_eq else []
         if nw:
-            C = level.C
             violated, Gk, hk, owners, E = ws.passed_on(k, nw, nb, n)
-            n_violated, n_live = kernels.keep_rows(
-                C, level.lower if inside else C.dot(x), level.lower, level.upper, level.iu, level.il, inside,
-                _VIOLATED, _ZERO_ROW, margin, offsets[k], violated, active_flat, Gk, hk, owners, E)
+            n_violated, n_live = kernels.keep_rows(C, lo if inside else C.dot(x), lo, up, iu, il, inside, _VIOLATED,
+                                                   _ZERO_ROW, margin, offsets[k], violated, active_flat, Gk, hk,
+                                                   owners, E)
             if n_violated:
                 group.append(E[:n_violated].copy())
                 marked = True
@@ -312,7 +316,7 @@ def solve_hierarchy_detailed(
                 fix_owner = owners if fix_owner is None else np.concatenate((fix_owner, owners))
         if group:
             groups.append(group)
-            n_rows += sum(E.shape[0] for E in group)
+            n_rows += sum(rows.shape[0] for rows in group)
     if x is None:  # only with validate=False: the check above refuses an empty list
         raise InputError("solve_hierarchy needs at least one level")
     if last_duals is not None and (marked or last_duals[0] is not None):  # (else every row stays inactive)
@@ -321,9 +325,14 @@ def solve_hierarchy_detailed(
     return HierarchySolution(x, [_slack(level, x, k == kept_inside) for k, level in enumerate(levels)], active)
 
 
-def _gram(level: Level, ws: CascadeBuffers, k: int, n: int, rho2: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(AᵀA + ρ²I (n, n), Aᵀb (n,))`` of a level with equality rows (P_x and −q_x of its QP)."""
-    A, b = level.A, level.b
+def _arrays(level: Level) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
+    """``(A, b, C, lower, upper, iu, il)`` of a level (set by :meth:`Level.check` where the level has that part)."""
+    return level.A, level.b, level.C, level.lower, level.upper, level.iu, level.il
+
+
+def _gram(A: np.ndarray, b: np.ndarray, ws: CascadeBuffers, k: int, n: int,
+          rho2: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(AᵀA + ρ²I (n, n), Aᵀb (n,))`` of equality rows A x = b (P_x and −q_x of their level's QP)."""
     Px = np.dot(A.T, A, out=ws.gram(k, n))
     Px += ws.ridge(n, rho2)
     return Px, b.dot(A)
@@ -351,12 +360,13 @@ def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | 
 
 def _slack(level: Level, x: np.ndarray, inside: bool) -> np.ndarray:
     """:func:`level_slack` of a checked level at x; its inequality part is 0 when found ``inside`` its bounds at x."""
+    A, b, C, lo, up, _, _ = _arrays(level)
     m_eq = level.m_eq
     w = np.zeros(m_eq + level.m_in)
     if m_eq:
-        np.subtract(level.A.dot(x), level.b, out=w[:m_eq])
+        np.subtract(A.dot(x), b, out=w[:m_eq])
     if level.m_in and not inside:
-        kernels.slack_into(level.C.dot(x), level.lower, level.upper, w[m_eq:])
+        kernels.slack_into(C.dot(x), lo, up, w[m_eq:])
     return w
 
 

@@ -160,9 +160,8 @@ def check_solver(solver: Any) -> str:
     UnknownSolverError
         Listing the installed back-ends.
     """
-    if _available is None:
-        available_solvers()
-    if not isinstance(solver, str) or solver not in _available:  # (once per QP: no copy of the list)
+    installed = _available if _available is not None else available_solvers()  # (no copy once known)
+    if not isinstance(solver, str) or solver not in installed:
         raise UnknownSolverError(solver, available_solvers())
     return solver
 
@@ -309,8 +308,7 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
     :class:`qpsolvers.Solution` around it (tens of µs per call at these sizes).
     Failures are reported like :func:`solve_qp`'s, with a :class:`qpsolvers.Problem`.
     """
-    from proxsuite import proxqp
-
+    proxqp = _proxqp()
     lower = None if h is None else _minus_inf(h.shape[0])
     try:
         result = proxqp.dense.solve(P, q, A, b, G, lower, h, verbose=False, **_PROXQP_DENSE)
@@ -381,6 +379,16 @@ def _dual(v) -> np.ndarray | None:
 
 
 _MINUS_INF: dict[int, np.ndarray] = {}
+_PROXQP: list = []
+
+
+def _proxqp():
+    """``proxsuite.proxqp``, imported at the first call (an import statement per QP costs µs)."""
+    if not _PROXQP:
+        from proxsuite import proxqp
+
+        _PROXQP.append(proxqp)
+    return _PROXQP[0]
 
 
 def _minus_inf(p: int) -> np.ndarray:

@@ -221,6 +221,19 @@ def test_dependent_and_vanishing_rows_reach_no_back_end_inconsistent():
         np.testing.assert_allclose(x[1:], np.array([0.2, 0.1]) / (1 + RHO2), atol=tol)  # free there
 
 
+def test_an_inequality_level_below_a_violated_zero_row_only():
+    """The only equality kept is a violated zero row (rank 0): the level below starts from no equality at all."""
+    top = Level.inequality(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]), np.array([0.5, -np.inf]),
+                           np.array([1.0, 0.2]))  # row 0: 0 ∈ [0.5, 1] never holds
+    below = Level.inequality(np.eye(3), np.array([0.3, -1.0, 0.1]), np.array([1.0, 1.0, 1.0]))
+    for levels in ([top, below], [top, below, Level.equality(np.ones((1, 3)), np.array([2.0]))]):
+        x_ref, w_ref = cvxpy_cascade(levels, 3, RHO2)
+        for closed_form in (True, False):
+            x, slacks = solve_hierarchy(levels, 3, rho2=RHO2, closed_form=closed_form)
+            np.testing.assert_allclose(x, x_ref, atol=_tol("proxqp", x_ref))
+            assert abs(slacks[0][0] + 0.5) < 1e-6  # the zero row keeps its violation
+
+
 def test_levels_below_a_fully_determined_x_change_nothing():
     rng = np.random.default_rng(3)
     top = Level.equality(rng.standard_normal((4, 4)), rng.standard_normal(4))
