@@ -27,65 +27,61 @@ class CascadeBuffers:
     """Arrays of the cascade by level and shape; see the module docstring."""
 
     def __init__(self) -> None:
-        self._store: dict[tuple, tuple[np.ndarray, Any]] = {}  # (array, what it keeps alive or holds)
+        self._store: dict[tuple, tuple[Any, Any]] = {}  # key: (what the key's ids name, kept alive; value)
 
-    def _get(self, key: tuple, shape: tuple[int, ...], dtype=float, keep: object = None) -> tuple[np.ndarray, bool]:
+    def _get(self, key: tuple, shape: tuple[int, ...]) -> tuple[np.ndarray, bool]:
         """The array for ``key`` and whether it is new (zeros, its constant part still to write)."""
         entry = self._store.get(key)
         if entry is not None:
-            return entry[0], False
-        if len(self._store) >= _MAX_ENTRIES:
-            self._store.clear()
-        out = np.zeros(shape, dtype=dtype)
-        self._store[key] = (out, keep)
+            return entry[1], False
+        out = np.zeros(shape)
+        self._put(key, out, None)
         return out, True
 
-    def cost(self, k: int, n: int, nz: int, rho2: float, nw: int, has_eq: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``(P (nz, nz), q (nz,))`` of level k: 1 on the slack diagonal; ρ² I as x block when constant.
+    def _put(self, key: tuple, value: Any, keep: object) -> None:
+        """Store ``value`` under ``key``, with ``keep`` (objects whose ids the key names, kept alive)."""
+        if len(self._store) >= _MAX_ENTRIES:
+            self._store.clear()
+        self._store[key] = (keep, value)
 
-        With equality rows (``has_eq``) the caller writes ``P[:n, :n]``
-        (AᵀA + ρ²I) and ``q[:n]`` every call; without, both are constant.
+    def qp(self, k: int, n: int, nz: int, nf: int, p: int, rho2: float, has_eq: bool,
+           iu: np.ndarray | None, il: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """``(P (nz, nz), q (nz,), G, h, Aeq)`` of level k's QP with nf inherited rows and p kept equalities.
+
+        P: 1 on the slack diagonal and, without equality rows (``has_eq``
+        False), ρ² I as its constant x block (else the caller writes
+        ``P[:n, :n]`` = AᵀA + ρ²I and ``q[:n]`` every call; q is 0 otherwise).
+        With inequality rows of its own (``iu`` / ``il``: the rows with a finite
+        upper / lower bound, nb in all): G (nb + nf, nz) with its slack columns
+        (the caller writes the x columns), h (nb + nf,) and Aeq = ``[N, 0]``
+        (p, nz) (the caller writes ``[:, :n]``); else G, h, Aeq are empty.
         """
-        P, new = self._get(("P", k, nz, has_eq, rho2), (nz, nz))
-        qv, _ = self._get(("q", k, nz, has_eq), (nz,))
-        if new:
-            if nw:
-                P.flat[n * nz + n :: nz + 1] = 1.0
-            if not has_eq:
-                P.flat[: n * nz : nz + 1] = rho2
-        return P, qv
+        key = ("qp", k, nz, nf, p, rho2, has_eq, id(iu), id(il))
+        entry = self._store.get(key)
+        if entry is not None:
+            return entry[1]
+        P, qv = np.zeros((nz, nz)), np.zeros(nz)
+        P.flat[n * nz + n :: nz + 1] = 1.0
+        if not has_eq:
+            P.flat[: n * nz : nz + 1] = rho2
+        G = h = Aeq = np.zeros(0)
+        if iu is not None and il is not None:
+            nu, nb = iu.size, iu.size + il.size
+            G, h, Aeq = np.zeros((nb + nf, nz)), np.zeros(nb + nf), np.zeros((p, nz))
+            G[np.arange(nu), n + iu] = -1.0
+            G[np.arange(nu, nb), n + il] = 1.0
+        arrays = (P, qv, G, h, Aeq)
+        self._put(key, arrays, (iu, il))
+        return arrays
 
-    def gram(self, k: int, n: int) -> np.ndarray:
-        """An (n, n) array for level k's AᵀA + ρ²I (the caller writes all of it)."""
-        return self._get(("gram", k, n), (n, n))[0]
-
-    def ridge(self, n: int, rho2: float) -> np.ndarray:
-        """ρ² I (n, n), constant."""
-        R, new = self._get(("ridge", n, rho2), (n, n))
-        if new:
-            R.flat[:: n + 1] = rho2
-        return R
+    def gram(self, k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(M (n, n), its diagonal (n,) as a view)``: level k's AᵀA + ρ²I (the caller writes all of it)."""
+        M = self._get(("gram", k, n), (n, n))[0]
+        return M, M.reshape(-1)[:: n + 1]
 
     def kkt(self, k: int, n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
         """``(K (n + p, n + p), B (n + p,))``: level k's KKT matrix (``K[n:, n:]`` stays 0) and right-hand side."""
         return self._get(("kkt", k, n, p), (n + p, n + p))[0], self._get(("kkt-rhs", k, n + p), (n + p,))[0]
-
-    def inequalities(self, k: int, n: int, nz: int, nf: int, iu: np.ndarray, il: np.ndarray) -> np.ndarray:
-        """G (nu + nl + nf, nz) of level k with its slack columns; the caller writes the x columns."""
-        nu, nb = iu.size, iu.size + il.size
-        G, new = self._get(("G", k, nz, nf, id(iu), id(il)), (nb + nf, nz), keep=(iu, il))
-        if new:
-            G[np.arange(nu), n + iu] = -1.0
-            G[np.arange(nu, nb), n + il] = 1.0
-        return G
-
-    def bounds(self, k: int, size: int) -> np.ndarray:
-        """An h (size,) of level k (its own rows' bounds first, then the inherited ones; the caller writes it)."""
-        return self._get(("h", k, size), (size,))[0]
-
-    def equalities(self, k: int, rows: int, nz: int) -> np.ndarray:
-        """``[N, 0]`` (rows, nz) of level k, zeros; the caller writes ``[:, :n]``."""
-        return self._get(("Aeq", k, rows, nz), (rows, nz))[0]
 
     def passed_on(self, k: int, m: int, nb: int, n: int) -> tuple[np.ndarray, ...]:
         """``(violated (m,) bool, Gk (nb, n), hk (nb,), owners (nb,) intp, E (m, n))``: level k's rows passed below.
@@ -95,10 +91,8 @@ class CascadeBuffers:
         key = ("passed", k, m, nb, n)
         entry = self._store.get(key)
         if entry is not None:
-            return entry[1]  # (the arrays are the entry's second item)
+            return entry[1]
         arrays = (np.zeros(m, dtype=bool), np.zeros((nb, n)), np.zeros(nb), np.zeros(nb, dtype=np.intp),
                   np.zeros((m, n)))
-        if len(self._store) >= _MAX_ENTRIES:
-            self._store.clear()
-        self._store[key] = (arrays[0], arrays)
+        self._put(key, arrays, None)
         return arrays

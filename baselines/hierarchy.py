@@ -225,7 +225,7 @@ def solve_hierarchy_detailed(
         nz = n + nw
         nf = 0 if G_fix is None else G_fix.shape[0]
         nb = 0 if not nw else iu.size + il.size  # this level's G rows
-        Px = rhs = beq = Gx = h = None
+        Px = rhs = beq = None
         z = None
         inside = False  # every inequality row of QP_k holds at the closed-form x (w = 0)
         if closed:  # the optimum without inequality rows (w = 0); exact for QP_k when it keeps every row
@@ -258,30 +258,31 @@ def solve_hierarchy_detailed(
                 elif nb or nf:  # KKT of QP_k with every inequality dual 0 (none of these rows active)
                     last_duals = (None, offsets[k], level if nw else None, fix_owner)
         if z is None:
-            P, qv = ws.cost(k, n, nz, rho2, nw, has_eq)
+            if groups:
+                N, groups = _fold(N, groups), []
+            p = 0 if N is None else N.shape[0]
+            P, qv, G_own, h_own, Aeq_own = ws.qp(k, n, nz, nf, p, rho2, has_eq, iu if nw else None,
+                                                 il if nw else None)
             if has_eq:
                 if Px is None or rhs is None:
                     Px, rhs = _gram(A, b, ws, k, n, rho2)
                 P[:n, :n] = Px
                 np.negative(rhs, out=qv[:n])
-            G: np.ndarray | None = None
+            G: np.ndarray | None = G_own
+            h: np.ndarray | None = h_own
             if nw:
-                G = ws.inequalities(k, n, nz, nf, iu, il)
-                Gx, h = G[:nb, :n], ws.bounds(k, nb + nf)
-                kernels.own_rows(C, lo, up, iu, il, Gx, h)
+                kernels.own_rows(C, lo, up, iu, il, G_own[:nb, :n], h_own)
                 if G_fix is not None:  # nf > 0
-                    G[nb:, :n] = G_fix
-                    h[nb:] = h_fix
-            elif G_fix is not None:
+                    G_own[nb:, :n] = G_fix
+                    h_own[nb:] = h_fix
+            else:
                 G, h = G_fix, h_fix
-            if groups:
-                N, groups = _fold(N, groups), []
-            Aeq = None
+            Aeq: np.ndarray | None = None
             if N is not None:
                 if beq is None:
                     beq = N.dot(x)
                 if nw:
-                    Aeq = ws.equalities(k, N.shape[0], nz)
+                    Aeq = Aeq_own
                     Aeq[:, :n] = N
                 else:
                     Aeq = N
@@ -333,8 +334,9 @@ def _arrays(level: Level) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
 def _gram(A: np.ndarray, b: np.ndarray, ws: CascadeBuffers, k: int, n: int,
           rho2: float) -> tuple[np.ndarray, np.ndarray]:
     """``(AᵀA + ρ²I (n, n), Aᵀb (n,))`` of equality rows A x = b (P_x and −q_x of their level's QP)."""
-    Px = np.dot(A.T, A, out=ws.gram(k, n))
-    Px += ws.ridge(n, rho2)
+    Px, diagonal = ws.gram(k, n)
+    np.dot(A.T, A, out=Px)
+    diagonal += rho2
     return Px, b.dot(A)
 
 
@@ -361,11 +363,13 @@ def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | 
 def _slack(level: Level, x: np.ndarray, inside: bool) -> np.ndarray:
     """:func:`level_slack` of a checked level at x; its inequality part is 0 when found ``inside`` its bounds at x."""
     A, b, C, lo, up, _, _ = _arrays(level)
-    m_eq = level.m_eq
-    w = np.zeros(m_eq + level.m_in)
+    m_eq, m_in = level.m_eq, level.m_in
+    if not m_in:
+        return A.dot(x) - b
+    w = np.zeros(m_eq + m_in)
     if m_eq:
         np.subtract(A.dot(x), b, out=w[:m_eq])
-    if level.m_in and not inside:
+    if not inside:
         kernels.slack_into(C.dot(x), lo, up, w[m_eq:])
     return w
 
