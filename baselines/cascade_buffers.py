@@ -76,8 +76,14 @@ class CascadeBuffers:
 
     def gram(self, k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         """``(M (n, n), its diagonal (n,) as a view)``: level k's AᵀA + ρ²I (the caller writes all of it)."""
-        M = self._get(("gram", k, n), (n, n))[0]
-        return M, M.reshape(-1)[:: n + 1]
+        key = ("gram", k, n)
+        entry = self._store.get(key)
+        if entry is not None:
+            return entry[1]
+        M = np.zeros((n, n))
+        pair = (M, M.reshape(-1)[:: n + 1])
+        self._put(key, pair, None)
+        return pair
 
     def kkt(self, k: int, n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
         """``(K (n + p, n + p), B (n + p,))``: level k's KKT matrix (``K[n:, n:]`` stays 0) and right-hand side."""

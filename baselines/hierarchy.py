@@ -302,6 +302,7 @@ def solve_hierarchy_detailed(
         # their optimal value C x = r, as equalities; satisfied rows within their bounds, min(l, r) ≤ C x ≤
         # max(u, r) (= l, u up to round-off); the equalities at their optimal residual A x = A x_k
         group = [A] if has_eq else []
+        n_violated = 0
         if nw:
             violated, Gk, hk, owners, E = ws.passed_on(k, nw, nb, n)
             n_violated, n_live = kernels.keep_rows(C, lo if inside else C.dot(x), lo, up, iu, il, inside, _VIOLATED,
@@ -317,7 +318,7 @@ def solve_hierarchy_detailed(
                 fix_owner = owners if fix_owner is None else np.concatenate((fix_owner, owners))
         if group:
             groups.append(group)
-            n_rows += sum(rows.shape[0] for rows in group)
+            n_rows += level.m_eq + n_violated  # (n_violated = 0 without inequality rows)
     if x is None:  # only with validate=False: the check above refuses an empty list
         raise InputError("solve_hierarchy needs at least one level")
     if last_duals is not None and (marked or last_duals[0] is not None):  # (else every row stays inactive)
