@@ -355,7 +355,7 @@ def _fold(N: np.ndarray | None, groups: list[list[np.ndarray]]) -> np.ndarray | 
     for group in groups:
         parts = group if N is None else [N, *group]
         E = np.concatenate(parts, axis=0) if len(parts) > 1 else parts[0]
-        _, S, Vt = np.linalg.svd(E, full_matrices=False)
+        S, Vt = lapack.svd_rows(E)
         rank = int(np.count_nonzero(S > _RANK_TOL * max(1.0, S[0])))
         N = Vt[:rank] if rank else None
     return N

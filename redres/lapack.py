@@ -10,7 +10,10 @@ here through :mod:`scipy.linalg.lapack`:
   ``numpy.linalg.solve``;
 - :func:`eigmin_sym`: the smallest eigenvalue from ``dsyevd`` without vectors
   on the lower triangle, the routine and triangle of ``numpy.linalg.eigvalsh``;
-- :func:`svd`: the full SVD from ``dgesdd``, the routine of ``numpy.linalg.svd``.
+- :func:`svd`: the full SVD from ``dgesdd``, the routine of ``numpy.linalg.svd``;
+- :func:`svd_rows`: the thin SVD's singular values and right singular vectors
+  from ``dgesdd`` (an orthonormal basis of a matrix's row space; the hqp
+  cascade's kept equalities).
 
 No validation beyond LAPACK's own status: callers pass float arrays of
 consistent shapes built once per run.
@@ -21,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["solve", "eigmin_sym", "svd"]
+__all__ = ["solve", "eigmin_sym", "svd", "svd_rows"]
 
 _gesv = lapack.dgesv
 _syevd = lapack.dsyevd
@@ -77,3 +80,19 @@ def svd(E: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if info:
         raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
     return U, S, Vt
+
+
+def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(S (k,), Vᵀ (k, n))`` of the thin SVD ``E = U S Vᵀ`` of E (m, n), k = min(m, n) (LAPACK ``dgesdd``).
+
+    S is non-increasing; the rows of Vᵀ are orthonormal, the first rank(E) of them spanning E's row space.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When the SVD does not converge (LAPACK info > 0).
+    """
+    _, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=0)
+    if info:
+        raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
+    return S, Vt

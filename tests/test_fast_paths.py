@@ -57,6 +57,9 @@ def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
     np.testing.assert_allclose(sv, sv_np, rtol=1e-12)
     np.testing.assert_allclose(U[:, : sv.size] * sv @ Vt[: sv.size], E, atol=1e-12)
     np.testing.assert_allclose(Vt @ Vt.T, np.eye(7), atol=1e-12)
+    sv_rows, Vt_rows = lapack.svd_rows(E)  # the thin form: the same singular values, Vᵀ's leading rows
+    np.testing.assert_allclose(sv_rows, sv_np, rtol=1e-12)
+    np.testing.assert_allclose(np.abs(Vt_rows @ Vt_np[: sv.size].T), np.eye(sv.size), atol=1e-9)
 
 
 @pytest.mark.parametrize("seed", range(8))
