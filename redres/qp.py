@@ -315,8 +315,8 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
     except Exception as exc:
         raise SolverError(f"QP back-end 'proxqp' raised {type(exc).__name__}: {exc}",
                           problem=qpsolvers.Problem(P, q, G, h, A, b), detail=exc) from exc
-    x = result.x
-    if result.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+    x, info = result.x, result.info
+    if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
         solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
         solution.extras = {"info": result.info}
         raise SolverError(
@@ -329,7 +329,7 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
         solution.extras = {"info": result.info}
         raise SolverError(f"QP back-end 'proxqp' returned a non-finite solution {x}",
                           problem=solution.problem, detail=solution)
-    return QPSolution(x, _dual(result.z), _dual(result.y), None, "solved", "proxqp", int(result.info.iter))
+    return QPSolution(x, _dual(result.z), _dual(result.y), None, "solved", "proxqp", int(info.iter))
 
 
 def _daqp_dense(P, q, G, h, A, b) -> QPSolution:
