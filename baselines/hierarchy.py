@@ -66,7 +66,12 @@ interval: the level's optimum without inequality rows (a least squares with
 the inherited equalities, solved exactly) then keeps every row, and it is the
 optimum of the level's QP (the same problem, all inequality duals 0); the
 back-end is called only for a level where some row would be active or
-violated.
+violated. The orthonormal basis N is computed only when a level needs it (a
+closed form with equalities, or a QP): a level without equality rows below a
+closed form starts from that point, which already lies in the row space of the
+kept equalities. The element-wise steps (bounds checks, the rows passed on,
+slacks, the activity from the duals) are compiled
+(:mod:`redres_baselines.cascade_kernels`); the products stay with BLAS.
 
 Active rows. :func:`solve_hierarchy_detailed` also says which inequality
 rows are active at the returned x, from the duals the back-end returns

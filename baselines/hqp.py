@@ -34,7 +34,10 @@ constrains nothing below.
 Cost. Most steps keep every constraint row inside its interval: the cascade
 then solves each level in closed form (a least squares, exact) and calls the
 QP back-end only for a level where a row would be active or violated (see
-:mod:`redres_baselines.hierarchy`); the answers are those of the QPs.
+:mod:`redres_baselines.hierarchy`); the answers are those of the QPs. The step
+fills its levels from the step's terms and checks them finite in one compiled
+call (:func:`~redres_baselines.cascade_kernels.hqp_rows`); the cascade then
+skips its own NaN check.
 
 The task level is ``J q̈ = ẍ_d − J̇q̇ + K_D ė + K_P e`` (CLIK (42), K_P = 15,
 K_D = 7 by default). ``priority="task-first"`` orders the levels
