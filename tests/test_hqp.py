@@ -455,7 +455,8 @@ def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
     The steps replayed hold inactive, active and violated constraint rows; the
     references are the same levels solved with ``closed_form=False`` through
     qpsolvers' front door (ProxQP with explicit settings, and quadprog) and
-    the independent cvxpy cascade, to the back-ends' cross-check tolerances.
+    the independent cvxpy cascade, to the back-ends' cross-check tolerances;
+    the step's slack norms and active-row count against the back-end cascade's.
     """
     from redres.constraints import ConstraintSet
     from redres.qp import DEFAULT_SETTINGS
@@ -482,11 +483,18 @@ def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
         seen["inactive"] += cmd.diagnostics["n_active"] == 0
         seen["active"] += cmd.diagnostics["n_active"] > 0
         seen["violated"] += cmd.diagnostics["n_violated"] > 0
+        generic = solve_hierarchy_detailed(res._levels, n, closed_form=False, settings=proxqp_front_door)
         refs = {
-            "proxqp": solve_hierarchy_detailed(res._levels, n, closed_form=False, settings=proxqp_front_door).x,
+            "proxqp": generic.x,
             "quadprog": solve_hierarchy_detailed(res._levels, n, closed_form=False, solver="quadprog").x,
             "cvxpy": cvxpy_cascade(res._levels, n, RHO2)[0],
         }
+        # the step's diagnostics: the slacks and the violated rows as the back-end cascade finds them
+        i_cons = res._icons
+        tol = CROSS_CHECK_TOLERANCE["proxqp"] * (1.0 + np.max(np.abs(generic.x)))
+        assert abs(cmd.diagnostics["slack_task"] - np.linalg.norm(generic.slacks[res._itask])) <= tol
+        assert abs(cmd.diagnostics["slack_constraints"] - np.linalg.norm(generic.slacks[i_cons])) <= tol
+        assert cmd.diagnostics["n_active"] == np.count_nonzero(generic.active[i_cons]), k
         for name, ref in refs.items():
             tol = max(CROSS_CHECK_TOLERANCE[name], CROSS_CHECK_TOLERANCE["proxqp"]) * (1.0 + np.max(np.abs(ref)))
             assert np.max(np.abs(cmd.value - ref)) <= tol, (k, name, cmd.value - ref)
