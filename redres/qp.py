@@ -128,8 +128,9 @@ _SPARSE_ONLY = frozenset({"osqp", "clarabel"})
 _available: list[str] | None = None
 
 
-def _dense(*arrays) -> bool:
-    return all(M is None or isinstance(M, np.ndarray) for M in arrays)
+def _dense(P, G, A) -> bool:
+    return isinstance(P, np.ndarray) and (G is None or isinstance(G, np.ndarray)) and (
+        A is None or isinstance(A, np.ndarray))
 
 
 def _csc(M):
@@ -159,7 +160,8 @@ def check_solver(solver: Any) -> str:
     UnknownSolverError
         Listing the installed back-ends.
     """
-    if not isinstance(solver, str) or solver not in available_solvers():
+    installed = _available if _available is not None else available_solvers()  # (no copy once known)
+    if not isinstance(solver, str) or solver not in installed:
         raise UnknownSolverError(solver, available_solvers())
     return solver
 
@@ -306,16 +308,15 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
     :class:`qpsolvers.Solution` around it (tens of µs per call at these sizes).
     Failures are reported like :func:`solve_qp`'s, with a :class:`qpsolvers.Problem`.
     """
-    from proxsuite import proxqp
-
-    lower = None if h is None else np.full(h.shape, -np.inf)
+    proxqp = _proxqp()
+    lower = None if h is None else _minus_inf(h.shape[0])
     try:
         result = proxqp.dense.solve(P, q, A, b, G, lower, h, verbose=False, **_PROXQP_DENSE)
     except Exception as exc:
         raise SolverError(f"QP back-end 'proxqp' raised {type(exc).__name__}: {exc}",
                           problem=qpsolvers.Problem(P, q, G, h, A, b), detail=exc) from exc
-    x = result.x
-    if result.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+    x, info = result.x, result.info
+    if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
         solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
         solution.extras = {"info": result.info}
         raise SolverError(
@@ -323,12 +324,12 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
             f"{0 if G is None else G.shape[0]} inequalities, {0 if A is None else A.shape[0]} equalities)",
             problem=solution.problem, detail=solution,
         )
-    if not math.isfinite(x @ x) and not np.all(np.isfinite(x)):  # (the dot may overflow)
+    if not math.isfinite(x.dot(x)) and not np.all(np.isfinite(x)):  # (the dot may overflow)
         solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
         solution.extras = {"info": result.info}
         raise SolverError(f"QP back-end 'proxqp' returned a non-finite solution {x}",
                           problem=solution.problem, detail=solution)
-    return QPSolution(x, _dual(result.z), _dual(result.y), None, "solved", "proxqp", int(result.info.iter))
+    return QPSolution(x, _dual(result.z), _dual(result.y), None, "solved", "proxqp", int(info.iter))
 
 
 def _daqp_dense(P, q, G, h, A, b) -> QPSolution:
@@ -372,7 +373,31 @@ _PROXQP_DENSE = {k: v for k, v in DEFAULT_SETTINGS["proxqp"].items() if k != "ba
 
 
 def _dual(v) -> np.ndarray | None:
+    if isinstance(v, np.ndarray):  # (the back-ends' usual answer: no conversion)
+        return None if v.size == 0 else v if v.dtype == np.float64 else v.astype(float)
     return None if v is None or np.size(v) == 0 else np.asarray(v, dtype=float)
+
+
+_MINUS_INF: dict[int, np.ndarray] = {}
+_PROXQP: list = []
+
+
+def _proxqp():
+    """``proxsuite.proxqp``, imported at the first call (an import statement per QP costs µs)."""
+    if not _PROXQP:
+        from proxsuite import proxqp
+
+        _PROXQP.append(proxqp)
+    return _PROXQP[0]
+
+
+def _minus_inf(p: int) -> np.ndarray:
+    """A read-only (p,) array of −inf (ProxQP's lower bounds of ``G x ≤ h``), one per size."""
+    out = _MINUS_INF.get(p)
+    if out is None:
+        out = _MINUS_INF[p] = np.full(p, -np.inf)
+        out.setflags(write=False)
+    return out
 
 
 def _iterations(solution) -> int | None:
