@@ -10,7 +10,7 @@ every row value r = C x is the one the straightforward form computes.
 
 They validate nothing: :mod:`redres_baselines.hierarchy` and
 :mod:`redres_baselines.hqp` call them with arrays built once per run from
-checked levels. ``tests/test_fast_paths.py`` checks each against its numpy form.
+checked levels. ``tests/test_cascade_kernels.py`` checks each against its numpy form.
 Compiled once per machine (numba's on-disk cache).
 """
 
