@@ -22,8 +22,8 @@ from math import atan, inf, pi
 import numpy as np
 from numba import njit
 
-__all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse",
-           "spans_joint_space", "damped_least_norm", "variable_damping"]
+__all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_exact_rows", "wln_weighted", "realized_rate",
+           "exact_inverse", "exact_pinv", "spans_joint_space", "damped_least_norm", "variable_damping"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -94,6 +94,18 @@ def damped_least_norm(J, y, winv, threshold, damping_max):
 
 
 @njit(cache=True)
+def _wln_exact_from(JA, JP, J, pinv, w, k, reference, eps, damping_max):
+    """The WLN step of :func:`wln_exact` from ``JA = J A⁺`` (m, r) and ``JP = J P`` (m, n)."""
+    gram = (JA * w) @ JA.T + JP @ J.T
+    b = reference + JA @ k
+    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
+    nu = y @ JA
+    dv = w * nu
+    ddq = pinv @ (dv - k) + y @ JP
+    return ddq, nu, dv, sigma, lam2
+
+
+@njit(cache=True)
 def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
     """The WLN step (40)/(42) for r ≤ n through T_c⁻¹ = [A⁺, K_c], written without K_c.
 
@@ -113,15 +125,20 @@ def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
 
     Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)``: ν and v̇ of the constraint rows.
     """
+    return _wln_exact_from(J @ pinv, J @ proj, J, pinv, w, k, reference, eps, damping_max)
+
+
+@njit(cache=True)
+def wln_exact_rows(J, A, pinv, w, k, reference, eps, damping_max):
+    """:func:`wln_exact` without the projector: ``J P = J − (J A⁺) A`` (O(m r n), not O(m n²)).
+
+    For rows A (r, n) that change every step (a task-space constraint), where
+    forming ``P = I − A⁺A`` (n, n) each step costs more than the step; ``pinv``
+    = A⁺ (n, r) from :func:`exact_pinv`. Other parameters and the returns as
+    for :func:`wln_exact`.
+    """
     JA = J @ pinv
-    JP = J @ proj
-    gram = (JA * w) @ JA.T + JP @ J.T
-    b = reference + JA @ k
-    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
-    nu = y @ JA
-    dv = w * nu
-    ddq = pinv @ (dv - k) + y @ JP
-    return ddq, nu, dv, sigma, lam2
+    return _wln_exact_from(JA, J - JA @ A, J, pinv, w, k, reference, eps, damping_max)
 
 
 @njit(cache=True, inline="always")
@@ -212,6 +229,30 @@ def exact_inverse(A, rcond):
     pinv = np.linalg.solve(gram, A).T
     proj = np.eye(n) - pinv @ A
     return pinv, proj, True
+
+
+@njit(cache=True)
+def exact_pinv(A, tol2, rcond, pinv):
+    """``A⁺ = Aᵀ (A Aᵀ)⁻¹`` of the rows A (r, n) written into ``pinv`` (n, r); returns a status.
+
+    0: done. 1: a row's squared norm is ≤ ``tol2`` (a vanishing gradient:
+    the caller sets it aside), 2: λ_min(A Aᵀ) < rcond · λ_max(A Aᵀ) (the rows
+    may be dependent: the caller decides with an SVD); ``pinv`` is then left
+    as it was. The per-step form of :func:`exact_inverse`, without the projector.
+    """
+    r, n = A.shape
+    for i in range(r):
+        norm2 = 0.0
+        for j in range(n):
+            norm2 += A[i, j] * A[i, j]
+        if not norm2 > tol2:
+            return 1
+    gram = A @ A.T
+    lam = np.linalg.eigvalsh(gram)
+    if not lam[0] >= rcond * lam[r - 1]:
+        return 2
+    pinv[:, :] = np.linalg.solve(gram, A).T
+    return 0
 
 
 @njit(cache=True)

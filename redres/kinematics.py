@@ -1,26 +1,23 @@
-"""Robot models on Pinocchio: a standard-DH builder, the paper's arms, URDFs.
+"""Robot models on Pinocchio: the :class:`Robot` a control loop updates once per step.
 
 Forward kinematics and Jacobians come from Pinocchio only. A :class:`Robot`
 owns one ``pinocchio.Model`` and its ``Data``; :meth:`Robot.update` runs the
 kinematics once per control step (placements, velocities, the drift
 accelerations at q̈ = 0, joint Jacobians), and the task maps and constraints
-then read what they need from ``Robot.data``.
+then read what they need from ``Robot.data``. The builders (a standard-DH
+chain, the paper's arms, URDFs) live in :mod:`redres.robots` and are
+importable from here too.
 
 Units: lengths in m, angles in rad, joint velocities in rad/s.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-from importlib import metadata
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError, UnknownFrameError, UnknownRobotError
-from .validation import as_vector, real_number
+from .errors import InputError, UnknownFrameError
+from .validation import as_vector
 
 __all__ = [
     "DHJoint",
@@ -37,221 +34,6 @@ __all__ = [
     "BAXTER_MOUNTS",
     "EXAMPLE_ROBOTS",
 ]
-
-
-@dataclass(frozen=True)
-class DHJoint:
-    """One revolute joint in standard DH: ``Rz(θ + offset) Tz(d) Tx(a) Rx(alpha)``."""
-
-    d: float
-    a: float
-    alpha: float
-    offset: float = 0.0
-
-
-#: Table 1 of the paper (a Baxter arm).
-PAPER_DH: tuple[DHJoint, ...] = (
-    DHJoint(0.270, 0.069, -np.pi / 2),
-    DHJoint(0.0, 0.0, np.pi / 2, np.pi / 2),
-    DHJoint(0.364, 0.069, -np.pi / 2),
-    DHJoint(0.0, 0.0, np.pi / 2),
-    DHJoint(0.374, 0.01, -np.pi / 2),
-    DHJoint(0.0, 0.0, np.pi / 2),
-    DHJoint(0.23, 0.0, 0.0),
-)
-
-
-def _yaw_mount(xyz: Sequence[float], yaw: float) -> pin.SE3:
-    return pin.SE3(pin.utils.rotate("z", yaw), np.asarray(xyz, dtype=float))
-
-
-#: Baxter-style base placements: translation [0.064, ±0.259, 0.130] m and a yaw
-#: of ±π/4 ("left", the +y arm: arm A of Case II and the arm of Case I;
-#: "right", the −y arm: arm B). The paper does not print the mount; with this
-#: one, the forward kinematics of Table 2's joint vectors give Table 2's tool
-#: positions to about 1 mm (Case I) and 5 mm (Case II, whose joint values are
-#: rounded to 0.01 rad).
-BAXTER_MOUNTS: dict[str, pin.SE3] = {
-    "left": _yaw_mount([0.064, 0.259, 0.130], np.pi / 4),
-    "right": _yaw_mount([0.064, -0.259, 0.130], -np.pi / 4),
-}
-
-
-def _dh_link(joint: DHJoint) -> pin.SE3:
-    """The fixed part ``Tz(d) Tx(a) Rx(alpha)`` of a DH transform."""
-    return pin.SE3(np.eye(3), np.array([0.0, 0.0, joint.d])) * pin.SE3(
-        pin.utils.rotate("x", joint.alpha), np.array([joint.a, 0.0, 0.0])
-    )
-
-
-def build_dh_chain(
-    model: pin.Model,
-    joints: Sequence[DHJoint],
-    base: pin.SE3 | None = None,
-    *,
-    prefix: str = "",
-    tool_frame: str = "tool",
-) -> int:
-    """Append a serial chain of revolute DH joints to ``model`` (in place).
-
-    Joint ``i`` rotates about the z axis of DH frame ``i-1``; the tool frame
-    is the origin of the last DH frame. Returns the tool frame's id.
-    """
-    if isinstance(joints, (str, bytes)) or not hasattr(joints, "__len__"):
-        raise InputError(f"a DH chain needs a sequence of DHJoint rows, got {joints!r}")
-    if len(joints) == 0:
-        raise InputError("a DH chain needs at least one joint, got an empty table")
-    for i, joint in enumerate(joints):
-        if not isinstance(joint, DHJoint):
-            raise InputError(f"DH row {i} must be a DHJoint, got {joint!r}")
-        for field_name in ("d", "a", "alpha", "offset"):
-            real_number(getattr(joint, field_name), f"DH row {i}: {field_name}")
-    placement = pin.SE3.Identity() if base is None else base
-    parent = 0
-    inertia = pin.Inertia(1.0, np.zeros(3), np.eye(3) * 1e-2)  # kinematics only
-    for i, joint in enumerate(joints):
-        name = f"{prefix}joint{i + 1}"
-        offset = pin.SE3(pin.utils.rotate("z", joint.offset), np.zeros(3))
-        parent = model.addJoint(parent, pin.JointModelRZ(), placement * offset, name)
-        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
-        placement = _dh_link(joint)
-    return model.addFrame(
-        pin.Frame(f"{prefix}{tool_frame}", parent, 0, placement, pin.FrameType.OP_FRAME)
-    )
-
-
-def build_dh_robot(
-    joints: Sequence[DHJoint], base: pin.SE3 | None = None, *, name: str = "dh_robot"
-) -> Robot:
-    """A single serial chain from a DH table; its tool frame is called ``tool``."""
-    model = pin.Model()
-    model.name = name
-    build_dh_chain(model, joints, base)
-    robot = Robot(model)
-    robot.source = {"builder": "build_dh_robot", "name": name,
-                    "joints": [[j.d, j.a, j.alpha, j.offset] for j in joints],
-                    "base": (pin.SE3.Identity() if base is None else base).homogeneous.tolist()}
-    return robot
-
-
-def paper_arm(side: str = "left") -> Robot:
-    """The paper's 7-DOF arm (Table 1) on its Baxter mount; tool frame ``tool``.
-
-    ``side="left"`` is the +y arm used in Case I.
-    """
-    if side not in BAXTER_MOUNTS:
-        raise InputError(f"side must be one of {sorted(BAXTER_MOUNTS)}, got {side!r}")
-    model = pin.Model()
-    model.name = f"paper_arm_{side}"
-    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS[side])
-    robot = Robot(model)
-    robot.source = {"builder": "paper_arm", "side": side}
-    return robot
-
-
-def paper_dual_arm() -> Robot:
-    """The dual arm of Case II: 14 joints, arm A (+y) first, then arm B (−y).
-
-    Tool frames ``A_tool`` and ``B_tool``; joints ``A_joint1`` … ``B_joint7``.
-    """
-    model = pin.Model()
-    model.name = "paper_dual_arm"
-    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS["left"], prefix="A_")
-    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS["right"], prefix="B_")
-    robot = Robot(model)
-    robot.source = {"builder": "paper_dual_arm"}
-    return robot
-
-
-def load_urdf(path: str | Path) -> Robot:
-    """Any fixed-base URDF; pass tool frames by name to the task maps.
-
-    Parameters
-    ----------
-    path : the URDF file.
-
-    Raises
-    ------
-    InputError
-        When ``path`` is not a path, does not exist, cannot be parsed by
-        Pinocchio (the parser's message is kept), or describes a robot with
-        no joints or with joints other than revolute, prismatic and continuous.
-    """
-    if not isinstance(path, (str, Path)):
-        raise InputError(f"URDF path must be a str or pathlib.Path, got {path!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"URDF file {str(path)!r} does not exist")
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # Pinocchio's parser raises ValueError/RuntimeError on bad XML
-        raise InputError(
-            f"URDF file {str(path)!r} cannot be read by Pinocchio ({type(exc).__name__}: {exc}); "
-            f"expected a well-formed URDF of a fixed-base robot"
-        ) from exc
-    robot = Robot(model)
-    robot.source = {"builder": "load_urdf", "path": str(path.resolve())}
-    return robot
-
-
-def _example_robot_data_dir() -> Path:
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError as exc:  # pragma: no cover - a core dependency
-        raise InputError("example-robot-data is not installed") from exc
-    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-
-
-#: URDFs of example-robot-data usable with :func:`example_robot`.
-EXAMPLE_ROBOTS = {
-    "panda": "panda_description/urdf/panda.urdf",
-    "baxter": "baxter_description/urdf/baxter.urdf",
-    "xarm7": "xarm_description/urdf/xarm7.urdf",
-    "kinova": "kinova_description/robots/kinova.urdf",
-}
-
-
-def example_robot(name: str) -> Robot:
-    """A robot shipped by the ``example-robot-data`` package ("panda", "baxter", "xarm7", "kinova").
-
-    ``kinova`` is Kinova's 6-joint Jaco² arm (j2s6s200) with three continuous
-    joints (1, 4 and 6); its tool frame is ``j2s6s200_end_effector``.
-    """
-    if name not in EXAMPLE_ROBOTS:
-        raise UnknownRobotError(name, EXAMPLE_ROBOTS)
-    robot = load_urdf(_example_robot_data_dir() / EXAMPLE_ROBOTS[name])
-    robot.source = {"builder": "example_robot", "name": name}
-    return robot
-
-
-def lock_joints(robot: Robot, joints: Sequence[str]) -> Robot:
-    """``robot`` with the named joints locked at their neutral value (``pin.buildReducedModel``).
-
-    Raises
-    ------
-    InputError
-        When a name is not a joint of ``robot`` (the valid names are listed).
-    """
-    model = robot.model
-    for joint in joints:
-        if not isinstance(joint, str) or not model.existJointName(joint):
-            raise InputError(f"cannot lock joint {joint!r}: expected one of {robot.joint_names}")
-    ids = [model.getJointId(joint) for joint in joints]
-    reduced = Robot(pin.buildReducedModel(model, ids, pin.neutral(model)))
-    if robot.source is not None:
-        reduced.source = {**robot.source, "locked": [*robot.source.get("locked", []), *joints]}
-    return reduced
-
-
-def link_end_points(model: pin.Model, joint: int) -> list[np.ndarray]:
-    """Where the link of ``joint`` ends, in that joint's frame (each (3,) [m]).
-
-    The placements of its child joints, then of the operational frames it carries.
-    """
-    ends = [model.jointPlacements[c].translation for c in range(1, model.njoints) if model.parents[c] == joint]
-    ends += [f.placement.translation for f in model.frames
-             if f.parentJoint == joint and f.type == pin.FrameType.OP_FRAME]
-    return [np.array(end, dtype=float) for end in ends]
 
 
 class Robot:
@@ -291,7 +73,8 @@ class Robot:
         self.n = model.nv
         self.nq = model.nq
         self._zero = np.zeros(self.n)
-        self._motions: dict[int, tuple[list[float], list[float]]] = {}  # frame_motion's, until the next update
+        self._motions: dict[int, tuple] = {}  # frame_acceleration's, until the next update
+        self.dq = self._zero  # the q̇ of the last update (the caller's array)
         self.source: dict | None = None
         self._joint_maps()
 
@@ -444,6 +227,7 @@ class Robot:
         pin.computeJointJacobians(self.model, self.data)
         pin.updateFramePlacements(self.model, self.data)
         self._motions.clear()
+        self.dq = dq
 
     def frame_position(self, frame_id: int) -> np.ndarray:
         """World position (3,) of a frame [m], after :meth:`update`."""
@@ -465,11 +249,13 @@ class Robot:
         """Classical acceleration at q̈ = 0 (``J̇ q̇``), world-aligned: linear and angular."""
         return pin.getFrameClassicalAcceleration(self.model, self.data, frame_id, pin.LOCAL_WORLD_ALIGNED)
 
-    def frame_motion(self, frame_id: int) -> tuple[list[float], list[float]]:
-        """:meth:`frame_velocity`, :meth:`frame_drift` as 6 floats each, read once per update (shared: read only)."""
-        if frame_id not in self._motions:
-            self._motions[frame_id] = self.frame_velocity(frame_id).np.tolist(), self.frame_drift(frame_id).np.tolist()
-        return self._motions[frame_id]
+    def frame_acceleration(self, frame_id: int) -> np.ndarray:
+        """:meth:`frame_drift` as one (6,) array [linear; angular], read once per update (shared: read only)."""
+        read = self._motions.get(frame_id)
+        if read is None:  # the array views the Motion's memory: the Motion is kept with it
+            motion = self.frame_drift(frame_id)
+            read = self._motions[frame_id] = (motion.np, motion)
+        return read[0]
 
     def forward_position(self, q: np.ndarray, frame: str) -> np.ndarray:
         """Position (3,) of ``frame`` at ``q`` (a convenience outside control loops; see :meth:`as_configuration`)."""
@@ -477,3 +263,21 @@ class Robot:
         fid = self.frame_id(frame)
         self.update(q, self._zero)
         return self.frame_position(fid).copy()
+
+
+# The builders need Robot, defined above; the package imports this module first.
+from .robots import (  # noqa: E402
+    BAXTER_MOUNTS,
+    EXAMPLE_ROBOTS,
+    PAPER_DH,
+    DHJoint,
+    _example_robot_data_dir,  # noqa: F401 (the collision and replay geometry read it from here)
+    build_dh_chain,
+    build_dh_robot,
+    example_robot,
+    link_end_points,
+    load_urdf,
+    lock_joints,
+    paper_arm,
+    paper_dual_arm,
+)

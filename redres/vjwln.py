@@ -111,10 +111,12 @@ import numpy as np
 from .errors import DependentConstraintsError, SolverError
 from .kernels import (
     exact_inverse,
+    exact_pinv,
     heading_weights,
     realized_rate,
     spans_joint_space,
     wln_exact,
+    wln_exact_rows,
     wln_weighted,
 )
 from .kernels import projection_weights as _projection_weights
@@ -212,8 +214,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         # The simulator evaluated the constraints at the start (check_start):
         # refuse dependent gradients now rather than at the first step, and
         # keep T_c's structure for the whole run when it cannot change.
+        self._no_rows = None  # the structure with every row set aside (constant: made once)
+        self._per_step = not cs.constant_gradient
         structure = self._structure(cs.A, cs.row_names)
-        self._cache = structure if cs.constant_gradient else None
+        self._cache = None if self._per_step else structure
 
     # ------------------------------------------------------------ T_c
     def _structure(self, A: np.ndarray, names: list[str]) -> _Structure:
@@ -222,14 +226,22 @@ class VirtualJointWLNResolver(RedundancyResolver):
         Exact path (r ≤ n): ``A_k⁺`` (n, r_k) and the projector ``K_c K_cᵀ``
         (n, n) on ker A_k, all :func:`~redres.kernels.wln_exact` needs of
         ``T_c⁻¹ = [A_k⁺, K_c]``; from the Gram matrix A_k A_kᵀ when it is well
-        conditioned, else from an SVD, which also decides the rank. Weighted
-        path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step with W_p;
-        without an SVD (T = A_k) when A_kᵀA_k is well conditioned.
+        conditioned, else from an SVD, which also decides the rank. When A
+        changes every step (not ``constant_gradient``) and no row is set aside,
+        only ``A⁺`` (:func:`~redres.kernels.exact_pinv`) and A itself: the
+        step forms ``J P = J − (J A⁺) A`` (:func:`~redres.kernels.wln_exact_rows`).
+        Weighted path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step
+        with W_p; without an SVD (T = A_k) when A_kᵀA_k is well conditioned.
         """
+        r, n = A.shape
+        if self._per_step and r and not self._weighted:
+            pinv = np.empty((n, r))
+            if exact_pinv(A, self.grad_tol**2, _SCREEN_RCOND, pinv) == 0:
+                return _Structure(None, _NONE, r, n - r, None, pinv, None, A)
         keep = np.einsum("ij,ij->i", A, A) > self.grad_tol**2
         every = bool(np.logical_and.reduce(keep))
         Ak = A if every else A[keep]
-        rk, n = Ak.shape
+        rk = Ak.shape[0]
         rows = None if every else np.flatnonzero(keep)
         aside = _NONE if every else np.flatnonzero(~keep)
         if rk and not self._weighted:
@@ -238,6 +250,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
                 return _Structure(rows, aside, rk, n - rk, None, pinv, proj)
         elif rk >= n and spans_joint_space(Ak, _SCREEN_RCOND):  # weighted, no completion needed
             return _Structure(rows, aside, rk, 0, np.array(Ak), None, None)
+        if rk == 0 and self._no_rows is not None:
+            return self._no_rows
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
         else:
@@ -253,7 +267,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         n_free = null.shape[1]
         if self._weighted:
             return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None, None)
-        return _Structure(rows, aside, rk, n_free, None, np.ascontiguousarray(pinv), null @ null.T)
+        st = _Structure(rows, aside, rk, n_free, None, np.ascontiguousarray(pinv), null @ null.T)
+        if rk == 0:
+            self._no_rows = st
+        return st
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
@@ -346,7 +363,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         kk = k_all if rows is None else k_all[rows]
         w_k = w if rows is None else w[rows]
         try:
-            if st.T is None:
+            if st.A is not None:
+                ddq, nu_k, dv_k, sigma, lam2 = wln_exact_rows(s.J, st.A, st.pinv, w_k, kk, reference,
+                                                              self._eps, self._damping_max)
+            elif st.T is None:
                 ddq, nu_k, dv_k, sigma, lam2 = wln_exact(s.J, st.pinv, st.proj, w_k, kk, reference,
                                                          self._eps, self._damping_max)
             else:
@@ -387,4 +407,5 @@ class _Structure(NamedTuple):
     n_free: int  # rows of the completion K_c
     T: np.ndarray | None  # [A_k; K_cᵀ] on the weighted path, None on the exact one
     pinv: np.ndarray | None  # A_k⁺ (n, r_k) on the exact path
-    proj: np.ndarray | None  # K_c K_cᵀ (n, n), the projector on ker A_k, on the exact path
+    proj: np.ndarray | None  # K_c K_cᵀ (n, n), the projector on ker A_k, on the exact path (else None)
+    A: np.ndarray | None = None  # the rows A (r, n) themselves on the exact path's per-step form (proj None)

@@ -5,7 +5,7 @@
   written with numpy cross products;
 - the sphere (scalar arithmetic, written into the set's buffers) against (50)
   evaluated with numpy arrays;
-- :meth:`Robot.frame_motion` (read once per update) against Pinocchio;
+- :meth:`Robot.frame_acceleration` (read once per update) against Pinocchio;
 - :class:`QuinticCircle` (float arithmetic) against the matrix product over its axes;
 - :func:`run_loop`'s per-run buffer: read-only views whose values are the task's and
   trajectory's of the sample.
@@ -145,16 +145,17 @@ def test_a_block_without_evaluate_into_is_copied_from_evaluate():
     assert A.tolist() == np.ones((2, 7)).tolist() and tau.tolist() == [5.0, 6.0]
 
 
-def test_frame_motion_is_pinocchios_and_is_refreshed_by_update():
+def test_frame_acceleration_is_pinocchios_and_is_refreshed_by_update():
     robot = paper_arm()
     fid = robot.frame_id("tool")
     rng = np.random.default_rng(7)
     for _ in range(3):
-        robot.update(rng.uniform(-1.0, 1.0, 7), rng.uniform(-1.0, 1.0, 7))
-        v, a = robot.frame_motion(fid)
-        assert v == pin.getFrameVelocity(robot.model, robot.data, fid, LWA).vector.tolist()
-        assert a == pin.getFrameClassicalAcceleration(robot.model, robot.data, fid, LWA).vector.tolist()
-        assert robot.frame_motion(fid) is robot.frame_motion(fid)  # read once per update
+        dq = rng.uniform(-1.0, 1.0, 7)
+        robot.update(rng.uniform(-1.0, 1.0, 7), dq)
+        a = robot.frame_acceleration(fid)
+        np.testing.assert_array_equal(a, pin.getFrameClassicalAcceleration(robot.model, robot.data, fid, LWA).vector)
+        assert robot.frame_acceleration(fid) is a  # read once per update
+        assert robot.dq is dq
 
 
 @pytest.mark.parametrize("axes", [((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "random"])

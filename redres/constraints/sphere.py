@@ -7,12 +7,13 @@ distances between shapes are :class:`~redres.constraints.DistanceConstraint`.
 
 from __future__ import annotations
 
-import math
+from math import sqrt
 
 import numpy as np
 from pinocchio import LOCAL_WORLD_ALIGNED, getFrameJacobian
 
 from ..errors import InputError
+from ..frame_maps import sphere_rates_into
 from ..kinematics import Robot
 from ..validation import as_vector, positive_number
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
@@ -74,6 +75,8 @@ class SphereConstraint(Constraint):
         """Resolve the frame against ``robot`` (once per run)."""
         super().bind(robot)
         self.frame_id = robot.frame_id(self.frame)
+        self._position = robot.data.oMf[self.frame_id].translation  # a live view of Pinocchio's data
+        self._direction = np.zeros(3)  # −s u, written at each evaluation
 
     def evaluate(self, robot, q, dq, t):
         """Terms (50) at (q, q̇, t); zero ``c``, ``A`` and ``k_c`` within ``center_tolerance`` of the centre."""
@@ -84,30 +87,26 @@ class SphereConstraint(Constraint):
     def evaluate_into(self, robot, q, dq, t, c, A, kc, tau, dtau):
         """:meth:`evaluate`'s terms written into ``c``, ``A`` (1, n), ``kc``, ``tau``, ``dtau`` (1,).
 
-        Scalar arithmetic on floats: the frame's velocity ``ṗ`` and drift ``a₀``
-        come from :meth:`Robot.frame_motion` (shared with a task on the same
-        frame), the only array operation is the row ``A = −uᵀ J_p``.
+        ``τ`` and ``A`` go through numpy (a dot for ‖δ‖, the row ``A = −uᵀ J_p``
+        from Pinocchio's J_p), rounded as Pink's limits have always read them;
+        ``c``, ``k_c`` and ``τ̇`` come from one compiled kernel
+        (:func:`redres.frame_maps.sphere_rates_into`) with ṗ = J_p q̇ and the
+        drift a₀ of :meth:`Robot.frame_acceleration` (shared with a task on the
+        same frame).
         """
         fid = self.frame_id
-        delta = robot.data.oMf[fid].translation - self.center
-        dist = math.sqrt(delta.dot(delta))  # numpy's dot: the same rounding as the distance of margin()
-        x0, x1, x2 = delta.tolist()
-        sign, gain = self._sign, self.gain
-        tau[0] = gain * sign * (self.radius - dist)
+        delta = self._position - self.center
+        dist = sqrt(delta.dot(delta))  # numpy's dot: the same rounding as the distance of margin()
+        sign = self._sign
+        tau[0] = self.gain * sign * (self.radius - dist)
         if dist < self.center_tolerance:
             c[0] = kc[0] = dtau[0] = 0.0
             A.fill(0.0)
             return
-        u0, u1, u2 = x0 / dist, x1 / dist, x2 / dist
-        (v0, v1, v2, _, _, _), (a0, a1, a2, _, _, _) = robot.frame_motion(fid)
-        radial = u0 * v0 + u1 * v1 + u2 * v2
-        kc_in = -(v0 * v0 + v1 * v1 + v2 * v2 - radial * radial) / dist - (u0 * a0 + u1 * a1 + u2 * a2)
-        # keep in: A = −uᵀ J_p, c = −uᵀṗ; keep out (sign −1): every term of f changes sign
-        np.dot(np.array((-sign * u0, -sign * u1, -sign * u2)),
-                  getFrameJacobian(robot.model, robot.data, fid, LOCAL_WORLD_ALIGNED)[:3], out=A[0])
-        c[0] = -sign * radial
-        kc[0] = sign * kc_in
-        dtau[0] = -gain * sign * radial
+        Jp = getFrameJacobian(robot.model, robot.data, fid, LOCAL_WORLD_ALIGNED)[:3]
+        direction = self._direction
+        sphere_rates_into(delta, dist, sign, self.gain, Jp, dq, robot.frame_acceleration(fid), direction, c, kc, dtau)
+        direction.dot(Jp, out=A[0])  # A = −s uᵀ J_p
 
     def margin(self, robot, q, dq, t):
         """``radius − ‖δ‖`` (1,) [m]: < 0 once the frame is outside the sphere (keep-out: the opposite)."""

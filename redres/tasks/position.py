@@ -6,8 +6,9 @@ Both are vector-valued: their error is ``x_d − x`` (the base class's) in metre
 from __future__ import annotations
 
 import numpy as np
-from pinocchio import LOCAL_WORLD_ALIGNED, WORLD, getFrameClassicalAcceleration, getFrameJacobian
+from pinocchio import LOCAL_WORLD_ALIGNED, getFrameClassicalAcceleration, getFrameJacobian
 
+from ..frame_maps import FrameViews, frame_views, relative_position_into
 from ..kinematics import Robot
 from .base import Task, _frame_name
 
@@ -51,12 +52,12 @@ class RelativePositionTask(Task):
     For the dual arm (A's joints first) the columns of ``J`` are
     ``R_Aᵀ[−J_pA + S(d) J_ωA, J_pB]``.
 
-    Evaluated with few numpy calls: with the world (spatial) Jacobians
-    ``ΔJ = ⁰J_B − ⁰J_A`` (6, n), whose linear rows are velocities of the points
-    at the world origin, the same J is ``C ΔJ`` with ``C = R_Aᵀ [I, −S(p_B)]``
-    (3, 6), the top rows of the inverse action matrix of the placement
-    (R_A, p_B): the relative velocity of B's origin seen from A, in A's axes.
-    The drift is 3-vector arithmetic on floats.
+    Evaluated by one compiled kernel (:func:`redres.frame_maps.relative_position_into`)
+    on live views of Pinocchio's data: with the world (spatial) Jacobians
+    ``⁰J`` of the joints, column j of J is ``(s_Bj − s_Aj) R_Aᵀ (⁰J_lin,j +
+    ⁰J_ang,j × p_B)`` (s the frames' supports): the relative velocity of B's
+    origin seen from A, in A's axes; the velocities in the drift come from
+    ``⁰J q̇``, the accelerations a_A, α₀, a_B from Pinocchio.
     """
 
     dim = 3
@@ -67,33 +68,27 @@ class RelativePositionTask(Task):
         self.frame_b = _frame_name(frame_b, "RelativePositionTask: frame_b")
         self.id_a = robot.frame_id(frame_a)
         self.id_b = robot.frame_id(frame_b)
+        self._J, self._drift = np.zeros((3, robot.n)), np.zeros(3)
+        self._views: tuple[FrameViews, FrameViews] | None = None
+
+    def _bind(self) -> tuple[FrameViews, FrameViews]:
+        """The frames' views into the robot's current Pinocchio data (once, and again if it is replaced)."""
+        self._views = (frame_views(self.robot, self.id_a), frame_views(self.robot, self.id_b))
+        return self._views
 
     def evaluate(self):
         """``(x (3,) [m], J (3, n), J̇q̇ (3,) [m/s²])`` of B relative to A, in A's frame."""
         robot = self.robot
-        model, data, ia, ib = robot.model, robot.data, self.id_a, self.id_b
-        oMf = data.oMf
-        placement_a, p_b = oMf[ia], oMf[ib].translation
-        R = placement_a.rotation
-        d = p_b - placement_a.translation
-        x = R.T.dot(d)  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-        d0, d1, d2 = d.tolist()
-        at_b = placement_a.copy()  # (R_A, p_B)
-        at_b.translation = p_b
-        C = at_b.toActionMatrixInverse()[:3]  # R_Aᵀ [I, −S(p_B)]
-        J = C.dot(getFrameJacobian(model, data, ib, WORLD) - getFrameJacobian(model, data, ia, WORLD))
-        (va0, va1, va2, w0, w1, w2), (aa0, aa1, aa2, al0, al1, al2) = robot.frame_motion(ia)
-        (vb0, vb1, vb2, _, _, _), (ab0, ab1, ab2, _, _, _) = robot.frame_motion(ib)
-        # g = d̈₀ + d × α₀ − ω × (2ḋ − ω × d) (world), then drift = R_Aᵀ g
-        e0, e1, e2 = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0  # ω × d
-        h0, h1, h2 = 2.0 * (vb0 - va0) - e0, 2.0 * (vb1 - va1) - e1, 2.0 * (vb2 - va2) - e2
-        g0 = ab0 - aa0 + (d1 * al2 - d2 * al1) - (w1 * h2 - w2 * h1)
-        g1 = ab1 - aa1 + (d2 * al0 - d0 * al2) - (w2 * h0 - w0 * h2)
-        g2 = ab2 - aa2 + (d0 * al1 - d1 * al0) - (w0 * h1 - w1 * h0)
-        drift = np.array((r00 * g0 + r10 * g1 + r20 * g2, r01 * g0 + r11 * g1 + r21 * g2,
-                          r02 * g0 + r12 * g1 + r22 * g2))
-        return x, J, drift
+        views = self._views
+        if views is None or views[0].data is not robot.data:
+            views = self._bind()
+        a, b = views
+        R, p_a, p_b = a.rotation, a.position, b.position
+        x = R.T.dot(p_b - p_a)  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
+        relative_position_into(R, p_a, p_b, a.jacobians, a.support, b.support, robot.dq,
+                               robot.frame_acceleration(self.id_a), robot.frame_acceleration(self.id_b),
+                               self._J, self._drift)
+        return x, self._J, self._drift
 
     def describe(self) -> dict:
         """The base description plus the two frame names."""
