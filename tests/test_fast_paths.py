@@ -27,7 +27,7 @@ from redres.constraints import (
     SphereConstraint,
 )
 from redres.errors import SolverError
-from redres.kernels import exact_inverse
+from redres.kernels import exact_inverse, exact_pinv, wln_exact, wln_exact_rows
 from redres.kinematics import paper_arm
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
@@ -402,3 +402,44 @@ def test_vjwln_counts_the_rows_outside_their_virtual_bounds():
     res.reset(problem)
     diag = res.step(s).diagnostics
     assert diag["n_outside"] == 1 and s.constraints.v[2] < s.constraints.lower[2]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_per_step_exact_path_equals_the_projector_form(seed):
+    """exact_pinv + wln_exact_rows (J P = J − (J A⁺) A) against exact_inverse + wln_exact (P formed)."""
+    rng = np.random.default_rng(seed)
+    for r, n in ((1, 14), (3, 7), (7, 7)):
+        A, J = rng.standard_normal((r, n)), rng.standard_normal((3, n))
+        w, k, ref = rng.uniform(0.05, 1.0, r), rng.standard_normal(r), rng.standard_normal(3)
+        pinv = np.full((n, r), np.nan)
+        assert exact_pinv(A, 1e-18, 1e-8, pinv) == 0
+        np.testing.assert_allclose(pinv, np.linalg.pinv(A), rtol=1e-10, atol=1e-12)
+        p_ref, proj, ok = exact_inverse(A, 1e-8)
+        assert ok
+        got, want = wln_exact_rows(J, A, pinv, w, k, ref, 1e-6, 1e-6), wln_exact(J, p_ref, proj, w, k, ref, 1e-6, 1e-6)
+        for value, expected in zip(got, want, strict=True):
+            np.testing.assert_allclose(value, expected, rtol=1e-10, atol=1e-12)
+
+
+def test_exact_pinv_reports_a_vanishing_row_and_a_failed_screen_and_leaves_its_output():
+    pinv = np.full((7, 2), 5.0)
+    assert exact_pinv(np.array([[1.0, 0, 0, 0, 0, 0, 0], [0.0, 1e-10, 0, 0, 0, 0, 0]]), 1e-18, 1e-8, pinv) == 1
+    assert exact_pinv(np.array([[1.0, 0, 0, 0, 0, 0, 0], [1.0, 1e-5, 0, 0, 0, 0, 0]]), 1e-18, 1e-8, pinv) == 2
+    assert (pinv == 5.0).all()
+
+
+def test_vjwln_with_every_row_set_aside_reuses_one_structure_and_equals_a_fresh_resolver():
+    """A sphere row at its centre (A = 0) for several steps: the structure is made once per run."""
+    rng = np.random.default_rng(3)
+    robot = paper_arm()
+    robot.update(paper.Q0_CASE_I, np.zeros(7))
+    centre = robot.frame_position(robot.frame_id("tool")).copy()
+    problem, s = _step_input(rng, [SphereConstraint("tool", centre, 0.5, center_tolerance=0.4)])
+    assert not s.constraints.A.any()
+    res, fresh = make_resolver("vjwln"), make_resolver("vjwln")
+    res.reset(problem)
+    first = res._structure(s.constraints.A, s.constraints.row_names)
+    assert res._structure(s.constraints.A, s.constraints.row_names) is first and first.rk == 0
+    for _ in range(3):
+        fresh.reset(problem)
+        np.testing.assert_array_equal(res.step(s).value, fresh.step(s).value)

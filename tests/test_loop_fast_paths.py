@@ -19,6 +19,7 @@ import pytest
 
 from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereConstraint
 from redres.constraints.base import ConstraintTerms
+from redres.frame_maps import frame_views
 from redres.kinematics import Robot, paper_arm, paper_dual_arm
 from redres.loop import LoopObserver, run_loop
 from redres.resolver import Command, RedundancyResolver
@@ -77,6 +78,26 @@ def test_relative_task_value_keeps_numpys_rounding():
         R = robot.frame_rotation(task.id_a)
         d = robot.frame_position(task.id_b) - robot.frame_position(task.id_a)
         np.testing.assert_array_equal(task.evaluate()[0], R.T @ d)
+
+
+def test_frame_views_follow_every_update_and_the_task_rebinds_to_new_data():
+    robot = paper_dual_arm()
+    fid = robot.frame_id("B_tool")
+    views = frame_views(robot, fid)
+    assert views.support.tolist() == [0.0] * 7 + [1.0] * 7  # arm B's joints move B's tool
+    task = RelativePositionTask(robot, "A_tool", "B_tool")
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        q, dq = rng.uniform(-2.0, 2.0, 14), rng.uniform(-2.0, 2.0, 14)
+        robot.update(q, dq)
+        np.testing.assert_array_equal(views.position, robot.frame_position(fid))
+        np.testing.assert_array_equal(views.rotation, robot.frame_rotation(fid))
+        np.testing.assert_array_equal(views.jacobians, robot.data.J)
+    task.evaluate()
+    robot.data = robot.model.createData()  # e.g. a copy of the robot: views of the old data are stale
+    robot.update(q + 0.1, dq)
+    for value, expected in zip(task.evaluate(), _relative_reference(robot, task.id_a, task.id_b), strict=True):
+        np.testing.assert_allclose(value, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()))
 
 
 def _sphere_reference(block, robot, dq):
