@@ -134,11 +134,54 @@ def wln_exact_rows(J, A, pinv, w, k, reference, eps, damping_max):
 
     For rows A (r, n) that change every step (a task-space constraint), where
     forming ``P = I − A⁺A`` (n, n) each step costs more than the step; ``pinv``
-    = A⁺ (n, r) from :func:`exact_pinv`. Other parameters and the returns as
-    for :func:`wln_exact`.
+    = A⁺ (n, r) from :func:`exact_pinv`. The products are loops (m, r ≤ a few:
+    a BLAS call per product cost more than its arithmetic), the damped solve
+    is :func:`wln_exact`'s. Other parameters and the returns as for :func:`wln_exact`.
     """
-    JA = J @ pinv
-    return _wln_exact_from(JA, J - JA @ A, J, pinv, w, k, reference, eps, damping_max)
+    m, n = J.shape
+    r = A.shape[0]
+    JA = np.zeros((m, r))  # J A⁺
+    JP = np.empty((m, n))  # J P = J − (J A⁺) A
+    b = np.empty(m)  # reference + J A⁺ k
+    for i in range(m):
+        for a in range(r):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * pinv[j, a]
+            JA[i, a] = acc
+        for j in range(n):
+            acc = J[i, j]
+            for a in range(r):
+                acc -= JA[i, a] * A[a, j]
+            JP[i, j] = acc
+        acc = reference[i]
+        for a in range(r):
+            acc += JA[i, a] * k[a]
+        b[i] = acc
+    gram = np.empty((m, m))  # (J A⁺) diag(w) (J A⁺)ᵀ + J P Jᵀ, symmetric
+    for i in range(m):
+        for h in range(i + 1):
+            acc = 0.0
+            for a in range(r):
+                acc += JA[i, a] * w[a] * JA[h, a]
+            for j in range(n):
+                acc += JP[i, j] * J[h, j]
+            gram[i, h] = gram[h, i] = acc
+    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
+    nu = np.zeros(r)  # (J A⁺)ᵀ y
+    for a in range(r):
+        for i in range(m):
+            nu[a] += y[i] * JA[i, a]
+    dv = w * nu
+    ddq = np.empty(n)  # A⁺ (v̇ − k) + (J P)ᵀ y
+    for j in range(n):
+        acc = 0.0
+        for a in range(r):
+            acc += pinv[j, a] * (dv[a] - k[a])
+        for i in range(m):
+            acc += y[i] * JP[i, j]
+        ddq[j] = acc
+    return ddq, nu, dv, sigma, lam2
 
 
 @njit(cache=True, inline="always")
@@ -241,13 +284,19 @@ def exact_pinv(A, tol2, rcond, pinv):
     as it was. The per-step form of :func:`exact_inverse`, without the projector.
     """
     r, n = A.shape
+    gram = np.empty((r, r))  # A Aᵀ
     for i in range(r):
-        norm2 = 0.0
-        for j in range(n):
-            norm2 += A[i, j] * A[i, j]
-        if not norm2 > tol2:
+        for h in range(i + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += A[i, j] * A[h, j]
+            gram[i, h] = gram[h, i] = acc
+        if not gram[i, i] > tol2:
             return 1
-    gram = A @ A.T
+    if r == 1:  # A⁺ = Aᵀ / ‖A‖²
+        for j in range(n):
+            pinv[j, 0] = A[0, j] / gram[0, 0]
+        return 0
     lam = np.linalg.eigvalsh(gram)
     if not lam[0] >= rcond * lam[r - 1]:
         return 2

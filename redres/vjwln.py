@@ -216,6 +216,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         # keep T_c's structure for the whole run when it cannot change.
         self._no_rows = None  # the structure with every row set aside (constant: made once)
         self._per_step = not cs.constant_gradient
+        self._tol2 = self.grad_tol**2
+        self._rows_form = None
+        if self._per_step and r and not self._weighted:  # A⁺ of the set's rows, refilled at each step
+            self._rows_form = _Structure(None, _NONE, r, n - r, None, np.empty((n, r)), None, cs.A)
         structure = self._structure(cs.A, cs.row_names)
         self._cache = None if self._per_step else structure
 
@@ -235,10 +239,12 @@ class VirtualJointWLNResolver(RedundancyResolver):
         """
         r, n = A.shape
         if self._per_step and r and not self._weighted:
-            pinv = np.empty((n, r))
-            if exact_pinv(A, self.grad_tol**2, _SCREEN_RCOND, pinv) == 0:
-                return _Structure(None, _NONE, r, n - r, None, pinv, None, A)
-        keep = np.einsum("ij,ij->i", A, A) > self.grad_tol**2
+            fast = self._rows_form  # the run's set A: its A⁺ buffer is refilled in place
+            if fast is None or A is not fast.A:
+                fast = _Structure(None, _NONE, r, n - r, None, np.empty((n, r)), None, A)
+            if exact_pinv(A, self._tol2, _SCREEN_RCOND, fast.pinv) == 0:
+                return fast
+        keep = np.einsum("ij,ij->i", A, A) > self._tol2
         every = bool(np.logical_and.reduce(keep))
         Ak = A if every else A[keep]
         rk = Ak.shape[0]
