@@ -111,6 +111,12 @@ class QuinticCircle(Trajectory):
         v0, v1 = -r * dtheta * sn, r * dtheta * c
         a0, a1 = -r * (ddtheta * sn + dtheta * dtheta * c), r * (ddtheta * c - dtheta * dtheta * sn)
         axes = self._axes
+        if self.dim == 3:  # the same sums written out: one array from a tuple, three views of it
+            (c0, u0, w0), (c1, u1, w1), (c2, u2, w2) = axes
+            out = np.array(((x0 * u0 + x1 * w0) + c0, (x0 * u1 + x1 * w1) + c1, (x0 * u2 + x1 * w2) + c2,
+                            v0 * u0 + v1 * w0, v0 * u1 + v1 * w1, v0 * u2 + v1 * w2,
+                            a0 * u0 + a1 * w0, a0 * u1 + a1 * w1, a0 * u2 + a1 * w2))
+            return out[0:3], out[3:6], out[6:9]
         out = np.array([(x0 * ui + x1 * wi) + ci for ci, ui, wi in axes] + [v0 * ui + v1 * wi for _, ui, wi in axes]
                        + [a0 * ui + a1 * wi for _, ui, wi in axes]).reshape(3, -1)
         return out[0], out[1], out[2]

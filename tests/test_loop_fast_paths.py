@@ -203,6 +203,22 @@ def test_quintic_circle_equals_the_matrix_product_over_its_axes(axes):
             assert value.shape == (3,)
 
 
+def test_the_written_out_3d_circle_equals_the_general_form_bit_for_bit():
+    """dim 3 writes the sums out; a 4-D circle with a zero fourth coordinate takes the general form."""
+    rng = np.random.default_rng(10)
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    w = np.cross(u, rng.normal(size=3))
+    w /= np.linalg.norm(w)
+    centre = [0.4, -0.1, 0.3]
+    three = QuinticCircle(centre, 0.12, duration=4.0, start_angle=0.3, turns=-1.5, axes=(u, w))
+    four = QuinticCircle(centre + [0.0], 0.12, duration=4.0, start_angle=0.3, turns=-1.5,
+                         axes=(np.append(u, 0.0), np.append(w, 0.0)))
+    for t in np.linspace(-0.5, 5.0, 201):
+        for value, general in zip(three(t), four(t), strict=True):
+            np.testing.assert_array_equal(value, general[:3])
+
+
 class _Recorder(LoopObserver):
     def __init__(self, task, trajectory):
         self.task, self.trajectory, self.seen = task, trajectory, []
