@@ -23,7 +23,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_exact_rows", "wln_weighted", "realized_rate",
-           "exact_inverse", "exact_pinv", "spans_joint_space", "damped_least_norm", "variable_damping"]
+           "exact_inverse", "exact_pinv", "spans_joint_space", "damped_least_norm", "variable_damping",
+           "double_integrator_step"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -313,3 +314,24 @@ def spans_joint_space(A, rcond):
     """
     lam = np.linalg.eigvalsh(A.T @ A)
     return lam[0] >= rcond * lam[lam.shape[0] - 1]
+
+
+@njit(cache=True)
+def double_integrator_step(q, dq, u, dt, half_dt2, start):
+    """One step of the double integrator on a vector space: ``(q⁺, q̇⁺, ‖q̇⁺‖², ‖q⁺ − start‖²)``.
+
+    ``q⁺ = q + dt q̇ + half_dt2 q̈`` and ``q̇⁺ = q̇ + dt q̈`` (q, q̇, u = q̈, start
+    (n,); half_dt2 = ½ dt², or 0 for explicit Euler), each entry rounded as
+    numpy rounds ``q + dt * dq + half_dt2 * u``; new arrays. The squared norms
+    are for the loop's divergence checks (NaN when an entry is).
+    """
+    n = q.shape[0]
+    q_next, dq_next = np.empty(n), np.empty(n)
+    vv = dd = 0.0
+    for i in range(n):
+        qi = q[i] + dt * dq[i] + half_dt2 * u[i]
+        vi = dq[i] + dt * u[i]
+        q_next[i], dq_next[i] = qi, vi
+        vv += vi * vi
+        dd += (qi - start[i]) * (qi - start[i])
+    return q_next, dq_next, vv, dd

@@ -58,6 +58,7 @@ import pinocchio as pin
 
 from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError, SimulationError
+from .kernels import double_integrator_step
 from .kinematics import Robot
 from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task
@@ -266,29 +267,30 @@ def run_loop(
             for hook in steppers:
                 hook(k, command, wall)
             stage = "integration"
-            if flat:  # nq == nv: plain addition, exact
-                if second:
-                    q = q + dt * dq + half_dt2 * u
-                    dq = dq + dt * u
-                    if not (dq.dot(dq) <= vmax2):
-                        _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
-                else:
+            if flat and second:  # nq == nv: plain addition, exact, in one compiled pass (fresh arrays)
+                q, dq, vv, dd = double_integrator_step(q, dq, u, dt, half_dt2, start_q)
+                if not (vv <= vmax2):
+                    _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
+                if not (dd <= dmax2):
+                    _check_state(k, t, q - start_q, dmax, "q − q0", "rad", "max_displacement", names)
+            else:
+                if flat:
                     q = q + dt * u
                     dq = u.copy()
-                d = q - start_q
-            else:  # the same tangent step through pin.integrate, the travel summed in the tangent space
-                step = dt * dq + half_dt2 * u if second else dt * u
-                q = integrate(model, q, step)
-                travel += step
-                if second:
-                    dq = dq + dt * u
-                    if not (dq.dot(dq) <= vmax2):
-                        _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
-                else:
-                    dq = u.copy()
-                d = travel
-            if not (d.dot(d) <= dmax2):
-                _check_state(k, t, d, dmax, "q − q0", "rad", "max_displacement", names)
+                    d = q - start_q
+                else:  # the same tangent step through pin.integrate, the travel summed in the tangent space
+                    step = dt * dq + half_dt2 * u if second else dt * u
+                    q = integrate(model, q, step)
+                    travel += step
+                    if second:
+                        dq = dq + dt * u
+                        if not (dq.dot(dq) <= vmax2):
+                            _check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
+                    else:
+                        dq = u.copy()
+                    d = travel
+                if not (d.dot(d) <= dmax2):
+                    _check_state(k, t, d, dmax, "q − q0", "rad", "max_displacement", names)
             q.setflags(write=False)
             dq.setflags(write=False)
     except (DivergenceError, PluginError) as exc:

@@ -20,6 +20,7 @@ import pytest
 from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereConstraint
 from redres.constraints.base import ConstraintTerms
 from redres.frame_maps import frame_views
+from redres.kernels import double_integrator_step
 from redres.kinematics import Robot, paper_arm, paper_dual_arm
 from redres.loop import LoopObserver, run_loop
 from redres.resolver import Command, RedundancyResolver
@@ -252,3 +253,17 @@ def test_the_loop_hands_out_the_samples_terms_as_read_only_views():
              observers=(recorder,))
     assert len(recorder.seen) == 21
     assert all(x is recorder.seen[0] for x in recorder.seen)  # one view per run, overwritten each sample
+
+
+@pytest.mark.parametrize("half_dt2", [0.5e-6, 0.0])
+def test_the_compiled_double_integrator_step_rounds_as_numpy(half_dt2):
+    """q + dt q̇ + ½dt² q̈ and q̇ + dt q̈ bit for bit (zoh and Euler), the squared norms to round-off."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        q, dq, u, start = (rng.normal(0.0, 10.0 ** rng.integers(-3, 3), 14) for _ in range(4))
+        q_next, dq_next, vv, dd = double_integrator_step(q, dq, u, 1e-3, half_dt2, start)
+        np.testing.assert_array_equal(q_next, q + 1e-3 * dq + half_dt2 * u)
+        np.testing.assert_array_equal(dq_next, dq + 1e-3 * u)
+        np.testing.assert_allclose([vv, dd], [dq_next @ dq_next, (q_next - start) @ (q_next - start)], rtol=1e-13)
+    nan = np.full(3, np.nan)
+    assert all(np.isnan(double_integrator_step(nan, nan, nan, 1e-3, half_dt2, nan)[2:]))
