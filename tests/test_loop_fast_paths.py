@@ -95,10 +95,15 @@ def test_frame_views_follow_every_update_and_the_task_rebinds_to_new_data():
         np.testing.assert_array_equal(views.rotation, robot.frame_rotation(fid))
         np.testing.assert_array_equal(views.jacobians, robot.data.J)
     task.evaluate()
+    sphere = SphereConstraint("A_tool", robot.frame_position(robot.frame_id("A_tool")) + 0.01, 0.5)
+    sphere.bind(robot)
     robot.data = robot.model.createData()  # e.g. a copy of the robot: views of the old data are stale
     robot.update(q + 0.1, dq)
     for value, expected in zip(task.evaluate(), _relative_reference(robot, task.id_a, task.id_b), strict=True):
         np.testing.assert_allclose(value, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()))
+    terms = sphere.evaluate(robot, q + 0.1, dq, 0.0)
+    for name, expected in zip(("c", "A", "kc", "tau", "dtau"), _sphere_reference(sphere, robot, dq), strict=True):
+        np.testing.assert_allclose(getattr(terms, name), expected, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
 def _sphere_reference(block, robot, dq):

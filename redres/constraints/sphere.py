@@ -75,7 +75,8 @@ class SphereConstraint(Constraint):
         """Resolve the frame against ``robot`` (once per run)."""
         super().bind(robot)
         self.frame_id = robot.frame_id(self.frame)
-        self._position = robot.data.oMf[self.frame_id].translation  # a live view of Pinocchio's data
+        self._data = robot.data
+        self._position = robot.data.oMf[self.frame_id].translation  # a live view of that data
         self._direction = np.zeros(3)  # −s u, written at each evaluation
 
     def evaluate(self, robot, q, dq, t):
@@ -95,6 +96,8 @@ class SphereConstraint(Constraint):
         same frame).
         """
         fid = self.frame_id
+        if self._data is not robot.data:  # the robot's data was replaced since bind: view the new one
+            self.bind(robot)
         delta = self._position - self.center
         dist = sqrt(delta.dot(delta))  # numpy's dot: the same rounding as the distance of margin()
         sign = self._sign
