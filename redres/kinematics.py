@@ -221,7 +221,8 @@ class Robot:
         """Kinematics at (q (nq,), q̇ (n,)): placements, velocities, drift accelerations, Jacobians.
 
         The accelerations are computed with q̈ = 0, so a frame's classical
-        acceleration read afterwards is the drift term ``J̇ q̇``.
+        acceleration read afterwards is the drift term ``J̇ q̇``. ``dq`` is kept
+        as :attr:`dq` (the caller's array, not a copy) for task maps that use q̇.
         """
         pin.forwardKinematics(self.model, self.data, q, dq, self._zero)
         pin.computeJointJacobians(self.model, self.data)
