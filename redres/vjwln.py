@@ -242,8 +242,11 @@ class VirtualJointWLNResolver(RedundancyResolver):
             fast = self._rows_form  # the run's set A: its A⁺ buffer is refilled in place
             if fast is None or A is not fast.A:
                 fast = _Structure(None, _NONE, r, n - r, None, np.empty((n, r)), None, A)
-            if exact_pinv(A, self._tol2, _SCREEN_RCOND, fast.pinv) == 0:
+            status = exact_pinv(A, self._tol2, _SCREEN_RCOND, fast.pinv)
+            if status == 0:
                 return fast
+            if status == 1 and r == 1 and self._no_rows is not None:  # the one row is set aside again
+                return self._no_rows
         keep = np.einsum("ij,ij->i", A, A) > self._tol2
         every = bool(np.logical_and.reduce(keep))
         Ak = A if every else A[keep]
@@ -256,7 +259,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
                 return _Structure(rows, aside, rk, n - rk, None, pinv, proj)
         elif rk >= n and spans_joint_space(Ak, _SCREEN_RCOND):  # weighted, no completion needed
             return _Structure(rows, aside, rk, 0, np.array(Ak), None, None)
-        if rk == 0 and self._no_rows is not None:
+        if rk == 0 and not self._weighted:  # T_c⁻¹ = K_c = I: the per-step form with no rows (J P = J)
+            if self._no_rows is None:
+                self._no_rows = _Structure(rows, aside, 0, n, None, np.zeros((n, 0)), None, np.zeros((0, n)))
             return self._no_rows
         if rk == 0:
             pinv, null = np.zeros((n, 0)), np.eye(n)
@@ -273,10 +278,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         n_free = null.shape[1]
         if self._weighted:
             return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None, None)
-        st = _Structure(rows, aside, rk, n_free, None, np.ascontiguousarray(pinv), null @ null.T)
-        if rk == 0:
-            self._no_rows = st
-        return st
+        return _Structure(rows, aside, rk, n_free, None, np.ascontiguousarray(pinv), null @ null.T)
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:

@@ -443,3 +443,7 @@ def test_vjwln_with_every_row_set_aside_reuses_one_structure_and_equals_a_fresh_
     for _ in range(3):
         fresh.reset(problem)
         np.testing.assert_array_equal(res.step(s).value, fresh.step(s).value)
+    # every row aside: T_c⁻¹ = K_c = I and (40) is the least norm q̈ = J⁺ (reference)
+    reference = clik_acceleration(s, res._kp, res._kd)
+    ddq = res._solve(s, first, s.constraints.kc + s.constraints.dtau, reference, np.ones(1))[0]
+    np.testing.assert_allclose(ddq, np.linalg.pinv(s.J) @ reference, rtol=1e-10, atol=1e-12)
