@@ -22,8 +22,9 @@ from math import atan, inf, pi
 import numpy as np
 from numba import njit
 
-__all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_weighted", "realized_rate", "exact_inverse",
-           "spans_joint_space", "damped_least_norm", "variable_damping"]
+__all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_exact_rows", "wln_weighted", "realized_rate",
+           "exact_inverse", "exact_pinv", "spans_joint_space", "damped_least_norm", "variable_damping",
+           "double_integrator_step"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -94,6 +95,18 @@ def damped_least_norm(J, y, winv, threshold, damping_max):
 
 
 @njit(cache=True)
+def _wln_exact_from(JA, JP, J, pinv, w, k, reference, eps, damping_max):
+    """The WLN step of :func:`wln_exact` from ``JA = J A⁺`` (m, r) and ``JP = J P`` (m, n)."""
+    gram = (JA * w) @ JA.T + JP @ J.T
+    b = reference + JA @ k
+    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
+    nu = y @ JA
+    dv = w * nu
+    ddq = pinv @ (dv - k) + y @ JP
+    return ddq, nu, dv, sigma, lam2
+
+
+@njit(cache=True)
 def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
     """The WLN step (40)/(42) for r ≤ n through T_c⁻¹ = [A⁺, K_c], written without K_c.
 
@@ -113,14 +126,62 @@ def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
 
     Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)``: ν and v̇ of the constraint rows.
     """
-    JA = J @ pinv
-    JP = J @ proj
-    gram = (JA * w) @ JA.T + JP @ J.T
-    b = reference + JA @ k
+    return _wln_exact_from(J @ pinv, J @ proj, J, pinv, w, k, reference, eps, damping_max)
+
+
+@njit(cache=True)
+def wln_exact_rows(J, A, pinv, w, k, reference, eps, damping_max):
+    """:func:`wln_exact` without the projector: ``J P = J − (J A⁺) A`` (O(m r n), not O(m n²)).
+
+    For rows A (r, n) that change every step (a task-space constraint), where
+    forming ``P = I − A⁺A`` (n, n) each step costs more than the step; ``pinv``
+    = A⁺ (n, r) from :func:`exact_pinv`. The products are loops (m, r ≤ a few:
+    a BLAS call per product cost more than its arithmetic), the damped solve
+    is :func:`wln_exact`'s. Other parameters and the returns as for :func:`wln_exact`.
+    """
+    m, n = J.shape
+    r = A.shape[0]
+    JA = np.zeros((m, r))  # J A⁺
+    JP = np.empty((m, n))  # J P = J − (J A⁺) A
+    b = np.empty(m)  # reference + J A⁺ k
+    for i in range(m):
+        for a in range(r):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * pinv[j, a]
+            JA[i, a] = acc
+        for j in range(n):
+            acc = J[i, j]
+            for a in range(r):
+                acc -= JA[i, a] * A[a, j]
+            JP[i, j] = acc
+        acc = reference[i]
+        for a in range(r):
+            acc += JA[i, a] * k[a]
+        b[i] = acc
+    gram = np.empty((m, m))  # (J A⁺) diag(w) (J A⁺)ᵀ + J P Jᵀ, symmetric
+    for i in range(m):
+        for h in range(i + 1):
+            acc = 0.0
+            for a in range(r):
+                acc += JA[i, a] * w[a] * JA[h, a]
+            for j in range(n):
+                acc += JP[i, j] * J[h, j]
+            gram[i, h] = gram[h, i] = acc
     y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
-    nu = y @ JA
+    nu = np.zeros(r)  # (J A⁺)ᵀ y
+    for a in range(r):
+        for i in range(m):
+            nu[a] += y[i] * JA[i, a]
     dv = w * nu
-    ddq = pinv @ (dv - k) + y @ JP
+    ddq = np.empty(n)  # A⁺ (v̇ − k) + (J P)ᵀ y
+    for j in range(n):
+        acc = 0.0
+        for a in range(r):
+            acc += pinv[j, a] * (dv[a] - k[a])
+        for i in range(m):
+            acc += y[i] * JP[i, j]
+        ddq[j] = acc
     return ddq, nu, dv, sigma, lam2
 
 
@@ -215,6 +276,36 @@ def exact_inverse(A, rcond):
 
 
 @njit(cache=True)
+def exact_pinv(A, tol2, rcond, pinv):
+    """``A⁺ = Aᵀ (A Aᵀ)⁻¹`` of the rows A (r, n) written into ``pinv`` (n, r); returns a status.
+
+    0: done. 1: a row's squared norm is ≤ ``tol2`` (a vanishing gradient:
+    the caller sets it aside), 2: λ_min(A Aᵀ) < rcond · λ_max(A Aᵀ) (the rows
+    may be dependent: the caller decides with an SVD); ``pinv`` is then left
+    as it was. The per-step form of :func:`exact_inverse`, without the projector.
+    """
+    r, n = A.shape
+    gram = np.empty((r, r))  # A Aᵀ
+    for i in range(r):
+        for h in range(i + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += A[i, j] * A[h, j]
+            gram[i, h] = gram[h, i] = acc
+        if not gram[i, i] > tol2:
+            return 1
+    if r == 1:  # A⁺ = Aᵀ / ‖A‖²
+        for j in range(n):
+            pinv[j, 0] = A[0, j] / gram[0, 0]
+        return 0
+    lam = np.linalg.eigvalsh(gram)
+    if not lam[0] >= rcond * lam[r - 1]:
+        return 2
+    pinv[:, :] = np.linalg.solve(gram, A).T
+    return 0
+
+
+@njit(cache=True)
 def spans_joint_space(A, rcond):
     """Whether the rows A (r, n), r ≥ n, clearly span the joint space: λ_min(AᵀA) ≥ rcond · λ_max(AᵀA).
 
@@ -223,3 +314,24 @@ def spans_joint_space(A, rcond):
     """
     lam = np.linalg.eigvalsh(A.T @ A)
     return lam[0] >= rcond * lam[lam.shape[0] - 1]
+
+
+@njit(cache=True)
+def double_integrator_step(q, dq, u, dt, half_dt2, start):
+    """One step of the double integrator on a vector space: ``(q⁺, q̇⁺, ‖q̇⁺‖², ‖q⁺ − start‖²)``.
+
+    ``q⁺ = q + dt q̇ + half_dt2 q̈`` and ``q̇⁺ = q̇ + dt q̈`` (q, q̇, u = q̈, start
+    (n,); half_dt2 = ½ dt², or 0 for explicit Euler), each entry rounded as
+    numpy rounds ``q + dt * dq + half_dt2 * u``; new arrays. The squared norms
+    are for the loop's divergence checks (NaN when an entry is).
+    """
+    n = q.shape[0]
+    q_next, dq_next = np.empty(n), np.empty(n)
+    vv = dd = 0.0
+    for i in range(n):
+        qi = q[i] + dt * dq[i] + half_dt2 * u[i]
+        vi = dq[i] + dt * u[i]
+        q_next[i], dq_next[i] = qi, vi
+        vv += vi * vi
+        dd += (qi - start[i]) * (qi - start[i])
+    return q_next, dq_next, vv, dd

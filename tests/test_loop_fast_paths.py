@@ -5,7 +5,7 @@
   written with numpy cross products;
 - the sphere (scalar arithmetic, written into the set's buffers) against (50)
   evaluated with numpy arrays;
-- :meth:`Robot.frame_motion` (read once per update) against Pinocchio;
+- :meth:`Robot.frame_acceleration` (read once per update) against Pinocchio;
 - :class:`QuinticCircle` (float arithmetic) against the matrix product over its axes;
 - :func:`run_loop`'s per-run buffer: read-only views whose values are the task's and
   trajectory's of the sample.
@@ -19,6 +19,8 @@ import pytest
 
 from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereConstraint
 from redres.constraints.base import ConstraintTerms
+from redres.frame_maps import frame_views
+from redres.kernels import double_integrator_step
 from redres.kinematics import Robot, paper_arm, paper_dual_arm
 from redres.loop import LoopObserver, run_loop
 from redres.resolver import Command, RedundancyResolver
@@ -77,6 +79,31 @@ def test_relative_task_value_keeps_numpys_rounding():
         R = robot.frame_rotation(task.id_a)
         d = robot.frame_position(task.id_b) - robot.frame_position(task.id_a)
         np.testing.assert_array_equal(task.evaluate()[0], R.T @ d)
+
+
+def test_frame_views_follow_every_update_and_the_task_rebinds_to_new_data():
+    robot = paper_dual_arm()
+    fid = robot.frame_id("B_tool")
+    views = frame_views(robot, fid)
+    assert views.support.tolist() == [0.0] * 7 + [1.0] * 7  # arm B's joints move B's tool
+    task = RelativePositionTask(robot, "A_tool", "B_tool")
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        q, dq = rng.uniform(-2.0, 2.0, 14), rng.uniform(-2.0, 2.0, 14)
+        robot.update(q, dq)
+        np.testing.assert_array_equal(views.position, robot.frame_position(fid))
+        np.testing.assert_array_equal(views.rotation, robot.frame_rotation(fid))
+        np.testing.assert_array_equal(views.jacobians, robot.data.J)
+    task.evaluate()
+    sphere = SphereConstraint("A_tool", robot.frame_position(robot.frame_id("A_tool")) + 0.01, 0.5)
+    sphere.bind(robot)
+    robot.data = robot.model.createData()  # e.g. a copy of the robot: views of the old data are stale
+    robot.update(q + 0.1, dq)
+    for value, expected in zip(task.evaluate(), _relative_reference(robot, task.id_a, task.id_b), strict=True):
+        np.testing.assert_allclose(value, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()))
+    terms = sphere.evaluate(robot, q + 0.1, dq, 0.0)
+    for name, expected in zip(("c", "A", "kc", "tau", "dtau"), _sphere_reference(sphere, robot, dq), strict=True):
+        np.testing.assert_allclose(getattr(terms, name), expected, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
 def _sphere_reference(block, robot, dq):
@@ -145,16 +172,17 @@ def test_a_block_without_evaluate_into_is_copied_from_evaluate():
     assert A.tolist() == np.ones((2, 7)).tolist() and tau.tolist() == [5.0, 6.0]
 
 
-def test_frame_motion_is_pinocchios_and_is_refreshed_by_update():
+def test_frame_acceleration_is_pinocchios_and_is_refreshed_by_update():
     robot = paper_arm()
     fid = robot.frame_id("tool")
     rng = np.random.default_rng(7)
     for _ in range(3):
-        robot.update(rng.uniform(-1.0, 1.0, 7), rng.uniform(-1.0, 1.0, 7))
-        v, a = robot.frame_motion(fid)
-        assert v == pin.getFrameVelocity(robot.model, robot.data, fid, LWA).vector.tolist()
-        assert a == pin.getFrameClassicalAcceleration(robot.model, robot.data, fid, LWA).vector.tolist()
-        assert robot.frame_motion(fid) is robot.frame_motion(fid)  # read once per update
+        dq = rng.uniform(-1.0, 1.0, 7)
+        robot.update(rng.uniform(-1.0, 1.0, 7), dq)
+        a = robot.frame_acceleration(fid)
+        np.testing.assert_array_equal(a, pin.getFrameClassicalAcceleration(robot.model, robot.data, fid, LWA).vector)
+        assert robot.frame_acceleration(fid) is a  # read once per update
+        assert robot.dq is dq
 
 
 @pytest.mark.parametrize("axes", [((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "random"])
@@ -179,6 +207,22 @@ def test_quintic_circle_equals_the_matrix_product_over_its_axes(axes):
         for value, row in zip(got, expected, strict=True):
             np.testing.assert_allclose(value, row, rtol=0, atol=1e-14)
             assert value.shape == (3,)
+
+
+def test_the_written_out_3d_circle_equals_the_general_form_bit_for_bit():
+    """dim 3 writes the sums out; a 4-D circle with a zero fourth coordinate takes the general form."""
+    rng = np.random.default_rng(10)
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    w = np.cross(u, rng.normal(size=3))
+    w /= np.linalg.norm(w)
+    centre = [0.4, -0.1, 0.3]
+    three = QuinticCircle(centre, 0.12, duration=4.0, start_angle=0.3, turns=-1.5, axes=(u, w))
+    four = QuinticCircle(centre + [0.0], 0.12, duration=4.0, start_angle=0.3, turns=-1.5,
+                         axes=(np.append(u, 0.0), np.append(w, 0.0)))
+    for t in np.linspace(-0.5, 5.0, 201):
+        for value, general in zip(three(t), four(t), strict=True):
+            np.testing.assert_array_equal(value, general[:3])
 
 
 class _Recorder(LoopObserver):
@@ -214,3 +258,17 @@ def test_the_loop_hands_out_the_samples_terms_as_read_only_views():
              observers=(recorder,))
     assert len(recorder.seen) == 21
     assert all(x is recorder.seen[0] for x in recorder.seen)  # one view per run, overwritten each sample
+
+
+@pytest.mark.parametrize("half_dt2", [0.5e-6, 0.0])
+def test_the_compiled_double_integrator_step_rounds_as_numpy(half_dt2):
+    """q + dt q̇ + ½dt² q̈ and q̇ + dt q̈ bit for bit (zoh and Euler), the squared norms to round-off."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        q, dq, u, start = (rng.normal(0.0, 10.0 ** rng.integers(-3, 3), 14) for _ in range(4))
+        q_next, dq_next, vv, dd = double_integrator_step(q, dq, u, 1e-3, half_dt2, start)
+        np.testing.assert_array_equal(q_next, q + 1e-3 * dq + half_dt2 * u)
+        np.testing.assert_array_equal(dq_next, dq + 1e-3 * u)
+        np.testing.assert_allclose([vv, dd], [dq_next @ dq_next, (q_next - start) @ (q_next - start)], rtol=1e-13)
+    nan = np.full(3, np.nan)
+    assert all(np.isnan(double_integrator_step(nan, nan, nan, 1e-3, half_dt2, nan)[2:]))
