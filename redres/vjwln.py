@@ -214,10 +214,10 @@ class VirtualJointWLNResolver(RedundancyResolver):
         # The simulator evaluated the constraints at the start (check_start):
         # refuse dependent gradients now rather than at the first step, and
         # keep T_c's structure for the whole run when it cannot change.
-        self._no_rows = None  # the structure with every row set aside (constant: made once)
+        self._no_rows: _Structure | None = None  # the structure with every row set aside (constant: made once)
         self._per_step = not cs.constant_gradient
         self._tol2 = self.grad_tol**2
-        self._rows_form = None
+        self._rows_form: _Structure | None = None
         if self._per_step and r and not self._weighted:  # A⁺ of the set's rows, refilled at each step
             self._rows_form = _Structure(None, _NONE, r, n - r, None, np.empty((n, r)), None, cs.A)
         structure = self._structure(cs.A, cs.row_names)

@@ -176,7 +176,8 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
     W, B, K = settings.warmup, settings.blocks or 0, settings.block_steps
     try:
         inst = scenario.build()
-        B = settings.blocks_for(int(round(inst.duration / inst.dt)) if inst.duration else 3200)
+        duration = inst.trajectory.duration if inst.duration is None else inst.duration  # as simulate decides
+        B = settings.blocks_for(int(round(duration / inst.dt)))
         cs = ConstraintSet(inst.constraints).bind(inst.robot)
         row["n_dof"], row["n_constraints"] = inst.robot.n, cs.size
         resolver = make_resolver(method, **(params or {}))
