@@ -124,9 +124,24 @@ def test_a_hand_started_scheduler_gives_the_same_values(reference, tmp_path):
     pd.testing.assert_frame_equal(values(result.runs), values(reference.runs))
 
 
+#: Seconds simulated per run of the interrupted campaign: long enough that its
+#: 24 runs do not all end around the 3rd row's poll (with 1 s runs and the
+#: faster steps, the campaign sometimes ended before the interrupt reached it).
+RESUME_DURATION = 4.0
+
+
 def _cli(out: Path) -> list[str]:
     return [str(BIN / "redres"), "campaign", "--family", "case1", "--seeds", str(SEEDS), "--method", *METHODS,
-            "--duration", "1.0", "--workers", "2", "--batch-size", "1", "--no-progress", "--out", str(out)]
+            "--duration", str(RESUME_DURATION), "--workers", "2", "--batch-size", "1", "--no-progress",
+            "--out", str(out)]
+
+
+def _rows_on_disk(out: Path) -> int:
+    """Rows the running campaign has stored (0 while a part it is consolidating disappears under the read)."""
+    try:
+        return len(CampaignStore(out).load())
+    except FileNotFoundError:
+        return 0
 
 
 def _kill_after_rows(out: Path, sig: int, rows: int) -> int:
@@ -142,7 +157,7 @@ def _kill_after_rows(out: Path, sig: int, rows: int) -> int:
     try:
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline and proc.poll() is None:
-            if parts.exists() and len(CampaignStore(out).load()) >= before + rows:
+            if parts.exists() and _rows_on_disk(out) >= before + rows:
                 break
             time.sleep(0.25)
         assert proc.poll() is None, "the campaign ended before it could be interrupted"
@@ -179,7 +194,7 @@ def test_resume_after_sigint_and_sigkill(client2, tmp_path):
     # the rows of the first session are untouched, timings included (not recomputed)
     pd.testing.assert_frame_equal(second.merge(first[list(KEY)]).reset_index(drop=True),
                                   first.reset_index(drop=True), check_like=True)
-    result = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=1.0,
+    result = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=RESUME_DURATION,
                           client=client2, report=False)
     assert result.computed == total - len(second) and result.skipped == len(second)
     final = result.runs
@@ -189,7 +204,7 @@ def test_resume_after_sigint_and_sigkill(client2, tmp_path):
                                   second.reset_index(drop=True), check_like=True)
     assert not list((out / "parts").glob("*")) and not (out / ".campaign.lock").exists()
     _no_half_files(out)
-    again = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=1.0,
+    again = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=RESUME_DURATION,
                          client=client2, report=False)
     assert again.computed == 0
 
