@@ -164,7 +164,7 @@ def write_study(result: StudyResult, out: str | Path, *,
         *(_notes(result) or ["- no failures and no violations beyond the table"]),
         "",
         "Per-step compute time of the resolver call [µs] (this machine, this run"
-        + (f", {result.metadata['jobs']} studies in parallel" if result.metadata.get("jobs", 1) > 1 else "")
+        + (f", {result.metadata['jobs']} runs at a time" if result.metadata.get("jobs", 1) > 1 else "")
         + "; `redres bench` measures costs properly):",
         "",
         timing.to_markdown(floatfmt=".1f"),
