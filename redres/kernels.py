@@ -17,14 +17,14 @@ loaded in a few milliseconds by every process.
 
 from __future__ import annotations
 
-from math import atan, inf, pi
+from math import atan, inf, pi, sqrt
 
 import numpy as np
 from numba import njit
 
 __all__ = ["heading_weights", "projection_weights", "wln_exact", "wln_exact_rows", "wln_weighted", "realized_rate",
            "exact_inverse", "exact_pinv", "spans_joint_space", "damped_least_norm", "variable_damping",
-           "double_integrator_step"]
+           "double_integrator_step", "binding_and_residual"]
 
 _TWO_OVER_PI = 2.0 / pi
 
@@ -335,3 +335,22 @@ def double_integrator_step(q, dq, u, dt, half_dt2, start):
         vv += vi * vi
         dd += (qi - start[i]) * (qi - start[i])
     return q_next, dq_next, vv, dd
+
+
+@njit(cache=True)
+def binding_and_residual(weights, threshold, J, ddq, reference, binding):
+    """``vjwln-robust``'s diagnostics: ``binding`` (r,) 1.0 where ``weights`` < ``threshold`` else 0.0 (NaN: 0.0).
+
+    Returns ‖J q̈ − reference‖ (J (m, n), q̈ (n,), reference (m,)), each row's
+    residual summed as ``−reference_i + Σ_j J_ij q̈_j``.
+    """
+    for i in range(weights.shape[0]):
+        binding[i] = 1.0 if weights[i] < threshold else 0.0
+    total = 0.0
+    m, n = J.shape
+    for i in range(m):
+        r = -reference[i]
+        for j in range(n):
+            r += J[i, j] * ddq[j]
+        total += r * r
+    return sqrt(total)

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernels import binding_and_residual
 from .resolver import Command, StepInput
 from .validation import positive_number
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
@@ -82,7 +83,9 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
             self._damping_max = float(np.sqrt(self._eps))
         command = super().step(s)
         diag = command.diagnostics
-        diag["binding"] = (diag["weights"] < BINDING_WEIGHT).astype(float)
-        residual = s.J @ command.value - self._reference
-        diag["task_residual"] = float(np.sqrt(residual @ residual))
+        weights = diag["weights"]
+        binding = np.empty(weights.shape[0])  # a fresh array per step, as every diagnostic
+        diag["task_residual"] = binding_and_residual(weights, BINDING_WEIGHT, s.J, command.value, self._reference,
+                                                     binding)
+        diag["binding"] = binding
         return command

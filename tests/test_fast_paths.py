@@ -27,7 +27,7 @@ from redres.constraints import (
     SphereConstraint,
 )
 from redres.errors import SolverError
-from redres.kernels import exact_inverse, exact_pinv, wln_exact, wln_exact_rows
+from redres.kernels import binding_and_residual, exact_inverse, exact_pinv, wln_exact, wln_exact_rows
 from redres.kinematics import paper_arm
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
@@ -79,6 +79,19 @@ def test_compiled_damped_least_norm_equals_the_numpy_form(seed):
     x, s, l2 = damped_least_norm(J, y, winv=winv, threshold=eps, damping_max=0.1)
     np.testing.assert_allclose(x, JW.T @ np.linalg.solve(M + lam2 * np.eye(m), y), rtol=1e-10, atol=1e-12)
     assert s == pytest.approx(sigma, rel=1e-12) and l2 == pytest.approx(lam2, rel=1e-12, abs=0.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_vjwln_robust_diagnostics_kernel_equals_the_numpy_form(seed):
+    rng = np.random.default_rng(seed)
+    weights = rng.uniform(0.0, 0.2, 9)
+    weights[seed] = np.nan  # an unset weight is not binding
+    weights[(seed + 1) % 9] = 0.1  # on the threshold: not below it
+    J, ddq, reference = rng.normal(size=(3, 7)), rng.normal(size=7), rng.normal(size=3)
+    binding = np.full(9, -1.0)
+    residual = binding_and_residual(weights, 0.1, J, ddq, reference, binding)
+    np.testing.assert_array_equal(binding, (weights < 0.1).astype(float))
+    assert residual == pytest.approx(np.linalg.norm(J @ ddq - reference), rel=1e-13)
 
 
 def test_lapack_solve_of_a_singular_matrix_raises_like_numpy():
