@@ -95,18 +95,6 @@ def damped_least_norm(J, y, winv, threshold, damping_max):
 
 
 @njit(cache=True)
-def _wln_exact_from(JA, JP, J, pinv, w, k, reference, eps, damping_max):
-    """The WLN step of :func:`wln_exact` from ``JA = J A⁺`` (m, r) and ``JP = J P`` (m, n)."""
-    gram = (JA * w) @ JA.T + JP @ J.T
-    b = reference + JA @ k
-    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
-    nu = y @ JA
-    dv = w * nu
-    ddq = pinv @ (dv - k) + y @ JP
-    return ddq, nu, dv, sigma, lam2
-
-
-@njit(cache=True)
 def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
     """The WLN step (40)/(42) for r ≤ n through T_c⁻¹ = [A⁺, K_c], written without K_c.
 
@@ -126,7 +114,15 @@ def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
 
     Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)``: ν and v̇ of the constraint rows.
     """
-    return _wln_exact_from(J @ pinv, J @ proj, J, pinv, w, k, reference, eps, damping_max)
+    JA = J @ pinv
+    JP = J @ proj
+    gram = (JA * w) @ JA.T + JP @ J.T
+    b = reference + JA @ k
+    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
+    nu = y @ JA
+    dv = w * nu
+    ddq = pinv @ (dv - k) + y @ JP
+    return ddq, nu, dv, sigma, lam2
 
 
 @njit(cache=True)

@@ -272,7 +272,6 @@ from .robots import (  # noqa: E402
     EXAMPLE_ROBOTS,
     PAPER_DH,
     DHJoint,
-    _example_robot_data_dir,  # noqa: F401 (the collision and replay geometry read it from here)
     build_dh_chain,
     build_dh_robot,
     example_robot,

@@ -76,10 +76,7 @@ def svd(E: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     numpy.linalg.LinAlgError
         When the SVD does not converge (LAPACK info > 0).
     """
-    U, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=1)
-    if info:
-        raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
-    return U, S, Vt
+    return _checked_gesdd(E, full=True)
 
 
 def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +89,13 @@ def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     numpy.linalg.LinAlgError
         When the SVD does not converge (LAPACK info > 0).
     """
-    _, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=0)
+    _, S, Vt = _checked_gesdd(E, full=False)
+    return S, Vt
+
+
+def _checked_gesdd(E: np.ndarray, full: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(U, S, Vᵀ)`` of ``dgesdd`` (full or thin); LinAlgError when it does not converge."""
+    U, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=int(full))
     if info:
         raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
-    return S, Vt
+    return U, S, Vt

@@ -98,7 +98,7 @@ def urdf_collision_geometry(robot: Robot) -> pin.GeometryModel:
     InputError
         When the robot was not loaded from a URDF, or its meshes cannot be found.
     """
-    from ..kinematics import EXAMPLE_ROBOTS, _example_robot_data_dir
+    from ..robots import EXAMPLE_ROBOTS, _example_robot_data_dir
 
     source = robot.source or {}
     if source.get("builder") == "example_robot":

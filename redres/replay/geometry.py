@@ -22,7 +22,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..kinematics import EXAMPLE_ROBOTS, Robot, _example_robot_data_dir, link_end_points
+from ..kinematics import Robot
+from ..robots import EXAMPLE_ROBOTS, _example_robot_data_dir, link_end_points
 
 __all__ = ["scene_models", "MAX_TRIANGLES", "LINK_RADIUS"]
 
