@@ -94,6 +94,7 @@ which the simulator records as a failed run.
 
 from __future__ import annotations
 
+from math import isfinite
 from typing import Any
 
 import numpy as np
@@ -315,7 +316,10 @@ class PinkResolver(RedundancyResolver):
     def step(self, s: StepInput) -> Command:
         conf = self._configuration
         target = s.x_d + s.dx_d / self.kp if self.feedforward else s.x_d
-        if not (np.isfinite(np.add.reduce(s.q)) and np.isfinite(np.add.reduce(target))):
+        # A NaN or inf anywhere makes the sum non-finite. Python's sum over a 7-element
+        # list costs a quarter of a µs, numpy's reductions and isfinite several µs
+        # between Pink's calls, where the caches are cold (measured: 6 % of the step).
+        if not isfinite(sum(s.q.tolist()) + sum(target.tolist())):
             raise NonFiniteError(  # never hand NaN to Pink's QP back-end
                 f"pink: non-finite input at t = {s.t:.4f} s: q = {s.q}, target = {target}"
             )

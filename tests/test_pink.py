@@ -215,8 +215,9 @@ def test_step_equals_an_independent_solution_of_pinks_qp_with_active_limits():
     np.testing.assert_allclose(upper, np.minimum(dt * paper.DQ_MAX, g * (paper.Q_MAX - q)), atol=1e-12)
 
 
-@pytest.mark.parametrize("where", ["q", "x_d"])
-def test_nan_input_never_reaches_pinks_back_end(where):
+@pytest.mark.parametrize("bad_value", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("where", ["q", "x_d", "dx_d"])
+def test_nan_input_never_reaches_pinks_back_end(where, bad_value):
     import dataclasses
 
     from redres.constraints import ConstraintSet
@@ -235,6 +236,6 @@ def test_nan_input_never_reaches_pinks_back_end(where):
     s = StepInput(0.0, q, dq, x.copy(), J.copy(), drift.copy(), x.copy(), np.zeros(3), np.zeros(3), cs)
     assert np.all(np.isfinite(res.step(s).value))
     bad = getattr(s, where).copy()
-    bad[1] = np.nan
+    bad[1] = bad_value
     with pytest.raises(NonFiniteError, match="pink: non-finite input"):
         res.step(dataclasses.replace(s, **{where: bad}))
