@@ -1,7 +1,11 @@
-"""Campaign building blocks without Dask: families, methods, seeds, statistics, the store."""
+"""Campaign building blocks without Dask: families, methods, seeds, statistics, the store, Ctrl-C."""
 
 import json
 import os
+import signal
+import sys
+import threading
+import time
 
 import numpy as np
 import pandas as pd
@@ -10,6 +14,8 @@ import pytest
 from redres.errors import InputError, UnknownNameError
 from redres.study import ScenarioInstance, run_method
 from redres_studies.campaign import families as fam
+from redres_studies.campaign import runner
+from redres_studies.campaign.interrupt import DeferredInterrupt
 from redres_studies.campaign.methods import catalogue, default_methods, parse_method, resolve_methods
 from redres_studies.campaign.runner import _family_robots, default_batch_size, parse_seeds, plan_runs
 from redres_studies.campaign.stats import (
@@ -304,3 +310,84 @@ def test_wilson_interval_is_exact_at_the_ends_and_contains_the_rate():
         low, high = wilson_interval(k, n)
         assert low <= k / n <= high
     assert wilson_interval(25, 25)[1] == 1.0 and wilson_interval(0, 25)[0] == 0.0
+
+
+# ------------------------------------------------------------ Ctrl-C (.interrupt)
+class _InterruptInDel:
+    """Sends SIGINT to this process from its __del__, where the default handler's exception is dropped."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # the handler runs here, inside __del__
+
+
+def test_without_the_deferral_an_interrupt_in_a_del_is_lost(monkeypatch):
+    """The failure DeferredInterrupt exists for (Python's default handler)."""
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    dropped = []
+    monkeypatch.setattr(sys, "unraisablehook", dropped.append)
+    obj = _InterruptInDel()
+    del obj  # KeyboardInterrupt raised in __del__: handed to sys.unraisablehook, not raised here
+    assert [type(u.exc_value) for u in dropped] == [KeyboardInterrupt]
+
+
+def test_an_interrupt_in_a_del_is_raised_at_the_next_check():
+    with pytest.raises(KeyboardInterrupt), DeferredInterrupt() as interrupt:
+        obj = _InterruptInDel()
+        del obj
+        assert interrupt.pending
+        interrupt.check()
+        pytest.fail("check() did not raise")  # pragma: no cover
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_a_noted_interrupt_is_raised_on_leaving_the_block():
+    with pytest.raises(KeyboardInterrupt):
+        with DeferredInterrupt():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_second_interrupt_raises_at_once():
+    with pytest.raises(KeyboardInterrupt), DeferredInterrupt() as interrupt:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        assert interrupt.pending
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        pytest.fail("the second SIGINT did not raise")  # pragma: no cover
+
+
+def test_no_interrupt_no_exception_and_other_threads_are_left_alone():
+    with DeferredInterrupt() as interrupt:
+        interrupt.check()
+    seen = []
+
+    def in_thread():
+        with DeferredInterrupt():  # no handler outside the main thread: a no-op
+            seen.append(signal.getsignal(signal.SIGINT))
+
+    thread = threading.Thread(target=in_thread)
+    thread.start()
+    thread.join()
+    assert seen == [signal.default_int_handler]
+
+
+def test_the_runner_raises_a_noted_interrupt_at_its_next_poll():
+    class NeverDone:  # futures still pending, none finished
+        def is_empty(self):
+            return False
+
+        def next_batch(self, block=False):
+            return []
+
+    class Client:
+        def nthreads(self):
+            return {"w": 1}
+
+    with DeferredInterrupt() as interrupt:
+        interrupt.pending = True  # as the handler leaves it
+        with pytest.raises(KeyboardInterrupt):
+            next(runner._finished(NeverDone(), Client(), 10.0, interrupt))
+        interrupt.pending = False

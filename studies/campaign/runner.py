@@ -36,6 +36,7 @@ from redres.resolver import get_resolver_class
 from ..provenance import source_commit
 from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
+from .interrupt import DeferredInterrupt
 from .methods import resolve_methods
 from .store import CampaignStore
 from .worker import CampaignContext, error_row, run_batch
@@ -134,11 +135,13 @@ def default_batch_size(n_runs: int, workers: int, duration: float | None) -> int
     return max(1, min(target, balance))
 
 
-def _finished(ac, client, grace: float):
+def _finished(ac, client, grace: float, interrupt: DeferredInterrupt):
     """The futures of ``ac`` as they finish; :class:`ClusterError` once no worker has been
-    on the cluster for ``grace`` seconds while futures are still pending."""
+    on the cluster for ``grace`` seconds while futures are still pending, KeyboardInterrupt
+    at the first poll after a Ctrl-C (``interrupt``)."""
     lost_since, last_check = None, 0.0
     while not ac.is_empty():
+        interrupt.check()
         done = ac.next_batch(block=False)
         if done:
             lost_since = None
@@ -160,7 +163,7 @@ def _finished(ac, client, grace: float):
 
 
 def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignStore,
-             batch_size: int, progress: bool) -> dict:
+             batch_size: int, progress: bool, interrupt: DeferredInterrupt) -> dict:
     """Compute ``todo`` on ``client``; every finished batch becomes a part file at once."""
     from distributed import KilledWorker, as_completed
     from tqdm import tqdm
@@ -181,7 +184,7 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
     bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
                desc="campaign")
     try:
-        for fut in _finished(ac, client, NO_WORKER_GRACE):
+        for fut in _finished(ac, client, NO_WORKER_GRACE, interrupt):
             batch, attempt = pending.pop(fut)
             try:
                 result = fut.result()
@@ -351,13 +354,14 @@ def run_campaign(
         )
         if todo:
             try:
-                with contextlib.ExitStack() as stack:
+                # Ctrl-C is raised at the runner's next poll, never inside a __del__ (.interrupt)
+                with DeferredInterrupt() as interrupt, contextlib.ExitStack() as stack:
                     if client is None:
                         client = stack.enter_context(dask_client(workers=workers or default_workers(),
                                                                  scheduler=scheduler))
                     n_workers = sum(client.nthreads().values())
                     size = batch_size or default_batch_size(len(todo), n_workers, duration)
-                    timing = _execute(client, todo, ctx, store, size, progress)
+                    timing = _execute(client, todo, ctx, store, size, progress, interrupt)
             except (KeyboardInterrupt, ClusterError):
                 store.consolidate()  # what finished is kept; the next call computes the rest
                 raise
