@@ -137,11 +137,8 @@ def _cli(out: Path) -> list[str]:
 
 
 def _rows_on_disk(out: Path) -> int:
-    """Rows the running campaign has stored (0 while a part it is consolidating disappears under the read)."""
-    try:
-        return len(CampaignStore(out).load())
-    except FileNotFoundError:
-        return 0
+    """Rows the running campaign has stored (a read from another process, safe while it consolidates)."""
+    return len(CampaignStore(out).load())
 
 
 def _kill_after_rows(out: Path, sig: int, rows: int) -> int:

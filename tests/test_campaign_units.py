@@ -285,6 +285,58 @@ def test_store_parts_consolidate_and_settings(tmp_path):
     again.close()
 
 
+def _store_with_rows(tmp_path, seeds_in_runs, seeds_in_parts):
+    settings = {"duration": None, "methods": {"ln": {"resolver": "ln", "params": {}}}, "families": {}}
+    store = CampaignStore(tmp_path / "d")
+    store.open(settings)
+    row = {"family": "f", "robot": "r", "method": "ln", "status": "completed"}
+    for seed in seeds_in_runs:
+        store.write_part([{**row, "seed": seed}])
+    store.consolidate()
+    for seed in seeds_in_parts:
+        store.write_part([{**row, "seed": seed}])
+    return store
+
+
+@pytest.mark.parametrize("moment", ["before listing the parts", "between listing and reading a part"])
+def test_a_read_during_a_consolidation_sees_every_row(tmp_path, monkeypatch, moment):
+    """Another process consolidates while this one reads: no row is missed, no part is read after it vanished."""
+    writer = _store_with_rows(tmp_path, [0, 1], [2, 3])
+    reader = CampaignStore(writer.out)
+    calls = []
+    part_files, read_parquet = CampaignStore._part_files, pd.read_parquet
+
+    def listing(self):
+        if self is not reader:
+            return part_files(self)
+        calls.append("list")
+        if moment == "before listing the parts" and calls.count("list") == 1:
+            writer.consolidate()  # runs.parquet replaced, the parts gone: the first read of runs missed them
+        return part_files(self)
+
+    def reading(path, *args, **kwargs):
+        if moment == "between listing and reading a part" and "part-" in str(path) and "consolidated" not in calls:
+            calls.append("consolidated")
+            writer.consolidate()  # the part listed a moment ago is gone
+        return read_parquet(path, *args, **kwargs)
+
+    monkeypatch.setattr(CampaignStore, "_part_files", listing)
+    monkeypatch.setattr(pd, "read_parquet", reading)
+    assert reader.load()["seed"].tolist() == [0, 1, 2, 3]
+    assert calls.count("list") == 2  # read again once
+    writer.close()
+
+
+def test_a_directory_that_changes_under_every_read_is_an_error(tmp_path, monkeypatch):
+    from redres.errors import RedresError
+
+    store = _store_with_rows(tmp_path, [0], [1])
+    monkeypatch.setattr(pd, "read_parquet", lambda *a, **k: (_ for _ in ()).throw(FileNotFoundError("gone")))
+    with pytest.raises(RedresError, match="changed under 10 reads"):
+        store.load()
+    store.close()
+
+
 def test_merge_settings_extends():
     a = {"duration": 1.0, "methods": {"ln": {"resolver": "ln", "params": {}}}, "families": {"x": {}}}
     b = {"duration": 1.0, "methods": {"sns": {"resolver": "sns", "params": {}}}, "families": {"y": {}}}

@@ -27,7 +27,7 @@ from pathlib import Path
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
-from redres.errors import InputError
+from redres.errors import InputError, RedresError
 
 __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
            "merge_settings"]
@@ -51,6 +51,19 @@ def order_columns(frame: pd.DataFrame) -> pd.DataFrame:
     rest = sorted(c for c in frame.columns if c not in first and c not in timing)
     frame = frame[first + rest + timing]
     return frame.sort_values(list(KEY), kind="stable").reset_index(drop=True)
+
+
+#: How many times :meth:`CampaignStore.load` starts again when the directory changes under it.
+_LOAD_ATTEMPTS = 10
+
+
+def _file_stamp(path: Path) -> tuple[int, int, int] | None:
+    """(inode, mtime [ns], size) of ``path``, None if it does not exist: changes when it is replaced."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_ino, st.st_mtime_ns, st.st_size
 
 
 def _pid_alive(pid: int) -> bool:
@@ -165,9 +178,27 @@ class CampaignStore:
         return path
 
     def load(self) -> pd.DataFrame:
-        """Every row in the directory (runs.parquet and the parts), once per key."""
-        frames = [pd.read_parquet(self.runs_path)] if self.runs_path.exists() else []
-        frames += [pd.read_parquet(p) for p in self._part_files()]
+        """Every row in the directory (runs.parquet and the parts), once per key.
+
+        Safe while the campaign writing into the directory consolidates (from
+        another process, e.g. to watch a campaign run): a consolidation
+        replaces runs.parquet, then deletes the parts it folded in. A read
+        that saw runs.parquet change, or a part vanish, under it may have
+        missed those parts' rows and starts again. Raises
+        :class:`~redres.errors.RedresError` if that happens :data:`_LOAD_ATTEMPTS` times in a row.
+        """
+        for _ in range(_LOAD_ATTEMPTS):
+            before = _file_stamp(self.runs_path)
+            try:
+                frames = [pd.read_parquet(self.runs_path)] if before is not None else []
+                frames += [pd.read_parquet(p) for p in self._part_files()]
+            except FileNotFoundError:  # a consolidation deleted a part, or replaced runs.parquet, under the read
+                continue
+            if _file_stamp(self.runs_path) == before:
+                break
+        else:
+            raise RedresError(f"{str(self.out)!r} changed under {_LOAD_ATTEMPTS} reads in a row "
+                              "(a campaign consolidating faster than it can be read?); try again")
         frames = [f for f in frames if len(f)]
         if not frames:
             return pd.DataFrame(columns=list(KEY))
