@@ -58,7 +58,7 @@ def test_two_runs_write_identical_csv_files(tmp_path):
 def test_a_run_log_csv_reads_back_to_the_same_doubles(tmp_path):
     log = run_study(_short_study([MethodSpec("vjwln", "vjwln")])).logs["vjwln"]
     log.write_csv(tmp_path / "vjwln.csv")
-    back = pd.read_csv(tmp_path / "vjwln.csv", comment="#", float_precision="round_trip")
+    back = pd.read_csv(tmp_path / "vjwln.csv", comment="#", engine="python")  # Python floats: exact
     frame = log.to_frame(timing=False)
     assert list(back.columns) == list(frame.columns)
     assert frame["ddq1"].isna().iloc[-1]  # the last sample has no command: NaN survives too

@@ -60,7 +60,12 @@ class Task(ABC):
 
     @abstractmethod
     def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(x (m,), J (m, n), J̇q̇ (m,))`` at the state of the last ``robot.update``."""
+        """Return ``(x (m,), J (m, n), J̇q̇ (m,))`` at the state of the last ``robot.update``.
+
+        The arrays may be the task's own buffers (or views of Pinocchio's
+        data), overwritten by the next ``robot.update`` or ``evaluate``: a
+        caller that keeps them across steps copies them (the closed loop does).
+        """
 
     def error(self, x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
         """The task error ``e`` (m,) between the value ``x`` of the last evaluate and ``x_d``.
