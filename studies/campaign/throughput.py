@@ -1,8 +1,9 @@
 """Campaign throughput: the same small campaign on 1, 2, … local workers.
 
 :func:`measure_throughput` is meant for ``redres bench``: for each worker
-count it starts a local cluster, warms every worker (imports, one scenario
-build) so that start-up is not measured, runs a fixed campaign into a fresh
+count it starts a local cluster, warms every worker (imports, a scenario
+build, a few steps of every method: the compiled kernels' load) so that
+start-up is not measured, runs a fixed campaign into a fresh
 temporary directory and reports the wall time of the Dask phase, the compute
 time spent inside the runs, the scheduling overhead
 (the gaps between consecutive tasks of a worker, over the time spent in
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 
 import pandas as pd
 
@@ -23,10 +25,16 @@ from .runner import run_campaign
 __all__ = ["measure_throughput"]
 
 
-def _warm(family: str) -> bool:
-    from .families import get_family
+def _warm(family: str, methods: Sequence[str]) -> bool:
+    """A few steps of every method on seed 0: imports, the scenario's build and the compiled kernels' load."""
+    from redres.study import run_method
 
-    get_family(family).build(0)
+    from .families import get_family
+    from .methods import resolve_methods
+
+    fam = get_family(family)
+    for spec in resolve_methods(list(methods)):
+        run_method(lambda: replace(fam.build(0)[0], duration=0.02), spec)
     return True
 
 
@@ -44,7 +52,7 @@ def measure_throughput(workers: Sequence[int] = (1, 2), *, family: str = "case1"
     rows = []
     for k in workers:
         with dask_client(workers=k) as client, tempfile.TemporaryDirectory(prefix="redres-throughput-") as out:
-            client.run(_warm, family)
+            client.run(_warm, family, list(methods))
             result = run_campaign(out, families=[family], seeds=seeds, methods=list(methods), duration=duration,
                                   client=client, batch_size=batch_size, report=False)
             t = result.timing
