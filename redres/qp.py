@@ -47,6 +47,11 @@ back-end that raises, reports no solution, or returns a non-finite ``x`` raises
 :class:`~redres.errors.SolverError` whose ``problem`` is the
 :class:`qpsolvers.Problem` handed to it and whose ``detail`` is the
 :class:`qpsolvers.Solution` (or the exception, also chained with ``from``).
+ProxQP's infeasibility certificates are held to its default 1e-4, loose
+beside the 1e-9 asked of its answers: a problem it calls infeasible is
+solved once more with both certificate tolerances at 1e-9
+(:func:`_proxqp_confirm`) before it is reported, which turns its false
+alarms on feasible, badly scaled problems into solutions (tested on one).
 
 Cost. This sits inside 1 kHz control loops: matrices stay dense (only
 ``osqp`` and ``clarabel``, whose interfaces need CSC, get converted here),
@@ -315,6 +320,8 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
     except Exception as exc:
         raise SolverError(f"QP back-end 'proxqp' raised {type(exc).__name__}: {exc}",
                           problem=qpsolvers.Problem(P, q, G, h, A, b), detail=exc) from exc
+    if result.info.status in _proxqp_infeasible(proxqp):
+        result = _proxqp_confirm(proxqp, P, q, A, b, G, lower, h)
     x, info = result.x, result.info
     if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
         solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
@@ -370,6 +377,43 @@ def _daqp_dense(P, q, G, h, A, b) -> QPSolution:
 
 #: :data:`DEFAULT_SETTINGS` of ProxQP as keyword arguments of ``proxqp.dense.solve`` (the back-end is the call).
 _PROXQP_DENSE = {k: v for k, v in DEFAULT_SETTINGS["proxqp"].items() if k != "backend"}
+
+
+#: ProxQP's tolerance on an infeasibility certificate when :func:`_proxqp_confirm` re-solves.
+PROXQP_INFEASIBILITY_TOL = 1e-9
+
+
+def _proxqp_infeasible(proxqp) -> tuple:
+    out = proxqp.QPSolverOutput
+    return out.PROXQP_PRIMAL_INFEASIBLE, out.PROXQP_DUAL_INFEASIBLE
+
+
+def _proxqp_confirm(proxqp, P, q, A, b, G, lower, h):
+    """ProxQP again, on a problem it called infeasible, with certificates held to 1e-9 (its default: 1e-4).
+
+    ``proxqp.dense.solve`` (and qpsolvers through it) cannot set the
+    certificate tolerances, and ProxQP's default ``eps_primal_inf = 1e-4`` is
+    loose beside ``eps_abs = 1e-9`` on rows scaled by 1/dt (entries up to
+    ~1e4): on such a feasible problem (the hqp cascade at step 4272 of the
+    bench's cons-56 scenario, strictly feasible by 2e-4, solved by every other
+    back-end) it stopped after 6 iterations with a primal "certificate". The
+    same solve through ProxQP's ``QP`` object, which takes every setting,
+    with both certificate tolerances at :data:`PROXQP_INFEASIBILITY_TOL`,
+    decides; a truly infeasible problem is reported infeasible again. Only
+    this failure path pays for it: every problem ProxQP solves at once keeps
+    its answer.
+    """
+    n_eq, n_in = (0 if A is None else A.shape[0]), (0 if G is None else G.shape[0])
+    qp = proxqp.dense.QP(q.shape[0], n_eq, n_in)
+    settings = qp.settings
+    for key, value in _PROXQP_DENSE.items():
+        if key != "compute_preconditioner":
+            setattr(settings, key, value)
+    settings.verbose = False
+    settings.eps_primal_inf = settings.eps_dual_inf = PROXQP_INFEASIBILITY_TOL
+    qp.init(P, q, A, b, G, lower, h, compute_preconditioner=_PROXQP_DENSE["compute_preconditioner"])
+    qp.solve()
+    return qp.results
 
 
 def _dual(v) -> np.ndarray | None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import qpsolvers
@@ -213,3 +215,37 @@ def test_iteration_limit_is_passed_to_the_back_end():
     assert sol.iterations is not None and sol.iterations >= 1
     with pytest.raises(SolverError):  # one iteration cannot reach 1e-9
         solve_qp(P, q, G, h, A, b, solver="proxqp", max_iter=1)
+
+
+# ------------------------------------------------ ProxQP's loose infeasibility certificates
+def _false_infeasible():
+    """An hqp level (7 variables, 102 inequalities scaled by 1/dt, 4 equalities) that is strictly
+    feasible (by 2e-4) and that ``proxqp.dense.solve`` calls primal infeasible (bench cons-56, step 4272)."""
+    data = np.load(Path(__file__).parent / "data" / "proxqp_false_infeasible.npz")
+    return tuple(data[k] for k in ("P", "q", "G", "h", "A", "b"))
+
+
+def test_proxqp_is_made_to_confirm_an_infeasibility_before_a_failure():
+    from proxsuite import proxqp
+
+    P, q, G, h, A, b = _false_infeasible()
+    raw = proxqp.dense.solve(P, q, A, b, G, np.full(h.shape, -np.inf), h, verbose=False, **rq._PROXQP_DENSE)
+    if raw.info.status != proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE:
+        pytest.skip(f"this ProxQP solves the problem at once ({raw.info.status}): nothing to confirm")
+    sol = solve_qp(P, q, G, h, A, b, solver="proxqp")
+    assert sol.status == "solved"
+    assert np.max(G @ sol.x - h) <= 1e-8 and np.max(np.abs(A @ sol.x - b)) <= 1e-8
+    for other in ("daqp", "quadprog"):  # the exact active-set back-ends, independently
+        if other in SOLVER_NAMES:
+            ref = solve_qp(P, q, G, h, A, b, solver=other)
+            np.testing.assert_allclose(sol.x, ref.x, atol=CROSS_CHECK_TOLERANCE["proxqp"])
+
+
+@pytest.mark.parametrize("problem", ["inequalities", "equalities"])
+def test_a_truly_infeasible_problem_is_still_an_error_for_proxqp(problem):
+    if problem == "inequalities":  # x ≤ −1 and x ≥ 1
+        args = (np.eye(1), np.zeros(1), np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0]))
+    else:  # x₁ = 1 and x₁ = 2
+        args = (np.eye(2), np.zeros(2), None, None, np.array([[1.0, 0.0], [1.0, 0.0]]), np.array([1.0, 2.0]))
+    with pytest.raises(SolverError, match="INFEASIBLE"):
+        solve_qp(*args, solver="proxqp")
