@@ -3,7 +3,8 @@
 - :mod:`.geometry`: capsules for DH arms, a URDF's collision geometry,
   obstacles, candidate pairs;
 - :mod:`.distance`: :class:`NearestPairs`, the nearest candidate pairs with
-  their distances, gradients and rates (one coal call per row).
+  their distances, gradients and rates (one coal call per row);
+- :mod:`.kernels`: the compiled arithmetic of a row (numba).
 
 The constraint itself is :class:`redres.constraints.DistanceConstraint`.
 """

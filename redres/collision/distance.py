@@ -49,24 +49,31 @@ collision pairs are exactly the candidate pairs. Each evaluation:
 Within one pair the witness points can jump too (two capsules turning
 parallel, a sphere passing a segment's end): the distance stays continuous
 and its gradient is then one of the one-sided limits.
+
+Steps 2 and 3 are one compiled call per row
+(:func:`redres.collision.kernels.pair_row_into`), fed with coal's result
+and with views of Pinocchio's data made once (``data.J``, the joint
+placements ``oMi`` and drift accelerations ``a``, the geometry placements
+``oMg``): Python reads coal's witness points and keeps the slots.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from numpy.lib.stride_tricks import as_strided
 
 from ..errors import InputError
 from ..kinematics import Robot
 from .geometry import shape_core
+from .kernels import pair_row_into
 
 __all__ = ["NearestPairs", "object_pair"]
 
-_CORE_FLOOR = 1e-9  # [m] floor of the core distance φ in the 1/φ terms
 _EMPTY = -1
-_RANK_TOL = 1e-10  # a 2x2 H with det < _RANK_TOL·tr² is taken as rank one (parallel segments)
 
 
 def object_pair(pair) -> tuple[str, str]:
@@ -77,24 +84,54 @@ def object_pair(pair) -> tuple[str, str]:
     return pair[0], pair[1]
 
 
-def _cross(a, b) -> list[float]:
-    """A × b of two 3-vectors given as sequences of floats (a list)."""
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+class _Views(NamedTuple):
+    """Pinocchio's arrays a row reads (layouts in :mod:`.kernels`), made once per data."""
+
+    data: object  # the robot's Pinocchio data viewed
+    J: np.ndarray  # (6, n) data.J, the world joint Jacobians
+    placements: np.ndarray  # (njoints, 12) data.oMi
+    drifts: np.ndarray  # (njoints, 6) data.a (local frames, at q̈ = 0)
+    frames: np.ndarray  # (nobjects, 12) the geometry data's oMg
+    live: bool  # every array views Pinocchio's memory (else some are copies, read again at each compute)
 
 
-def _dot(a, b) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+def _address(a: np.ndarray) -> int:
+    return a.__array_interface__["data"][0]
 
 
-def _quadratic_pinv(h11: float, h12: float, h22: float, w1: float, w2: float) -> float:
-    """``wᵀ H⁺ w`` for the symmetric positive semi-definite 2×2 H = [[h11, h12], [h12, h22]]."""
-    tr = h11 + h22
-    if tr <= 0.0:
-        return 0.0
-    det = h11 * h22 - h12 * h12
-    if det > _RANK_TOL * tr * tr:
-        return (h22 * w1 * w1 - 2.0 * h12 * w1 * w2 + h11 * w2 * w2) / det
-    return (h11 * w1 * w1 + 2.0 * h12 * w1 * w2 + h22 * w2 * w2) / (tr * tr)  # rank one: H⁺ = H / tr²
+def _rows(elements: Sequence[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, bool]:
+    """The elements' parts side by side, one row each (elements, width), and whether that is a view.
+
+    ``elements[i]`` are the numpy views of element i's parts (an SE3's
+    rotation and translation, a Motion's vector), each flattened in memory
+    (column-major) order. When every element's parts lie end to end, one
+    stride from the previous element's (a C++ ``std::vector`` of Pinocchio's
+    fixed-size objects), the rows are a read-only view of that memory,
+    following every update; otherwise a copy.
+    """
+    width = sum(p.size for p in elements[0])
+    first = elements[0][0]
+    start = _address(first)
+    stride = _address(elements[1][0]) - start if len(elements) > 1 else 8 * width
+    viewable = stride >= 8 * width
+    for i, parts in enumerate(elements):
+        at = start + i * stride
+        for p in parts:
+            viewable = viewable and p.dtype == np.float64 and p.flags.f_contiguous and _address(p) == at
+            at += p.nbytes
+    if viewable:
+        return as_strided(first, (len(elements), width), (stride, 8), writeable=False), True
+    return np.array([np.concatenate([p.ravel(order="F") for p in parts]) for parts in elements]), False
+
+
+def _views(data, geometry_data: pin.GeometryData) -> _Views:
+    """The :class:`_Views` of a robot's Pinocchio ``data`` and of the geometry data."""
+    placements, live_oMi = _rows([(M.rotation, M.translation) for M in data.oMi])
+    drifts, live_a = _rows([(m.vector,) for m in data.a])
+    frames, live_oMg = _rows([(M.rotation, M.translation) for M in geometry_data.oMg])
+    J = data.J
+    live = live_oMi and live_a and live_oMg and _address(J) == _address(data.J)
+    return _Views(data, J, placements, drifts, frames, live)
 
 
 class NearestPairs:
@@ -151,7 +188,7 @@ class NearestPairs:
                 raise InputError(f"distance: the pair ({a!r}, {b!r}) is given twice")
             gm.addCollisionPair(cp)
             cp = gm.collisionPairs[len(ids)]
-            ids.append((cp.first, cp.second))  # Pinocchio orders each pair (first < second)
+            ids.append((cp.first, cp.second))  # as Pinocchio stores the pair
         self.names = [(names[i], names[j]) for i, j in ids]
         self.model, self.geometry, self.data = model, gm, pin.GeometryData(gm)
         self.rows, self.activation, self.n = int(rows), float(activation), robot.n
@@ -167,7 +204,6 @@ class NearestPairs:
                 if k > 0:
                     idx = model.joints[k].idx_v
                     self._mask[j, idx:idx + model.joints[k].nv] = 1.0
-        self._joint_int = [tuple(int(j) for j in p) for p in self._joint]
         self._pair_mask = self._mask[self._joint]  # (pairs, 2, n)
         self.distance = np.full(rows, self.activation)
         self.gradient = np.zeros((rows, robot.n))
@@ -183,7 +219,11 @@ class NearestPairs:
                 raise InputError(f"distance: the path of {obstacle!r} must be callable t -> (p, dp, ddp), got {path!r}")
             gid = gm.getGeometryId(obstacle)
             self._paths.append((gid, path, gm.geometryObjects[gid].placement.rotation.copy()))
-        self._motion: dict[int, tuple[list[float], list[float]]] = {}  # geometry id → (ṗ, p̈) at this t
+        self._motion = np.zeros((len(names), 6))  # [ṗ; p̈] of each object at this t (zero but on a path)
+        gd = self.data
+        self._results = [gd.distanceResults[k] for k in range(len(ids))]  # coal's results, live
+        self._normals = [res.normal for res in self._results]  # (3,) views of their normals
+        self._views = _views(robot.data, gd)
 
     def compute(self, robot: Robot, dq: np.ndarray, t: float = 0.0) -> NearestPairs:
         """Fill the rows at the state of ``robot`` (updated at (q, q̇)); returns self.
@@ -196,105 +236,59 @@ class NearestPairs:
         for gid, path, rotation in self._paths:
             p, v, a = (np.asarray(x, dtype=float).reshape(3) for x in path(t))
             gm.geometryObjects[gid].placement = pin.SE3(rotation, p)
-            self._motion[gid] = (v.tolist(), a.tolist())
+            self._motion[gid, :3], self._motion[gid, 3:] = v, a
         pin.updateGeometryPlacements(self.model, robot.data, gm, gd)
+        views = self._views
+        if views.data is not robot.data or not views.live:  # new data (or copies): read it again
+            views = self._views = _views(robot.data, gd)
         self.distance.fill(self.activation)
         self.gradient.fill(0.0)
         self.rate.fill(0.0)
         self.drift.fill(0.0)
-        J, data, slots = robot.data.J, robot.data, self.pair
+        activation, results = self.activation, self._results
+        slots, dist = self.pair.tolist(), [activation] * self.rows  # each row's pair and distance, as Python
         off = []
         for r in range(self.rows):  # the pairs already in a slot: one coal call each
-            k = int(slots[r])
+            k = slots[r]
             if k == _EMPTY:
                 continue
             pin.computeDistance(gm, gd, k)
-            res = gd.distanceResults[k]
-            if res.min_distance <= self.activation:
-                self._row(r, k, res.min_distance, res, J, data, dq)
+            d = results[k].min_distance
+            if d <= activation:
+                self._row(r, k, d, views, dq)
+                dist[r] = d
                 off.append(k)
             else:
-                slots[r] = _EMPTY
+                slots[r] = self.pair[r] = _EMPTY
         for k in off:
             gd.deactivateCollisionPair(k)
         while len(off) < self._npairs:  # the nearest other pairs fill free slots, or displace the farthest row
             k = int(pin.computeDistances(gm, gd))
-            res = gd.distanceResults[k]
-            d = res.min_distance
-            if not d <= self.activation:
+            d = results[k].min_distance
+            if not d <= activation:
                 break
-            free = np.flatnonzero(slots == _EMPTY)
-            r = int(free[0]) if free.size else int(np.argmax(self.distance))
-            if not free.size and not d < self.distance[r]:
-                break
-            self._row(r, k, d, res, J, data, dq)
+            if _EMPTY in slots:
+                r = slots.index(_EMPTY)
+            else:
+                r = max(range(self.rows), key=dist.__getitem__)  # the first farthest, as np.argmax
+                if not d < dist[r]:
+                    break
+            self._row(r, k, d, views, dq)
+            slots[r] = self.pair[r] = k
+            dist[r] = d
             gd.deactivateCollisionPair(k)
             off.append(k)
         for k in off:
             gd.activateCollisionPair(k)
         return self
 
-    def _row(self, r: int, k: int, d: float, res, J: np.ndarray, data, dq: np.ndarray) -> None:
-        # 3-vectors as lists of floats: numpy's per-call cost dominates on vectors this small
-        n = res.normal.tolist()
-        (r1, r2), (j1, j2) = self._radius[k], self._joint_int[k]
-        p1, p2 = res.getNearestPoint1().tolist(), res.getNearestPoint2().tolist()
-        c1 = [p1[i] - r1 * n[i] for i in range(3)]
-        c2 = [p2[i] + r2 * n[i] for i in range(3)]
-        x1, x2 = _cross(c1, n), _cross(c2, n)
-        mask = self._pair_mask[k]  # (2, n): the joints that move each object
-        JW = np.array([n + x1, n + x2]) @ J  # nᵀJ_v + (c × n)ᵀJ_ω of each object (2, n)
-        g = JW[1] * mask[1] - JW[0] * mask[0]
-        V = ((mask * dq) @ J.T).tolist()  # spatial velocities [v_O; ω] of both objects (2, 6)
-        w1, w2 = V[0][3:], V[1][3:]
-        wc1, wc2 = _cross(w1, c1), _cross(w2, c2)
-        v1 = [V[0][i] + wc1[i] for i in range(3)]
-        v2 = [V[1][i] + wc2[i] for i in range(3)]
-        drift = moving = 0.0  # nᵀ(a₂ − a₁): a = a_O + α × c + ω × ċ, nᵀ(α × c) = αᵀ(c × n)
-        for side, (j, x, w, v, sign) in enumerate(((j1, x1, w1, v1, -1.0), (j2, x2, w2, v2, 1.0))):
-            if j:
-                a = data.oMi[j].act(data.a[j]).vector.tolist()  # spatial drift, world frame
-                drift += sign * (_dot(n, a[:3]) + _dot(x, a[3:]) + _dot(n, _cross(w, v)))
-            elif self._motion:
-                motion = self._motion.get(int(self._gid[k, side]))
-                if motion is not None:  # a moving obstacle: it translates, ω = 0
-                    v[:] = motion[0]
-                    drift += sign * _dot(n, motion[1])
-                    moving += sign * _dot(n, motion[0])
-        if self._analytic[k]:
-            phi = max(d + r1 + r2, _CORE_FLOOR)
-            dd = [v2[i] - v1[i] for i in range(3)]
-            nd = _dot(n, dd)
-            perp = [dd[i] - nd * n[i] for i in range(3)]
-            drift += _dot(perp, perp) / phi
-            if self._half[k, 0] or self._half[k, 1]:
-                drift -= self._sliding(k, n, (c1, c2), (w1, w2), [x / phi for x in perp], phi)
-        self.distance[r], self.gradient[r], self.rate[r], self.drift[r], self.pair[r] = d, g, g @ dq + moving, drift, k
-
-    def _sliding(self, k, n, cores, omegas, ndot, phi) -> float:
-        """``wᵀ H⁺ w`` of the witness points that slide inside a segment (module docstring)."""
-        U, w = [], []
-        for side, sign in ((0, -1.0), (1, 1.0)):
-            half = self._half[k, side]
-            if half == 0.0:
-                continue
-            placement = self.data.oMg[int(self._gid[k, side])]
-            e = placement.rotation[:, 2].tolist()
-            o = placement.translation.tolist()
-            c = cores[side]
-            s = e[0] * (c[0] - o[0]) + e[1] * (c[1] - o[1]) + e[2] * (c[2] - o[2])
-            if abs(s) < half * (1.0 - 1e-9) - 1e-12:  # inside the segment: the witness slides
-                u = [sign * x for x in e]
-                U.append(u)
-                w.append(_dot(ndot, u) + sign * _dot(n, _cross(omegas[side], e)))
-        if not U:
-            return 0.0
-        pu = [[u[i] - _dot(u, n) * n[i] for i in range(3)] for u in U]  # P u
-        if len(U) == 1:
-            h = _dot(pu[0], pu[0]) / phi
-            return w[0] * w[0] / h if h > 0.0 else 0.0
-        return _quadratic_pinv(_dot(pu[0], pu[0]) / phi, _dot(pu[0], pu[1]) / phi, _dot(pu[1], pu[1]) / phi,
-                               w[0], w[1])
+    def _row(self, r: int, k: int, d: float, views: _Views, dq: np.ndarray) -> None:
+        """Row r from coal's result of pair k at distance d: one call of the kernel (:mod:`.kernels`)."""
+        res = self._results[k]
+        pair_row_into(k, r, d, self._normals[k], res.getNearestPoint1(), res.getNearestPoint2(), self._radius,
+                      self._half, self._analytic, self._joint, self._gid, self._pair_mask, views.J, dq,
+                      views.placements, views.drifts, views.frames, self._motion,
+                      self.distance, self.gradient, self.rate, self.drift)
 
     def clear(self) -> None:
         """Empty every slot (the next :meth:`compute` fills them nearest first)."""
