@@ -262,12 +262,10 @@ class PinkResolver(RedundancyResolver):
         pi = self._position_index
         g = self.config_limit_gain  # Pink's bounds on Δq are g (q_min − q) and g (q_max − q)
         qi = problem.robot.q_index[pi]  # the limited joints' entries in q
-        # each limited joint's (v index, q index, g q_min, g q_max) and (v index, q̇_min, q̇_max), as Python numbers
-        self._diag_position = list(zip(pi.tolist(), qi.tolist(), (g * model.lowerPositionLimit[qi]).tolist(),
-                                       (g * model.upperPositionLimit[qi]).tolist(), strict=True)) \
+        self._diag_position = (pi, qi, g * model.lowerPositionLimit[qi], g * model.upperPositionLimit[qi]) \
             if has_position and pi.size else None
-        self._diag_velocity = list(zip(vidx.tolist(), self._v_lo[vidx].tolist(), self._v_hi[vidx].tolist(),
-                                       strict=True)) if self._velocity_mode != "none" else None
+        self._diag_velocity = (vidx, self._v_lo[vidx], self._v_hi[vidx]) \
+            if self._velocity_mode != "none" else None
 
         self._entries = self._translate_tasks(problem.task, model)
         self._tasks = [entry[1] for entry in self._entries]
@@ -357,25 +355,16 @@ class PinkResolver(RedundancyResolver):
         return Command(v, self._diagnostics(s.q, v, dt))
 
     def _diagnostics(self, q: np.ndarray, v: np.ndarray, dt: float) -> dict[str, float]:
-        """Counts of rows on a limit: position (Pink's barrier bound on Δq = dt v) and velocity.
-
-        A row is on its limit when its smaller gap, ``min(g q_max − g q − Δq, Δq − g q_min + g q)``
-        or ``min(q̇_max − v, v − q̇_min)``, is at most the tolerance. In Python floats over
-        the limited joints: the same operations in the same order as on numpy arrays
-        (the same counts, tested), without a dozen numpy calls on 7-vectors, which cost
-        about 15 µs between Pink's calls (cold caches; 9 % of its step).
-        """
+        """Counts of rows on a limit: position (Pink's barrier bound) and velocity."""
         diag: dict[str, float] = {}
-        ql, vl = q.tolist(), v.tolist()
         if self._diag_position is not None:
-            g, count = self.config_limit_gain, 0
-            for i, j, g_lo, g_hi in self._diag_position:
-                dq, gq = dt * vl[i], g * ql[j]
-                count += min(g_hi - gq - dq, dq - g_lo + gq) <= _ACTIVE_TOL
-            diag["n_active_position"] = float(count)
+            pi, qi, g_lo, g_hi = self._diag_position
+            qs, dq = q[qi], dt * v[pi]
+            gap = np.minimum(g_hi - self.config_limit_gain * qs - dq, dq - g_lo + self.config_limit_gain * qs)
+            diag["n_active_position"] = float(np.count_nonzero(gap <= _ACTIVE_TOL))
         if self._diag_velocity is not None:
-            tol, count = _ACTIVE_TOL / dt, 0
-            for i, lo, hi in self._diag_velocity:
-                count += min(hi - vl[i], vl[i] - lo) <= tol
-            diag["n_active_velocity"] = float(count)
+            vi, lo, hi = self._diag_velocity
+            vs = v[vi]
+            gap = np.minimum(hi - vs, vs - lo)
+            diag["n_active_velocity"] = float(np.count_nonzero(gap <= _ACTIVE_TOL / dt))
         return diag

@@ -239,36 +239,3 @@ def test_nan_input_never_reaches_pinks_back_end(where, bad_value):
     bad[1] = bad_value
     with pytest.raises(NonFiniteError, match="pink: non-finite input"):
         res.step(dataclasses.replace(s, **{where: bad}))
-
-
-def test_active_row_counts_match_the_numpy_form():
-    """The diagnostics' Python loops count what the array expressions count, rows exactly on a bound included."""
-    from redres.constraints import ConstraintSet
-    from redres.resolver import Problem
-
-    inst = paper.case_one(True)
-    robot = inst.robot
-    cs = ConstraintSet(inst.constraints).bind(robot)
-    res = make_resolver("pink")
-    dt = 1e-3
-    res.reset(Problem(robot, inst.task, cs, dt))
-    g = res.config_limit_gain
-    q_lo, q_hi = res._model.lowerPositionLimit, res._model.upperPositionLimit  # the bounds Pink is given
-    v_lo, v_hi = res._v_lo, res._v_hi
-    rng = np.random.default_rng(3)
-    seen = set()
-    for k in range(300):
-        q = rng.uniform(q_lo, q_hi)
-        v = rng.uniform(v_lo, v_hi)
-        on = rng.random(robot.n) < 0.3  # some rows exactly on a bound
-        if k % 2:
-            v = np.where(on, v_hi, v)  # on the velocity bound
-        else:
-            v = np.where(on, g * (q_hi - q) / dt, v)  # on Pink's position barrier
-        gap_p = np.minimum(g * q_hi - g * q - dt * v, dt * v - g * q_lo + g * q)
-        gap_v = np.minimum(v_hi - v, v - v_lo)
-        want = {"n_active_position": float(np.count_nonzero(gap_p <= 1e-9)),
-                "n_active_velocity": float(np.count_nonzero(gap_v <= 1e-9 / dt))}
-        assert res._diagnostics(q, v, dt) == want
-        seen.add((want["n_active_position"] > 0, want["n_active_velocity"] > 0))
-    assert any(p for p, _ in seen) and any(v for _, v in seen)  # both kinds of rows were counted
