@@ -320,10 +320,11 @@ def _proxqp_dense(P, q, G, h, A, b) -> QPSolution:
     except Exception as exc:
         raise SolverError(f"QP back-end 'proxqp' raised {type(exc).__name__}: {exc}",
                           problem=qpsolvers.Problem(P, q, G, h, A, b), detail=exc) from exc
-    if result.info.status in _proxqp_infeasible(proxqp):
+    solved = proxqp.QPSolverOutput.PROXQP_SOLVED
+    if result.info.status != solved and result.info.status in _proxqp_infeasible(proxqp):  # (not per solve)
         result = _proxqp_confirm(proxqp, P, q, A, b, G, lower, h)
     x, info = result.x, result.info
-    if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+    if info.status != solved:
         solution = qpsolvers.Solution(qpsolvers.Problem(P, q, G, h, A, b))
         solution.extras = {"info": result.info}
         raise SolverError(
