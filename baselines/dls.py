@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from redres.constraints import ConstraintKind
 from redres.linalg import damped_least_norm
 from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
@@ -57,6 +58,7 @@ class DLSResolver(RedundancyResolver):
 
     name = "dls"
     order = 2
+    constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
     description = "Damped least squares: second-order CLIK with variable damping (13), constraints ignored (reference)"
     enforces_constraints = False
     task_stacks = "priority"

@@ -85,7 +85,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from redres.constraints import Constraint, ConstraintKind
+from redres.constraints import ConstraintKind
 from redres.errors import ConstraintError
 from redres.linalg import damped_least_norm
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
@@ -144,6 +144,8 @@ class GPMResolver(RedundancyResolver):
 
     name = "gpm"
     order = 2
+    constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
+                                  ConstraintKind.POSITION))
     description = "Gradient projection (Liegeois) of the joint-limit index (10), acceleration level"
     enforces_constraints = False  # steers away from the limits by a gradient; nothing stops a joint
 
@@ -163,10 +165,6 @@ class GPMResolver(RedundancyResolver):
         self.horizon, self.max_acceleration = float(horizon), float(max_acceleration)
         self.distance_floor = float(distance_floor)
         self.damping, self.damping_threshold = float(damping), float(damping_threshold)
-
-    def supports(self, constraint: Constraint) -> bool:
-        """Joint boxes and position-type blocks (see the module docstring); not the general form."""
-        return constraint.kind is not ConstraintKind.GENERAL
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
@@ -193,13 +191,8 @@ class GPMResolver(RedundancyResolver):
         self._vqlo, self._vqhi = qlo[self._iv], qhi[self._iv]
         robot = problem.robot  # q (nq,) → one position per joint when continuous joints make nq ≠ nv
         self._positions = None if robot.vector_space else robot.joint_positions
-        cs = problem.constraints
-        rows = [np.arange(sl.start, sl.stop) for b, sl in zip(cs.blocks, cs.slices, strict=True)
-                if b.kind is ConstraintKind.POSITION]
-        self._prows = np.concatenate(rows) if rows else np.zeros(0, int)
-        gains = [np.full(b.size, b.gain) for b in cs.blocks if b.kind is ConstraintKind.POSITION]
-        self._pgain = np.concatenate(gains) if gains else np.zeros(0)
-        self._plo, self._phi = cs.lower[self._prows] / self._pgain, cs.upper[self._prows] / self._pgain
+        rows = problem.constraints.position_rows(joint_boxes=False)  # the joint boxes are shaped above
+        self._prows, self._pgain, self._plo, self._phi = rows.rows, rows.gain, rows.lower, rows.upper
         self._rho: np.ndarray | None = None
 
     def repulsive_acceleration(self, s: StepInput) -> tuple[np.ndarray, float]:

@@ -139,6 +139,9 @@ class GWLNResolver(RedundancyResolver):
 
     name = "gwln"
     order = 1
+    #: velocity boxes: see supports()
+    constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
+                                  ConstraintKind.POSITION))
     description = "General weighted least norm (Xiang, Zhong, Wei 2010): first-order WLN on virtual joints"
 
     def __init__(self, *, kp=15.0, damping: float = 1e-6, damping_threshold: float = 1e-6,
@@ -158,39 +161,29 @@ class GWLNResolver(RedundancyResolver):
         self.velocity_limits = velocity_limits
 
     def supports(self, constraint: Constraint) -> bool:
-        """Position-type kinds; joint velocity boxes only with ``velocity_limits="scale"``."""
-        if constraint.kind is ConstraintKind.JOINT_VELOCITY:
-            return self.velocity_limits == "scale"
-        return constraint.kind.position_type
+        """The declared kinds; joint velocity boxes only with ``velocity_limits="scale"``."""
+        if not super().supports(constraint):
+            return False
+        return constraint.kind != ConstraintKind.JOINT_VELOCITY or self.velocity_limits == "scale"
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
         cs, n = problem.constraints, problem.robot.n
         self._kp = gain_vector(self.kp, problem.task.dim, "gwln: kp")
-        rows, lo, hi, gains, names = [], [], [], [], []
         boxes = cs.joint_boxes()
         self._vel_lo, self._vel_hi = boxes.dq_lower, boxes.dq_upper
-        for block, sl in zip(cs.blocks, cs.slices, strict=True):
-            if not block.kind.position_type:  # joint velocity limits (reset refused anything else)
-                continue
-            rows.append(np.arange(sl.start, sl.stop))
-            gains.append(np.full(block.size, block.gain))
-            lo.append(block.lower / block.gain)  # raw thresholds (Proposition-1 scaling undone)
-            hi.append(block.upper / block.gain)
-            names += cs.row_names[sl]
-        self._rows = np.concatenate(rows) if rows else np.zeros(0, int)
+        position = cs.position_rows()  # every virtual joint; the velocity boxes are scaled apart
+        self._rows = position.rows
         r = self._rows.size
         if r > n:
             raise UnsupportedConstraintError(
                 f"gwln: {r} virtual joints for a robot with {n} joints; GWLN needs r <= n "
                 f"(T(q) of (16) must be square). Use a method that handles r > n (e.g. vjwln)."
             )
-        self._gain = np.concatenate(gains) if gains else np.zeros(0)
-        self._lo = np.concatenate(lo) if lo else np.zeros(0)
-        self._hi = np.concatenate(hi) if hi else np.zeros(0)
-        self._names = names
+        self._gain, self._lo, self._hi = position.gain, position.lower, position.upper  # raw thresholds
+        self._names = position.names
         self._has_vel = bool(np.isfinite(self._vel_lo).any() or np.isfinite(self._vel_hi).any())
-        self._constant = all(b.constant_gradient for b in cs.blocks if b.kind.position_type)
+        self._constant = position.constant_gradient
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (keep, T, T⁻¹)
         self._g_prev: np.ndarray | None = None
         self._rho: np.ndarray | None = None

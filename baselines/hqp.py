@@ -72,6 +72,7 @@ import math
 
 import numpy as np
 
+from redres.constraints import ConstraintKind
 from redres.priority import stack_rows
 from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
@@ -97,6 +98,7 @@ class HQPResolver(RedundancyResolver):
 
     name = "hqp"
     order = 2
+    constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
     description = "Hierarchical QP with inequality tasks (Kanoun et al. 2011, [23]); task-first or constraints-first"
     task_stacks = "priority"
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from redres.constraints import ConstraintKind
 from redres.linalg import damped_least_norm
 from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, RedundancyResolver, StepInput, clik_acceleration
@@ -30,6 +31,7 @@ class LNResolver(RedundancyResolver):
 
     name = "ln"
     order = 2
+    constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
     description = "Least norm: second-order pseudoinverse CLIK, constraints ignored (reference)"
     enforces_constraints = False
     task_stacks = "priority"

@@ -162,6 +162,8 @@ class PinkResolver(RedundancyResolver):
 
     name = "pink"
     order = 1
+    constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
+                                  ConstraintKind.POSITION))
     description = "Pink: QP differential IK (pink.solve_ik) with configuration, velocity and position-type limits"
     constraint_tolerance = 1e-2  # ProxQP's default tolerance on the one-step displacement, per dt
     task_stacks = "weights"
@@ -203,10 +205,6 @@ class PinkResolver(RedundancyResolver):
         self.level_weight = float(level_weight)
 
     # ------------------------------------------------------------ set-up
-    def supports(self, constraint) -> bool:
-        """Joint boxes and position-type blocks (by kind); not the general form."""
-        return constraint.kind is not ConstraintKind.GENERAL
-
     def reset(self, problem: Problem) -> None:
         super().reset(problem)
         dt = problem.dt

@@ -29,7 +29,7 @@ from typing import cast
 
 import numpy as np
 
-from redres.constraints import ConstraintKind, ConstraintSet
+from redres.constraints import ConstraintSet
 from redres.errors import InputError
 from redres.kinematics import Robot
 
@@ -42,10 +42,8 @@ __all__ = ["PositionTypeLimit", "position_type_rows"]
 
 
 def position_type_rows(constraints: ConstraintSet) -> np.ndarray:
-    """Stacked row indices (k,) of the set's blocks of kind ``POSITION`` (the set is bound)."""
-    rows = [np.arange(sl.start, sl.stop) for b, sl in zip(constraints.blocks, constraints.slices, strict=True)
-            if b.kind is ConstraintKind.POSITION]
-    return np.concatenate(rows) if rows else np.zeros(0, int)
+    """Stacked row indices (k,) of the set's position-type blocks but the joint boxes (the set is bound)."""
+    return constraints.position_rows(joint_boxes=False).rows
 
 
 class PositionTypeLimit(_PinkLimit):
@@ -73,10 +71,8 @@ class PositionTypeLimit(_PinkLimit):
         if not (isinstance(gain, (int, float)) and 0.0 < float(gain) <= 1.0):
             raise InputError(f"PositionTypeLimit: gain must lie in (0, 1] (Pink's range), got {gain!r}")
         self.constraints, self.gain, self.evaluate, self.t = constraints, float(gain), bool(evaluate), float(t)
-        rows = position_type_rows(constraints)
-        k = np.concatenate([np.full(b.size, b.gain) for b in constraints.blocks
-                            if b.kind is ConstraintKind.POSITION]) if rows.size else np.zeros(0)
-        lower, upper = constraints.lower[rows] / k, constraints.upper[rows] / k  # raw thresholds of f
+        position = constraints.position_rows(joint_boxes=False)  # Pink takes the joint boxes as its own limits
+        rows, k, lower, upper = position.rows, position.gain, position.lower, position.upper
         hi, lo = np.isfinite(upper), np.isfinite(lower)
         self._hi_rows, self._lo_rows = rows[hi], rows[lo]
         self._k_hi, self._k_lo = k[hi], k[lo]

@@ -76,7 +76,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from redres.constraints import Constraint
+from redres.constraints import ConstraintKind
 from redres.lapack import eigmin_sym, solve
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector, positive_number
@@ -215,6 +215,8 @@ class SNSResolver(RedundancyResolver):
 
     name = "sns"
     order = 2
+    #: joint-space by design
+    constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY))
     description = "Saturation in the null space (Flacco et al. 2015), acceleration level, task scaling"
 
     def __init__(self, *, kp=15.0, kd=7.0, max_acceleration: float = 10.0, null_damping: float = 0.0,
@@ -226,10 +228,6 @@ class SNSResolver(RedundancyResolver):
         self.kp, self.kd = check_gain(kp, "sns: kp"), check_gain(kd, "sns: kd")
         self.max_acceleration, self.null_damping = float(max_acceleration), float(null_damping)
         self.rank_tol, self.tol = float(rank_tol), float(tol)
-
-    def supports(self, constraint: Constraint) -> bool:
-        """Joint boxes only (position or velocity kind): SNS is joint-space by design."""
-        return constraint.kind.joint_box
 
     def reset(self, problem: Problem) -> None:
         super().reset(problem)

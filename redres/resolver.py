@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .constraints import Constraint, ConstraintSet
+from .constraints import Constraint, ConstraintKind, ConstraintSet
 from .errors import (
     InputError,
     ResolverUnavailableError,
@@ -137,6 +137,11 @@ class RedundancyResolver(ABC):
     #: (:class:`~redres.errors.UnsupportedTaskError`), since treating it as one
     #: task would silently drop its priorities.
     task_stacks: ClassVar[str] = "none"
+    #: The constraint kinds (:class:`~redres.constraints.ConstraintKind`) the
+    #: method expresses; :meth:`supports` accepts a block exactly when its
+    #: kind is listed, so a block of any other kind (a new one included) is
+    #: refused by name at :meth:`reset`. Default: the four built-in kinds.
+    constraint_kinds: ClassVar[frozenset[ConstraintKind]] = frozenset(ConstraintKind.builtin())
 
     problem: Problem
 
@@ -163,18 +168,20 @@ class RedundancyResolver(ABC):
             if not self.supports(block):
                 raise UnsupportedConstraintError(
                     f"resolver {self.name!r} cannot express constraint {block.name!r} "
-                    f"({type(block).__name__}); it would be ignored, so the run is refused"
+                    f"({type(block).__name__}, kind {str(block.kind)!r}; it expresses "
+                    f"{sorted(str(k) for k in self.constraint_kinds)}); it would be ignored, so the run is refused"
                 )
         self.problem = problem
 
     def supports(self, constraint: Constraint) -> bool:
-        """Whether this method can express ``constraint`` (default: every type).
+        """Whether this method can express ``constraint``: its kind is in :attr:`constraint_kinds`.
 
-        Decide by ``constraint.kind`` (:class:`~redres.constraints.ConstraintKind`),
-        not by class, so that a new block of a kind the method handles works
-        without an edit of the method.
+        Decided by ``constraint.kind`` (:class:`~redres.constraints.ConstraintKind`),
+        never by class, so that a new block of a kind the method declares works
+        without an edit of the method. A method whose kinds depend on its
+        settings narrows this (calling it first), never widens it.
         """
-        return True
+        return constraint.kind in self.constraint_kinds
 
     @abstractmethod
     def step(self, s: StepInput) -> Command:

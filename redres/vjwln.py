@@ -108,6 +108,7 @@ from typing import NamedTuple, cast
 
 import numpy as np
 
+from .constraints import ConstraintKind
 from .errors import DependentConstraintsError, SolverError
 from .kernels import (
     exact_inverse,
@@ -163,6 +164,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
 
     name = "vjwln"
     order = 2
+    constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
     description = "Proposed: second-order virtual-joint weighted least norm (Proietti Pagnotta et al.)"
 
     def __init__(

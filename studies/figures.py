@@ -3,8 +3,9 @@
 For every study: the tracking error of every completed method, and the
 detail panels of ``vjwln`` and ``ln`` with the joint limits of that study's
 own constraint boxes (any number of joints; none drawn when the study has no
-joint box). For a study with a sphere constraint: the task path and the
-constrained frame's path inside the sphere.
+joint box). For a study with a block that draws a sphere about a frame
+(:meth:`redres.constraints.Constraint.drawing`): the task path and that
+frame's path against the sphere.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from redres.constraints import SphereConstraint
 from redres.figures import joint_limits, plot_cartesian_path, plot_error_comparison, plot_method_detail
 from redres.study import StudyResult
 
@@ -53,13 +53,15 @@ def write_figures(result: StudyResult, out: Path) -> list[Path]:
         label = study.method(method).label
         paths.append(plot_method_detail(result.logs[method], figures / f"{name}_{method}.png",
                                         f"{study.title}: {label} ({method})", limits=limits))
-    spheres = [c for c in inst.constraints if isinstance(c, SphereConstraint)]
+    spheres = [shape for c in inst.constraints for shape in c.drawing()
+               if shape.get("type") == "sphere" and shape.get("frame")]  # every block draws itself
     for sphere in spheres[:1]:
+        frame = sphere["frame"]
         for method in detail:
             log = result.logs[method]
-            frame_path = np.array([inst.robot.forward_position(q, sphere.frame) for q in log.q[::20]])
+            frame_path = np.array([inst.robot.forward_position(q, frame) for q in log.q[::20]])
             paths.append(plot_cartesian_path(
                 log, figures / f"{name}_{method}_paths.png",
-                f"{study.title}, {method}: task path and {sphere.frame} in its sphere",
-                points=frame_path, sphere=(sphere.center, sphere.radius)))
+                f"{study.title}, {method}: task path and {frame} in its sphere",
+                points=frame_path, sphere=(np.asarray(sphere["center"], float), float(sphere["radius"]))))
     return paths

@@ -23,13 +23,14 @@ from .distance import DistanceConstraint
 from .fd import FD_STEP, central_difference, central_jacobian
 from .functions import FunctionConstraint, PositionConstraint
 from .joints import JointPositionLimits, JointVelocityLimits
-from .sets import ConstraintSet, JointBoxes
+from .sets import ConstraintSet, JointBoxes, PositionRows
 from .sphere import KeepOutSphere, SphereConstraint
 
 __all__ = [
     "ConstraintKind",
     "ConstraintTerms",
     "JointBoxes",
+    "PositionRows",
     "Constraint",
     "JointPositionLimits",
     "JointVelocityLimits",

@@ -33,11 +33,11 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from enum import Enum
+from typing import ClassVar
 
 import numpy as np
 
-from ..errors import ThresholdError
+from ..errors import InputError, ThresholdError
 from ..kinematics import Robot
 from ..validation import as_vector, positive_number
 from .fd import central_jacobian, tangent_jacobian
@@ -45,8 +45,16 @@ from .fd import central_jacobian, tangent_jacobian
 __all__ = ["ConstraintKind", "ConstraintTerms", "Constraint", "thresholds", "proposition1_gain"]
 
 
-class ConstraintKind(Enum):
+@dataclass(frozen=True)
+class ConstraintKind:
     """What a block declares it is; each kind promises the attributes methods read.
+
+    Kinds are open: a new kind is ``ConstraintKind("my-kind")`` (its ``value``
+    names it; ``position_type`` / ``joint_box`` say whether it also promises
+    what those families promise). A resolver expresses only the kinds it
+    lists in ``RedundancyResolver.constraint_kinds``, so a block of a new
+    kind is refused by name by every method until one declares it. The
+    built-in kinds (:meth:`builtin`):
 
     - ``JOINT_POSITION``: a box on joint positions ``q_s ∈ bounds``. Promises
       ``index`` (size,) joint indices and raw ``bounds`` (rad), and is also
@@ -63,20 +71,39 @@ class ConstraintKind(Enum):
     - ``GENERAL``: anything of the form (34), only for methods that take it whole.
     """
 
-    JOINT_POSITION = "joint-position"
-    JOINT_VELOCITY = "joint-velocity"
-    POSITION = "position"
-    GENERAL = "general"
+    value: str
+    #: True for the kinds that are a function f(q) through Proposition 1
+    position_type: bool = False
+    #: True for the boxes on joint positions or velocities
+    joint_box: bool = False
+
+    JOINT_POSITION: ClassVar[ConstraintKind]
+    JOINT_VELOCITY: ClassVar[ConstraintKind]
+    POSITION: ClassVar[ConstraintKind]
+    GENERAL: ClassVar[ConstraintKind]
+
+    def __post_init__(self):
+        if not (isinstance(self.value, str) and self.value):
+            raise InputError(f"a constraint kind needs a non-empty name, got {self.value!r}")
 
     @property
-    def position_type(self) -> bool:
-        """True for the kinds that are a function f(q) through Proposition 1."""
-        return self in (ConstraintKind.JOINT_POSITION, ConstraintKind.POSITION)
+    def name(self) -> str:
+        """The kind's name as a constant (``"JOINT_POSITION"``)."""
+        return self.value.upper().replace("-", "_")
 
-    @property
-    def joint_box(self) -> bool:
-        """True for the boxes on joint positions or velocities."""
-        return self in (ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY)
+    @classmethod
+    def builtin(cls) -> tuple[ConstraintKind, ...]:
+        """The kinds redres ships, in order."""
+        return (cls.JOINT_POSITION, cls.JOINT_VELOCITY, cls.POSITION, cls.GENERAL)
+
+    def __str__(self) -> str:
+        return self.value
+
+
+ConstraintKind.JOINT_POSITION = ConstraintKind("joint-position", position_type=True, joint_box=True)
+ConstraintKind.JOINT_VELOCITY = ConstraintKind("joint-velocity", joint_box=True)
+ConstraintKind.POSITION = ConstraintKind("position", position_type=True)
+ConstraintKind.GENERAL = ConstraintKind("general")
 
 
 @dataclass
@@ -192,10 +219,31 @@ class Constraint(ABC):
         robot.update(q, dq)
         return out
 
+    def joint_selection(self) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """``(index, q_index, g)`` when the rows are a plain joint selection, else None (default).
+
+        A block returning this promises, after :meth:`bind`, ``c = q̇[index]``,
+        ``τ = g q[q_index]``, ``τ̇ = g q̇[index]``, ``k_c = 0`` and a constant
+        selection ``A``; :class:`ConstraintSet` then evaluates all such rows at
+        once, without calling :meth:`evaluate`. A subclass that changes those
+        terms must return None.
+        """
+        return None
+
+    def drawing(self) -> list[dict]:
+        """The shapes this block puts in a scene (replays, figures); none by default.
+
+        Each shape is a plain dict: ``type`` (``"sphere"``), ``name``,
+        ``center`` (3,) [m] and ``radius`` [m] in the world frame, and
+        ``frame``: the robot frame the shape constrains (a figure draws that
+        frame's path against it), or None for a shape in the world only.
+        """
+        return []
+
     def row_names(self) -> list[str]:
         """One name per row, ``name[i]``."""
         return [f"{self.name}[{i}]" for i in range(self.size)]
 
     def describe(self) -> dict:
         """The block's settings as plain data (for run records)."""
-        return {"name": self.name, "type": type(self).__name__, "kind": self.kind.value, "size": self.size}
+        return {"name": self.name, "type": type(self).__name__, "kind": str(self.kind), "size": self.size}

@@ -133,6 +133,10 @@ class DistanceConstraint(Constraint):
                             "radius": float(obj.geometry.radius)})
         return out
 
+    def drawing(self) -> list[dict]:
+        """The balls fixed in the world (:meth:`world_spheres`), frame None."""
+        return [{**sphere, "frame": None} for sphere in self.world_spheres()]
+
     def pair_names(self) -> list[tuple[str, str] | None]:
         """The pair of each row at the last evaluation (None: inactive row)."""
         return self.nearest.pair_names()

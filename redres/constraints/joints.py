@@ -172,6 +172,10 @@ class JointPositionLimits(_JointBox):
         self.bounds = lo[keep], hi[keep]
         self.lower, self.upper = self._scaled_bounds()
 
+    def joint_selection(self):
+        """``(index, q_index, k)``: the rows of (48) are a joint selection with gain k."""
+        return self.index, self.q_index, self.gain
+
     def evaluate(self, robot, q, dq, t):
         """Terms of (48) at (q, q̇), s the limited joints: ``c = q̇_s``, ``τ = k q_s``, ``τ̇ = k q̇_s``."""
         dqs = dq[self.index]
@@ -199,6 +203,10 @@ class JointVelocityLimits(_JointBox):
 
     def __init__(self, dq_min, dq_max, *, joints=None, name="velocity"):
         super().__init__(dq_min, dq_max, joints, name)
+
+    def joint_selection(self):
+        """``(index, q_index, 0)``: the rows of (49) are a joint selection without gain."""
+        return self.index, self.q_index, 0.0
 
     def evaluate(self, robot, q, dq, t):
         """Terms of (49) at q̇, s the limited joints: ``c = q̇_s``, ``τ = τ̇ = k_c = 0``."""

@@ -13,9 +13,8 @@ from ..errors import InfeasibleStartError, InputError, ThresholdError
 from ..kinematics import Robot
 from ..validation import check_finite
 from .base import Constraint, ConstraintKind
-from .joints import JointPositionLimits, JointVelocityLimits
 
-__all__ = ["JointBoxes", "ConstraintSet"]
+__all__ = ["JointBoxes", "PositionRows", "ConstraintSet"]
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -43,6 +42,39 @@ class JointBoxes:
     dq_upper: np.ndarray
     has_position: np.ndarray
     has_velocity: np.ndarray
+
+
+@dataclass
+class PositionRows:
+    """The position-type rows of a bound constraint set, ``k`` of them (:meth:`ConstraintSet.position_rows`).
+
+    ``rows`` (k,) stacked row indices, ``gain`` (k,) Proposition 1's k [1/s],
+    ``lower``/``upper`` (k,) the raw bounds of f (the thresholds with k
+    undone), ``names`` the row names, ``constant_gradient`` True when every
+    such block has a constant ``A``. After an evaluation, :meth:`f` reads
+    ``f = τ/k`` and :meth:`gradient` ``∇f = A`` from the stacked terms (what
+    the kinds promise).
+    """
+
+    rows: np.ndarray
+    gain: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    names: list[str]
+    constant_gradient: bool
+
+    @property
+    def size(self) -> int:
+        """The number of rows, k."""
+        return int(self.rows.size)
+
+    def f(self, constraints: ConstraintSet) -> np.ndarray:
+        """``f`` (k,) at the set's last evaluation (raw units: rad, m)."""
+        return constraints.tau[self.rows] / self.gain
+
+    def gradient(self, constraints: ConstraintSet) -> np.ndarray:
+        """``∇f`` (k, n) at the set's last evaluation."""
+        return constraints.A[self.rows]
 
 
 class ConstraintSet:
@@ -102,8 +134,8 @@ class ConstraintSet:
     def _plan_evaluation(self) -> None:
         """Split the blocks for :meth:`evaluate` (once per run).
 
-        The joint boxes (exactly :class:`JointPositionLimits` and
-        :class:`JointVelocityLimits`) are evaluated together: their rows are
+        The blocks whose :meth:`~Constraint.joint_selection` is not None (the
+        joint boxes of :mod:`.joints`) are evaluated together: their rows are
         joint selections s, ``c = q̇_s``, ``τ = g q_s`` (q_s read at the joints'
         entries of the configuration, ``q_index``), ``τ̇ = g q̇_s`` with
         g the Proposition-1 gain (0 for a velocity box), ``k_c = 0`` and a
@@ -114,11 +146,10 @@ class ConstraintSet:
         gradient that goes through ``evaluate`` writes its ``A`` at the first
         evaluation only.
         """
-        boxes = [(cast(JointPositionLimits | JointVelocityLimits, b), s)
-                 for b, s in zip(self.blocks, self.slices, strict=True)
-                 if type(b) in (JointPositionLimits, JointVelocityLimits)]
-        self._generic = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
-                         if type(b) not in (JointPositionLimits, JointVelocityLimits)]
+        selections = [b.joint_selection() for b in self.blocks]
+        boxes = [(sel, s) for sel, s in zip(selections, self.slices, strict=True) if sel is not None]
+        self._generic = [(b, s) for b, s, sel in zip(self.blocks, self.slices, selections, strict=True)
+                         if sel is None]
         self._into = [(b.evaluate_into, (self._c[s], self._A[s], self._kc[s], self._tau[s], self._dtau[s]))
                       for b, s in self._generic if _writes_into(b)]
         self._generic = [(b, s) for b, s in self._generic if not _writes_into(b)]
@@ -127,17 +158,17 @@ class ConstraintSet:
         if not boxes:
             return
         rows = np.concatenate([np.arange(s.start, s.stop) for _, s in boxes])
-        self._box_joints = np.concatenate([b.index for b, _ in boxes])  # columns of q̇ (tangent)
-        self._box_qjoints = np.concatenate([b.q_index for b, _ in boxes])  # entries of q (configuration)
-        self._box_gain = np.concatenate([np.full(b.size, b.gain if isinstance(b, JointPositionLimits) else 0.0)
-                                         for b, _ in boxes])
+        self._box_joints = np.concatenate([index for (index, _, _), _ in boxes])  # columns of q̇ (tangent)
+        self._box_qjoints = np.concatenate([q_index for (_, q_index, _), _ in boxes])  # entries of q
+        self._box_gain = np.concatenate([np.full(s.stop - s.start, float(gain)) for (_, _, gain), s in boxes])
         contiguous = bool(np.all(np.diff(rows) == 1))
         self._box_rows = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
         if contiguous:  # views of the term buffers, filled in place
             sl = self._box_rows
             self._box_views = (self._c[sl], self._tau[sl], self._dtau[sl])
-        for b, s in boxes:  # constant terms: written once
-            self._A[s] = b.A
+        for (index, _, _), s in boxes:  # constant terms: written once
+            self._A[s] = 0.0
+            self._A[np.arange(s.start, s.stop), index] = 1.0
             self._kc[s] = 0.0
 
     def evaluate(self, q: np.ndarray, dq: np.ndarray, t: float) -> ConstraintSet:
@@ -254,6 +285,23 @@ class ConstraintSet:
                     f"empty box [{lo[j]}, {hi[j]}]"
                 )
         return boxes
+
+    def position_rows(self, *, joint_boxes: bool = True) -> PositionRows:
+        """The rows of the position-type blocks (``kind.position_type``), in stacking order.
+
+        ``joint_boxes=False`` leaves out the joint position boxes (kind
+        ``JOINT_POSITION``), for methods that take those as boxes
+        (:meth:`joint_boxes`) and only the other position-type rows here.
+        """
+        picked = [(b, sl) for b, sl in zip(self.blocks, self.slices, strict=True)
+                  if b.kind.position_type and (joint_boxes or not b.kind.joint_box)]
+        if not picked:
+            return PositionRows(np.zeros(0, int), np.zeros(0), np.zeros(0), np.zeros(0), [], True)
+        rows = np.concatenate([np.arange(sl.start, sl.stop) for _, sl in picked])
+        gain = np.concatenate([np.full(b.size, b.gain) for b, _ in picked])
+        return PositionRows(rows, gain, self.lower[rows] / gain, self.upper[rows] / gain,
+                            [name for _, sl in picked for name in self.row_names[sl]],
+                            all(b.constant_gradient for b, _ in picked))
 
     def describe(self) -> list[dict]:
         """One description per block (plain data, for run records)."""

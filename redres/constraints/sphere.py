@@ -116,6 +116,11 @@ class SphereConstraint(Constraint):
         delta = robot.frame_position(self.frame_id) - self.center
         return np.array([self._sign * (self.radius - np.sqrt(delta @ delta))])
 
+    def drawing(self):
+        """The sphere, about the constrained frame (see :meth:`Constraint.drawing`)."""
+        return [{"type": "sphere", "frame": self.frame, "center": [float(c) for c in self.center],
+                 "radius": self.radius, "name": self.name, "side": "in" if self._sign > 0 else "out"}]
+
     def row_names(self):
         """The single row's name: the block's name."""
         return [self.name]

@@ -9,9 +9,11 @@ the record says what they belong to, so that a viewer can rebuild the scene:
 - ``task``: its type and frames (the tool frames a viewer traces);
 - ``limits``: each joint's position limits [rad] (from the run's
   :class:`~redres.constraints.JointPositionLimits`, else the model's);
-- ``obstacles``: the spheres of :class:`~redres.constraints.SphereConstraint`
-  (frame, centre [m], radius [m]) and the balls fixed in the world of a
-  :class:`~redres.constraints.DistanceConstraint` (frame None);
+- ``obstacles``: the shapes every block draws (:meth:`Constraint.drawing
+  <redres.constraints.Constraint.drawing>`): the spheres of the sphere
+  constraints (frame, centre [m], radius [m]), the balls fixed in the world
+  of a :class:`~redres.constraints.DistanceConstraint` (frame None), a
+  plugin block's own;
   ``constraints``: every block's description;
 - ``geometry``: ``"links"`` (a cylinder per link between successive joint
   frames: the DH arms, which have no visual geometry) or ``"urdf"`` (the
@@ -32,10 +34,10 @@ import numpy as np
 
 from ..atomic import write_text
 from ..errors import InputError
-from ..kinematics import (
+from ..kinematics import Robot
+from ..robots import (
     EXAMPLE_ROBOTS,
     DHJoint,
-    Robot,
     build_dh_robot,
     example_robot,
     load_urdf,
@@ -105,11 +107,12 @@ def run_record(robot: Robot, task=None, constraints=None, *, dt: float | None = 
     A JSON-able dict (see the module docstring).
     """
     blocks = list(getattr(constraints, "blocks", constraints) or [])
-    obstacles = [{"type": "sphere", "frame": b.frame, "center": [float(c) for c in b.center],
-                  "radius": float(b.radius), "name": b.name}
-                 for b in blocks if type(b).__name__ == "SphereConstraint"]
-    for b in blocks:  # the obstacle balls of distance constraints
-        obstacles += [{**o, "frame": None} for o in getattr(b, "world_spheres", list)()]
+    obstacles = []
+    for b in blocks:  # every block draws itself (Constraint.drawing)
+        try:
+            obstacles += json.loads(json.dumps(list(b.drawing()), default=_plain))
+        except Exception:  # a plugin's drawing() must not stop a run's record
+            continue
     source = robot.source
     urdf = source is not None and source.get("builder") in ("load_urdf", "example_robot")
     described = []
