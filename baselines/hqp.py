@@ -80,11 +80,10 @@ from redres.validation import check_gain, choice, gain_vector, positive_number
 
 from . import cascade_kernels as kernels
 from .cascade_buffers import CascadeBuffers
-from .hierarchy import HierarchySolution, Level, level_slack, solve_hierarchy, solve_hierarchy_detailed
+from .hierarchy import Level, solve_hierarchy_detailed
 from .hierarchy_levels import check_finite_levels
 
-__all__ = ["Level", "solve_hierarchy", "solve_hierarchy_detailed", "HierarchySolution", "level_slack",
-           "HQPResolver", "PRIORITIES"]
+__all__ = ["HQPResolver", "PRIORITIES"]
 
 PRIORITIES = ("task-first", "constraints-first")
 

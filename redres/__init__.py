@@ -1,18 +1,22 @@
 """redres: kinematic redundancy resolution under inequality constraints.
 
-The core: Pinocchio kinematics (:mod:`redres.kinematics`, :mod:`redres.tasks`),
+The core: Pinocchio kinematics (:mod:`redres.kinematics`, :mod:`redres.robots`, :mod:`redres.tasks`),
 method-neutral constraints (:mod:`redres.constraints`), the resolver interface
 and registry (:mod:`redres.resolver`), the proposed scheme
 (:mod:`redres.vjwln`), the closed loop (:mod:`redres.loop`), the simulator
-(:mod:`redres.simulate`) and the study
-harness (:mod:`redres.study`, :mod:`redres.report`).
+(:mod:`redres.simulate`), the study
+harness (:mod:`redres.study`, :mod:`redres.report`) and the scenario
+families' registry (:mod:`redres.family`). Everything a plugin author
+subclasses or returns is importable from here (``__all__``).
 """
 
 from importlib import metadata as _metadata
 
 from .constraints import (
+    Constraint,
     ConstraintKind,
     ConstraintSet,
+    ConstraintTerms,
     DistanceConstraint,
     FunctionConstraint,
     JointPositionLimits,
@@ -22,12 +26,23 @@ from .constraints import (
     SphereConstraint,
 )
 from .errors import RedresError
-from .kinematics import Robot, build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
-from .loop import DivergenceBounds
+from .family import Family, available_families, register_family
+from .kinematics import Robot
+from .loop import DivergenceBounds, LoopObserver
 from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
-from .resolver import RedundancyResolver, available_resolvers, make_resolver, register
+from .resolver import Command, Problem, RedundancyResolver, StepInput, available_resolvers, make_resolver, register
+from .robots import build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
 from .simulate import SimulationLog, simulate
-from .tasks import FrameOrientationTask, FramePoseTask, FramePositionTask, PostureTask, RelativePositionTask, TaskStack
+from .study import MethodSpec
+from .tasks import (
+    FrameOrientationTask,
+    FramePoseTask,
+    FramePositionTask,
+    PostureTask,
+    RelativePositionTask,
+    Task,
+    TaskStack,
+)
 from .trajectories import CallableTrajectory, QuinticCircle
 
 try:
@@ -45,4 +60,7 @@ __all__ = [
     "SlerpOrientation",
     "StackedTrajectory", "pose_trajectory",
     "ConstraintKind", "DistanceConstraint", "KeepOutSphere", "__version__",
+    # what a plugin author needs: a resolver's step types, a constraint's, a task, an observer, a family
+    "StepInput", "Command", "Problem", "Constraint", "ConstraintTerms", "Task", "LoopObserver", "MethodSpec",
+    "Family", "available_families", "register_family",
 ]

@@ -19,14 +19,14 @@ import argparse
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
 
 from .errors import InputError, RedresError
 from .resolver import available_resolvers, get_resolver_class
 
-__all__ = ["COMMAND_GROUP", "build_parser", "main", "output_directory"]
+__all__ = ["COMMAND_GROUP", "build_parser", "main", "output_directory", "registry_help", "HelpFormatter"]
 
 #: Entry-point group of the commands that application layers add.
 COMMAND_GROUP = "redres.commands"
@@ -58,6 +58,37 @@ def output_directory(path: str | os.PathLike) -> Path:
     except OSError as exc:
         raise InputError(f"--out {str(out)!r} is not a writable directory: {exc.strerror or exc}") from exc
     return out
+
+
+class _Listed:
+    """A text computed when printed: the names of a registry, read only when ``--help`` is shown."""
+
+    def __init__(self, names: Callable[[], Iterable[str]]):
+        self._names = names
+
+    def __str__(self) -> str:
+        return ", ".join(self._names())
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter that never breaks a name at its hyphen (``dual-arm``, ``hqp-task-first``)."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        import textwrap
+
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
+def registry_help(action: argparse.Action, **lists: Callable[[], Iterable[str]]) -> argparse.Action:
+    """Let ``action``'s help name registries: ``%(NAME)s`` expands to ``", ".join(lists[NAME]())``.
+
+    The registries are read when the help is printed (argparse formats the help
+    with the action's attributes), never when the parser is built, so help lists
+    stay exactly what is registered without loading plugins on every command.
+    """
+    for name, names in lists.items():
+        setattr(action, name, _Listed(names))
+    return action
 
 
 def _cmd_list(args: argparse.Namespace) -> int:

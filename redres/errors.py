@@ -13,6 +13,7 @@ from typing import Any
 __all__ = [
     "RedresError", "InputError", "ShapeError", "NonFiniteError", "UnknownNameError", "UnknownResolverError",
     "UnknownFrameError", "UnknownSolverError", "UnknownStudyError", "UnknownMethodError", "UnknownRobotError",
+    "UnknownFamilyError", "FamilyUnavailableError",
     "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
     "UnsupportedConstraintError", "UnsupportedTaskError", "SolverError", "SimulationError", "ResolverConformanceError",
     "DivergenceError",
@@ -81,6 +82,12 @@ class UnknownMethodError(UnknownNameError):
     """The study has no method of this name."""
 
     kind = "method of this study"
+
+
+class UnknownFamilyError(UnknownNameError):
+    """No scenario family is registered under this name."""
+
+    kind = "scenario family"
 
 
 class UnknownRobotError(UnknownNameError):
@@ -166,6 +173,10 @@ class PluginError(SimulationError):
 
 class ResolverUnavailableError(RedresError):
     """A resolver's plugin, or a package it needs, cannot be loaded."""
+
+
+class FamilyUnavailableError(RedresError):
+    """A scenario family's plugin (entry point ``redres.families``) fails to load, or is not a Family."""
 
 
 class ClusterError(RedresError):

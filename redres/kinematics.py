@@ -5,8 +5,8 @@ owns one ``pinocchio.Model`` and its ``Data``; :meth:`Robot.update` runs the
 kinematics once per control step (placements, velocities, the drift
 accelerations at q̈ = 0, joint Jacobians), and the task maps and constraints
 then read what they need from ``Robot.data``. The builders (a standard-DH
-chain, the paper's arms, URDFs) live in :mod:`redres.robots` and are
-importable from here too.
+chain, the paper's arms, URDFs) live in :mod:`redres.robots` (which imports
+this module, never the reverse).
 
 Units: lengths in m, angles in rad, joint velocities in rad/s.
 """
@@ -19,21 +19,7 @@ import pinocchio as pin
 from .errors import InputError, UnknownFrameError
 from .validation import as_vector
 
-__all__ = [
-    "DHJoint",
-    "Robot",
-    "build_dh_chain",
-    "build_dh_robot",
-    "paper_arm",
-    "paper_dual_arm",
-    "load_urdf",
-    "example_robot",
-    "lock_joints",
-    "link_end_points",
-    "PAPER_DH",
-    "BAXTER_MOUNTS",
-    "EXAMPLE_ROBOTS",
-]
+__all__ = ["Robot"]
 
 
 class Robot:
@@ -264,20 +250,3 @@ class Robot:
         fid = self.frame_id(frame)
         self.update(q, self._zero)
         return self.frame_position(fid).copy()
-
-
-# The builders need Robot, defined above; the package imports this module first.
-from .robots import (  # noqa: E402
-    BAXTER_MOUNTS,
-    EXAMPLE_ROBOTS,
-    PAPER_DH,
-    DHJoint,
-    build_dh_chain,
-    build_dh_robot,
-    example_robot,
-    link_end_points,
-    load_urdf,
-    lock_joints,
-    paper_arm,
-    paper_dual_arm,
-)

@@ -6,7 +6,7 @@
   rows of A are independent: the null-space completion (16) used by the
   virtual-joint methods (``vjwln``, ``gwln``).
 - :func:`damped_least_norm`: ``W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹ y`` with the
-  variable damping (13) of :mod:`redres.damping` — the weighted (WLN),
+  variable damping (13) (:func:`redres.kernels.variable_damping`) — the weighted (WLN),
   damped (DLS) and plain (LN) least-norm solutions in one place.
 
 Cost: one SVD (LAPACK called directly, :mod:`redres.lapack`) or one compiled

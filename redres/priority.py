@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .damping import variable_damping
+from .kernels import variable_damping
 from .linalg import RANK_RTOL
 from .tasks import Task, TaskStack
 

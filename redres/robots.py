@@ -1,8 +1,7 @@
 """Robot builders on Pinocchio: a standard-DH chain, the paper's arms, URDFs, example robots.
 
 Each returns a :class:`~redres.kinematics.Robot` whose ``source`` records
-how it was built (so that a run's record can rebuild it). Importable from
-:mod:`redres.kinematics` as well, where they lived first.
+how it was built (so that a run's record can rebuild it).
 
 Units: lengths in m, angles in rad.
 """

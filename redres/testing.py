@@ -50,8 +50,9 @@ from .constraints import (
     SphereConstraint,
 )
 from .errors import ResolverConformanceError, UnsupportedConstraintError
-from .kinematics import Robot, paper_arm
+from .kinematics import Robot
 from .resolver import TASK_STACKS, Problem, RedundancyResolver, StepInput
+from .robots import paper_arm
 from .simulate import SimulationLog, simulate
 from .tasks import FramePositionTask
 from .trajectories import QuinticCircle

@@ -15,8 +15,8 @@ import numpy as np
 
 from redres.collision import Obstacle, add_obstacles, capsule_geometry, link_pairs
 from redres.constraints import ConstraintSet, DistanceConstraint
-from redres.kinematics import paper_arm
 from redres.resolver import Problem, StepInput, make_resolver
+from redres.robots import paper_arm
 
 from . import paper
 

@@ -36,16 +36,16 @@ import numpy as np
 import pandas as pd
 
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
-from redres.kinematics import paper_arm, paper_dual_arm
 from redres.latex import latex_table, split_table_title
 from redres.report import column_label, format_number, verdict_mark
+from redres.robots import paper_arm, paper_dual_arm
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study, StudyResult
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
 
 __all__ = [
     "STUDIES", "PAPER", "SETUP_NOTES", "CASE_I", "CASE_I_VELOCITY", "CASE_II", "case_one", "case_two",
-    "paper_layout", "paper_latex", "METHODS",
+    "paper_layout", "paper_latex", "METHODS", "campaign_methods",
     "Q0_CASE_I", "Q0_CASE_II_A", "Q0_CASE_II_B", "Q_MIN", "Q_MAX", "DQ_MIN", "DQ_MAX",
     "DURATION", "DT", "CIRCLE_RADIUS_I", "CIRCLE_RADIUS_II", "SPHERE_RADIUS",
 ]
@@ -174,6 +174,19 @@ STUDIES = {
     "table5": Study("table5", "Table 5. Case II: methods comparison", CASE_II,
                     _methods("table5", skip=("gpm",))),
 }
+
+
+def campaign_methods() -> list[MethodSpec]:
+    """The methods of the paper's studies, once each, without their paper references.
+
+    Registered as the ``paper`` entry point of ``redres.methods``: the method
+    ids a campaign knows (``ln``, ``vjwln``, ``hqp-task-first``, ...).
+    """
+    out: dict[str, MethodSpec] = {}
+    for study in STUDIES.values():
+        for spec in study.methods:
+            out.setdefault(spec.method, MethodSpec(spec.method, spec.resolver, dict(spec.params), spec.label))
+    return list(out.values())
 
 
 def _paper_number(value: object) -> str:

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
-from redres.kinematics import paper_arm, paper_dual_arm
+from redres.robots import paper_arm, paper_dual_arm
 from redres.simulate import SimulationLog
 from redres.study import ScenarioInstance
 from redres.tasks import FramePositionTask, RelativePositionTask

@@ -13,6 +13,7 @@ import pytest
 
 from redres.errors import InputError, UnknownNameError
 from redres.study import ScenarioInstance, run_method
+from redres_studies import paper_families
 from redres_studies.campaign import families as fam
 from redres_studies.campaign import runner
 from redres_studies.campaign.interrupt import DeferredInterrupt
@@ -62,8 +63,8 @@ def test_case1_draws_lie_in_their_documented_ranges():
     for seed in range(30):
         inst, p = family.build(seed)
         assert np.all(inst.q0 >= Q_MIN + fam.START_MARGIN) and np.all(inst.q0 <= Q_MAX - fam.START_MARGIN)
-        assert fam.CASE1_RADIUS[0] <= p["radius"] <= fam.CASE1_RADIUS[1]
-        assert fam.CASE1_DURATION[0] <= p["duration"] <= fam.CASE1_DURATION[1]
+        assert paper_families.CASE1_RADIUS[0] <= p["radius"] <= paper_families.CASE1_RADIUS[1]
+        assert paper_families.CASE1_DURATION[0] <= p["duration"] <= paper_families.CASE1_DURATION[1]
         u, w = np.array(json.loads(p["plane_u"])), np.array(json.loads(p["plane_w"]))
         np.testing.assert_allclose([u @ u, w @ w, u @ w], [1, 1, 0], atol=1e-12)
         # the circle starts at the start's tool position
@@ -81,7 +82,7 @@ def test_case1_vel_shares_the_draws_and_adds_the_velocity_limits():
 
 def test_dual_arm_sphere_and_limits():
     inst, p = fam.get_family("dual-arm").build(2)
-    assert fam.DUAL_SPHERE[0] <= p["sphere_radius"] <= fam.DUAL_SPHERE[1]
+    assert paper_families.DUAL_SPHERE[0] <= p["sphere_radius"] <= paper_families.DUAL_SPHERE[1]
     limits, sphere = inst.constraints
     assert limits.bounds[0].shape == (14,)
     np.testing.assert_allclose(sphere.center, inst.robot.forward_position(inst.q0, "A_tool"))

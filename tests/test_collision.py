@@ -16,7 +16,7 @@ from redres.collision import (
 )
 from redres.constraints import ConstraintSet, DistanceConstraint
 from redres.errors import InputError
-from redres.kinematics import example_robot, paper_arm, paper_dual_arm
+from redres.robots import example_robot, paper_arm, paper_dual_arm
 from redres_studies.paper import Q0_CASE_I, Q0_CASE_II_A, Q0_CASE_II_B
 
 H = 1e-6

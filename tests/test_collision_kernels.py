@@ -16,7 +16,7 @@ import pinocchio as pin
 from redres.collision import NearestPairs, Obstacle, add_obstacles, capsule_geometry, link_pairs, self_collision_pairs
 from redres.collision.distance import _rows, _views
 from redres.collision.geometry import urdf_collision_geometry
-from redres.kinematics import example_robot, paper_arm, paper_dual_arm
+from redres.robots import example_robot, paper_arm, paper_dual_arm
 from redres_studies.paper import Q0_CASE_I, Q0_CASE_II_A, Q0_CASE_II_B
 
 _CORE_FLOOR, _EMPTY, _RANK_TOL = 1e-9, -1, 1e-10

@@ -13,7 +13,7 @@ from redres.constraints import (
     SphereConstraint,
 )
 from redres.errors import InfeasibleStartError, InputError, NonFiniteError, ShapeError, ThresholdError
-from redres.kinematics import paper_arm
+from redres.robots import paper_arm
 from redres_studies.paper import DQ_MAX, DQ_MIN, Q0_CASE_I, Q_MAX, Q_MIN
 
 H = 1e-6

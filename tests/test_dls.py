@@ -5,8 +5,8 @@ import pytest
 
 from redres.constraints import ConstraintSet, JointPositionLimits
 from redres.errors import InputError
-from redres.kinematics import paper_arm
 from redres.resolver import Problem, StepInput, make_resolver
+from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle

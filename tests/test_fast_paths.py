@@ -28,9 +28,9 @@ from redres.constraints import (
 )
 from redres.errors import SolverError
 from redres.kernels import binding_and_residual, exact_inverse, exact_pinv, wln_exact, wln_exact_rows
-from redres.kinematics import paper_arm
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
+from redres.robots import paper_arm
 from redres.tasks import FramePositionTask
 from redres.vjwln import virtual_weights
 from redres_baselines.cascade_buffers import CascadeBuffers

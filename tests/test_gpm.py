@@ -12,8 +12,8 @@ from redres.constraints import (
     SphereConstraint,
 )
 from redres.errors import ConstraintError, InputError, UnsupportedConstraintError
-from redres.kinematics import paper_arm
 from redres.resolver import Problem, StepInput, make_resolver
+from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from redres.errors import InputError, UnknownFrameError, UnknownRobotError
-from redres.kinematics import DHJoint, Robot, build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
+from redres.kinematics import Robot
+from redres.robots import DHJoint, build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres_studies.paper import Q0_CASE_I, Q0_CASE_II_A, Q0_CASE_II_B
 

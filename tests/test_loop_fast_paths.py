@@ -21,9 +21,10 @@ from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereC
 from redres.constraints.base import ConstraintTerms
 from redres.frame_maps import frame_views
 from redres.kernels import double_integrator_step
-from redres.kinematics import Robot, paper_arm, paper_dual_arm
+from redres.kinematics import Robot
 from redres.loop import LoopObserver, run_loop
 from redres.resolver import Command, RedundancyResolver
+from redres.robots import paper_arm, paper_dual_arm
 from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle, quintic
 

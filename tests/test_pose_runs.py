@@ -5,10 +5,10 @@ import pinocchio as pin
 import pytest
 
 from redres.constraints import JointPositionLimits
-from redres.kinematics import paper_arm
 from redres.metrics import run_metrics
 from redres.pose_trajectories import HeldOrientation, pose_trajectory
 from redres.resolver import make_resolver
+from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePoseTask
 from redres.trajectories import QuinticCircle

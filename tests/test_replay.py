@@ -136,8 +136,8 @@ def test_joint_colour_turns_red_at_a_limit():
 
 
 def test_a_model_without_limits_records_none():
-    from redres.kinematics import paper_dual_arm
     from redres.replay import run_record
+    from redres.robots import paper_dual_arm
 
     limits = run_record(paper_dual_arm())["limits"]  # Pinocchio's ±DBL_MAX
     assert limits["lower"] == [None] * 14 and limits["upper"] == [None] * 14
@@ -166,8 +166,8 @@ def test_log_without_record_needs_a_robot(table3, tmp_path):
 
 
 def test_urdf_robot_with_locked_fingers(tmp_path):
-    from redres.kinematics import example_robot, lock_joints
     from redres.replay import replay_log
+    from redres.robots import example_robot, lock_joints
     from redres.simulate import SimulationLog
 
     robot = lock_joints(example_robot("panda"), ["panda_finger_joint1", "panda_finger_joint2"])

@@ -6,8 +6,8 @@ from scipy.optimize import linprog
 
 from redres.constraints import ConstraintSet, JointPositionLimits, SphereConstraint
 from redres.errors import InputError, UnsupportedConstraintError
-from redres.kinematics import paper_arm
 from redres.resolver import Problem, make_resolver
+from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle

@@ -5,9 +5,9 @@ import pytest
 
 from redres.constraints import ConstraintSet, JointPositionLimits
 from redres.errors import InputError, UnsupportedTaskError
-from redres.kinematics import paper_arm
 from redres.pose_trajectories import HeldOrientation, HeldTrajectory, StackedTrajectory, pose_trajectory
 from redres.resolver import Problem, StepInput, make_resolver
+from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePoseTask, FramePositionTask, PostureTask, TaskStack
 from redres.trajectories import QuinticCircle

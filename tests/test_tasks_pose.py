@@ -5,8 +5,8 @@ import pinocchio as pin
 import pytest
 
 from redres.errors import InputError
-from redres.kinematics import example_robot, paper_arm
 from redres.pose_trajectories import HeldOrientation, SlerpOrientation, StackedTrajectory, pose_trajectory
+from redres.robots import example_robot, paper_arm
 from redres.tasks import FrameOrientationTask, FramePoseTask, FramePositionTask, PostureTask, rotation_error
 from redres.trajectories import QuinticCircle
 

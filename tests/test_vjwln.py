@@ -5,9 +5,9 @@ import scipy.linalg
 
 from redres.constraints import ConstraintSet, JointPositionLimits, JointVelocityLimits
 from redres.errors import DependentConstraintsError, InputError
-from redres.kinematics import paper_arm
 from redres.metrics import run_metrics
 from redres.resolver import Problem, StepInput, make_resolver
+from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle
@@ -302,7 +302,7 @@ def test_mixed_and_time_varying_constraints_take_the_same_path():
 
 def test_urdf_robot_with_tight_limits_fails_clearly_or_degrades_the_task_with_damping():
     """Panda from its URDF, limits ±0.25 rad about the start: too tight for the circle."""
-    from redres.kinematics import example_robot
+    from redres.robots import example_robot
 
     robot = example_robot("panda")
     lo, hi = robot.position_limits()

@@ -29,7 +29,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..kinematics import Robot, link_end_points
+from ..kinematics import Robot
+from ..robots import link_end_points
 from ..validation import as_vector, positive_number
 
 __all__ = ["DH_LINK_RADIUS", "Obstacle", "capsule_geometry", "urdf_collision_geometry", "add_obstacles",

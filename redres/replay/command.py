@@ -12,14 +12,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..cli import output_directory
+from ..cli import HelpFormatter, output_directory, registry_help
 from ..errors import InputError
 
 __all__ = ["register"]
 
 
 def _robot(args: argparse.Namespace):
-    from ..kinematics import load_urdf
+    from ..robots import load_urdf
     from .record import BUILT_IN_ROBOTS, robot_from_source
 
     if args.robot is not None and args.urdf is not None:
@@ -32,6 +32,12 @@ def _robot(args: argparse.Namespace):
     if args.urdf is not None:
         return load_urdf(args.urdf)
     return None
+
+
+def _robot_names() -> list[str]:
+    from .record import BUILT_IN_ROBOTS
+
+    return list(BUILT_IN_ROBOTS)
 
 
 def _handler(args: argparse.Namespace) -> int:
@@ -54,10 +60,11 @@ def _handler(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``redres replay`` (a self-contained 3D replay of one run log)."""
-    p = subparsers.add_parser("replay", help="write a self-contained 3D replay (HTML) of a run log CSV")
+    p = subparsers.add_parser("replay", formatter_class=HelpFormatter,
+                              help="write a self-contained 3D replay (HTML) of a run log CSV")
     p.add_argument("run", metavar="RUN.csv", help="a run log, e.g. reports/runs/table3/vjwln.csv")
-    p.add_argument("--robot", help="a built-in robot instead of the run record's (paper_arm_left, "
-                                   "paper_arm_right, paper_dual_arm, panda, baxter, xarm7)")
+    registry_help(p.add_argument("--robot", help="a built-in robot instead of the run record's (%(robots)s)"),
+                  robots=_robot_names)
     p.add_argument("--urdf", help="a URDF file instead of the run record's robot")
     p.add_argument("--out", help="the HTML file (default: RUN.html beside the log)")
     p.set_defaults(func=_handler)

@@ -9,7 +9,8 @@ import numpy as np
 
 from redres.constraints import Constraint, JointPositionLimits, PositionConstraint
 from redres.errors import InputError
-from redres.kinematics import BAXTER_MOUNTS, PAPER_DH, Robot, build_dh_chain
+from redres.kinematics import Robot
+from redres.robots import BAXTER_MOUNTS, PAPER_DH, build_dh_chain
 from redres.study import ScenarioInstance
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle

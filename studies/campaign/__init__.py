@@ -7,7 +7,8 @@ The Python API of ``redres campaign``::
                           methods=["ln", "vjwln", "sns"], workers=2)
     result.summary          # one row per (family, robot, method)
 
-Modules (one job each): :mod:`.families` (seed → scenario), :mod:`.methods`
+Modules (one job each): :mod:`.families` (shared helpers and the URDF
+families; the family type and registry are :mod:`redres.family`), :mod:`.methods`
 (method ids and specs), :mod:`.worker` (a batch of runs → rows),
 :mod:`.store` (the resumable results directory), :mod:`.client` (the Dask
 client, local or remote), :mod:`.runner` (planning and streaming),
@@ -19,14 +20,13 @@ workers), :mod:`.cli` (the ``redres campaign`` command).
 from .client import dask_client
 from .families import FAMILIES, Family, get_family, random_plane, register_family, urdf_family
 from .methods import DEFAULT_METHOD_IDS, default_methods, parse_method, resolve_methods
-from .obstacles import OBSTACLE_FAMILY  # registers the case1-obstacles family
 from .runner import CampaignResult, parse_seeds, run_campaign
 from .stats import paired_comparison, summarize, unsolved_scenarios, wilson_interval
 from .store import KEY, TIMING_COLUMNS
 from .throughput import measure_throughput
 
 __all__ = [
-    "dask_client", "OBSTACLE_FAMILY",
+    "dask_client",
     "FAMILIES", "Family", "get_family", "random_plane", "register_family", "urdf_family",
     "DEFAULT_METHOD_IDS", "default_methods", "parse_method", "resolve_methods", "CampaignResult",
     "parse_seeds", "run_campaign", "paired_comparison", "summarize", "unsolved_scenarios",

@@ -15,7 +15,12 @@ import argparse
 import shlex
 import sys
 
+from redres.cli import HelpFormatter, registry_help
 from redres.errors import RedresError
+from redres.family import available_families
+from redres.resolver import available_resolvers
+
+from .methods import DEFAULT_METHOD_IDS, catalogue
 
 __all__ = ["register", "handler"]
 
@@ -23,20 +28,27 @@ __all__ = ["register", "handler"]
 def register(subparsers) -> None:
     """Add the ``campaign`` subcommand to ``subparsers`` (an argparse sub-parsers action)."""
     p = subparsers.add_parser(
-        "campaign", help="seeded Monte-Carlo comparison of methods over random scenarios (Dask)",
+        "campaign", formatter_class=HelpFormatter,
+        help="seeded Monte-Carlo comparison of methods over random scenarios (Dask)",
         description="Run every method on seeded random scenarios, on a local Dask cluster or an "
                     "existing one; results stream into DIR/runs.parquet and a run already there is "
                     "never computed again.")
-    p.add_argument("--family", nargs="+", default=["case1"], metavar="F",
-                   help="scenario families: case1, case1-vel, dual-arm, urdf (default: case1)")
-    p.add_argument("--robot", nargs="+", metavar="R",
-                   help="robots for the families that take several (urdf: panda, xarm7, kinova; default: panda)")
+    registry_help(p.add_argument(
+        "--family", nargs="+", default=["case1"], metavar="F",
+        help="scenario families (entry points redres.families): %(families)s (default: case1)"),
+        families=lambda: available_families())
+    registry_help(p.add_argument(
+        "--robot", nargs="+", metavar="R",
+        help="robots for the families that take several (%(robots)s; default: each family's first)"),
+        robots=_family_robots)
     seeds = p.add_mutually_exclusive_group()
     seeds.add_argument("--seeds", type=int, metavar="N", help="seeds 0 … N−1 (default: 10)")
     seeds.add_argument("--seed-range", metavar="A:B", help="seeds A … B−1")
-    p.add_argument("--method", nargs="+", metavar="M",
-                   help="method ids (default: every installed one of ln vjwln vjwln-robust gpm "
-                        "hqp-task-first hqp-constraints-first sns gwln dls pink pink-quadprog)")
+    registry_help(p.add_argument(
+        "--method", nargs="+", metavar="M",
+        help="method ids: %(methods)s, or any registered resolver: %(resolvers)s (default: every "
+             "installed one of %(defaults)s)"),
+        methods=lambda: catalogue(), resolvers=available_resolvers, defaults=lambda: DEFAULT_METHOD_IDS)
     p.add_argument("--add", action="append", default=[], metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver, e.g. --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
     p.add_argument("--duration", type=float, metavar="S",
@@ -54,6 +66,11 @@ def register(subparsers) -> None:
     p.add_argument("--batch-size", type=int, metavar="B", help="runs per Dask task (default: automatic)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
+
+
+def _family_robots() -> list[str]:
+    """``family: robot, robot`` for every registered family that takes more than one robot."""
+    return [f"{name}: {' '.join(f.robots)}" for name, f in available_families().items() if len(f.robots) > 1]
 
 
 def handler(args: argparse.Namespace) -> int:

@@ -1,22 +1,28 @@
 """The methods of a campaign: a catalogue of method ids, ``--add`` specs, validation.
 
 A method is a :class:`redres.study.MethodSpec` (row id, registry name,
-keyword parameters). The catalogue holds the paper studies' methods (``ln``,
-``vjwln``, ``gpm``, ``hqp-task-first``, ``hqp-constraints-first``, ``sns``,
-``gwln``, ``dls``, ``pink``, ``pink-quadprog``) and ``vjwln-robust``; any
-registered resolver name is a method id too (with its defaults).
+keyword parameters). The catalogue holds the method ids of the catalogues
+registered in the entry-point group ``redres.methods`` (the paper's studies'
+methods: ``ln``, ``vjwln``, ``gpm``, ``hqp-task-first``,
+``hqp-constraints-first``, ``sns``, ``gwln``, ``dls``, ``pink``,
+``pink-quadprog``) and ``vjwln-robust``; any registered resolver name is a
+method id too (with its defaults).
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Sequence
+from importlib import metadata
 
 from redres.errors import InputError, RedresError, UnknownMethodError
 from redres.resolver import available_resolvers, get_resolver_class, make_resolver
 from redres.study import MethodSpec
 
-__all__ = ["catalogue", "default_methods", "parse_method", "resolve_methods", "DEFAULT_METHOD_IDS"]
+__all__ = ["catalogue", "default_methods", "parse_method", "resolve_methods", "DEFAULT_METHOD_IDS", "METHODS_GROUP"]
+
+#: The entry-point group of method catalogues (the paper's registers there).
+METHODS_GROUP = "redres.methods"
 
 #: The default methods, in report order; those whose resolver is not installed are skipped.
 DEFAULT_METHOD_IDS = ("ln", "vjwln", "vjwln-robust", "gpm", "hqp-task-first", "hqp-constraints-first",
@@ -24,15 +30,32 @@ DEFAULT_METHOD_IDS = ("ln", "vjwln", "vjwln-robust", "gpm", "hqp-task-first", "h
 
 
 def catalogue() -> dict[str, MethodSpec]:
-    """Method id → spec: the paper studies' methods, then ``vjwln-robust``."""
-    from redres_studies.paper import STUDIES
+    """Method id → spec: the catalogues of the ``redres.methods`` entry points (in name order), then ``vjwln-robust``.
 
+    Raises
+    ------
+    InputError
+        An entry point that fails to load or does not give MethodSpecs.
+    """
     out: dict[str, MethodSpec] = {}
-    for study in STUDIES.values():
-        for spec in study.methods:
-            out.setdefault(spec.method, MethodSpec(spec.method, spec.resolver, dict(spec.params), spec.label))
+    for ep in sorted(metadata.entry_points(group=METHODS_GROUP), key=lambda e: e.name):
+        for spec in _catalogue_of(ep):
+            out.setdefault(spec.method, spec)
     out.setdefault("vjwln-robust", MethodSpec("vjwln-robust", "vjwln-robust", {}, "vjwln-robust"))
     return out
+
+
+def _catalogue_of(ep: metadata.EntryPoint) -> list[MethodSpec]:
+    try:
+        obj = ep.load()
+        specs = list(obj() if callable(obj) else obj)
+    except Exception as exc:
+        raise InputError(f"method catalogue {ep.name!r} ({ep.value}) of {METHODS_GROUP!r} failed to load: "
+                         f"{type(exc).__name__}: {exc}") from exc
+    bad = [s for s in specs if not isinstance(s, MethodSpec)]
+    if bad:
+        raise InputError(f"method catalogue {ep.name!r} ({ep.value}) holds {bad[0]!r}; expected MethodSpec objects")
+    return specs
 
 
 def default_methods() -> list[MethodSpec]:

@@ -11,8 +11,8 @@ so that every scenario is feasible for the task and starts inside its
 constraints; draws that fail are drawn again (from the same generator, so
 the scenario still depends on the seed only). The constraints are the limits
 (48) and the distance rows (two per ball: the nearest link ↔ ball pairs,
-d_safe = :data:`D_SAFE`, gain :data:`DISTANCE_GAIN`). Importing the module
-registers the family.
+d_safe = :data:`D_SAFE`, gain :data:`DISTANCE_GAIN`). The family registers
+through the entry-point group ``redres.families``.
 """
 
 from __future__ import annotations
@@ -22,12 +22,14 @@ import pinocchio as pin
 
 from redres.collision import DH_LINK_RADIUS, NearestPairs, Obstacle, add_obstacles, capsule_geometry, link_pairs
 from redres.constraints import DistanceConstraint, JointPositionLimits
-from redres.kinematics import paper_arm
+from redres.family import Family
+from redres.robots import paper_arm
 from redres.study import ScenarioInstance
 from redres.tasks import FramePositionTask
-from redres_studies.paper import Q_MAX, Q_MIN
 
-from .families import CASE1_DURATION, CASE1_RADIUS, START_MARGIN, Family, _circle, random_plane, register_family
+from .campaign.families import START_MARGIN, _circle, random_plane
+from .paper import Q_MAX, Q_MIN
+from .paper_families import CASE1_DURATION, CASE1_RADIUS
 
 __all__ = ["MAX_BALLS", "BALL_RADIUS", "BALL_OFFSET", "D_SAFE", "DISTANCE_GAIN", "START_CLEARANCE",
            "PATH_CLEARANCE", "OBSTACLE_FAMILY"]
@@ -108,7 +110,7 @@ def _draw(rng: np.random.Generator, robot: str):
                   "ball_radii": np.array([b.size[0] for b in balls])}
 
 
-OBSTACLE_FAMILY = register_family(Family(
+OBSTACLE_FAMILY = Family(
     "case1-obstacles", _draw,
     "case1 with 1-3 random balls near the arm; the nearest link-ball distance kept above d_safe",
     ("paper-arm",),
@@ -119,4 +121,4 @@ OBSTACLE_FAMILY = register_family(Family(
                 f"{PATH_CLEARANCE} m from it",
      "distance": f"nearest link capsule (radius {DH_LINK_RADIUS} m) ↔ ball, d_safe = {D_SAFE} m, "
                  f"gain {DISTANCE_GAIN} /s", "dt": "1 ms"},
-))
+)
