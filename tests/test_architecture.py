@@ -120,3 +120,115 @@ def test_every_package_directory_is_installed():
             parts = init.parent.relative_to(ROOT / top).parts
             package = ".".join((name, *parts))
             assert package in listed, f"{package} ({init.parent}) is not in pyproject's [tool.setuptools] packages"
+
+
+# ------------------------------------------------------------ the import graph
+def _graph(directory: str) -> dict[str, set[str]]:
+    """Module → the modules of ``directory`` it imports (a ``from pkg import sub`` counts as ``pkg.sub``)."""
+    files = {_module_name(p): p for p in _sources(directory) if p.name != "__main__.py"}
+    graph = {}
+    for name, path in files.items():
+        targets = set()
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                base = next(iter(_imports_of(node, name, path)))
+                targets.add(base)
+                targets.update(f"{base}.{alias.name}" for alias in node.names)
+            elif isinstance(node, ast.Import):
+                targets.update(alias.name for alias in node.names)
+        graph[name] = {t for t in targets if t in files and t != name}
+    return graph
+
+
+def _imports_of(node: ast.ImportFrom, module: str, path: Path) -> set[str]:
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    if not node.level:
+        return {node.module or ""}
+    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+    return {".".join([*base, node.module] if node.module else base)}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A circle of the graph (as a path that ends where it starts), or None (depth-first search)."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def test_the_cycle_finder_finds_a_circle():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_the_core_has_no_import_circle():
+    """Imports inside functions and under ``if TYPE_CHECKING:`` count (ast.walk sees them all);
+    a package importing its own submodules is not a circle unless a submodule imports it back."""
+    graph = _graph("redres")
+    assert "redres.robots" in graph["redres.replay.record"]  # the walk sees what it must
+    assert "redres.kinematics" not in graph or "redres.robots" not in graph["redres.kinematics"]
+    cycle = _cycle({m: {t for t in ts if not m.startswith(t + ".")} for m, ts in graph.items()})
+    assert cycle is None, " -> ".join(cycle)
+
+
+@pytest.mark.parametrize("path", _sources("studies/campaign"), ids=lambda p: p.name)
+def test_the_campaign_engine_never_imports_the_paper(path):
+    names = _imports(path)
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names |= {f"{m}.{alias.name}" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+              for m in _imports_of(node, _module_name(path), path) for alias in node.names}
+    paper = sorted(n for n in names if n.startswith("redres_studies.paper") or n.startswith("redres_studies.case3"))
+    assert not paper, f"{path.relative_to(ROOT)} imports {paper}"
+
+
+def test_the_campaign_engine_loads_without_the_paper():
+    import subprocess
+    import sys
+
+    code = ("import sys\nimport redres_studies.campaign, redres_studies.campaign.cli\n"
+            "print(sorted(m for m in sys.modules if m.startswith('redres_studies.paper')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("path", [p for d in PACKAGES for p in _sources(d)], ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_capability_is_decided_by_class_name_exact_type_or_is_not(path):
+    """Methods and the core translate by kind (``kind in constraint_kinds``), never by class."""
+    text = path.read_text(encoding="utf-8")
+    for pattern in ("is not ConstraintKind", "__name__ == \"SphereConstraint\"", "type(b) in (", "type(block) in ("):
+        assert pattern not in text, f"{path.relative_to(ROOT)} contains {pattern!r}"
+
+
+def test_the_plugin_authors_types_are_public():
+    import redres
+
+    for name in ("StepInput", "Command", "Problem", "Constraint", "ConstraintTerms", "ConstraintKind", "Task",
+                 "LoopObserver", "MethodSpec", "Family", "available_families", "RedundancyResolver", "register"):
+        assert name in redres.__all__ and hasattr(redres, name), name
+    from redres.loop import LoopObserver
+    from redres.resolver import StepInput
+
+    assert redres.StepInput is StepInput and redres.LoopObserver is LoopObserver
+
+
+def test_the_shims_are_gone():
+    assert not (ROOT / "redres" / "damping.py").exists()
+    import redres_baselines.hqp as hqp
+
+    assert hqp.__all__ == ["HQPResolver", "PRIORITIES"]

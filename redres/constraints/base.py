@@ -233,10 +233,12 @@ class Constraint(ABC):
     def drawing(self) -> list[dict]:
         """The shapes this block puts in a scene (replays, figures); none by default.
 
-        Each shape is a plain dict: ``type`` (``"sphere"``), ``name``,
-        ``center`` (3,) [m] and ``radius`` [m] in the world frame, and
-        ``frame``: the robot frame the shape constrains (a figure draws that
-        frame's path against it), or None for a shape in the world only.
+        Each shape is a plain dict (JSON-able): ``type``, ``name`` and
+        ``frame`` (the robot frame the shape constrains, whose path a figure
+        draws against it, or None for a shape in the world only), then, in
+        the world frame [m], for ``"sphere"`` its ``center`` (3,) and
+        ``radius``, for ``"plane"`` a ``point`` (3,) and its ``normal`` (3,).
+        A replay draws both types; a type it does not know is left out.
         """
         return []
 

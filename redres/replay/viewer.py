@@ -203,6 +203,13 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: st
                 vis[path].set_object(g.Sphere(float(obstacle["radius"])),
                                      g.MeshPhongMaterial(color=0xAA00FF, opacity=0.3, transparent=True))
                 vis[path].set_transform(pin.SE3(np.eye(3), np.asarray(obstacle["center"], float)).homogeneous)
+            elif obstacle.get("type") == "plane":  # a thin square through `point`, normal to `normal`
+                path = f"obstacles/plane{i}"
+                normal = np.asarray(obstacle["normal"], float)
+                rotation = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), normal).matrix()
+                vis[path].set_object(g.Box([2 * scale, 2 * scale, 0.002]),
+                                     g.MeshPhongMaterial(color=0xAA00FF, opacity=0.2, transparent=True))
+                vis[path].set_transform(pin.SE3(rotation, np.asarray(obstacle["point"], float)).homogeneous)
         vis.set_animation(animation, play=True, repetitions=1)
         html = vis.static_html()
     payload = {"format": "redres-replay/1", "title": title, "rows": rows.tolist(),
