@@ -40,6 +40,7 @@ OUTSIDE = textwrap.dedent('''
 
 
 def _outside_package(root):
+    root.mkdir(parents=True)
     (root / "outside_family.py").write_text(OUTSIDE, encoding="utf-8")
     info = root / "outside_family-0.1.dist-info"
     info.mkdir()
