@@ -19,7 +19,8 @@ after ``reset`` (determinism); tracking a slow circle; never writing into the
 step's inputs (every array of ``StepInput`` and of its constraints is compared
 with a copy after each step); refusing in ``reset`` with
 :class:`UnsupportedConstraintError` every constraint type that ``supports()``
-declines; and, for a class that declares ``enforces_constraints = True``, a
+declines, and declining a block of a kind the class does not list in
+``constraint_kinds``; and, for a class that declares ``enforces_constraints = True``, a
 joint position box that binds on its own slow motion is kept to within the
 class's ``constraint_tolerance``.
 
@@ -41,6 +42,7 @@ import numpy as np
 
 from .constraints import (
     Constraint,
+    ConstraintKind,
     ConstraintSet,
     DistanceConstraint,
     FunctionConstraint,
@@ -61,7 +63,7 @@ __all__ = [
     "check_resolver", "resolver_checks", "parametrize_with_checks", "CHECKS", "binding_box",
     "check_class_attributes", "check_parameters", "check_commands", "check_reset_determinism",
     "check_tracking", "check_inputs_unchanged", "check_supports_refusal", "check_binding_constraints",
-    "Q0", "RADIUS", "DURATION", "DT", "MAX_DRIFT", "BOX_FRACTION",
+    "Q0", "RADIUS", "DURATION", "DT", "MAX_DRIFT", "BOX_FRACTION", "UNDECLARED_KIND",
 ]
 
 #: The check's own start [rad]: away from singularities and from every joint limit.
@@ -239,7 +241,7 @@ def check_inputs_unchanged(cls: type[RedundancyResolver], params: dict | None = 
 
 
 def _candidate_constraints() -> list[Constraint]:
-    """One constraint of every shipped type, each feasible at the check's start."""
+    """One constraint of every shipped class (every built-in kind), each feasible at the check's start."""
     from .collision import Obstacle, add_obstacles, capsule_geometry, link_pairs
 
     s = _setup()
@@ -258,13 +260,34 @@ def _candidate_constraints() -> list[Constraint]:
     ]
 
 
+#: A kind no method declares (the check's own): a resolver must refuse it.
+UNDECLARED_KIND = ConstraintKind("conformance-probe", joint_box=True)
+
+
+class _UndeclaredBox(JointVelocityLimits):
+    """A velocity box of :data:`UNDECLARED_KIND`: its terms are ordinary, its kind is unknown to every method."""
+
+    kind = UNDECLARED_KIND
+
+    def joint_selection(self):
+        return None
+
+
 def check_supports_refusal(cls: type[RedundancyResolver], params: dict | None = None) -> None:
-    """Every constraint ``supports()`` declines is refused by ``reset`` with UnsupportedConstraintError."""
+    """Every constraint ``supports()`` declines is refused by ``reset`` with UnsupportedConstraintError.
+
+    ``supports()`` must decline a block whose kind the class does not list in
+    ``constraint_kinds`` (a block of a kind no method knows is probed).
+    """
     name = "check_supports_refusal"
     resolver = _guarded(cls, name, lambda: _make(cls, params))
     s = _setup()
-    for constraint in _candidate_constraints():
+    probe = _UndeclaredBox(-2.0, 2.0, joints=[0], name="probe")
+    for constraint in [*_candidate_constraints(), probe]:
         supported = _guarded(cls, name, functools.partial(resolver.supports, constraint))
+        if supported and constraint.kind not in cls.constraint_kinds:
+            _fail(cls, name, f"supports() accepts {type(constraint).__name__} of kind {str(constraint.kind)!r}, "
+                             f"which the class does not declare in constraint_kinds; it would be ignored")
         if supported:
             continue
         problem = Problem(s.robot, s.task, ConstraintSet([constraint]).bind(s.robot), DT)

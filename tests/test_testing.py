@@ -147,6 +147,21 @@ def test_the_supports_refusal_path_is_run():
     assert isinstance(info.value.__cause__, ValueError)
 
 
+class _AcceptsEveryKind(VirtualJointWLNResolver):
+    """Accepts any block, a kind it never heard of included: it would ignore it."""
+
+    name = "t-accepts-all"
+
+    def supports(self, constraint):
+        return True
+
+
+def test_a_kind_the_class_does_not_declare_must_be_declined():
+    with pytest.raises(ResolverConformanceError, match="accepts _UndeclaredBox of kind 'conformance-probe'"):
+        check_supports_refusal(_AcceptsEveryKind)
+    check_supports_refusal(VirtualJointWLNResolver)  # declines it through the base supports()
+
+
 class _Raises(VirtualJointWLNResolver):
     name = "t-raises"
 
