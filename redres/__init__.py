@@ -4,7 +4,9 @@ The core: Pinocchio kinematics (:mod:`redres.kinematics`, :mod:`redres.robots`, 
 method-neutral constraints (:mod:`redres.constraints`), the resolver interface
 and registry (:mod:`redres.resolver`), the proposed scheme
 (:mod:`redres.vjwln`), the closed loop (:mod:`redres.loop`), the simulator
-(:mod:`redres.simulate`), the study
+(:mod:`redres.simulate`; a run's data :mod:`redres.run_log`, its files
+:mod:`redres.run_files`, its record :mod:`redres.run_record`), the
+vocabulary of results (:mod:`redres.columns`), the study
 harness (:mod:`redres.study`, :mod:`redres.report`) and the scenario
 families' registry (:mod:`redres.family`). Everything a plugin author
 subclasses or returns is importable from here (``__all__``).
@@ -32,6 +34,7 @@ from .loop import DivergenceBounds, LoopObserver
 from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
 from .resolver import Command, Problem, RedundancyResolver, StepInput, available_resolvers, make_resolver, register
 from .robots import build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
+from .run_files import read_run_log
 from .simulate import SimulationLog, simulate
 from .study import MethodSpec
 from .tasks import (
@@ -54,7 +57,7 @@ __all__ = [
     "ConstraintSet", "FunctionConstraint", "JointPositionLimits", "JointVelocityLimits",
     "PositionConstraint", "SphereConstraint", "RedresError", "Robot", "build_dh_robot",
     "example_robot", "load_urdf", "paper_arm", "paper_dual_arm", "RedundancyResolver",
-    "available_resolvers", "make_resolver", "register", "SimulationLog", "simulate", "DivergenceBounds",
+    "available_resolvers", "make_resolver", "register", "SimulationLog", "simulate", "read_run_log", "DivergenceBounds",
     "FramePositionTask", "RelativePositionTask", "CallableTrajectory", "QuinticCircle",
     "FrameOrientationTask", "FramePoseTask", "PostureTask", "TaskStack", "HeldOrientation", "HeldTrajectory",
     "SlerpOrientation",

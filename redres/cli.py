@@ -26,7 +26,8 @@ from pathlib import Path
 from .errors import InputError, RedresError
 from .resolver import available_resolvers, get_resolver_class
 
-__all__ = ["COMMAND_GROUP", "build_parser", "main", "output_directory", "registry_help", "HelpFormatter"]
+__all__ = ["COMMAND_GROUP", "build_parser", "main", "output_directory", "registry_help", "HelpFormatter",
+           "RawEpilogFormatter"]
 
 #: Entry-point group of the commands that application layers add.
 COMMAND_GROUP = "redres.commands"
@@ -77,6 +78,15 @@ class HelpFormatter(argparse.HelpFormatter):
         import textwrap
 
         return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
+class RawEpilogFormatter(HelpFormatter):
+    """:class:`HelpFormatter` that prints a text of several lines (an epilog's list) as it is."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
 
 
 def registry_help(action: argparse.Action, **lists: Callable[[], Iterable[str]]) -> argparse.Action:

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .simulate import SimulationLog
+from .columns import with_role
+from .run_log import SimulationLog
 
 __all__ = [
     "SATISFIED_TOL",
@@ -42,9 +43,10 @@ __all__ = [
 SATISFIED_TOL = 1e-9
 
 #: Diagnostics read as "the fraction of the task kept" (1 = full task), in
-#: order of preference: ``task_scale`` (the name for new methods), ``scale``
-#: (SNS's task scale s), ``velocity_scale`` (GWLN's κ with its velocity box).
-TASK_SCALE_KEYS = ("task_scale", "scale", "velocity_scale")
+#: order of preference: the diagnostics registered with role ``"task_scale"``
+#: in :mod:`redres.columns` (``task_scale``, the name for new methods;
+#: ``scale``, SNS's task scale s; ``velocity_scale``, GWLN's κ with its velocity box).
+TASK_SCALE_KEYS = with_role("task_scale")
 
 
 def _integral(e: np.ndarray, t: np.ndarray) -> float:
@@ -56,7 +58,7 @@ def _integral(e: np.ndarray, t: np.ndarray) -> float:
 def iae(log: SimulationLog) -> float:
     """Integral of the position error ‖x_d − x‖ over the run [m·s] (trapezoidal rule on the samples).
 
-    The paper calls it IAE and quotes it in metres. For a pose task it covers
+    The paper calls it IAE and quotes it in metres; redres labels it m·s everywhere. For a pose task it covers
     the position rows only (:attr:`SimulationLog.error_norm`); for a task
     stack, those of its first level. NaN when the main task has no position row.
     """
@@ -160,8 +162,10 @@ def campaign_metrics(log: SimulationLog) -> dict:
     dict with
         ``time_violated`` [s]: time during which at least one margin was below
         −SATISFIED_TOL or NaN (samples × dt);
-        ``violated_rows``: number of constraint rows violated at least once;
-        ``min_sigma``: the smallest ``sigma_min`` diagnostic (NaN if none);
+        ``n_violated_rows``: number of constraint rows violated at least once
+        (also as ``violated_rows``, its earlier name: not :func:`violated_rows`'s list);
+        ``sigma_min``: the smallest ``sigma_min`` diagnostic (NaN if none; also
+        as ``min_sigma``, its earlier campaign name);
         ``min_task_scale``: the smallest task scale the method logged (the
         first of :data:`TASK_SCALE_KEYS` it logs; NaN if it scales no task).
     """
@@ -172,11 +176,14 @@ def campaign_metrics(log: SimulationLog) -> dict:
         time_violated = float(bad.sum()) * dt
     else:
         time_violated = 0.0
-    scale_key = next((key for key in TASK_SCALE_KEYS if key in log.diagnostics), None)
+    n_violated, sigma = len(violated_rows(log)), _diagnostic_min(log, "sigma_min")
+    scale_key = next((key for key in with_role("task_scale") if key in log.diagnostics), None)
     return {
         "time_violated": time_violated,
-        "violated_rows": len(violated_rows(log)),
-        "min_sigma": _diagnostic_min(log, "sigma_min"),
+        "n_violated_rows": n_violated,
+        "violated_rows": n_violated,
+        "sigma_min": sigma,
+        "min_sigma": sigma,
         "min_task_scale": np.nan if scale_key is None else _diagnostic_min(log, scale_key),
     }
 

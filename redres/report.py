@@ -21,9 +21,11 @@ import numpy as np
 import pandas as pd
 
 from .atomic import atomic_path, write_text
+from .columns import heading
 from .errors import InputError
 from .latex import latex_table, split_table_title
-from .replay.record import write_record
+from .run_files import check_format
+from .run_record import write_record
 from .study import StudyResult
 
 __all__ = ["write_study", "method_layout", "study_latex", "column_label", "format_number", "verdict_mark",
@@ -51,7 +53,7 @@ def format_number(value: Any) -> str:
 
 
 def method_layout(table: pd.DataFrame) -> pd.DataFrame:
-    """Methods as columns (their labels); rows: IAE [m], constraints kept, max. violation.
+    """Methods as columns (their labels); rows: IAE [m·s], constraints kept, max. violation.
 
     Parameters
     ----------
@@ -64,11 +66,11 @@ def method_layout(table: pd.DataFrame) -> pd.DataFrame:
     body = {}
     for rec in table.to_dict("records"):
         ok = rec["status"] == "completed"
-        cells = {"IAE [m]": format_number(rec["iae"]) if ok else rec["status"]}
+        cells = {heading("iae"): format_number(rec["iae"]) if ok else rec["status"]}
         if "iae_orientation" in table.columns:  # a task with orientation rows: its IAE apart, in rad·s
-            cells["IAE orient. [rad·s]"] = format_number(rec["iae_orientation"]) if ok else rec["status"]
-        cells["Constraints"] = verdict_mark(rec["satisfied"]) if ok else rec["status"]
-        cells["Max. violation"] = format_number(rec["max_violation"]) if ok else "—"
+            cells[heading("iae_orientation")] = format_number(rec["iae_orientation"]) if ok else rec["status"]
+        cells[heading("satisfied")] = verdict_mark(rec["satisfied"]) if ok else rec["status"]
+        cells[heading("max_violation")] = format_number(rec["max_violation"]) if ok else "—"
         body[column_label(rec)] = cells
     return pd.DataFrame(body)
 
@@ -104,7 +106,8 @@ def _notes(result: StudyResult) -> list[str]:
 
 def write_study(result: StudyResult, out: str | Path, *,
                 layout: Callable[[pd.DataFrame], pd.DataFrame] = method_layout,
-                latex: Callable[[StudyResult], Mapping[str, str]] = study_latex) -> dict[str, Path]:
+                latex: Callable[[StudyResult], Mapping[str, str]] = study_latex,
+                run_format: str | None = None) -> dict[str, Path]:
     """Write ``<study>.csv``, ``.md``, ``.tex``, ``.timing.csv``, ``.json`` and the runs.
 
     Parameters
@@ -116,6 +119,7 @@ def write_study(result: StudyResult, out: str | Path, *,
     latex : the LaTeX tables, as {file suffix: text}; suffix "" is
         ``<study>.tex``, "-full" ``<study>-full.tex`` (default
         :func:`study_latex`).
+    run_format : the run logs' format, "parquet" (None: the default) or "csv".
 
     Returns
     -------
@@ -125,10 +129,11 @@ def write_study(result: StudyResult, out: str | Path, *,
     Raises
     ------
     InputError
-        A LaTeX suffix that is not "" or "-" followed by letters, digits, "-".
+        A LaTeX suffix that is not "" or "-" followed by letters, digits, "-",
+        or an unknown ``run_format``.
 
-    Each run log ``runs/<study>/<method>.csv`` gets its record ``<method>.json``
-    (:mod:`redres.replay.record`). ``<study>.csv`` and the run logs are deterministic;
+    Each run log ``runs/<study>/<method>.parquet`` (``.csv``) gets its record
+    ``<method>.json`` (:mod:`redres.run_record`). ``<study>.csv`` and the run logs are deterministic;
     the timing file and the JSON (versions, settings) are not.
     """
     out = Path(out)
@@ -140,6 +145,7 @@ def write_study(result: StudyResult, out: str | Path, *,
         "timing": out / f"{name}.timing.csv",
         "json": out / f"{name}.json",
     }
+    run_format = check_format(run_format)
     tex = dict(latex(result))  # before writing anything: a bad suffix leaves no partial set
     for suffix in tex:
         if not re.fullmatch(r"(-[A-Za-z0-9-]+)?", suffix):
@@ -147,8 +153,8 @@ def write_study(result: StudyResult, out: str | Path, *,
         paths[f"tex{suffix}"] = out / f"{name}{suffix}.tex"
     runs.mkdir(parents=True, exist_ok=True)
     for method, log in result.logs.items():
-        log.write_csv(runs / f"{method}.csv")
-        if log.run:  # the sidecar a replay rebuilds the scene from (redres.replay.record)
+        log.write(runs / f"{method}.{run_format}")
+        if log.run:  # the sidecar a replay rebuilds the scene from (redres.run_record)
             write_record(runs / f"{method}.json", log.run)
     with atomic_path(paths["timing"]) as tmp:
         result.timing.to_csv(tmp, index=False, float_format="%.1f")
@@ -164,7 +170,7 @@ def write_study(result: StudyResult, out: str | Path, *,
         *(_notes(result) or ["- no failures and no violations beyond the table"]),
         "",
         "Per-step compute time of the resolver call [µs] (this machine, this run"
-        + (f", {result.metadata['jobs']} runs at a time" if result.metadata.get("jobs", 1) > 1 else "")
+        + (f", {workers} runs at a time" if (workers := result.metadata.get("workers", 1)) > 1 else "")
         + "; `redres bench` measures costs properly):",
         "",
         timing.to_markdown(floatfmt=".1f"),

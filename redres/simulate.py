@@ -26,14 +26,17 @@ command computed at that sample, NaN at the last), x, x_d, the task error e, the
 margins, every diagnostic the resolver returns, and the wall-clock time of
 each resolver call [s]. A run that ends early (``failed``, ``diverged``)
 keeps the samples 0..``failed_step``, all within the divergence bounds.
+
+The log is a :class:`~redres.run_log.SimulationLog` (re-exported here) and
+carries the run's record (:mod:`redres.run_record`); writing it to a file
+is :mod:`redres.run_files`, replaying it :mod:`redres.replay`, which this
+module never imports.
 """
 
 from __future__ import annotations
 
 import numbers
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -41,8 +44,9 @@ from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, SimulationError
 from .kinematics import Robot
 from .loop import DivergenceBounds, LoopObserver, run_loop
-from .replay.record import run_record
 from .resolver import Command, RedundancyResolver, StepInput
+from .run_log import SimulationLog
+from .run_record import run_record
 from .tasks import Task
 from .trajectories import Trajectory
 from .validation import as_vector
@@ -52,157 +56,6 @@ __all__ = ["SimulationLog", "simulate", "DivergenceBounds", "MAX_STEPS"]
 #: Default bound on the number of steps of one run (a 1 kHz loop for 2.8 h);
 #: the log of a 7-joint run that long takes about 5 GB.
 MAX_STEPS = 10**7
-
-
-@dataclass
-class SimulationLog:
-    """Arrays over the samples of one run (``N + 1`` rows unless it failed early).
-
-    ``diagnostics`` maps each diagnostic name to an array whose first axis is
-    the sample. ``status`` is "completed", "failed" (a redres error during the
-    run: a back-end failure the method reports, a non-finite term the loop
-    found) or "diverged" (a command or state beyond the divergence bounds, or
-    a non-finite command); then ``error`` holds the message, ``failed_step``
-    the sample at which the run ended and ``failed_time`` its time [s]. The
-    arrays keep the samples 0..failed_step (its q̈ NaN when the run diverged),
-    or 0..failed_step − 1 when that sample could not be evaluated (a
-    non-finite task, trajectory or constraint term).
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    ddq: np.ndarray
-    x: np.ndarray
-    x_d: np.ndarray
-    margins: np.ndarray
-    c: np.ndarray
-    tau: np.ndarray
-    step_time: np.ndarray
-    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
-    lower: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (r,) thresholds τ_c
-    upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    constraint_names: list[str] = field(default_factory=list)
-    constraint_families: list[str] = field(default_factory=list)
-    status: str = "completed"
-    error: str | None = None
-    failed_step: int | None = None
-    failed_time: float | None = None
-    settings: dict[str, Any] = field(default_factory=dict)
-    run: dict[str, Any] = field(default_factory=dict)  # what the run was of (redres.replay.record)
-    #: (N + 1, m) the task-defined error ``task.error(x, x_d)`` per sample (empty: x_d − x)
-    e: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    #: what each task row measures ("position" [m], "orientation" [rad], "joint" [rad]); empty: all positions
-    row_kinds: list[str] = field(default_factory=list)
-    #: rows 0..primary_dim − 1 are the main task (level 1 of a stack); None: every row
-    primary_dim: int | None = None
-    continuous: list[int] = field(default_factory=list)  # columns j of q that are continuous joints' angles
-
-    def csv_header(self, columns) -> str:
-        """The header of the run's CSV: the column names.
-
-        When the robot has continuous joints, a first ``#`` line names their
-        columns, written as the angle atan2(sin θ, cos θ) ∈ (−π, π].
-        """
-        names = ",".join(columns)
-        if not self.continuous:
-            return names
-        angles = ", ".join(f"q{j + 1}" for j in self.continuous)
-        return (f"# {angles}: continuous joints, written as the angle atan2(sin, cos) in (-pi, pi] rad "
-                f"(Pinocchio's configuration holds (cos, sin))\n{names}")
-
-    def write_csv(self, path) -> None:
-        """Write the log (:meth:`to_frame` without the timing column) to ``path`` as CSV, atomically.
-
-        Every number is written in the shortest form that reads back to the
-        same double (pyarrow's writer: lossless, and several times faster than
-        formatting each row in Python); the header is :meth:`csv_header`.
-        """
-        import pyarrow as pa
-        import pyarrow.csv as pacsv
-
-        from .atomic import atomic_path
-
-        frame = self.to_frame(timing=False)
-        table = pa.Table.from_arrays([pa.array(frame[c].to_numpy()) for c in frame.columns],
-                                     names=[str(c) for c in frame.columns])
-        with atomic_path(path) as tmp, open(tmp, "wb") as stream:
-            stream.write((self.csv_header(frame.columns) + "\n").encode())
-            pacsv.write_csv(table, stream, pacsv.WriteOptions(include_header=False))
-
-    def replay(self, path, *, robot: Robot | None = None, title: str = ""):
-        """Write a self-contained 3D replay of this run to ``path`` (HTML); see :mod:`redres.replay`."""
-        from .replay import replay_log
-
-        return replay_log(self, path, robot=robot, title=title)
-
-    @property
-    def task_error(self) -> np.ndarray:
-        """The task error (N + 1, m): the logged ``e``, or ``x_d − x`` for a log without it."""
-        return self.e if self.e.shape == self.x.shape else self.x_d - self.x
-
-    def _main_rows(self, kind: str) -> list[int]:
-        m = self.x.shape[1]
-        kinds = self.row_kinds or ["position"] * m
-        return [i for i in range(m if self.primary_dim is None else self.primary_dim) if kinds[i] == kind]
-
-    def _error_norm(self, kind: str) -> np.ndarray:
-        rows, e = self._main_rows(kind), self.task_error
-        if len(rows) == e.shape[1]:
-            return np.linalg.norm(e, axis=1)
-        return np.linalg.norm(e[:, rows], axis=1) if rows else np.full(self.t.size, np.nan)
-
-    @property
-    def error_norm(self) -> np.ndarray:
-        """Position error per sample [m]: ‖e‖ over the main task's position rows.
-
-        ‖x_d − x‖ for a position task; NaN when the main task has no position row.
-        """
-        return self._error_norm("position")
-
-    @property
-    def orientation_error_norm(self) -> np.ndarray:
-        """Orientation error per sample [rad]: ‖e‖ over the main task's orientation rows.
-
-        For one frame, the angle of the rotation R_d Rᵀ; NaN when there is no orientation row.
-        """
-        return self._error_norm("orientation")
-
-    @property
-    def has_orientation(self) -> bool:
-        """Whether the main task has orientation rows."""
-        return bool(self._main_rows("orientation"))
-
-    @property
-    def n_steps(self) -> int:
-        """Number of steps with a finite command q̈ (fewer when a run ended early)."""
-        return int(np.isfinite(self.ddq[:, 0]).sum()) if self.ddq.size else 0
-
-    def to_frame(self, *, timing: bool = True):
-        """The log as a pandas DataFrame, one row per sample.
-
-        Columns (1-based names): t, q1…qn, dq1…dqn, xd1…xdm, x1…xm, ddq1…ddqn,
-        ``margin:<row>`` per constraint row, the diagnostics, and
-        ``step_time_us`` unless ``timing`` is False (it is the only column that
-        differs between identical runs).
-        """
-        import pandas as pd
-
-        cols: dict[str, np.ndarray] = {"t": self.t}
-        for name, arr in (("q", self.q), ("dq", self.dq), ("xd", self.x_d), ("x", self.x), ("ddq", self.ddq)):
-            for j in range(arr.shape[1]):
-                cols[f"{name}{j + 1}"] = arr[:, j]
-        for j, cname in enumerate(self.constraint_names):
-            cols[f"margin:{cname}"] = self.margins[:, j]
-        for key, arr in self.diagnostics.items():
-            if arr.ndim == 1:
-                cols[key] = arr
-            else:
-                for j in range(arr.shape[1]):
-                    cols[f"{key}{j + 1}"] = arr[:, j]
-        if timing:
-            cols["step_time_us"] = self.step_time * 1e6
-        return pd.DataFrame(cols)
 
 
 def _as_diag_array(value) -> np.ndarray:

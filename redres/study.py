@@ -257,7 +257,7 @@ def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], ins
         rows.append({**base, **metrics, **spec.reference, "params": params})
         timing_rows.append({**base, **timing, "n_steps": metrics.get("n_steps", 0)})
         if progress:
-            shown = f"IAE {metrics['iae']:.4g} m, satisfied: {metrics['satisfied']}" \
+            shown = f"IAE {metrics['iae']:.4g} m·s, satisfied: {metrics['satisfied']}" \
                 if metrics["status"] == "completed" else metrics.get("error", "")
             progress(f"{study.name}: {spec.method:<22} {metrics['status']:<11} {shown}")
     table = pd.DataFrame(rows)

@@ -225,7 +225,7 @@ def _verdicts(table: pd.DataFrame) -> list[str]:
         broken = str(rec.get("violated") or "a constraint").replace(" ", ", ")
         kept = "keeps every constraint" if rec["satisfied"] else f"breaks {broken}"
         lines.append(f"- {label}: {kept}; nearest distance {rec['min_distance']:.3g} m at "
-                     f"t = {rec['min_distance_time']:.2f} s ({rec['min_distance_pair']}), IAE {rec['iae']:.3g} m.")
+                     f"t = {rec['min_distance_time']:.2f} s ({rec['min_distance_pair']}), IAE {rec['iae']:.3g} m·s.")
     return lines
 
 

@@ -15,12 +15,15 @@ import os
 import sys
 import time
 
-from redres.cli import output_directory
+from redres.cli import RawEpilogFormatter, output_directory
 from redres.errors import InputError, RedresError, UnknownMethodError, UnknownStudyError
 from redres.resolver import make_resolver
 from redres.study import MethodSpec, Study, StudyResult
 
-__all__ = ["register_reproduce", "register_bench", "parse_added"]
+__all__ = ["register_reproduce", "register_bench", "parse_added", "DEFAULT_WORKERS"]
+
+#: ``reproduce``'s default ``--workers``: up to 2 processes.
+DEFAULT_WORKERS = min(2, os.cpu_count() or 1)
 
 
 def _progress(msg: str) -> None:
@@ -80,8 +83,16 @@ def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]],
     for name in names:
         if name not in studies:
             raise UnknownStudyError(name, [*studies, "all"])
-    if args.jobs < 1:
-        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.jobs is not None:  # the earlier name of --workers
+        if args.workers is not None and args.workers != args.jobs:
+            raise InputError(f"--jobs {args.jobs} and --workers {args.workers} disagree; --jobs is an alias "
+                             "of --workers: give --workers only")
+        _progress(f"note: --jobs is an alias of --workers (kept for old scripts); use --workers {args.jobs}")
+        args.workers = args.jobs
+    if args.workers is None:
+        args.workers = DEFAULT_WORKERS
+    if args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
     extra = tuple(parse_added(spec) for spec in args.add or ())
     ids = [spec.method for spec in extra]
     twice = sorted({m for m in ids if ids.count(m) > 1})
@@ -137,11 +148,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     start = time.perf_counter()
 
     def write(result: StudyResult) -> StudyResult:
-        result.metadata["jobs"] = args.jobs
+        result.metadata["workers"] = args.workers
         result = distance_columns(result)  # Case III's distance columns (other studies unchanged)
         ours = result.study.name in CASE3
         paths = write_study(result, out, layout=case3_layout if ours else paper_layout,
-                            latex=case3_latex if ours else paper_latex)
+                            latex=case3_latex if ours else paper_latex, run_format=args.run_format)
         figures = write_figures(result, out) + [p for p in [write_distance_figure(result, out)] if p]
         replays = [] if args.no_replays else _write_replays(result, out)
         _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']}, {len(figures)} figures"
@@ -149,14 +160,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         return result
 
     planned = _studies_to_run(jobs, extra)
-    if args.jobs > 1:
+    if args.workers > 1:
         # every method of every study runs on a local Dask cluster (the campaigns'
         # executor), then the report's extra runs, all submitted at once: the
         # workers keep running while this process writes each study's files.
         # Every run is the same computation as in this process: the CSVs do not change
         from .campaign.client import dask_client
 
-        with dask_client(workers=args.jobs) as client:
+        with dask_client(workers=args.workers) as client:
             studies = run_studies(planned, progress=_progress, executor=client)
             sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
                             for key in (reproduction.SENSITIVITY_RUNS if report else ())}
@@ -176,14 +187,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
     """Add ``redres reproduce`` (the paper's studies, the reproduction report)."""
     names = list(_studies())
-    p = subparsers.add_parser("reproduce", help=f"recompute the paper's studies ({', '.join(names)})")
+    from redres.columns import help_text
+    from redres.run_files import DEFAULT_FORMAT, RUN_LOG_FORMATS
+
+    p = subparsers.add_parser(
+        "reproduce", help=f"recompute the paper's studies ({', '.join(names)})",
+        formatter_class=RawEpilogFormatter,
+        epilog="columns of <study>.csv (registered in redres.columns):\n" + help_text("study"))
     p.add_argument("--study", nargs="+", default=["all"],
                    help=f"one or more of {', '.join(names)}, or all (default: the report too)")
     p.add_argument("--out", default="reports", help="output directory (default: reports/)")
     p.add_argument("--method", nargs="+", help="only these method ids (e.g. ln vjwln)")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                   help="worker processes of a local Dask cluster that runs the methods (default: up to 2; "
-                        "1 = everything in this process, which resolvers registered at run time need)")
+    p.add_argument("--workers", type=int, default=None,
+                   help=f"worker processes of a local Dask cluster that runs the methods (default: "
+                        f"{DEFAULT_WORKERS}, up to 2; 1 = everything in this process, which resolvers "
+                        "registered at run time need)")
+    p.add_argument("--jobs", type=int, default=None, help="alias of --workers (prints a notice)")
+    p.add_argument("--run-format", choices=RUN_LOG_FORMATS, default=DEFAULT_FORMAT,
+                   help=f"format of the run logs runs/<study>/<method>.<ext> (default: {DEFAULT_FORMAT}; "
+                        "both read back by `redres replay` and redres.run_files.read_run_log)")
     p.add_argument("--add", action="append", metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver (e.g. a plugin) on the same scenarios, "
                         "e.g. --add mymethod or --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")

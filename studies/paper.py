@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from redres.columns import heading
 from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits, SphereConstraint
 from redres.latex import latex_table, split_table_title
 from redres.report import column_label, format_number, verdict_mark
@@ -113,7 +114,7 @@ CASE_II = Scenario(
      "sphere_radius": SPHERE_RADIUS, "duration": DURATION, "dt": DT},
 )
 
-# The paper's Tables 3–5: (IAE [m], constraints satisfied) per column.
+# The paper's Tables 3–5: (IAE [m·s], printed there as m; constraints satisfied) per column.
 PAPER = {
     "table3": {"ln": (0.0017, False), "vjwln": (0.0022, True), "gpm": (0.0026, True),
                "hqp-task-first": (0.0015, True), "hqp-constraints-first": (0.0016, True)},
@@ -214,8 +215,8 @@ def paper_layout(table: pd.DataFrame) -> pd.DataFrame:
     for rec in table.to_dict("records"):
         ok = rec["status"] == "completed"
         cells = {
-            "IAE [m], ours": format_number(rec["iae"]) if ok else rec["status"],
-            "IAE [m], paper": _paper_number(rec.get("paper_iae")),
+            f"{heading('iae')}, ours": format_number(rec["iae"]) if ok else rec["status"],
+            f"{heading('iae')}, paper": _paper_number(rec.get("paper_iae")),
             "Constraints, ours": verdict_mark(rec["satisfied"]) if ok else rec["status"],
             "Constraints, paper": verdict_mark(rec.get("paper_satisfied")),
             "Max. violation, ours": format_number(rec["max_violation"]) if ok else "—",
@@ -234,7 +235,7 @@ VIOLATION_NOTE = "Max. violation: the largest excess over a limit, in its units 
 
 
 def _grouped(shown: pd.DataFrame) -> pd.DataFrame:
-    """Row labels "IAE [m], ours" → the two levels ("IAE [m]", "ours")."""
+    """Row labels "IAE [m·s], ours" → the two levels ("IAE [m·s]", "ours")."""
     return shown.set_axis(pd.MultiIndex.from_tuples([tuple(r.split(", ", 1)) for r in shown.index]))
 
 

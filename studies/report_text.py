@@ -46,7 +46,7 @@ def choices() -> list[tuple[str, str]]:
          "zero-order hold); first-order methods (GWLN, Pink) command the velocity over the step. The "
          "paper's Simulink solver is not named; see the IAE section for what this changes."),
         ("IAE", f"∫‖x_d − x‖ dt over the {paper.DURATION:g} s, trapezoidal rule on the "
-         f"{paper.DT * 1e3:g} ms samples [m·s, quoted as m like the paper]."),
+         f"{paper.DT * 1e3:g} ms samples [m·s; the paper quotes it as m]."),
         ("Trajectories", "Every circle starts at the forward kinematics of Table 2's joint vector (zero "
          "initial error), at angle π/2, counter-clockwise seen from +z, with quintic timing over "
          f"{paper.DURATION:g} s (see the set-up facts below). Case II's relative position is expressed "

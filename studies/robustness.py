@@ -70,11 +70,16 @@ class RunClass:
     first_virtual_crossing: int | None  # first sample with v outside [lower, upper] (34)
     first_low_sigma: int | None  # first sample with σ_min below the threshold
     sigma_before: float  # min σ_min over the samples up to the first crossing (nan if none)
-    min_sigma: float
+    sigma_min: float  # the smallest σ_min of the run (redres.columns' name)
     violated_rows: list[str] = field(default_factory=list)
     low_weight_rows: list[str] = field(default_factory=list)  # w < 0.1 where σ_min fell (or at the crossing)
     max_violation: float = 0.0
     healthy_crossing: bool = False  # the first crossing came while σ_min was still above the threshold
+
+    @property
+    def min_sigma(self) -> float:
+        """The earlier name of :attr:`sigma_min`."""
+        return self.sigma_min
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -186,15 +191,20 @@ class TaskEvent:
 
     start: float  # [s]
     end: float  # [s]
-    min_sigma: float
+    sigma_min: float  # the smallest σ_min of the stretch
     max_residual: float  # max of the diagnostic task_residual [task units/s²]
     binding: list[str]  # rows with w < 0.1 at some step of the stretch
     frozen_steps: int  # steps where the guard had to freeze a row
 
     def __str__(self) -> str:
-        return (f"t = {self.start:.3f}–{self.end:.3f} s: tracking gives way (σ_min ≥ {self.min_sigma:.2g}, "
+        return (f"t = {self.start:.3f}–{self.end:.3f} s: tracking gives way (σ_min ≥ {self.sigma_min:.2g}, "
                 f"residual ≤ {self.max_residual:.3g}); binding rows: {', '.join(self.binding) or 'none'}"
                 + (f"; {self.frozen_steps} steps froze a row" if self.frozen_steps else ""))
+
+    @property
+    def min_sigma(self) -> float:
+        """The earlier name of :attr:`sigma_min`."""
+        return self.sigma_min
 
 
 def task_events(log: SimulationLog, min_residual: float = 1e-9) -> list[TaskEvent]:

@@ -147,7 +147,7 @@ def _direction_section(found: dict) -> list[str]:
            "rate; for r > n the command realizes T_c T_c^# (…) instead, which can differ in sign.", ""]
     rows = [{"run": label, "r": v.get("r"), "n": v.get("n"), "status": v["status"],
              "smallest sphere margin [mm]": 1e3 * v["sphere_margin"] if "sphere_margin" in v else math.nan,
-             "smallest box margin [rad]": v.get("box_margin", math.nan), "min σ_min": v.get("min_sigma", math.nan)}
+             "smallest box margin [rad]": v.get("box_margin", math.nan), "min σ_min": v.get("sigma_min", math.nan)}
             for label, v in found["runs"].items()]
     out += [_md(pd.DataFrame(rows)), ""]
     if "mismatch" in found:
@@ -191,7 +191,7 @@ def _figures_section(runs: dict[str, dict[str, rr.Run]], out: Path) -> list[str]
             c = r.classify()
             table.append({"reproducer": name, "method": method, "status": r.status,
                           "verdict": c.verdict if c else r.status, "ε": r.threshold,
-                          "min σ_min": c.min_sigma if c else math.nan,
+                          "min σ_min": c.sigma_min if c else math.nan,
                           "max violation": c.max_violation if c else math.nan,
                           "crossed (34) or a margin while σ_min ≥ ε": bool(c and c.healthy_crossing),
                           "largest joint acceleration [rad/s²]": _largest(r)})

@@ -203,7 +203,7 @@ def dual_arm_direction(old: Run | None = None, new: Run | None = None, window: i
             continue
         sigma = r.log.diagnostics["sigma_min"]
         out["runs"][label] = {"status": r.status, "sphere_margin": _sphere_margin(r.log),
-                              "box_margin": _box_margin(r.log), "min_sigma": float(np.nanmin(sigma)),
+                              "box_margin": _box_margin(r.log), "sigma_min": float(np.nanmin(sigma)),
                               "r": len(r.log.constraint_names), "n": r.log.q.shape[1]}
     log = old.log
     if log is None:

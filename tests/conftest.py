@@ -22,7 +22,7 @@ def table3_logs():
 def reproduced(tmp_path_factory):
     """``redres reproduce --study all`` once per test session: its output directory.
 
-    The command runs as a user runs it (default --jobs); tests that need the
+    The command runs as a user runs it (default --workers); tests that need the
     full set of tables, figures or the report read them from here.
     """
     from redres.cli import main

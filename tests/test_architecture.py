@@ -68,6 +68,26 @@ def test_the_core_loads_without_the_application_layers():
     assert out.stdout.strip() == "[]"
 
 
+#: The run and its data, below their outputs: none of them names the replay package.
+RUN_MODULES = ("simulate.py", "loop.py", "run_record.py", "run_files.py", "metrics.py", "columns.py")
+
+
+@pytest.mark.parametrize("name", RUN_MODULES)
+def test_the_run_imports_nothing_of_the_replay(name):
+    replay = sorted(m for m in _imports(ROOT / "redres" / name) if m.startswith("redres.replay"))
+    assert not replay, f"redres/{name} imports {replay}"
+
+
+def test_simulating_and_reading_a_run_load_no_replay_module():
+    import subprocess
+    import sys
+
+    code = ("import sys\nimport redres.simulate, redres.run_files, redres.metrics\n"
+            "print(sorted(m for m in sys.modules if m.startswith('redres.replay')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 @pytest.mark.parametrize("path", [p for d in PACKAGES for p in _sources(d)],
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_source_file_is_too_long(path):

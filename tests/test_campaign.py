@@ -21,6 +21,7 @@ import redres
 from redres.errors import ClusterError
 from redres.metrics import iae
 from redres.resolver import RedundancyResolver
+from redres.run_files import read_run_log, stored_as
 from redres.study import run_method
 from redres_studies.campaign import TIMING_COLUMNS, dask_client, run_campaign, runner
 from redres_studies.campaign.families import get_family
@@ -61,7 +62,8 @@ def test_reference_campaign_is_complete(reference):
     assert set(runs["status"]) == {"completed"}
     assert runs["n_steps"].eq(200).all() and runs["sim_duration"].eq(DURATION).all()
     for column in ("family", "robot", "seed", "method", "resolver", "params", "status", "iae", "max_error",
-                   "satisfied", "max_violation", "time_violated", "violated_rows", "min_sigma",
+                   "satisfied", "max_violation", "time_violated", "n_violated_rows", "violated_rows",
+                   "sigma_min", "min_sigma",
                    "min_task_scale", "us_per_step_median", "error", "radius", "duration", "q0"):
         assert column in runs.columns, column
     assert runs.loc[runs["method"] == "sns", "min_task_scale"].notna().all()
@@ -84,14 +86,15 @@ def test_two_workers_give_the_same_values(reference, client2, tmp_path):
 
 def test_saved_run_logs_match_an_in_process_run(reference):
     key = ("case1", "paper-arm", 3, "vjwln")
-    path = reference.out / "runs" / "case1" / "paper-arm" / "3" / "vjwln.csv"
-    saved = pd.read_csv(path)
+    path = reference.out / "runs" / "case1" / "paper-arm" / "3" / "vjwln.parquet"
+    saved = read_run_log(path).frame
     inst, _ = get_family("case1").build(3)
     inst.duration = DURATION
     log, status, _ = run_method(lambda: inst, catalogue()["vjwln"])
     here = log.to_frame(timing=False)
     assert list(saved.columns) == list(here.columns)
-    np.testing.assert_allclose(saved.to_numpy(), here.to_numpy(), rtol=1e-8, atol=1e-12, equal_nan=True)
+    np.testing.assert_array_equal(saved[["t", "q1", "dq7"]], here[["t", "q1", "dq7"]])  # the state: exact
+    np.testing.assert_array_equal(saved.to_numpy(), stored_as(here).to_numpy())  # the rest: float32
     row = reference.runs.set_index(list(KEY)).loc[key]
     assert row["iae"] == iae(log)  # the worker's number is this process' number
 

@@ -127,10 +127,20 @@ def test_a_bad_add_is_refused_up_front(add, match, tmp_path, capsys):
 @pytest.mark.parametrize("args, match", [
     (["--study", "table9"], "'table9' is not a known study"),
     (["--method", "nosuch"], "'nosuch' is not a known method"),
-    (["--jobs", "0"], "--jobs must be at least 1"),
+    (["--workers", "0"], "--workers must be at least 1"),
+    (["--jobs", "0"], "--workers must be at least 1"),
+    (["--jobs", "1", "--workers", "2"], "--jobs is an alias of --workers"),
 ])
 def test_bad_arguments_are_refused_up_front(args, match, tmp_path, capsys):
     _refused(["reproduce", *args, "--out", str(tmp_path)], capsys, match)
+
+
+def test_jobs_is_an_alias_of_workers_that_says_so(tmp_path, capsys):
+    assert main(["reproduce", "--study", "table3", "--method", "ln", "--no-replays", "--jobs", "1",
+                 "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "--jobs is an alias of --workers" in err and "table3: ln" in err
+    assert (tmp_path / "runs" / "table3" / "ln.parquet").is_file()
 
 
 def _interrupt(args, tmp_path, wait_for):
@@ -155,7 +165,7 @@ def _interrupt(args, tmp_path, wait_for):
 
 def test_sigint_ends_with_130_and_one_line(tmp_path):
     code, rest, _ = _interrupt(["reproduce", "--study", "table3", "--method", "ln", "vjwln", "hqp-task-first",
-                                "--jobs", "1"], tmp_path, "table3: ln")
+                                "--workers", "1"], tmp_path, "table3: ln")
     assert code == 130
     assert rest.strip().splitlines() == ["redres: interrupted"]
     assert not (tmp_path / "table3.csv").exists()
@@ -163,7 +173,7 @@ def test_sigint_ends_with_130_and_one_line(tmp_path):
 
 
 def test_sigint_stops_the_worker_processes_too(tmp_path):
-    code, rest, waited = _interrupt(["reproduce", "--study", "all", "--method", "ln", "vjwln", "--jobs", "2"],
+    code, rest, waited = _interrupt(["reproduce", "--study", "all", "--method", "ln", "vjwln", "--workers", "2"],
                                     tmp_path, ": ln")
     assert code == 130 and "Traceback" not in rest and rest.strip().endswith("redres: interrupted")
     assert waited < 20  # the pool is terminated, not waited for

@@ -246,7 +246,7 @@ def test_run_log_header_names_the_continuous_joints(kinova, tmp_path):
         return ScenarioInstance(kinova, task, QuinticCircle.through(task.value(q0), 0.05, duration=0.05), [], q0)
 
     result = run_study(Study("kin", "Kinova", Scenario("kin", "Kinova circle", build), (MethodSpec("ln", "ln"),)))
-    write_study(result, tmp_path)
+    write_study(result, tmp_path, run_format="csv")
     lines = (tmp_path / "runs" / "kin" / "ln.csv").read_text().splitlines()
     assert lines[0].startswith("# q1, q4, q6: continuous joints, written as the angle atan2(sin, cos)")
     assert lines[1].startswith("t,q1,q2,")

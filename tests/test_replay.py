@@ -15,8 +15,9 @@ import umsgpack
 
 from redres.cli import main
 from redres.errors import InputError
-from redres.replay import read_record, replay_csv, robot_from_source
+from redres.replay import read_record, replay_csv, replay_run, robot_from_source
 from redres.replay.viewer import frame_rows
+from redres.run_files import read_run_log
 
 BLOB = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
 FETCHING = re.compile(r"""(?:src|href)\s*=\s*["']?\s*(?:https?:)?//|fetch\(\s*["'`]\s*(?:https?:)?//|"""
@@ -31,8 +32,8 @@ def table3(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("replay")
     write_study(run_study(STUDIES["table3"], ["vjwln"]), out)
-    csv = out / "runs" / "table3" / "vjwln.csv"
-    html = replay_csv(csv, out / "vjwln.html")
+    csv = out / "runs" / "table3" / "vjwln.parquet"  # the default format; replay_run reads both
+    html = replay_run(csv, out / "vjwln.html")
     return csv, html
 
 
@@ -78,7 +79,7 @@ def test_html_is_self_contained(table3):
 
 def test_frames_and_joint_values_match_the_log(table3):
     csv, html = table3
-    log = pd.read_csv(csv)
+    log = read_run_log(csv).frame
     data = _payload(html.read_text(encoding="utf-8"))
     rows = np.array(data["rows"])
     assert np.array_equal(rows, frame_rows(log["t"].to_numpy()))
@@ -92,7 +93,7 @@ def test_frames_and_joint_values_match_the_log(table3):
 
 def test_embedded_tool_frame_matches_the_logged_positions(table3):
     csv, html = table3
-    log = pd.read_csv(csv)
+    log = read_run_log(csv).frame
     text = html.read_text(encoding="utf-8")
     rows = np.array(_payload(text)["rows"])
     commands = _commands(text)
@@ -115,7 +116,7 @@ def test_embedded_tool_frame_matches_the_logged_positions(table3):
 
 def test_ten_second_run_is_under_5_mb(table3):
     csv, html = table3
-    assert pd.read_csv(csv)["t"].iloc[-1] == pytest.approx(10.0)
+    assert read_run_log(csv).frame["t"].iloc[-1] == pytest.approx(10.0)
     assert html.stat().st_size < 5e6
 
 
@@ -152,13 +153,23 @@ def test_cli_replay_and_bad_input(table3, tmp_path, capsys):
     assert main(["replay", str(csv), "--robot", "nope"]) == 2
     assert main(["replay", str(csv), "--out", str(tmp_path / "x.png")]) == 2
     assert main(["replay", str(tmp_path / "missing.csv")]) == 2
+    assert main(["replay", str(tmp_path / "missing.parquet")]) == 2
     assert not (tmp_path / "x.html").exists()
+
+
+def test_table3_run_logs_take_at_most_15_mb_and_replay_reads_them(reproduced, tmp_path):
+    logs = sorted((reproduced / "runs" / "table3").glob("*.parquet"))
+    assert len(logs) >= 10 and not list((reproduced / "runs" / "table3").glob("*.csv"))
+    assert sum(p.stat().st_size for p in logs) <= 15e6
+    out = tmp_path / "ln.html"
+    assert main(["replay", str(reproduced / "runs" / "table3" / "ln.parquet"), "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
 
 
 def test_log_without_record_needs_a_robot(table3, tmp_path):
     csv, _ = table3
-    bare = tmp_path / "bare.csv"
-    bare.write_text(csv.read_text())
+    bare = tmp_path / "bare.parquet"
+    bare.write_bytes(csv.read_bytes())
     with pytest.raises(InputError, match="does not exist"):
         replay_csv(bare)
     path = replay_csv(bare, robot=robot_from_source({"builder": "paper_arm", "side": "left"}))
@@ -210,10 +221,10 @@ def test_campaign_replays_each_methods_worst_runs(tmp_path, capsys):
         html = tmp_path / "replays" / method / f"{key[0]}_{key[1]}_{key[2]}.html"
         assert html.is_file() and f"(replays/{method}/{html.name})" in report
         assert len(list((tmp_path / "replays" / method).glob("*.html"))) == 1
-        saved = pd.read_csv(run_log_path(tmp_path, key))  # the campaign's own log of that run
+        saved = read_run_log(run_log_path(tmp_path, key)).frame  # the campaign's own log of that run
         data = _payload(html.read_text(encoding="utf-8"))
         q = saved[[f"q{j}" for j in range(1, 8)]].to_numpy()[np.array(data["rows"])]
-        np.testing.assert_allclose(np.array(data["q"]), q, rtol=0, atol=1e-8)  # CSV keeps 9 digits
+        np.testing.assert_allclose(np.array(data["q"]), q, rtol=0, atol=0)  # Parquet: the doubles
         assert read_record(run_log_path(tmp_path, key).with_suffix(".json"))["robot"]["n"] == 7
 
 
@@ -252,7 +263,7 @@ def test_the_viewers_three_js_puts_the_tool_at_the_logged_positions(table3, tmp_
     if node is None:
         pytest.skip("node is not installed")
     csv, html = table3
-    log = pd.read_csv(csv)
+    log = read_run_log(csv).frame
     rows = np.array(_payload(html.read_text(encoding="utf-8"))["rows"])
     sample = rows[np.linspace(0, rows.size - 1, 9).astype(int)]
     script = tmp_path / "play.js"
@@ -291,7 +302,7 @@ def test_kinova_replay_rebuilds_configurations_from_the_logged_angles(tmp_path):
                                 limits, q0, dq0=[0.5, 0, 0, -0.5, 0, 0])
 
     write_study(run_study(Study("kinova", "Kinova", Scenario("kinova", "Kinova", build), (MethodSpec("ln", "ln"),))),
-                tmp_path)
+                tmp_path, run_format="csv")
     csv = tmp_path / "runs" / "kinova" / "ln.csv"
     assert csv.read_text().startswith("# q1, q4, q6: continuous joints")
     html = replay_csv(csv, tmp_path / "kinova.html")

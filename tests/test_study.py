@@ -5,9 +5,10 @@ import pandas as pd
 import pytest
 
 from redres.cli import main
-from redres.errors import SolverError
+from redres.errors import InputError, SolverError
 from redres.report import write_study
 from redres.resolver import Command, RedundancyResolver, register
+from redres.run_files import read_run_log
 from redres.study import MethodSpec, run_study
 from redres_studies import paper
 
@@ -50,8 +51,11 @@ def test_a_failing_or_missing_method_is_a_row_and_the_study_goes_on():
 def test_two_runs_write_identical_csv_files(tmp_path):
     study = _short_study([MethodSpec("ln", "ln"), MethodSpec("vjwln", "vjwln")])
     for name in ("a", "b"):
-        write_study(run_study(study), tmp_path / name)
-    for rel in ("table3.csv", "runs/table3/ln.csv", "runs/table3/vjwln.csv"):
+        result = run_study(study)
+        write_study(result, tmp_path / name)
+        write_study(result, tmp_path / name / "csv", run_format="csv")
+    for rel in ("table3.csv", "runs/table3/ln.parquet", "runs/table3/vjwln.parquet", "csv/runs/table3/ln.csv",
+                "csv/runs/table3/vjwln.csv"):
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes()
 
 
@@ -65,13 +69,37 @@ def test_a_run_log_csv_reads_back_to_the_same_doubles(tmp_path):
     np.testing.assert_array_equal(back.to_numpy(dtype=float), frame.to_numpy())  # bitwise, NaN where NaN
 
 
+def test_a_parquet_run_log_keeps_the_state_exact_and_the_rest_in_single_precision(tmp_path):
+    log = run_study(_short_study([MethodSpec("vjwln", "vjwln")])).logs["vjwln"]
+    path = log.write(tmp_path / "vjwln.parquet")
+    back, frame = read_run_log(path), log.to_frame(timing=False)
+    assert back.format == "parquet" and list(back.frame.columns) == list(frame.columns)
+    state = [c for c in frame.columns if c == "t" or c.startswith(("q", "dq"))]
+    assert len(state) == 15
+    np.testing.assert_array_equal(back.frame[state].to_numpy(), frame[state].to_numpy())  # bitwise
+    rest = frame.drop(columns=state)
+    np.testing.assert_array_equal(back.frame[rest.columns].to_numpy(), rest.to_numpy(np.float32).astype(float))
+    assert frame["ddq1"].isna().iloc[-1] and back.frame["ddq1"].isna().iloc[-1]
+    with pytest.raises(InputError, match="suffix"):
+        log.write(tmp_path / "vjwln.txt")
+    with pytest.raises(InputError, match="needs the suffix .csv"):
+        log.write(tmp_path / "vjwln.parquet", format="csv")
+    with pytest.raises(InputError, match="does not exist"):
+        read_run_log(tmp_path / "missing.parquet")
+    (tmp_path / "bad.parquet").write_text("not parquet")
+    with pytest.raises(InputError, match="cannot be read as parquet"):
+        read_run_log(tmp_path / "bad.parquet")
+    csv = read_run_log(log.write(tmp_path / "vjwln.csv"))
+    assert csv.format == "csv" and csv.record == back.record == {}  # log.write writes no sidecar
+
+
 def test_reproduce_command_writes_the_documented_files(tmp_path, capsys):
     assert main(["reproduce", "--study", "table3", "--method", "ln", "vjwln", "--out", str(tmp_path)]) == 0
     table = pd.read_csv(tmp_path / "table3.csv")
     for col in ("method", "resolver", "label", "iae", "satisfied", "max_violation", "paper_iae", "paper_satisfied"):
         assert col in table.columns
     assert list(table["method"]) == ["ln", "vjwln"]
-    run = pd.read_csv(tmp_path / "runs" / "table3" / "vjwln.csv")
+    run = read_run_log(tmp_path / "runs" / "table3" / "vjwln.parquet").frame
     expected = ["t", *[f"q{i}" for i in range(1, 8)], *[f"dq{i}" for i in range(1, 8)], "xd1", "xd2", "xd3"]
     assert list(run.columns[: len(expected)]) == expected
     assert len(run) == 10001
@@ -81,7 +109,7 @@ def test_reproduce_command_writes_the_documented_files(tmp_path, capsys):
 
 
 def test_reproduce_runs_several_named_studies_without_the_report(tmp_path, capsys):
-    assert main(["reproduce", "--study", "table3", "table5", "--method", "ln", "--no-replays", "--jobs", "1",
+    assert main(["reproduce", "--study", "table3", "table5", "--method", "ln", "--no-replays", "--workers", "1",
                  "--out", str(tmp_path)]) == 0
     for name in ("table3", "table5"):
         assert list(pd.read_csv(tmp_path / f"{name}.csv")["method"]) == ["ln"]
@@ -128,11 +156,11 @@ def test_reproduce_add_needs_a_fresh_id(capsys):
     assert "already in table3" in capsys.readouterr().err
 
 
-def test_parallel_jobs_write_the_same_csv_files(tmp_path):
-    for jobs in ("1", "2"):
-        args = ["reproduce", "--method", "ln", "--jobs", jobs, "--out", str(tmp_path / jobs)]
+def test_parallel_workers_write_the_same_files(tmp_path):
+    for workers in ("1", "2"):
+        args = ["reproduce", "--method", "ln", "--workers", workers, "--out", str(tmp_path / workers)]
         assert main(args) == 0
-    for name in ("table3.csv", "table4.csv", "table5.csv", "runs/table5/ln.csv"):
+    for name in ("table3.csv", "table4.csv", "table5.csv", "runs/table5/ln.parquet"):
         assert (tmp_path / "1" / name).read_bytes() == (tmp_path / "2" / name).read_bytes()
 
 
@@ -160,13 +188,13 @@ def test_the_generic_layout_and_the_papers(tmp_path):
     from redres.report import method_layout
 
     result = run_study(_short_study([MethodSpec("ln", "ln", label="LN")]))
-    assert list(method_layout(result.table).index) == ["IAE [m]", "Constraints", "Max. violation"]
+    assert list(method_layout(result.table).index) == ["IAE [m·s]", "Constraints", "Max. violation"]
     paths = write_study(result, tmp_path)  # the default layout: no paper rows
     assert "paper" not in paths["md"].read_text()
     shown = paper.paper_layout(run_study(_short_study([paper.STUDIES["table3"].method("ln")])).table)
-    assert list(shown.index) == ["IAE [m], ours", "IAE [m], paper", "Constraints, ours", "Constraints, paper",
+    assert list(shown.index) == ["IAE [m·s], ours", "IAE [m·s], paper", "Constraints, ours", "Constraints, paper",
                                  "Max. violation, ours"]
-    assert shown.loc["IAE [m], paper", "LN"] == "0.0017"
+    assert shown.loc["IAE [m·s], paper", "LN"] == "0.0017"
 
 
 def test_run_study_on_an_executor_gives_the_same_rows():

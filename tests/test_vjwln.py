@@ -256,7 +256,8 @@ def test_solver_error_names_the_binding_rows_and_sigma_min():
     # the command blows up as σ_min → 0: stopped at the first beyond-bound q̈
     assert log.status == "diverged" and "max_acceleration" in log.error
     cls = classify_run(log, 1e-6)
-    assert cls.verdict == "failed" and cls.min_sigma < 1e-12 and len(cls.low_weight_rows) >= 2
+    assert cls.verdict == "failed" and cls.sigma_min < 1e-12 and len(cls.low_weight_rows) >= 2
+    assert cls.min_sigma == cls.sigma_min  # the earlier name
     # σ_min falls fast, and ν passes the discrete bound before it reaches 1e-6: the
     # first crossing is within one step, while σ_min is still "healthy"
     assert cls.healthy_crossing and cls.first_virtual_crossing < cls.first_low_sigma
@@ -330,7 +331,7 @@ def test_urdf_robot_with_tight_limits_fails_clearly_or_degrades_the_task_with_da
 @pytest.mark.parametrize("table", ["table3", "table4", "table5"])
 def test_the_step_guard_never_acts_on_the_papers_tables(reproduced, table):
     """The report states it: on Tables 3–5 the guard never rescales a weight."""
-    import pandas as pd
+    from redres.run_files import read_run_log
 
-    log = pd.read_csv(reproduced / "runs" / table / "vjwln.csv")
+    log = read_run_log(reproduced / "runs" / table / "vjwln.parquet").frame
     assert (log["guard_passes"].dropna() == 0).all()

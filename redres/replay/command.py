@@ -1,4 +1,4 @@
-"""``redres replay RUN.csv [--robot NAME | --urdf PATH] [--out FILE.html]``.
+"""``redres replay RUN.parquet|RUN.csv [--robot NAME | --urdf PATH] [--out FILE.html]``.
 
 Registered in the entry-point group ``redres.commands`` (see :mod:`redres.cli`).
 The robot comes from the run's record ``RUN.json`` unless ``--robot`` (a
@@ -41,19 +41,19 @@ def _robot_names() -> list[str]:
 
 
 def _handler(args: argparse.Namespace) -> int:
-    from . import replay_csv
+    from . import replay_run
 
     run = Path(args.run)
-    if run.suffix.lower() != ".csv" or not run.is_file():
-        raise InputError(f"run log {args.run!r} is not an existing .csv file; expected e.g. "
-                         "reports/runs/table3/vjwln.csv")
+    if run.suffix.lower() not in (".parquet", ".csv") or not run.is_file():
+        raise InputError(f"run log {args.run!r} is not an existing .parquet or .csv file; expected e.g. "
+                         "reports/runs/table3/vjwln.parquet")
     out = Path(args.out) if args.out else run.with_suffix(".html")
     if out.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"--out {str(out)!r} must name an .html file")
     if out.is_dir():
         raise InputError(f"--out {str(out)!r} is a directory; give a file name ending in .html")
     output_directory(out.parent if str(out.parent) else ".")
-    path = replay_csv(run, out, robot=_robot(args))
+    path = replay_run(run, out, robot=_robot(args))
     print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)", file=sys.stderr)
     return 0
 
@@ -61,8 +61,9 @@ def _handler(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``redres replay`` (a self-contained 3D replay of one run log)."""
     p = subparsers.add_parser("replay", formatter_class=HelpFormatter,
-                              help="write a self-contained 3D replay (HTML) of a run log CSV")
-    p.add_argument("run", metavar="RUN.csv", help="a run log, e.g. reports/runs/table3/vjwln.csv")
+                              help="write a self-contained 3D replay (HTML) of a run log (Parquet or CSV)")
+    p.add_argument("run", metavar="RUN.parquet", help="a run log (.parquet or .csv), e.g. "
+                                                     "reports/runs/table3/vjwln.parquet")
     registry_help(p.add_argument("--robot", help="a built-in robot instead of the run record's (%(robots)s)"),
                   robots=_robot_names)
     p.add_argument("--urdf", help="a URDF file instead of the run record's robot")

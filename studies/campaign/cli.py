@@ -2,7 +2,7 @@
 
     redres campaign [--family F ...] [--robot R ...] [--seeds N | --seed-range A:B]
                     [--method M ...] [--add SPEC ...] [--duration S] [--workers K]
-                    [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs] [--replay-worst K]
+                    [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs] [--run-format F] [--replay-worst K]
 
 Every argument (and the output directory) is checked before Dask starts; a
 bad one exits with status 2 and one line, an interrupt with 130 (what
@@ -15,7 +15,7 @@ import argparse
 import shlex
 import sys
 
-from redres.cli import HelpFormatter, registry_help
+from redres.cli import RawEpilogFormatter, registry_help
 from redres.errors import RedresError
 from redres.family import available_families
 from redres.resolver import available_resolvers
@@ -27,12 +27,17 @@ __all__ = ["register", "handler"]
 
 def register(subparsers) -> None:
     """Add the ``campaign`` subcommand to ``subparsers`` (an argparse sub-parsers action)."""
+    from redres.columns import help_text
+    from redres.run_files import DEFAULT_FORMAT, RUN_LOG_FORMATS
+
     p = subparsers.add_parser(
-        "campaign", formatter_class=HelpFormatter,
+        "campaign", formatter_class=RawEpilogFormatter,
         help="seeded Monte-Carlo comparison of methods over random scenarios (Dask)",
         description="Run every method on seeded random scenarios, on a local Dask cluster or an "
                     "existing one; results stream into DIR/runs.parquet and a run already there is "
-                    "never computed again.")
+                    "never computed again.",
+        epilog="columns of runs.parquet (registered in redres.columns; a family adds its scenario's "
+               "parameters):\n" + help_text("campaign"))
     registry_help(p.add_argument(
         "--family", nargs="+", default=["case1"], metavar="F",
         help="scenario families (entry points redres.families): %(families)s (default: case1)"),
@@ -59,7 +64,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="campaign", metavar="DIR", help="results directory (default: campaign/)")
     p.add_argument("--fresh", action="store_true", help="delete DIR's previous results first")
     p.add_argument("--save-runs", action="store_true",
-                   help="also write every run's log to DIR/runs/<family>/<robot>/<seed>/<method>.csv")
+                   help="also write every run's log to DIR/runs/<family>/<robot>/<seed>/<method>.<ext>")
+    p.add_argument("--run-format", choices=RUN_LOG_FORMATS, default=DEFAULT_FORMAT,
+                   help=f"format of those logs (default: {DEFAULT_FORMAT}; both read by `redres replay`)")
     p.add_argument("--replay-worst", type=int, default=0, metavar="K",
                    help="write 3D replays of each method's K worst runs (largest violation, then IAE) "
                         "to DIR/replays/, linked from CAMPAIGN.md")
@@ -87,7 +94,7 @@ def handler(args: argparse.Namespace) -> int:
         result = run_campaign(
             args.out, families=args.family, robots=args.robot, seeds=seeds, methods=args.method,
             add=args.add, duration=args.duration, workers=args.workers, scheduler=args.scheduler,
-            fresh=args.fresh, save_runs=args.save_runs, batch_size=args.batch_size,
+            fresh=args.fresh, save_runs=args.save_runs, run_format=args.run_format, batch_size=args.batch_size,
             progress=not args.no_progress, command=command, replay_worst=args.replay_worst)
     except RedresError as exc:
         print(f"redres campaign: error: {exc}", file=sys.stderr)

@@ -32,6 +32,7 @@ import pandas as pd
 
 from redres.errors import ClusterError, InputError
 from redres.resolver import get_resolver_class
+from redres.run_files import check_format
 
 from ..provenance import source_commit
 from .client import check_address, dask_client, default_workers
@@ -262,6 +263,7 @@ def run_campaign(
     client=None,
     fresh: bool = False,
     save_runs: bool = False,
+    run_format: str = "parquet",
     batch_size: int | None = None,
     progress: bool = False,
     report: bool = True,
@@ -287,9 +289,11 @@ def run_campaign(
         ``workers`` / ``scheduler``.
     fresh : delete the directory's previous results first.
     save_runs : also write the log of each run computed by this call to
-        ``out/runs/<family>/<robot>/<seed>/<method>.csv`` (the columns of
+        ``out/runs/<family>/<robot>/<seed>/<method>.parquet`` (the columns of
         ``redres reproduce``'s run logs; the workers write them, so ``out``
         must be on a file system they share).
+    run_format : those logs' format, "parquet" (the default) or "csv"
+        (both read by :func:`redres.run_files.read_run_log`).
     batch_size : runs per Dask task (default :func:`default_batch_size`).
     progress : show a progress bar (runs done, failures, time left) on stderr.
     report : write summary.csv/.md/.tex, paired.csv, unsolved.csv, figures, CAMPAIGN.md.
@@ -316,6 +320,7 @@ def run_campaign(
     pairs = _family_robots(fams, robots)
     seed_list = parse_seeds(seeds)
     specs = resolve_methods(methods, add)
+    run_format = check_format(run_format)
     if duration is not None:
         if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
                 or not (np.isfinite(duration) and duration > 0):
@@ -351,6 +356,7 @@ def run_campaign(
             classes={s.resolver: get_resolver_class(s.resolver) for s in specs},
             duration=duration,
             save_dir=str(Path(out).resolve()) if save_runs else None,
+            run_format=run_format,
         )
         if todo:
             try:

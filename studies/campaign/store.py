@@ -27,21 +27,38 @@ from pathlib import Path
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
+from redres.columns import COLUMNS
 from redres.errors import InputError, RedresError
 
 __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
-           "merge_settings"]
+           "registered_names", "merge_settings"]
 
 KEY = ("family", "robot", "seed", "method")
 #: Columns that differ between identical runs (wall-clock measurements).
 TIMING_COLUMNS = ("us_per_step_median", "us_per_step_p95", "run_s")
 #: The run's own columns (besides ``max_violation_<constraint family>``).
+#: Names and units: :mod:`redres.columns` (``violated_rows`` and ``min_sigma``
+#: are the earlier names of ``n_violated_rows`` and ``sigma_min``, written beside them).
 RESULT_COLUMNS = (*KEY, "resolver", "params", "status", "iae", "max_error", "satisfied", "max_violation",
-                  "time_violated", "violated_rows", "violated", "min_sigma", "min_task_scale", "n_steps",
-                  "failed_step", "error")
+                  "time_violated", "n_violated_rows", "violated_rows", "violated", "sigma_min", "min_sigma",
+                  "min_task_scale", "n_steps", "failed_step", "error")
 #: Scenario parameters every family records (a family adds its own after them).
 SCENARIO_COLUMNS = ("q0", "duration", "sim_duration", "dt", "radius")
 _FIRST = RESULT_COLUMNS + SCENARIO_COLUMNS
+
+
+def registered_names(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with each registered column filled from its older name (:mod:`redres.columns`' aliases).
+
+    Rows written before a rename (e.g. ``min_sigma`` before ``sigma_min``)
+    get the registered column too, so that a resumed campaign's rows all
+    carry both names.
+    """
+    for entry in COLUMNS.values():
+        for alias in entry.aliases:
+            if alias in frame.columns and "campaign" in entry.places:
+                frame[entry.name] = frame[alias] if entry.name not in frame else frame[entry.name].fillna(frame[alias])
+    return frame
 
 
 def order_columns(frame: pd.DataFrame) -> pd.DataFrame:
@@ -204,7 +221,7 @@ class CampaignStore:
             return pd.DataFrame(columns=list(KEY))
         frame = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
         frame = frame.drop_duplicates(subset=list(KEY), keep="first")
-        return order_columns(frame)
+        return order_columns(registered_names(frame))
 
     def done_keys(self) -> set[tuple]:
         """The (family, robot, seed, method) keys already computed."""

@@ -24,8 +24,8 @@ import numpy as np
 
 from redres.errors import InputError
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
-from redres.replay.record import write_record
 from redres.resolver import available_resolvers, register
+from redres.run_record import write_record
 from redres.study import MethodSpec, run_method
 
 from .families import Family
@@ -43,7 +43,7 @@ class CampaignContext:
     ``classes`` maps resolver names to classes, so that resolvers registered
     at run time in the client (not through entry points) exist on the workers.
     ``save_dir``: write each run's log under ``save_dir/runs/...`` (a path the
-    workers can write), or None.
+    workers can write), or None; ``run_format``: its format, "parquet" or "csv".
     """
 
     families: dict[str, Family]
@@ -51,12 +51,13 @@ class CampaignContext:
     classes: dict[str, type]
     duration: float | None = None
     save_dir: str | None = None
+    run_format: str = "parquet"
 
 
-def run_log_path(root: str | Path, key: tuple) -> Path:
-    """``root/runs/<family>/<robot>/<seed>/<method>.csv``."""
+def run_log_path(root: str | Path, key: tuple, format: str = "parquet") -> Path:
+    """``root/runs/<family>/<robot>/<seed>/<method>.<format>`` (``format``: "parquet" or "csv")."""
     family, robot, seed, method = key
-    return Path(root) / "runs" / family / robot / str(seed) / f"{method}.csv"
+    return Path(root) / "runs" / family / robot / str(seed) / f"{method}.{format}"
 
 
 def _base(key: tuple, ctx: CampaignContext) -> dict:
@@ -75,8 +76,9 @@ def _describe(exc: BaseException) -> str:
 
 def _empty_metrics(status: str, message: str) -> dict:
     return {"status": status, "iae": np.nan, "max_error": np.nan, "satisfied": False,
-            "max_violation": np.nan, "time_violated": np.nan, "violated_rows": 0, "violated": "",
-            "min_sigma": np.nan, "min_task_scale": np.nan, "n_steps": 0, "failed_step": np.nan,
+            "max_violation": np.nan, "time_violated": np.nan, "n_violated_rows": 0, "violated_rows": 0,
+            "violated": "", "sigma_min": np.nan, "min_sigma": np.nan, "min_task_scale": np.nan, "n_steps": 0,
+            "failed_step": np.nan,
             "error": message, "us_per_step_median": np.nan, "us_per_step_p95": np.nan}
 
 
@@ -106,14 +108,13 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
         metrics = _empty_metrics(status, message)
     else:
         metrics = run_metrics(log)
-        metrics.pop("sigma_min")  # the campaign's name for it is min_sigma
         metrics.update(campaign_metrics(log), status=status, error=message,
                        failed_step=np.nan if log.failed_step is None else float(log.failed_step))
         metrics.update(timing_metrics(log))
         if ctx.save_dir is not None:
-            log.write_csv(run_log_path(ctx.save_dir, key))
-            if log.run:  # the run's record, for `redres replay` (redres.replay.record)
-                write_record(run_log_path(ctx.save_dir, key).with_suffix(".json"), log.run)
+            path = log.write(run_log_path(ctx.save_dir, key, ctx.run_format))
+            if log.run:  # the run's record, for `redres replay` (redres.run_record)
+                write_record(path.with_suffix(".json"), log.run)
     return {**row, **metrics, **params, "run_s": time.perf_counter() - start}
 
 
