@@ -25,7 +25,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -35,7 +35,24 @@ from .run_record import read_record, record_path
 if TYPE_CHECKING:
     import pandas as pd
 
-    from .run_log import SimulationLog
+
+class _Log(Protocol):
+    """What this module reads of a :class:`redres.run_log.SimulationLog`.
+
+    The module does not import the log's class: the log's methods hand over to it.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    x: np.ndarray
+    x_d: np.ndarray
+    margins: np.ndarray
+    step_time: np.ndarray
+    diagnostics: dict[str, np.ndarray]
+    constraint_names: list[str]
+    continuous: list[int]
 
 __all__ = ["RUN_LOG_FORMATS", "DEFAULT_FORMAT", "RunFile", "log_frame", "csv_header", "write_run_log",
            "read_run_log", "run_log_format", "check_format", "stored_as"]
@@ -52,7 +69,7 @@ _EXACT = re.compile(r"t|q\d+|dq\d+")
 _ZSTD_LEVEL = 9
 
 
-def log_frame(log: SimulationLog, *, timing: bool = True) -> pd.DataFrame:
+def log_frame(log: _Log, *, timing: bool = True) -> pd.DataFrame:
     """The log as a pandas DataFrame, one row per sample.
 
     Columns (1-based names): t, q1…qn, dq1…dqn, xd1…xdm, x1…xm, ddq1…ddqn,
@@ -79,13 +96,13 @@ def log_frame(log: SimulationLog, *, timing: bool = True) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def _continuous_note(log: SimulationLog) -> str:
+def _continuous_note(log: _Log) -> str:
     angles = ", ".join(f"q{j + 1}" for j in log.continuous)
     return (f"{angles}: continuous joints, written as the angle atan2(sin, cos) in (-pi, pi] rad "
             "(Pinocchio's configuration holds (cos, sin))")
 
 
-def csv_header(log: SimulationLog, columns) -> str:
+def csv_header(log: _Log, columns) -> str:
     """The header of a run's CSV: the column names.
 
     When the robot has continuous joints, a first ``#`` line names their
@@ -123,7 +140,7 @@ def check_format(format: str | None) -> str:
     return format
 
 
-def write_run_log(log: SimulationLog, path: str | Path, *, format: str | None = None) -> Path:
+def write_run_log(log: _Log, path: str | Path, *, format: str | None = None) -> Path:
     """Write ``log`` (:func:`log_frame` without the timing column) to ``path``, atomically.
 
     CSV holds every double exactly; Parquet the state exactly and the other
