@@ -87,7 +87,7 @@ import numpy as np
 
 from redres.constraints import ConstraintKind
 from redres.errors import ConstraintError
-from redres.linalg import damped_least_norm
+from redres.numerics.linalg import damped_least_norm
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector, positive_number
 

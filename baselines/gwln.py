@@ -83,7 +83,7 @@ import numpy as np
 
 from redres.constraints import Constraint, ConstraintKind
 from redres.errors import DependentConstraintsError, UnsupportedConstraintError
-from redres.linalg import damped_least_norm, pinv_null
+from redres.numerics.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity
 from redres.validation import check_gain, choice, gain_vector, positive_number
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from redres.constraints import ConstraintKind
-from redres.linalg import damped_least_norm
+from redres.numerics.linalg import damped_least_norm
 from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector

@@ -77,7 +77,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from redres.constraints import ConstraintKind
-from redres.lapack import eigmin_sym, solve
+from redres.numerics.lapack import eigmin_sym, solve
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from redres.validation import check_gain, gain_vector, positive_number
 

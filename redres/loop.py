@@ -58,8 +58,8 @@ import pinocchio as pin
 
 from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError, SimulationError
-from .kernels import double_integrator_step
 from .kinematics import Robot
+from .numerics.kernels import double_integrator_step
 from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task
 

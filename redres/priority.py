@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import variable_damping
-from .linalg import RANK_RTOL
+from .numerics.kernels import variable_damping
+from .numerics.linalg import RANK_RTOL
 from .tasks import Task, TaskStack
 
 __all__ = ["stack_rows", "nested_least_norm"]

@@ -18,7 +18,7 @@ where ``T_c^#`` is
   ``T_c⁻¹ = [A⁺, K_c]``. The completion rows have weight 1 and no drift, so
   the step depends on K_c only through the projector ``K_c K_cᵀ = I − A⁺A``
   (any basis gives the same q̈): it is computed in that form
-  (:func:`~redres.kernels.wln_exact`), without an SVD per step when A
+  (:func:`~redres.numerics.kernels.wln_exact`), without an SVD per step when A
   changes. The rows of A must be independent (Remark 1), else
   :class:`DependentConstraintsError`.
 - r > n: the weighted left inverse (45) ``(T_cᵀ W_p T_c)⁻¹ T_cᵀ W_p`` with the
@@ -110,7 +110,7 @@ import numpy as np
 
 from .constraints import ConstraintKind
 from .errors import DependentConstraintsError, SolverError
-from .kernels import (
+from .numerics.kernels import (
     exact_inverse,
     exact_pinv,
     heading_weights,
@@ -120,8 +120,8 @@ from .kernels import (
     wln_exact_rows,
     wln_weighted,
 )
-from .kernels import projection_weights as _projection_weights
-from .linalg import pinv_null
+from .numerics.kernels import projection_weights as _projection_weights
+from .numerics.linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
 
@@ -155,7 +155,7 @@ _SCREEN_RCOND = 1e-8
 
 
 def projection_weights(w) -> np.ndarray:
-    """Diagonal of W_p, eq. (46): ``(1 − w)² / (0.1 (w² + 8 w))``, capped at :data:`redres.kernels.WP_MAX` (w (r,))."""
+    """Diagonal of W_p, eq. (46): ``(1 − w)² / (0.1 (w² + 8 w))``, capped at ``WP_MAX`` (w (r,))."""
     return _projection_weights(np.asarray(w, dtype=float))
 
 
@@ -230,12 +230,12 @@ class VirtualJointWLNResolver(RedundancyResolver):
         """T_c's parts for the rows A_k (r_k, n) of A (r, n) that are not set aside.
 
         Exact path (r ≤ n): ``A_k⁺`` (n, r_k) and the projector ``K_c K_cᵀ``
-        (n, n) on ker A_k, all :func:`~redres.kernels.wln_exact` needs of
+        (n, n) on ker A_k, all :func:`~redres.numerics.kernels.wln_exact` needs of
         ``T_c⁻¹ = [A_k⁺, K_c]``; from the Gram matrix A_k A_kᵀ when it is well
         conditioned, else from an SVD, which also decides the rank. When A
         changes every step (not ``constant_gradient``) and no row is set aside,
-        only ``A⁺`` (:func:`~redres.kernels.exact_pinv`) and A itself: the
-        step forms ``J P = J − (J A⁺) A`` (:func:`~redres.kernels.wln_exact_rows`).
+        only ``A⁺`` (:func:`~redres.numerics.kernels.exact_pinv`) and A itself: the
+        step forms ``J P = J − (J A⁺) A`` (:func:`~redres.numerics.kernels.wln_exact_rows`).
         Weighted path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step
         with W_p; without an SVD (T = A_k) when A_kᵀA_k is well conditioned.
         """
@@ -366,7 +366,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
     def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
         """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics).
 
-        The arithmetic is compiled (:mod:`redres.kernels`): (42) through
+        The arithmetic is compiled (:mod:`redres.numerics.kernels`): (42) through
         A⁺ and ker A on the exact path, (45)–(47) on the weighted one.
         """
         rows = st.rows

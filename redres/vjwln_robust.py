@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import binding_and_residual
+from .numerics.kernels import binding_and_residual
 from .resolver import Command, StepInput
 from .validation import positive_number
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver

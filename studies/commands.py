@@ -28,7 +28,8 @@ def _progress(msg: str) -> None:
 
 
 def _studies() -> dict[str, Study]:
-    from . import case3, paper
+    from . import paper
+    from .paper import case3
 
     return {**paper.STUDIES, **case3.STUDIES}
 
@@ -125,11 +126,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
     from redres.study import run_studies
 
-    from . import reproduction
-    from .case3 import STUDIES as CASE3
-    from .case3 import case3_latex, case3_layout, distance_columns, write_distance_figure
-    from .figures import write_figures
-    from .paper import paper_latex, paper_layout
+    from .paper import paper_latex, paper_layout, reproduction
+    from .paper.case3 import STUDIES as CASE3
+    from .paper.case3 import case3_latex, case3_layout, distance_columns, write_distance_figure
+    from .paper.figures import write_figures
 
     jobs, extra = _plan(args)
     out = output_directory(args.out)

@@ -1,4 +1,4 @@
-"""The compiled steps of the hqp cascade (baselines/cascade_kernels.py) against their numpy forms.
+"""The compiled steps of the hqp cascade (baselines/hqp/kernels.py) against their numpy forms.
 
 Each kernel does element-wise arithmetic in the order of the numpy expression
 it replaces, so the comparisons are exact (``assert_array_equal``), except the
@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from redres import lapack
+from redres.numerics import lapack
 from redres.resolver import StepInput, clik_acceleration
-from redres_baselines import cascade_kernels as kernels
-from redres_baselines.hierarchy import _NO_ROWS, _VIOLATED, _ZERO_ROW
-from redres_baselines.hierarchy_levels import Level, level_slack
+from redres_baselines.hqp import kernels
+from redres_baselines.hqp.cascade import _NO_ROWS, _VIOLATED, _ZERO_ROW
+from redres_baselines.hqp.levels import Level, level_slack
 
 SEEDS = range(40)
 

@@ -7,7 +7,7 @@ import pytest
 from redres.constraints import ConstraintSet
 from redres.resolver import Problem, StepInput, make_resolver
 from redres.study import run_study
-from redres_studies import case3
+from redres_studies.paper import case3
 
 
 @pytest.fixture(scope="module")

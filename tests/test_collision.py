@@ -190,7 +190,7 @@ def test_urdf_collision_geometry_gives_distances():
 
 
 def test_the_distance_row_cost_is_measured_beside_the_vjwln_step():
-    from redres_studies.distance_cost import distance_row_cost
+    from redres_studies.paper.distance_cost import distance_row_cost
 
     out = distance_row_cost(pairs=20, repeat=3, rounds=2)
     assert out["distance_row_us"] > 0 and out["vjwln_table4_us"] > 0

@@ -1,4 +1,4 @@
-"""The compiled distance rows (:mod:`redres.collision.kernels`) against the Python form they replace.
+"""The compiled distance rows (:mod:`redres.numerics.pair_rows`) against the Python form they replace.
 
 :class:`_Reference` is :class:`NearestPairs` as first written (slots read
 from numpy arrays, each row's arithmetic on lists of floats, 38f1a26); both

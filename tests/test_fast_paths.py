@@ -1,6 +1,6 @@
 """Every fast path of the control step against the straightforward form it replaces.
 
-- :mod:`redres.lapack` and the compiled damped least norm against ``numpy.linalg``;
+- :mod:`redres.numerics.lapack` and the compiled damped least norm against ``numpy.linalg``;
 - vjwln's step (direct LAPACK, no separate drift, weights from the nearer
   heading threshold) against the textbook form of (40)–(47) with numpy.linalg;
 - :meth:`ConstraintSet.evaluate` (joint boxes at once, constant A written
@@ -18,7 +18,6 @@ import qpsolvers
 import scipy.linalg
 from test_hqp import random_hierarchy  # tests/ is on sys.path (rootdir conftest)
 
-from redres import lapack
 from redres.constraints import (
     ConstraintSet,
     JointPositionLimits,
@@ -27,14 +26,14 @@ from redres.constraints import (
     SphereConstraint,
 )
 from redres.errors import SolverError
-from redres.kernels import binding_and_residual, exact_inverse, exact_pinv, wln_exact, wln_exact_rows
+from redres.numerics.kernels import binding_and_residual, exact_inverse, exact_pinv, wln_exact, wln_exact_rows
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.robots import paper_arm
 from redres.tasks import FramePositionTask
 from redres.vjwln import virtual_weights
-from redres_baselines.cascade_buffers import CascadeBuffers
-from redres_baselines.hierarchy import solve_hierarchy_detailed
+from redres_baselines.hqp.buffers import CascadeBuffers
+from redres_baselines.hqp.cascade import solve_hierarchy_detailed
 from redres_studies import paper
 
 # ------------------------------------------------------------ LAPACK
@@ -64,7 +63,7 @@ def test_lapack_solve_and_smallest_eigenvalue_match_numpy(seed):
 
 @pytest.mark.parametrize("seed", range(8))
 def test_compiled_damped_least_norm_equals_the_numpy_form(seed):
-    from redres.linalg import damped_least_norm
+    from redres.numerics.linalg import damped_least_norm
 
     rng = np.random.default_rng(seed)
     m, n = int(rng.integers(1, 7)), int(rng.integers(7, 15))

@@ -7,7 +7,7 @@ import numpy as np
 import redres
 from redres.figures import joint_limits
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study, run_study
-from redres_studies.figures import write_figures
+from redres_studies.paper.figures import write_figures
 
 
 def _panda() -> ScenarioInstance:

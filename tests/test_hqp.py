@@ -18,7 +18,7 @@ from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle
-from redres_baselines.hierarchy import Level, level_slack, solve_hierarchy
+from redres_baselines.hqp.cascade import Level, level_slack, solve_hierarchy
 from redres_baselines.hqp import HQPResolver
 
 SOLVER_NAMES = available_solvers()
@@ -388,7 +388,7 @@ def test_back_end_failure_raises_from_step(monkeypatch):
 @pytest.mark.parametrize("seed", range(20))
 def test_active_rows_from_duals_match_the_geometry(seed):
     """A row reported active sits on its bound (or beyond it); a row far inside is never active."""
-    from redres_baselines.hierarchy import solve_hierarchy_detailed
+    from redres_baselines.hqp.cascade import solve_hierarchy_detailed
 
     levels, n = random_hierarchy(seed)
     sol = solve_hierarchy_detailed(levels, n, rho2=RHO2, solver="quadprog")
@@ -404,7 +404,7 @@ def test_active_rows_from_duals_match_the_geometry(seed):
 
 def test_active_rows_of_a_simple_box():
     """min ‖x − (2, −3, 0.5)‖ in the box [−1, 1]³ below an empty task: rows 0 and 1 active, 2 not."""
-    from redres_baselines.hierarchy import solve_hierarchy_detailed
+    from redres_baselines.hqp.cascade import solve_hierarchy_detailed
 
     target = np.array([2.0, -3.0, 0.5])
     task = Level.equality(np.eye(3), target)
@@ -421,7 +421,7 @@ def test_nan_gradient_is_an_error_not_a_hang(solver, priority):
     import time
 
     from redres.errors import NonFiniteError
-    from redres_baselines.hierarchy import solve_hierarchy_detailed
+    from redres_baselines.hqp.cascade import solve_hierarchy_detailed
 
     rng = np.random.default_rng(3)
     task = Level.equality(rng.standard_normal((3, 7)), rng.standard_normal(3))
@@ -462,7 +462,7 @@ def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
     from redres.constraints import ConstraintSet
     from redres.qp import DEFAULT_SETTINGS
     from redres.resolver import Problem, StepInput
-    from redres_baselines.hierarchy import solve_hierarchy_detailed
+    from redres_baselines.hqp.cascade import solve_hierarchy_detailed
 
     inst, log = _recorded_case1(priority)
     cs = ConstraintSet(inst.constraints).bind(inst.robot)
@@ -507,7 +507,7 @@ def test_hqp_steps_equal_the_back_end_cascade_on_recorded_inputs(priority):
 def test_nan_is_an_error_on_the_closed_form_path(where, priority):
     """Wide bounds (no back-end call without the NaN): the NaN is still named, wherever it is."""
     from redres.errors import NonFiniteError
-    from redres_baselines.hierarchy import solve_hierarchy_detailed
+    from redres_baselines.hqp.cascade import solve_hierarchy_detailed
 
     rng = np.random.default_rng(4)
     task = Level.equality(rng.standard_normal((3, 7)), rng.standard_normal(3))
@@ -526,7 +526,7 @@ def test_closed_forms_replace_back_end_calls_on_inequality_levels(monkeypatch):
     Counted: back-end QPs with inequality rows, with and without closed forms;
     the answers are checked against cvxpy in the tests above.
     """
-    import redres_baselines.hierarchy as hierarchy
+    import redres_baselines.hqp.cascade as hierarchy
 
     calls = {"with": 0}
     solve = hierarchy.solve_qp

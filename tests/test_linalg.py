@@ -1,9 +1,9 @@
-"""Tests of redres.linalg: SVD split (pseudo-inverse, null space) and the damped least norm."""
+"""Tests of redres.numerics.linalg: SVD split (pseudo-inverse, null space) and the damped least norm."""
 
 import numpy as np
 import pytest
 
-from redres.linalg import damped_least_norm, pinv_null
+from redres.numerics.linalg import damped_least_norm, pinv_null
 
 
 def _kkt(Q, A, y):

@@ -19,10 +19,10 @@ import pytest
 
 from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereConstraint
 from redres.constraints.base import ConstraintTerms
-from redres.frame_maps import frame_views
-from redres.kernels import double_integrator_step
 from redres.kinematics import Robot
 from redres.loop import LoopObserver, run_loop
+from redres.numerics.frame_maps import frame_views
+from redres.numerics.kernels import double_integrator_step
 from redres.resolver import Command, RedundancyResolver
 from redres.robots import paper_arm, paper_dual_arm
 from redres.tasks import FramePositionTask, RelativePositionTask

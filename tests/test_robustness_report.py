@@ -9,10 +9,10 @@ import pytest
 from redres.cli import main
 from redres.errors import InputError
 from redres_studies import robustness as rb
-from redres_studies import robustness_runs as rr
-from redres_studies.robustness_figures import plot_reproducer
-from redres_studies.robustness_report import write_robustness_report
-from redres_studies.robustness_tables import MIN_SEEDS, load_campaign, outcome_counts, target_table
+from redres_studies.robustness import runs as rr
+from redres_studies.robustness.figures import plot_reproducer
+from redres_studies.robustness.report import write_robustness_report
+from redres_studies.robustness.tables import MIN_SEEDS, load_campaign, outcome_counts, target_table
 
 
 def _rows(family, method, seeds, *, status="completed", satisfied=True, iae=1e-3, robot="r"):

@@ -51,7 +51,7 @@ parallel, a sphere passing a segment's end): the distance stays continuous
 and its gradient is then one of the one-sided limits.
 
 Steps 2 and 3 are one compiled call per row
-(:func:`redres.collision.kernels.pair_row_into`), fed with coal's result
+(:func:`redres.numerics.pair_rows.pair_row_into`), fed with coal's result
 and with views of Pinocchio's data made once (``data.J``, the joint
 placements ``oMi`` and drift accelerations ``a``, the geometry placements
 ``oMg``): Python reads coal's witness points and keeps the slots.
@@ -68,8 +68,8 @@ from numpy.lib.stride_tricks import as_strided
 
 from ..errors import InputError
 from ..kinematics import Robot
+from ..numerics.pair_rows import pair_row_into
 from .geometry import shape_core
-from .kernels import pair_row_into
 
 __all__ = ["NearestPairs", "object_pair"]
 

@@ -13,8 +13,8 @@ import numpy as np
 from pinocchio import LOCAL_WORLD_ALIGNED, getFrameJacobian
 
 from ..errors import InputError
-from ..frame_maps import sphere_rates_into
 from ..kinematics import Robot
+from ..numerics.frame_maps import sphere_rates_into
 from ..validation import as_vector, positive_number
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
 
@@ -91,7 +91,7 @@ class SphereConstraint(Constraint):
         ``τ`` and ``A`` go through numpy (a dot for ‖δ‖, the row ``A = −uᵀ J_p``
         from Pinocchio's J_p), rounded as Pink's limits have always read them;
         ``c``, ``k_c`` and ``τ̇`` come from one compiled kernel
-        (:func:`redres.frame_maps.sphere_rates_into`) with ṗ = J_p q̇ and the
+        (:func:`redres.numerics.frame_maps.sphere_rates_into`) with ṗ = J_p q̇ and the
         drift a₀ of :meth:`Robot.frame_acceleration` (shared with a task on the
         same frame).
         """

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 from pinocchio import LOCAL_WORLD_ALIGNED, getFrameClassicalAcceleration, getFrameJacobian
 
-from ..frame_maps import FrameViews, frame_views, relative_position_into
 from ..kinematics import Robot
+from ..numerics.frame_maps import FrameViews, frame_views, relative_position_into
 from .base import Task, _frame_name
 
 __all__ = ["FramePositionTask", "RelativePositionTask"]
@@ -52,7 +52,7 @@ class RelativePositionTask(Task):
     For the dual arm (A's joints first) the columns of ``J`` are
     ``R_Aᵀ[−J_pA + S(d) J_ωA, J_pB]``.
 
-    Evaluated by one compiled kernel (:func:`redres.frame_maps.relative_position_into`)
+    Evaluated by one compiled kernel (:func:`redres.numerics.frame_maps.relative_position_into`)
     on live views of Pinocchio's data: with the world (spatial) Jacobians
     ``⁰J`` of the joints, column j of J is ``(s_Bj − s_Aj) R_Aᵀ (⁰J_lin,j +
     ⁰J_ang,j × p_B)`` (s the frames' supports): the relative velocity of B's

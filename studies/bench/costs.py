@@ -73,10 +73,10 @@ DISTANCE_PAIRS = (5, 20, 40)
 def distance_cost(pairs: tuple[int, ...] = DISTANCE_PAIRS) -> pd.DataFrame:
     """One distance row (Case III's collision avoidance) beside the vjwln step on Table 4, per pair count.
 
-    :func:`redres_studies.distance_cost.distance_row_cost` for each count of
+    :func:`redres_studies.paper.distance_cost.distance_row_cost` for each count of
     candidate pairs: one row per count with ``pairs``, ``distance_row_us``,
     ``vjwln_table4_us`` (medians, interleaved) and their ``ratio``.
     """
-    from ..distance_cost import distance_row_cost
+    from ..paper.distance_cost import distance_row_cost
 
     return pd.DataFrame([{"pairs": p, **distance_row_cost(pairs=p)} for p in pairs])

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from redres import lapack
+from redres.numerics import lapack
 
 __all__ = ["kernel_costs"]
 
@@ -24,9 +24,9 @@ def kernel_costs(n: int, m: int, repeat: int = 2000) -> dict[str, float]:
         f"np.linalg.solve ({n}x{n}, {n} RHS)": lambda: np.linalg.solve(S, X),
         f"np.linalg.solve ({m}x{m}, vector)": lambda: np.linalg.solve(M, b),
         f"np.linalg.eigvalsh ({m}x{m})": lambda: np.linalg.eigvalsh(M),
-        f"redres.lapack.solve ({n}x{n}, {n} RHS; LAPACK dgesv)": lambda: lapack.solve(S, X),
-        f"redres.lapack.solve ({m}x{m}, vector)": lambda: lapack.solve(M, b),
-        f"redres.lapack.eigmin_sym ({m}x{m}; LAPACK dsyevd)": lambda: lapack.eigmin_sym(M),
+        f"redres.numerics.lapack.solve ({n}x{n}, {n} RHS; LAPACK dgesv)": lambda: lapack.solve(S, X),
+        f"redres.numerics.lapack.solve ({m}x{m}, vector)": lambda: lapack.solve(M, b),
+        f"redres.numerics.lapack.eigmin_sym ({m}x{m}; LAPACK dsyevd)": lambda: lapack.eigmin_sym(M),
         f"np.linalg.cholesky ({m}x{m})": lambda: np.linalg.cholesky(M),
         f"matmul ({m}x{n}) @ ({n}x{n})": lambda: Y @ S,
         f"np.concatenate (2 x {n})": lambda: np.concatenate((w[:n], w[n:])),

@@ -99,8 +99,8 @@ def profile_vjwln(steps: int) -> dict:
         resolver.step(s)
     profiler.create_stats()  # disables it; per function: (primitive calls, calls, own time, cumulative, callers)
     total = 0.0
-    cats = {"compiled kernels (redres.kernels, numba; their LAPACK calls included)": 0.0,
-            "LAPACK (redres.lapack, numpy.linalg)": 0.0, "other numpy (ufuncs, concatenate, einsum...)": 0.0,
+    cats = {"compiled kernels (redres.numerics.kernels, numba; their LAPACK calls included)": 0.0,
+            "LAPACK (redres.numerics.lapack, numpy.linalg)": 0.0, "other numpy (ufuncs, concatenate, einsum...)": 0.0,
             "vjwln.py lines (Python and inline operators @ * + on arrays)": 0.0,
             "other Python (redres helpers, builtins)": 0.0}
     top = []
@@ -109,10 +109,10 @@ def profile_vjwln(steps: int) -> dict:
         label = f"{Path(filename).name}:{line}({func})" if filename != "~" else func
         top.append((tt, nc, label))
         if filename.endswith("kernels.py") or "numba" in filename:
-            cats["compiled kernels (redres.kernels, numba; their LAPACK calls included)"] += tt
+            cats["compiled kernels (redres.numerics.kernels, numba; their LAPACK calls included)"] += tt
         elif "linalg" in filename or filename.endswith("lapack.py") or \
                 func.startswith("<built-in method numpy.linalg") or ("_umath_linalg" in func):
-            cats["LAPACK (redres.lapack, numpy.linalg)"] += tt
+            cats["LAPACK (redres.numerics.lapack, numpy.linalg)"] += tt
         elif "numpy" in filename or "numpy" in func or func.startswith("<method") and "ndarray" in func or \
                 func in ("<built-in method numpy.core._multiarray_umath.implement_array_function>",):
             cats["other numpy (ufuncs, concatenate, einsum...)"] += tt

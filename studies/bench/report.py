@@ -86,7 +86,7 @@ def _profile_section(prof: dict | None) -> list[str]:
         lines.append(f"| `{label}` | {calls:.1f} | {us:.1f} |")
     lines += ["", "Cost of single numpy calls at these sizes (µs per call, no profiler): the floor that "
               "per-call overhead sets on a step made of a few dozen such calls; the step calls LAPACK "
-              "directly (redres.lapack) instead of numpy.linalg's wrappers:", "",
+              "directly (redres.numerics.lapack) instead of numpy.linalg's wrappers:", "",
               "| call | µs |", "|---|---|"]
     for name, us in prof["kernels"].items():
         lines.append(f"| {name} | {us:.2f} |")
@@ -112,7 +112,7 @@ def _distance_section(distance: pd.DataFrame | None) -> list[str]:
         return lines + ["Skipped (quick mode or scenario subset).", ""]
     return lines + ["One `DistanceConstraint` row over k candidate link–ball pairs of the paper's arm, every "
                     "pair within the activation distance (coal's distances, witness points, gradient and "
-                    "drift; `redres_studies.distance_cost`), timed interleaved with the `vjwln` step on "
+                    "drift; `redres_studies.paper.distance_cost`), timed interleaved with the `vjwln` step on "
                     "Table 4's scenario (median µs):", "",
                     distance.to_markdown(index=False, floatfmt=".3g"), ""]
 

@@ -8,7 +8,7 @@ constraints first (‡). Here it is written in the second-order setting of the
 rest of redres: the decision variable is x = q̈ [rad/s²].
 
 The cascade of QPs itself (levels, slacks, how a level is kept below) is
-:mod:`redres_baselines.hierarchy`.
+:mod:`redres_baselines.hqp.cascade`.
 
 The translation of the constraints (the heart of a fair comparison)
 -------------------------------------------------------------------
@@ -34,9 +34,9 @@ constrains nothing below.
 Cost. Most steps keep every constraint row inside its interval: the cascade
 then solves each level in closed form (a least squares, exact) and calls the
 QP back-end only for a level where a row would be active or violated (see
-:mod:`redres_baselines.hierarchy`); the answers are those of the QPs. The step
+:mod:`redres_baselines.hqp.cascade`); the answers are those of the QPs. The step
 fills its levels from the step's terms and checks them finite in one compiled
-call (:func:`~redres_baselines.cascade_kernels.hqp_rows`); the cascade then
+call (:func:`~redres_baselines.hqp.kernels.hqp_rows`); the cascade then
 skips its own NaN check.
 
 The task level is ``J q̈ = ẍ_d − J̇q̇ + K_D ė + K_P e`` (CLIK (42), K_P = 15,
@@ -78,10 +78,10 @@ from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
-from . import cascade_kernels as kernels
-from .cascade_buffers import CascadeBuffers
-from .hierarchy import Level, solve_hierarchy_detailed
-from .hierarchy_levels import check_finite_levels
+from . import kernels
+from .buffers import CascadeBuffers
+from .cascade import Level, solve_hierarchy_detailed
+from .levels import check_finite_levels
 
 __all__ = ["HQPResolver", "PRIORITIES"]
 

@@ -71,7 +71,7 @@ closed form with equalities, or a QP): a level without equality rows below a
 closed form starts from that point, which already lies in the row space of the
 kept equalities. The element-wise steps (bounds checks, the rows passed on,
 slacks, the activity from the duals) are compiled
-(:mod:`redres_baselines.cascade_kernels`); the products stay with BLAS.
+(:mod:`redres_baselines.hqp.kernels`); the products stay with BLAS.
 
 Active rows. :func:`solve_hierarchy_detailed` also says which inequality
 rows are active at the returned x, from the duals the back-end returns
@@ -86,14 +86,14 @@ from typing import Any
 
 import numpy as np
 
-from redres import lapack
 from redres.errors import InputError
+from redres.numerics import lapack
 from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
 
-from . import cascade_kernels as kernels
-from .cascade_buffers import CascadeBuffers
-from .hierarchy_levels import Level, check_finite_levels, level_slack
+from . import kernels
+from .buffers import CascadeBuffers
+from .levels import Level, check_finite_levels, level_slack
 
 __all__ = ["Level", "level_slack", "HierarchySolution", "solve_hierarchy", "solve_hierarchy_detailed"]
 
@@ -180,7 +180,7 @@ def solve_hierarchy_detailed(
     row space of the kept equalities, so its projection Nᵀ N x_{k−1} is
     x_{k−1}) and that keeps its rows needs no N.
 
-    ``workspace``: a :class:`~redres_baselines.cascade_buffers.CascadeBuffers`
+    ``workspace``: a :class:`~redres_baselines.hqp.buffers.CascadeBuffers`
     kept by a caller that solves the same cascade every step (the QPs' arrays
     are then reused; same numbers).
 

@@ -30,10 +30,10 @@ from redres.errors import InputError
 from redres.vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 from redres.vjwln_robust import RobustVirtualJointWLNResolver
 
-from . import robustness as rb
-from . import robustness_runs as rr
-from .robustness_figures import plot_reproducer
-from .robustness_tables import cost_table, load_campaign, outcome_counts, target_table
+from . import analysis as rb
+from . import runs as rr
+from .figures import plot_reproducer
+from .tables import cost_table, load_campaign, outcome_counts, target_table
 
 __all__ = ["write_robustness_report", "register", "DEFAULT_CAMPAIGNS", "MAX_RERUNS"]
 

@@ -23,7 +23,7 @@ import numpy as np
 from redres.figures import _every, _pyplot, _save
 from redres.vjwln import BINDING_WEIGHT
 
-from .robustness_runs import Run
+from .runs import Run
 
 __all__ = ["plot_reproducer"]
 

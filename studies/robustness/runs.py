@@ -31,9 +31,9 @@ from redres.simulate import SimulationLog, simulate
 from redres.study import ScenarioInstance
 from redres.vjwln import projection_weights
 
-from . import robustness as rb
-from .campaign.families import get_family
-from .campaign.stats import outcome
+from ..campaign.families import get_family
+from ..campaign.stats import outcome
+from . import analysis as rb
 
 __all__ = ["OLD_VJWLN", "METHODS", "Run", "run", "rerun_campaign", "dual_arm_direction", "reproducer_runs",
            "REPRODUCERS", "SPHERE"]

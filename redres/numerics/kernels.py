@@ -8,7 +8,7 @@ same order, in compiled loops and LAPACK calls (numba's ``np.linalg``). They
 hold no state and validate nothing: the resolvers build consistent inputs
 once per run and read their outputs. The formulas, the choices behind them
 and the equation numbers are in :mod:`redres.vjwln`'s and
-:mod:`redres.linalg`'s docstrings; ``tests/test_fast_paths.py`` checks every
+:mod:`redres.numerics.linalg`'s docstrings; ``tests/test_fast_paths.py`` checks every
 kernel against the plain numpy form of the same equations.
 
 Compiled once per machine (numba's on-disk cache, ``cache=True``), then

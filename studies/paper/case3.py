@@ -37,7 +37,7 @@ from redres.latex import latex_table
 from redres.report import column_label, format_number, method_layout
 from redres.study import MethodSpec, Scenario, ScenarioInstance, Study, StudyResult
 
-from . import paper
+from . import scenarios as paper
 
 __all__ = ["STUDIES", "CASE_III", "CASE_III_DUAL", "case_three", "case_three_dual", "distance_columns",
            "write_distance_figure", "report_section", "case3_layout", "case3_latex", "BALL_CENTER",
@@ -242,7 +242,7 @@ def report_section(results: list[StudyResult]) -> list[str]:
              "f(q)): `vjwln` and `hqp` as a row of (34), GWLN as a virtual joint (it needs r ≤ n), GPM as a "
              "repulsive index (no guarantee), Pink as its own discrete barrier on the linearized distance (a "
              "curved f can then be exceeded by a second-order amount in the step); SNS is joint-space by design. "
-             "The set-up is in `redres_studies.case3`; the paper has no such case, so there is nothing to "
+             "The set-up is in `redres_studies.paper.case3`; the paper has no such case, so there is nothing to "
              "compare with.", ""]
     for res in ours:
         settings = res.study.scenario.settings

@@ -18,7 +18,7 @@ from redres.constraints import ConstraintSet, DistanceConstraint
 from redres.resolver import Problem, StepInput, make_resolver
 from redres.robots import paper_arm
 
-from . import paper
+from . import scenarios as paper
 
 __all__ = ["distance_row_cost"]
 

@@ -1,6 +1,6 @@
 """The levels of the ``hqp`` cascade: :class:`Level` (equalities and/or inequalities) and their slack.
 
-Split from :mod:`redres_baselines.hierarchy` (which re-exports them): a level's
+Split from :mod:`redres_baselines.hqp.cascade` (which re-exports them): a level's
 data, its validation (:meth:`Level.check`, once per run), the per-step NaN
 check of the data (:func:`check_finite_levels`, one sum per array) and the
 slack ``w(x) = [A x − b ; C x − Π_[lower, upper](C x)]`` (:func:`level_slack`).

@@ -17,8 +17,8 @@ import pandas as pd
 
 from redres.errors import InputError
 
-from .campaign.report import seed_ranges
-from .campaign.stats import outcome, paired_comparison, wilson_interval
+from ..campaign.report import seed_ranges
+from ..campaign.stats import outcome, paired_comparison, wilson_interval
 
 __all__ = ["TARGETS", "MIN_SEEDS", "COUNT_METHODS", "ROBUST", "load_campaign", "outcome_counts",
            "target_table", "cost_table"]

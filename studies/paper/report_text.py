@@ -18,7 +18,7 @@ from redres.metrics import SATISFIED_TOL
 from redres.resolver import get_resolver_class, make_resolver
 from redres.study import StudyResult
 
-from . import paper
+from . import scenarios as paper
 
 __all__ = ["DIFFERENCE_NOTES", "NOTATION", "choices", "method_notes"]
 

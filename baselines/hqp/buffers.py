@@ -1,4 +1,4 @@
-"""The arrays of :func:`~redres_baselines.hierarchy.solve_hierarchy_detailed`, kept between calls.
+"""The arrays of :func:`~redres_baselines.hqp.cascade.solve_hierarchy_detailed`, kept between calls.
 
 A control loop solves the same cascade every step: the shapes of its QPs and
 their constant parts (ρ² on the diagonal of P, the identity of the slack block,
@@ -92,7 +92,7 @@ class CascadeBuffers:
     def passed_on(self, k: int, m: int, nb: int, n: int) -> tuple[np.ndarray, ...]:
         """``(violated (m,) bool, Gk (nb, n), hk (nb,), owners (nb,) intp, E (m, n))``: level k's rows passed below.
 
-        Written by :func:`~redres_baselines.cascade_kernels.keep_rows` (its leading rows).
+        Written by :func:`~redres_baselines.hqp.kernels.keep_rows` (its leading rows).
         """
         key = ("passed", k, m, nb, n)
         entry = self._store.get(key)

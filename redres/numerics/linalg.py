@@ -6,11 +6,11 @@
   rows of A are independent: the null-space completion (16) used by the
   virtual-joint methods (``vjwln``, ``gwln``).
 - :func:`damped_least_norm`: ``W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹ y`` with the
-  variable damping (13) (:func:`redres.kernels.variable_damping`) — the weighted (WLN),
+  variable damping (13) (:func:`redres.numerics.kernels.variable_damping`) — the weighted (WLN),
   damped (DLS) and plain (LN) least-norm solutions in one place.
 
-Cost: one SVD (LAPACK called directly, :mod:`redres.lapack`) or one compiled
-m×m solve (:mod:`redres.kernels`); no validation (callers pass consistent
+Cost: one SVD (LAPACK called directly, :mod:`redres.numerics.lapack`) or one compiled
+m×m solve (:mod:`redres.numerics.kernels`); no validation (callers pass consistent
 shapes built once per run).
 """
 
@@ -75,7 +75,7 @@ def damped_least_norm(J: np.ndarray, y: np.ndarray, *, winv: np.ndarray | None =
     numpy.linalg.LinAlgError
         When J W⁻¹ Jᵀ + λ² I is exactly singular, or J or y is not finite.
 
-    Compiled (:func:`redres.kernels.damped_least_norm`).
+    Compiled (:func:`redres.numerics.kernels.damped_least_norm`).
     """
     x, sigma, lam2 = _compiled(J, y, _ones(J.shape[1]) if winv is None else winv, float(threshold),
                                float(damping_max))

@@ -17,7 +17,7 @@ world axes) and the joints that move the frame (its support) come
 
 The drift accelerations (J̇q̇) stay Pinocchio's
 (:meth:`Robot.frame_acceleration <redres.kinematics.Robot.frame_acceleration>`).
-The kernels (numba, compiled once per machine like :mod:`redres.kernels`)
+The kernels (numba, compiled once per machine like :mod:`redres.numerics.kernels`)
 write into buffers their callers own and validate nothing;
 ``tests/test_loop_fast_paths.py`` checks them against the numpy forms.
 """
@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .kinematics import Robot
+from ..kinematics import Robot
 
 __all__ = ["FrameViews", "frame_views", "relative_position_into", "sphere_rates_into"]
 

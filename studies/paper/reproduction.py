@@ -21,7 +21,8 @@ from redres.resolver import make_resolver
 from redres.simulate import simulate
 from redres.study import StudyResult, versions
 
-from . import case3, paper
+from . import case3
+from . import scenarios as paper
 from .figures import DETAIL_METHODS
 from .report_text import DIFFERENCE_NOTES, NOTATION, choices, method_notes
 

@@ -11,7 +11,7 @@ translation: ``R[i, j] = row[3 j + i]``, ``p = row[9:12]``; a motion's row
 is ``[linear; angular]``. The mathematics (steps 2 and 3) are in
 :mod:`redres.collision.distance`'s docstring; the arithmetic is that of the
 plain form it replaces, in the same order, with 3-vectors as tuples of floats.
-Like :mod:`redres.kernels`: compiled once per machine, no state, no
+Like :mod:`redres.numerics.kernels`: compiled once per machine, no state, no
 validation, outputs written into the caller's buffers;
 ``tests/test_collision_kernels.py`` checks it against the plain form.
 """

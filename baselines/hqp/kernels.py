@@ -8,7 +8,7 @@ arithmetic, in the same order (so the same numbers), in compiled loops; the
 matrix-vector products stay with BLAS (``ndarray.dot``) in the callers, so that
 every row value r = C x is the one the straightforward form computes.
 
-They validate nothing: :mod:`redres_baselines.hierarchy` and
+They validate nothing: :mod:`redres_baselines.hqp.cascade` and
 :mod:`redres_baselines.hqp` call them with arrays built once per run from
 checked levels. ``tests/test_cascade_kernels.py`` checks each against its numpy form.
 Compiled once per machine (numba's on-disk cache).
@@ -92,7 +92,7 @@ def own_rows(C, lower, upper, iu, il, Gx, h):
 @njit(cache=True)
 def keep_rows(C, r, lower, upper, iu, il, inside, violated_tol, zero_row, margin, offset,
               violated, active, Gk, hk, owners, E):
-    """How a level's inequality rows pass to the levels below (see :mod:`redres_baselines.hierarchy`).
+    """How a level's inequality rows pass to the levels below (see :mod:`redres_baselines.hqp.cascade`).
 
     ``r`` = C x at the level's optimum x (unused when ``inside``: every row is
     then within its bounds). Row i is violated when ``|r_i − Π(r_i)| >
@@ -175,7 +175,7 @@ def mark_active(active, z, offset, own, iu, il, fix_owner, tol):
 
 @njit(cache=True)
 def kkt_solve(Px, rhs, N, d, K, B):
-    """x of the KKT system ``[[P_x, Nᵀ], [N, 0]] [x; λ] = [rhs; d]`` (LAPACK gesv, as :func:`redres.lapack.solve`).
+    """x of the KKT system ``[[P_x, Nᵀ], [N, 0]] [x; λ] = [rhs; d]`` (LAPACK gesv).
 
     ``K`` (n + p, n + p) with ``K[n:, n:]`` = 0 and ``B`` (n + p,) are the
     caller's work arrays (overwritten).

@@ -41,7 +41,7 @@ from redres.tasks import FramePositionTask, RelativePositionTask
 from redres.trajectories import QuinticCircle
 from redres.vjwln import BINDING_WEIGHT
 
-from . import paper
+from .. import paper
 
 __all__ = [
     "VIOLATION_TOL",
