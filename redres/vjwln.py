@@ -18,12 +18,17 @@ where ``T_c^#`` is
   ``T_c⁻¹ = [A⁺, K_c]``. The completion rows have weight 1 and no drift, so
   the step depends on K_c only through the projector ``K_c K_cᵀ = I − A⁺A``
   (any basis gives the same q̈): it is computed in that form
-  (:func:`~redres.numerics.kernels.wln_exact`), without an SVD per step when A
-  changes. The rows of A must be independent (Remark 1), else
-  :class:`DependentConstraintsError`.
+  (:class:`~redres.tc_inverse.ExactProjector`), or, when A changes every
+  step, from A⁺ alone with ``J P = J − (J A⁺) A``
+  (:class:`~redres.tc_inverse.ExactRows`), without an SVD per step. The rows
+  of A must be independent (Remark 1), else :class:`DependentConstraintsError`.
 - r > n: the weighted left inverse (45) ``(T_cᵀ W_p T_c)⁻¹ T_cᵀ W_p`` with the
-  weights (46) plus a small regularization (below). If the rows of A do not
-  span the joint space, ``T_c`` is completed by the null space of A as above.
+  weights (46) plus a small regularization (below)
+  (:class:`~redres.tc_inverse.Weighted`). If the rows of A do not span the
+  joint space, ``T_c`` is completed by the null space of A as above.
+
+The form is chosen once, at :meth:`~VirtualJointWLNResolver.reset`; a step
+then reads (43) → (40) with (42) / (47) → (37) → the step guard.
 
 Every constraint type (positions via Proposition 1, velocities, mixed,
 time-varying thresholds, task-space) takes this one path; nothing here looks
@@ -104,30 +109,18 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
 from __future__ import annotations
 
 from math import isfinite
-from typing import NamedTuple, cast
 
 import numpy as np
 
 from .constraints import ConstraintKind
-from .errors import DependentConstraintsError, SolverError
-from .numerics.kernels import (
-    exact_inverse,
-    exact_pinv,
-    heading_weights,
-    realized_rate,
-    spans_joint_space,
-    wln_exact,
-    wln_exact_rows,
-    wln_weighted,
-)
+from .errors import SolverError
+from .numerics.kernels import heading_weights, realized_rate
 from .numerics.kernels import projection_weights as _projection_weights
-from .numerics.linalg import pinv_null
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from .tc_inverse import ExactProjector, ExactRows, TcInverse, Weighted
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
-
-_NONE = np.zeros(0, dtype=np.intp)  # no row set aside
 
 
 def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
@@ -149,10 +142,6 @@ _GUARD_PASSES = 3
 
 #: Motions below this [units of v per step] are round-off, not a crossing.
 _ROUND_OFF = 1e-12
-
-#: Rows whose Gram matrix A Aᵀ has λ_min ≥ this · λ_max are independent without an SVD.
-_SCREEN_RCOND = 1e-8
-
 
 def projection_weights(w) -> np.ndarray:
     """Diagonal of W_p, eq. (46): ``(1 − w)² / (0.1 (w² + 8 w))``, capped at ``WP_MAX`` (w (r,))."""
@@ -199,119 +188,71 @@ class VirtualJointWLNResolver(RedundancyResolver):
 
     # ------------------------------------------------------------ set-up
     def reset(self, problem: Problem) -> None:
-        """Set up a run: the gains, the damping, T_c's structure when it is constant."""
+        """Set up a run: the gains, the damping, and the form of T_c^# (set up now when A is constant)."""
         super().reset(problem)
         m = problem.task.dim
         self._kp = gain_vector(self.kp, m, "vjwln: kp")
         self._kd = gain_vector(self.kd, m, "vjwln: kd")
         self._eps = self.damping if self.damping_threshold is None else self.damping_threshold
         self._damping_max = self.damping  # λ_max of (13); a subclass may rescale both per run
-        self._nu_prev = None  # ν of the previous step (r,), for the directions in (43)
-        self._real_prev = None  # the realized v̇ of the previous step (r,)
+        self._predict = True  # the first step's directions come from a predictor pass
+        self._nu_prev = self._real_prev = np.zeros(0)  # ν and the realized v̇ of the previous step (r,)
         self._reach = problem.dt / self.step_fraction
-        self._ones = np.ones(problem.constraints.size)
         cs = problem.constraints
         r, n = cs.size, problem.robot.n
+        self._ones = np.ones(r)
         self._weighted = self.inverse == "weighted" or (self.inverse == "auto" and r > n)
-        # The simulator evaluated the constraints at the start (check_start):
-        # refuse dependent gradients now rather than at the first step, and
-        # keep T_c's structure for the whole run when it cannot change.
-        self._no_rows: _Structure | None = None  # the structure with every row set aside (constant: made once)
+        self._use_real = self._weighted and self.realized_direction  # (module docstring, 1)
         self._per_step = not cs.constant_gradient
-        self._tol2 = self.grad_tol**2
-        self._rows_form: _Structure | None = None
-        if self._per_step and r and not self._weighted:  # A⁺ of the set's rows, refilled at each step
-            self._rows_form = _Structure(None, _NONE, r, n - r, None, np.empty((n, r)), None, cs.A)
-        structure = self._structure(cs.A, cs.row_names)
-        self._cache = None if self._per_step else structure
-
-    # ------------------------------------------------------------ T_c
-    def _structure(self, A: np.ndarray, names: list[str]) -> _Structure:
-        """T_c's parts for the rows A_k (r_k, n) of A (r, n) that are not set aside.
-
-        Exact path (r ≤ n): ``A_k⁺`` (n, r_k) and the projector ``K_c K_cᵀ``
-        (n, n) on ker A_k, all :func:`~redres.numerics.kernels.wln_exact` needs of
-        ``T_c⁻¹ = [A_k⁺, K_c]``; from the Gram matrix A_k A_kᵀ when it is well
-        conditioned, else from an SVD, which also decides the rank. When A
-        changes every step (not ``constant_gradient``) and no row is set aside,
-        only ``A⁺`` (:func:`~redres.numerics.kernels.exact_pinv`) and A itself: the
-        step forms ``J P = J − (J A⁺) A`` (:func:`~redres.numerics.kernels.wln_exact_rows`).
-        Weighted path: ``T = [A_k; K_cᵀ]`` (r_k + n − rank, n), inverted per step
-        with W_p; without an SVD (T = A_k) when A_kᵀA_k is well conditioned.
-        """
-        r, n = A.shape
-        if self._per_step and r and not self._weighted:
-            fast = self._rows_form  # the run's set A: its A⁺ buffer is refilled in place
-            if fast is None or A is not fast.A:
-                fast = _Structure(None, _NONE, r, n - r, None, np.empty((n, r)), None, A)
-            status = exact_pinv(A, self._tol2, _SCREEN_RCOND, fast.pinv)
-            if status == 0:
-                return fast
-            if status == 1 and r == 1 and self._no_rows is not None:  # the one row is set aside again
-                return self._no_rows
-        keep = np.einsum("ij,ij->i", A, A) > self._tol2
-        every = bool(np.logical_and.reduce(keep))
-        Ak = A if every else A[keep]
-        rk = Ak.shape[0]
-        rows = None if every else np.flatnonzero(keep)
-        aside = _NONE if every else np.flatnonzero(~keep)
-        if rk and not self._weighted:
-            pinv, proj, independent = exact_inverse(Ak, _SCREEN_RCOND)
-            if independent:
-                return _Structure(rows, aside, rk, n - rk, None, pinv, proj)
-        elif rk >= n and spans_joint_space(Ak, _SCREEN_RCOND):  # weighted, no completion needed
-            return _Structure(rows, aside, rk, 0, np.array(Ak), None, None)
-        if rk == 0 and not self._weighted:  # T_c⁻¹ = K_c = I: the per-step form with no rows (J P = J)
-            if self._no_rows is None:
-                self._no_rows = _Structure(rows, aside, 0, n, None, np.zeros((n, 0)), None, np.zeros((0, n)))
-            return self._no_rows
-        if rk == 0:
-            pinv, null = np.zeros((n, 0)), np.eye(n)
-        else:
-            pinv, null, rank, U = pinv_null(Ak)
-            if rank < rk and not self._weighted:
-                kept_names = [nm for nm, k in zip(names, keep, strict=True) if k]
-                involved = [kept_names[i] for i in np.flatnonzero(np.abs(U[:, rank:]).sum(axis=1) > 1e-9)]
-                raise DependentConstraintsError(
-                    f"vjwln: the gradients ∂c/∂q̇ of {involved} are linearly dependent "
-                    f"(rank {rank} < {rk} rows); with r ≤ n the scheme needs them independent "
-                    f"(Remark 1). Remove the duplicate, or use inverse='weighted' (eq. 45)."
-                )
-        n_free = null.shape[1]
+        tol2 = self.grad_tol**2
+        inverse: TcInverse
         if self._weighted:
-            return _Structure(rows, aside, rk, n_free, np.concatenate((Ak, null.T), axis=0), None, None)
-        return _Structure(rows, aside, rk, n_free, None, np.ascontiguousarray(pinv), null @ null.T)
+            inverse = Weighted(n, tol2, self.wp_regularization)
+        elif self._per_step and r:
+            inverse = ExactRows(cs.A, tol2, ExactProjector(n, tol2))
+        else:
+            inverse = ExactProjector(n, tol2)
+        self._inverse = inverse
+        # The simulator evaluated the constraints at the start (check_start):
+        # refuse dependent gradients now rather than at the first step.
+        self._tc = inverse.prepare(cs.A, cs.row_names)
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
-        """q̈ of (42) / (47) with the weights (43) and the step guard (module docstring)."""
+        """q̈ of the proposed scheme: (43) → (40) with (42) / (47) → (37) → the step guard."""
         cs = s.constraints
-        st = self._cache
-        if st is None:
-            st = self._structure(cs.A, cs.row_names)
-        k_all = cs.kc + cs.dtau
-        reference = self._reference = clik_acceleration(s, self._kp, self._kd)
-        if self._nu_prev is None:  # first step: predictor pass with all weights 1
-            self._nu_prev = self._solve(s, st, k_all, reference, self._ones)[1]
-            self._real_prev = None
-        w = self._direction_weights(cs)
-        if st.aside.size:
-            w[st.aside] = 1.0
-        w43 = w
-        ddq, nu, diag = self._solve(s, st, k_all, reference, w)
-        # the rate v̇ = A q̈ + k the command gives each row (37), and the guard's cheap
-        # gate: a row can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
+        tc = self._inverse.prepare(cs.A, cs.row_names) if self._per_step else self._tc  # T_c^# of these rows
+        k_all = cs.kc + cs.dtau  # k_c + k_t of (37)
+        reference = self._reference = clik_acceleration(s, self._kp, self._kd)  # ẍ_d − J̇q̇ + K_D ė + K_P e
+        if self._predict:  # first step: a pass with all weights 1 gives the directions ν (module docstring, 1)
+            nu = self._wln(s, tc, k_all, reference, self._ones)[1]
+            self._remember(nu)
+        w43 = self._direction_weights(cs)  # (43)–(44)
+        if tc.aside.size:
+            w43[tc.aside] = 1.0
+        ddq, nu, diag = self._wln(s, tc, k_all, reference, w43)  # (40), q̈ by (42) / (47)
+        # the rate v̇ = A q̈ + k each row gets (37), and the guard's cheap gate: a row
+        # can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
         real, gate, outside = realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)
-        passes = 0
-        if self.step_guard and gate:
-            ddq, nu, diag, w, real, passes = self._guard(s, st, k_all, reference, w, ddq, nu, diag, real)
-        self._nu_prev, self._real_prev = nu, real
+        w, passes = w43, 0
+        if self.step_guard and gate:  # the discrete-time guard (module docstring, 6)
+            ddq, nu, diag, w, real, passes = self._guard(s, tc, k_all, reference, w43, ddq, nu, diag, real)
+        self._remember(nu, real)
         diag["weights"] = w  # final: (43) times the guard's factor
         diag["step_scale"] = np.divide(w, w43, out=np.ones_like(w), where=w43 > 0) if passes else self._ones
         diag["guard_passes"] = passes
-        diag["n_set_aside"] = cs.size - st.rk
+        diag["n_set_aside"] = cs.size - tc.rk
         diag["n_outside"] = outside
         return Command(ddq, diag)
+
+    def _remember(self, nu: np.ndarray, real: np.ndarray | None = None) -> None:
+        """Keep this step's ν and realized rate v̇ (r,) for the next step's directions in (43).
+
+        Without ``real`` (the predictor pass), ν stands for both: the weights then read ν alone.
+        """
+        self._nu_prev = nu
+        self._real_prev = nu if real is None else real
+        self._predict = False
 
     def _direction_weights(self, cs) -> np.ndarray:
         """The weights (43) with the direction of the previous step (module docstring, 1).
@@ -321,12 +262,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
         weight is the smaller of those read from ν and from the realized rate
         (the weight grows with the distance: that of the nearer heading threshold).
         """
-        nu = cast(np.ndarray, self._nu_prev)  # set by step() before the weights are read
-        real = self._real_prev
-        both = real is not None and self._weighted and self.realized_direction
-        return heading_weights(cs.v, cs.lower, cs.upper, nu, real if both else nu, self.alpha, both)
+        return heading_weights(cs.v, cs.lower, cs.upper, self._nu_prev, self._real_prev, self.alpha, self._use_real)
 
-    def _guard(self, s, st, k_all, reference, w, ddq, nu, diag, real):
+    def _guard(self, s, tc, k_all, reference, w, ddq, nu, diag, real):
         """Discrete-time form of (43): bound each row's move within one step.
 
         No row may use more than ``step_fraction`` of its room to the threshold
@@ -348,7 +286,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
             room = np.where(real < 0.0, lo_room, hi_room)
             move = dt * np.abs(real)
             over = move > gamma * room + _ROUND_OFF
-            over[st.aside] = False
+            over[tc.aside] = False
             if not over.any():
                 return ddq, nu, diag, w, real, passes
             if passes >= _GUARD_PASSES:
@@ -360,39 +298,18 @@ class VirtualJointWLNResolver(RedundancyResolver):
                 w = w.copy()
                 w[over] *= gamma * room[over] / move[over]
             passes += 1
-            ddq, nu, diag = self._solve(s, st, k_all, reference, w)
+            ddq, nu, diag = self._wln(s, tc, k_all, reference, w)
             real = cs.A @ ddq + k_all
 
-    def _solve(self, s: StepInput, st: _Structure, k_all, reference, w):
-        """One WLN solve (40) with the weights w (r,): returns (q̈, ν (r,), diagnostics).
-
-        The arithmetic is compiled (:mod:`redres.numerics.kernels`): (42) through
-        A⁺ and ker A on the exact path, (45)–(47) on the weighted one.
-        """
-        rows = st.rows
-        kk = k_all if rows is None else k_all[rows]
-        w_k = w if rows is None else w[rows]
+    def _wln(self, s: StepInput, tc: TcInverse, k_all, reference, w):
+        """The WLN (40) through T_c^# with the weights w (r,), q̈ by (42) / (47): (q̈, ν (r,), diagnostics)."""
         try:
-            if st.A is not None:
-                ddq, nu_k, dv_k, sigma, lam2 = wln_exact_rows(s.J, st.A, st.pinv, w_k, kk, reference,
-                                                              self._eps, self._damping_max)
-            elif st.T is None:
-                ddq, nu_k, dv_k, sigma, lam2 = wln_exact(s.J, st.pinv, st.proj, w_k, kk, reference,
-                                                         self._eps, self._damping_max)
-            else:
-                ddq, nu_k, dv_k, sigma, lam2 = wln_weighted(s.J, st.T, w_k, kk, st.n_free, reference,
-                                                            self.wp_regularization, self._eps, self._damping_max)
+            ddq, nu, dv, sigma, lam2 = tc.solve(s.J, w, k_all, reference, self._eps, self._damping_max)
         except np.linalg.LinAlgError:  # a non-finite or exactly singular system
             raise self._not_finite(s, w, float("nan")) from None
         if not isfinite(ddq @ ddq) and not np.isfinite(ddq).all():  # (the dot may overflow)
             raise self._not_finite(s, w, sigma)
-        if rows is None:
-            return ddq, nu_k, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv_k}
-        nu = np.zeros(w.size)
-        nu[rows] = nu_k
-        dv_rows = np.zeros(w.size)  # the WLN's virtual velocities of the rows, Fig. 3(g)
-        dv_rows[rows] = dv_k
-        return ddq, nu, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv_rows}
+        return ddq, nu, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv}
 
     def _not_finite(self, s: StepInput, w: np.ndarray, sigma: float) -> SolverError:
         """The error for a command that is not finite, naming σ_min and the binding rows."""
@@ -409,13 +326,3 @@ class VirtualJointWLNResolver(RedundancyResolver):
                      "sigma_min": sigma, "binding": binding},
         )
 
-
-class _Structure(NamedTuple):
-    rows: np.ndarray | None  # indices of the kept rows, None when all are kept
-    aside: np.ndarray  # indices of the rows set aside at this step
-    rk: int  # number of kept rows
-    n_free: int  # rows of the completion K_c
-    T: np.ndarray | None  # [A_k; K_cᵀ] on the weighted path, None on the exact one
-    pinv: np.ndarray | None  # A_k⁺ (n, r_k) on the exact path
-    proj: np.ndarray | None  # K_c K_cᵀ (n, n), the projector on ker A_k, on the exact path (else None)
-    A: np.ndarray | None = None  # the rows A (r, n) themselves on the exact path's per-step form (proj None)

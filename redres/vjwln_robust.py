@@ -77,7 +77,7 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
 
     def step(self, s: StepInput) -> Command:
         """The step of vjwln, with ε and λ_max scaled to the task at the first step."""
-        if self._nu_prev is None:  # first step of a run: scale ε and λ_max to this task
+        if self._predict:  # first step of a run: scale ε and λ_max to this task
             scale = float(np.einsum("ij,ij->", s.J, s.J)) / s.J.shape[0]
             self._eps = self.damping_ratio * max(scale, np.finfo(float).tiny)
             self._damping_max = float(np.sqrt(self._eps))

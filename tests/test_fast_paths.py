@@ -166,7 +166,7 @@ def test_vjwln_solve_equals_the_straightforward_form(seed, case):
         "exact-sphere": [JointPositionLimits(lo[:3], hi[:3], joints=range(3)),
                          SphereConstraint("tool", [0.0, 0.0, 0.5], 2.0)],
         # two nearly parallel rows: the Gram screen refuses them, the SVD decides (independent)
-        "exact-ill-conditioned": [JointPositionLimits(lo[:2], hi[:2], joints=[0, 1], gain=1.0),
+        "exact-ill-conditioned": [JointPositionLimits(lo[:1], hi[:1], joints=[0], gain=1.0),
                                   PositionConstraint(lambda q: q[:1] + 1e-5 * q[1:2], -9.0, 9.0, size=1,
                                                      gradient=lambda q: np.array([[1.0, 1e-5, 0, 0, 0, 0, 0]]))],
         "weighted": [JointPositionLimits(lo, hi), JointVelocityLimits(-0.3, 0.3)],
@@ -178,13 +178,18 @@ def test_vjwln_solve_equals_the_straightforward_form(seed, case):
                             SphereConstraint("tool", [0.0, 0.0, 0.5], 2.0)],
     }[case]
     problem, s = _step_input(rng, constraints)
-    res = make_resolver("vjwln", inverse="weighted" if case != "exact" else "auto")
+    res = make_resolver("vjwln", inverse="weighted" if case.startswith("weighted") else "auto")
     res.reset(problem)
     w = rng.uniform(0.05, 1.0, problem.constraints.size)
-    st = res._cache if res._cache is not None else res._structure(s.constraints.A, s.constraints.row_names)
-    assert st.rows is None
-    ddq = res._solve(s, st, s.constraints.kc + s.constraints.dtau, clik_acceleration(s, res._kp, res._kd), w)[0]
-    np.testing.assert_allclose(ddq, _reference_solve(res, s, w), rtol=1e-10, atol=1e-12)
+    tc = res._inverse.prepare(s.constraints.A, s.constraints.row_names)
+    assert not tc.aside.size
+    assert type(tc).__name__ == {"exact": "ExactProjector", "exact-partial": "ExactProjector",
+                                 "exact-sphere": "ExactRows", "exact-ill-conditioned": "ExactProjector"}.get(case,
+                                                                                                             "Weighted")
+    ddq = res._wln(s, tc, s.constraints.kc + s.constraints.dtau, clik_acceleration(s, res._kp, res._kd), w)[0]
+    # nearly parallel rows (cond(A) ≈ 2e5): both forms lose about cond(A)² ε ≈ 4e-6 of relative accuracy
+    rtol = 2e-5 if case == "exact-ill-conditioned" else 1e-10
+    np.testing.assert_allclose(ddq, _reference_solve(res, s, w), rtol=rtol, atol=1e-12)
 
 
 def test_the_gram_screen_passes_independent_rows_and_leaves_near_dependent_ones_to_the_svd():
@@ -222,8 +227,8 @@ def test_vjwln_weights_take_the_smaller_of_the_two_directions(at_rest):
     res.reset(problem)
     cs = s.constraints
     signs = [-1.0, 0.0, 1.0] if at_rest else [-1.0, 1.0]
-    res._nu_prev = rng.choice(signs, cs.size) * rng.uniform(0.5, 2.0, cs.size)
-    res._real_prev = rng.choice(signs, cs.size) * rng.uniform(0.5, 2.0, cs.size)
+    res._remember(rng.choice(signs, cs.size) * rng.uniform(0.5, 2.0, cs.size),
+                  rng.choice(signs, cs.size) * rng.uniform(0.5, 2.0, cs.size))
     expected = np.minimum(virtual_weights(cs.v, res._nu_prev, cs.lower, cs.upper, res.alpha),
                           virtual_weights(cs.v, res._real_prev, cs.lower, cs.upper, res.alpha))
     np.testing.assert_allclose(res._direction_weights(cs), expected, rtol=1e-15, atol=0)
@@ -436,6 +441,65 @@ def test_the_per_step_exact_path_equals_the_projector_form(seed):
             np.testing.assert_allclose(value, expected, rtol=1e-10, atol=1e-12)
 
 
+def _plain_exact_step(J, A, w, k, ref, eps, damping_max):
+    """(40)/(42) written out: T_c⁻¹ = [A⁺, K_c] from numpy and scipy, the damping (13), W⁻¹ = diag(w, I)."""
+    K = scipy.linalg.null_space(A) if A.shape[0] else np.eye(J.shape[1])
+    T_inv = np.concatenate((np.linalg.pinv(A) if A.shape[0] else np.zeros((J.shape[1], 0)), K), axis=1)
+    winv, kk = np.concatenate((w, np.ones(K.shape[1]))), np.concatenate((k, np.zeros(K.shape[1])))
+    J_v = J @ T_inv
+    gram = (J_v * winv) @ J_v.T
+    sigma = np.linalg.eigvalsh(gram)[0]
+    lam2 = (1.0 - max(sigma, 0.0) / eps) * damping_max**2 if sigma < eps else 0.0
+    nu = J_v.T @ np.linalg.solve(gram + lam2 * np.eye(J.shape[0]), ref + J_v @ kk)
+    dv = winv * nu
+    return T_inv @ (dv - kk), nu[: A.shape[0]], dv[: A.shape[0]], sigma, lam2
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("eps", [1e-6, 50.0])  # undamped, and damped by (13)
+def test_wln_exact_rows_equals_the_equations_written_in_numpy(seed, eps):
+    """The hand-unrolled per-step kernel against (40)/(42) in numpy, not only against wln_exact."""
+    rng = np.random.default_rng(seed)
+    for r, n in ((1, 14), (3, 7), (7, 7)):
+        A, J = rng.standard_normal((r, n)), rng.standard_normal((3, n))
+        w, k, ref = rng.uniform(0.05, 1.0, r), rng.standard_normal(r), rng.standard_normal(3)
+        pinv = np.empty((n, r))
+        assert exact_pinv(A, 1e-18, 1e-8, pinv) == 0
+        got = wln_exact_rows(J, A, pinv, w, k, ref, eps, 0.3)
+        want = _plain_exact_step(J, A, w, k, ref, eps, 0.3)
+        assert (got[4] > 0.0) == (eps > 1.0)
+        for value, expected in zip(got, want, strict=True):
+            np.testing.assert_allclose(value, expected, rtol=1e-9, atol=1e-11)
+
+
+@pytest.mark.parametrize("rows", ["near-dependent", "vanishing"])
+def test_the_per_step_form_falls_back_to_the_projector_form_and_still_equals_the_equations(rows):
+    """ExactRows on a step whose Gram screen fails, or whose row vanishes: the projector form, same equations."""
+    from redres.tc_inverse import ExactProjector, ExactRows
+
+    rng = np.random.default_rng(5)
+    n = 7
+    A = rng.standard_normal((3, n))
+    if rows == "near-dependent":
+        A[1] = A[0] + 1e-5 * rng.standard_normal(n)
+    else:
+        A[2] = 0.0
+    J, w = rng.standard_normal((3, n)), rng.uniform(0.05, 1.0, 3)
+    k, ref = rng.standard_normal(3), rng.standard_normal(3)
+    form = ExactRows(A, 1e-18, ExactProjector(n, 1e-18))
+    tc = form.prepare(A, ["a", "b", "c"])
+    assert isinstance(tc, ExactProjector)
+    ddq, nu, dv, sigma, lam2 = tc.solve(J, w, k, ref, 1e-6, 1e-6)
+    keep = [0, 1, 2] if rows == "near-dependent" else [0, 1]
+    want = _plain_exact_step(J, A[keep], w[keep], k[keep], ref, 1e-6, 1e-6)
+    tol = 1e-5 if rows == "near-dependent" else 1e-10  # cond(A) ≈ 1e5: about cond(A)² ε of relative accuracy
+    np.testing.assert_allclose(ddq, want[0], rtol=tol, atol=tol)
+    np.testing.assert_allclose(nu[keep], want[1], rtol=tol, atol=tol)
+    assert list(tc.aside) == ([] if rows == "near-dependent" else [2]) and (nu[tc.aside] == 0).all()
+    A_ok = rng.standard_normal((3, n))
+    assert form.prepare(A_ok, ["a", "b", "c"]) is form  # the next step's rows are fine: the per-step form again
+
+
 def test_exact_pinv_reports_a_vanishing_row_and_a_failed_screen_and_leaves_its_output():
     pinv = np.full((7, 2), 5.0)
     assert exact_pinv(np.array([[1.0, 0, 0, 0, 0, 0, 0], [0.0, 1e-10, 0, 0, 0, 0, 0]]), 1e-18, 1e-8, pinv) == 1
@@ -443,8 +507,8 @@ def test_exact_pinv_reports_a_vanishing_row_and_a_failed_screen_and_leaves_its_o
     assert (pinv == 5.0).all()
 
 
-def test_vjwln_with_every_row_set_aside_reuses_one_structure_and_equals_a_fresh_resolver():
-    """A sphere row at its centre (A = 0) for several steps: the structure is made once per run."""
+def test_vjwln_with_every_row_set_aside_reuses_one_form_and_equals_a_fresh_resolver():
+    """A sphere row at its centre (A = 0) for several steps: one form of T_c^# for the run."""
     rng = np.random.default_rng(3)
     robot = paper_arm()
     robot.update(paper.Q0_CASE_I, np.zeros(7))
@@ -453,12 +517,13 @@ def test_vjwln_with_every_row_set_aside_reuses_one_structure_and_equals_a_fresh_
     assert not s.constraints.A.any()
     res, fresh = make_resolver("vjwln"), make_resolver("vjwln")
     res.reset(problem)
-    first = res._structure(s.constraints.A, s.constraints.row_names)
-    assert res._structure(s.constraints.A, s.constraints.row_names) is first and first.rk == 0
+    first = res._inverse.prepare(s.constraints.A, s.constraints.row_names)
+    assert res._inverse.prepare(s.constraints.A, s.constraints.row_names) is first and first.rk == 0
+    assert list(first.aside) == [0]
     for _ in range(3):
         fresh.reset(problem)
         np.testing.assert_array_equal(res.step(s).value, fresh.step(s).value)
     # every row aside: T_c⁻¹ = K_c = I and (40) is the least norm q̈ = J⁺ (reference)
     reference = clik_acceleration(s, res._kp, res._kd)
-    ddq = res._solve(s, first, s.constraints.kc + s.constraints.dtau, reference, np.ones(1))[0]
+    ddq = res._wln(s, first, s.constraints.kc + s.constraints.dtau, reference, np.ones(1))[0]
     np.testing.assert_allclose(ddq, np.linalg.pinv(s.J) @ reference, rtol=1e-10, atol=1e-12)

@@ -65,7 +65,7 @@ def _random_step(rng, constraints, resolver_params=None):
                   rng.normal(0, 0.5, 3), cs)
     res = make_resolver("vjwln", **(resolver_params or {}))
     res.reset(Problem(robot, task, cs, 1e-3))
-    res._nu_prev = rng.normal(0, 1, cs.size)  # directions for the weights (43)
+    res._remember(rng.normal(0, 1, cs.size))  # directions for the weights (43)
     return res, s, res.step(s)
 
 
