@@ -94,8 +94,17 @@ def test_vjwln_robust_diagnostics_kernel_equals_the_numpy_form(seed):
 
 
 def test_lapack_solve_of_a_singular_matrix_raises_like_numpy():
-    with pytest.raises(np.linalg.LinAlgError, match="Singular"):
+    with pytest.raises(np.linalg.LinAlgError, match="(?i)singular"):
         lapack.solve(np.zeros((3, 3)), np.ones(3))
+
+
+@pytest.mark.parametrize("call", ["solve", "eigmin_sym", "svd", "svd_rows"])
+def test_lapack_calls_refuse_a_non_finite_matrix_before_lapack_runs(call):
+    M = np.eye(3)
+    M[1, 2] = np.nan
+    args = (M, np.ones(3)) if call == "solve" else (M,)
+    with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
+        getattr(lapack, call)(*args)
 
 
 # ------------------------------------------------------------ vjwln

@@ -1,10 +1,10 @@
-"""Direct LAPACK calls for the small dense systems of the control loop.
+"""The small dense solves, eigenvalues and SVDs of the control loop, through numba's LAPACK route.
 
 ``numpy.linalg.solve`` and ``eigvalsh`` spend most of their time at the sizes of
 a control step (3×3 task Gram matrices, n×n joint-space systems with n ≤ 30) in
 their Python wrappers (type checks, error-state context managers), 5–10 µs per
-call against 1–3 µs for the LAPACK routine itself. The same routines are called
-here through :mod:`scipy.linalg.lapack`:
+call against 1–3 µs for the LAPACK routine itself. These functions are compiled
+(numba) calls of numba's ``np.linalg``:
 
 - :func:`solve`: ``dgesv`` (LU with partial pivoting), the routine behind
   ``numpy.linalg.solve``;
@@ -15,20 +15,39 @@ here through :mod:`scipy.linalg.lapack`:
   from ``dgesdd`` (an orthonormal basis of a matrix's row space; the hqp
   cascade's kept equalities).
 
-No validation beyond LAPACK's own status: callers pass float arrays of
-consistent shapes built once per run.
+One route, numba's: the compiled kernels (:mod:`.kernels`, the hqp cascade's)
+can only reach LAPACK through numba, so the Python side uses the same route
+rather than a second one (``scipy.linalg.lapack``); both would end in the
+same LAPACK library (numba binds scipy's ``cython_lapack``, which is why scipy
+is a dependency), but one route means one set of checks and errors: a
+non-finite matrix or right-hand side raises ``numpy.linalg.LinAlgError``
+before LAPACK runs, and so does a failed factorization or iteration.
+
+No validation beyond that: callers pass float arrays of consistent shapes
+built once per run.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
+from numba import njit
 
 __all__ = ["solve", "eigmin_sym", "svd", "svd_rows"]
 
-_gesv = lapack.dgesv
-_syevd = lapack.dsyevd
-_gesdd = lapack.dgesdd
+
+@njit(cache=True)
+def _solve(M, B):
+    return np.linalg.solve(M, B)
+
+
+@njit(cache=True)
+def _eigvalsh(M):
+    return np.linalg.eigvalsh(M)
+
+
+@njit(cache=True)
+def _svd(E, full):
+    return np.linalg.svd(E, full_matrices=full)
 
 
 def solve(M: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -46,12 +65,9 @@ def solve(M: np.ndarray, B: np.ndarray) -> np.ndarray:
     Raises
     ------
     numpy.linalg.LinAlgError
-        When M is exactly singular (as ``numpy.linalg.solve``).
+        When M is exactly singular (as ``numpy.linalg.solve``), or M or B is not finite.
     """
-    x, info = _gesv(M, B)[2:]
-    if info:
-        raise np.linalg.LinAlgError(f"Singular matrix (LAPACK dgesv: U[{info - 1}, {info - 1}] = 0)")
-    return x
+    return _solve(M, B)
 
 
 def eigmin_sym(M: np.ndarray) -> float:
@@ -60,12 +76,9 @@ def eigmin_sym(M: np.ndarray) -> float:
     Raises
     ------
     numpy.linalg.LinAlgError
-        When the eigenvalue iteration does not converge (LAPACK info > 0).
+        When the eigenvalue iteration does not converge, or M is not finite.
     """
-    w, _, info = _syevd(M, compute_v=0, lower=1)
-    if info:
-        raise np.linalg.LinAlgError(f"Eigenvalues did not converge (LAPACK dsyevd info {info})")
-    return float(w[0])
+    return float(_eigvalsh(M)[0])
 
 
 def svd(E: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,9 +87,9 @@ def svd(E: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Raises
     ------
     numpy.linalg.LinAlgError
-        When the SVD does not converge (LAPACK info > 0).
+        When the SVD does not converge, or E is not finite or empty.
     """
-    return _checked_gesdd(E, full=True)
+    return _svd(E, True)
 
 
 def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -87,15 +100,8 @@ def svd_rows(E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Raises
     ------
     numpy.linalg.LinAlgError
-        When the SVD does not converge (LAPACK info > 0).
+        When the SVD does not converge, or E is not finite or empty.
     """
-    _, S, Vt = _checked_gesdd(E, full=False)
+    _, S, Vt = _svd(E, False)
     return S, Vt
 
-
-def _checked_gesdd(E: np.ndarray, full: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(U, S, Vᵀ)`` of ``dgesdd`` (full or thin); LinAlgError when it does not converge."""
-    U, S, Vt, info = _gesdd(E, compute_uv=1, full_matrices=int(full))
-    if info:
-        raise np.linalg.LinAlgError(f"SVD did not converge (LAPACK dgesdd info {info})")
-    return U, S, Vt
