@@ -13,7 +13,6 @@ import ast
 import functools
 import re
 import sys
-import tomllib
 from importlib import metadata
 from pathlib import Path
 
@@ -56,6 +55,8 @@ def _third_party_imports() -> dict[tuple[str, str], bool]:
 
 
 def _declared() -> tuple[set[str], dict[str, set[str]]]:
+    import tomllib  # (Python ≥ 3.11; the tests run there)
+
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     required = {_requirement_name(r) for r in project["dependencies"]}
     extras = {extra: {_requirement_name(r) for r in reqs}
