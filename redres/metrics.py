@@ -1,7 +1,10 @@
 """Metrics of one run, computed from its :class:`~redres.simulate.SimulationLog` only.
 
-A margin is ``c − threshold`` per constraint row (in the row's units: rad,
-rad/s, m); a row is violated at a sample when its margin is below
+A margin is a row's signed distance to violating the constraint the user
+asked for (:meth:`Constraint.margin <redres.constraints.Constraint.margin>`:
+``q − q_min`` and ``q_max − q`` for a position limit, not the virtual
+variable; ``radius − ‖δ‖`` for a sphere), in the row's units (rad, rad/s,
+m); a row is violated at a sample when its margin is below
 −:data:`SATISFIED_TOL` *or NaN* (a margin that cannot be evaluated is never
 counted as kept). Only the samples the simulator recorded count: a run that
 failed at sample k has k + 1 of them.

@@ -84,8 +84,8 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    1e-3) degrades the tracking and keeps the constraints, as Section 4
    describes (tested on a URDF robot).
 5. *Vanishing gradients.* A row with ‖A_i‖ ≤ ``grad_tol`` cannot be steered
-   by q̈ at this instant (the squared-distance sphere at its centre, where its
-   margin is largest). Such rows are set aside for that step (weight 1, not
+   by q̈ at this instant (a sphere row within its ``center_tolerance`` of the
+   centre, where its margin ``radius − ‖δ‖`` is largest). Such rows are set aside for that step (weight 1, not
    part of T_c) and counted in the diagnostic ``n_set_aside``.
 6. *Step guard (discrete time).* Theorem 1 is continuous-time. One step
    moves row i by dt·w_i·|ν_i| ≤ dt (2/π)(d/α)|ν_i|, more than its distance d

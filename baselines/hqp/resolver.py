@@ -25,9 +25,9 @@ joint), with ±inf thresholds kept as one-sided rows. Nothing here looks at
 the type of a constraint: joint position limits through Proposition 1
 (``v = q̇ + k q``, thresholds k·q_min, k·q_max), joint velocity limits
 (``v = q̇``: exactly ``q̇_min ≤ q̇_{k+1} ≤ q̇_max`` on the double integrator) and
-the task-space sphere (``v = ḟ + k f``, f = r² − ‖p − c‖²) take this same
+the task-space sphere (``v = ḟ + k f``, f = r − ‖p − c‖) take this same
 path, the data every method receives from :class:`~redres.constraints.ConstraintSet`.
-A row whose gradient A_i vanishes (the sphere at its centre) is kept: q̈ cannot
+A row whose gradient A_i vanishes (the sphere within its centre tolerance) is kept: q̈ cannot
 move it, its slack says by how much it is violated (0 when inside), and it
 constrains nothing below.
 
