@@ -34,6 +34,7 @@ from redres.vjwln import projection_weights
 from ..campaign.families import get_family
 from ..campaign.stats import outcome
 from . import analysis as rb
+from . import reproducers as rp
 
 __all__ = ["OLD_VJWLN", "METHODS", "Run", "run", "rerun_campaign", "dual_arm_direction", "reproducer_runs",
            "REPRODUCERS", "SPHERE"]
@@ -51,9 +52,9 @@ RERUN_FAMILIES = ("case1", "case1-vel", "dual-arm", "urdf")
 SPHERE = "sphere[A_tool]"
 #: The reproducers of :mod:`redres_studies.robustness`: name → (builder, title).
 REPRODUCERS = {
-    "case1": (rb.reproducer_case1, "Case I, limits (48): the hypothesis of Theorem 1 lost"),
-    "discretization": (rb.reproducer_discretization, "Case I with (49): a crossing with a healthy σ_min"),
-    "dual_arm": (rb.reproducer_dual_arm, "dual arm, r = 15 > n = 14: the sphere left"),
+    "case1": (rp.reproducer_case1, "Case I, limits (48): the hypothesis of Theorem 1 lost"),
+    "discretization": (rp.reproducer_discretization, "Case I with (49): a crossing with a healthy σ_min"),
+    "dual_arm": (rp.reproducer_dual_arm, "dual arm, r = 15 > n = 14: the sphere left"),
 }
 
 
@@ -191,10 +192,10 @@ def dual_arm_direction(old: Run | None = None, new: Run | None = None, window: i
     old run the window, :func:`direction_mismatch` there, the sphere's median
     weight there and W_p (46) of that weight.
     """
-    old = old or run(rb.reproducer_dual_arm(), "vjwln (old)")
-    new = new or run(rb.reproducer_dual_arm(), "vjwln")
-    realized = run(rb.reproducer_dual_arm(), "vjwln", {"step_guard": False})
-    alone = run(rb.reproducer_dual_arm(limits=False), "vjwln (old)")
+    old = old or run(rp.reproducer_dual_arm(), "vjwln (old)")
+    new = new or run(rp.reproducer_dual_arm(), "vjwln")
+    realized = run(rp.reproducer_dual_arm(), "vjwln", {"step_guard": False})
+    alone = run(rp.reproducer_dual_arm(limits=False), "vjwln (old)")
     out: dict = {"runs": {}}
     for label, r in (("vjwln (old)", old), ("realized direction only", realized), ("vjwln", new),
                      ("sphere alone (r = 1), vjwln (old)", alone)):
