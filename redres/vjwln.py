@@ -222,7 +222,7 @@ class VirtualJointWLNResolver(RedundancyResolver):
         """q̈ of the proposed scheme: (43) → (40) with (42) / (47) → (37) → the step guard."""
         cs = s.constraints
         tc = self._inverse.prepare(cs.A, cs.row_names) if self._per_step else self._tc  # T_c^# of these rows
-        k_all = cs.kc + cs.dtau  # k_c + k_t of (37)
+        k_all = cs.kc + cs.dtau  # k = k_c + k_t
         reference = self._reference = clik_acceleration(s, self._kp, self._kd)  # ẍ_d − J̇q̇ + K_D ė + K_P e
         if self._predict:  # first step: a pass with all weights 1 gives the directions ν (module docstring, 1)
             nu = self._wln(s, tc, k_all, reference, self._ones)[1]

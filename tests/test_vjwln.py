@@ -334,3 +334,15 @@ def test_the_step_guard_never_acts_on_the_papers_tables(reproduced, table):
 
     log = pd.read_csv(reproduced / "runs" / table / "vjwln.csv")
     assert (log["guard_passes"].dropna() == 0).all()
+
+
+def test_the_step_reads_as_the_papers_equations_in_order():
+    """step(): (43) → (40) with (42)/(47) → (37) → guard, and no path chosen by which fields are None."""
+    import inspect
+
+    from redres.vjwln import VirtualJointWLNResolver
+
+    body = inspect.getsource(VirtualJointWLNResolver.step).split('"""', 2)[2]  # the code, not the docstring
+    positions = [body.index(mark) for mark in ("(43)", "(40)", "(42) / (47)", "(37)", "guard")]
+    assert positions == sorted(positions)
+    assert "is None" not in body and "is not None" not in body
