@@ -18,8 +18,8 @@ from redres.robots import paper_arm
 from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle
-from redres_baselines.hqp.cascade import Level, level_slack, solve_hierarchy
 from redres_baselines.hqp import HQPResolver
+from redres_baselines.hqp.cascade import Level, level_slack, solve_hierarchy
 
 SOLVER_NAMES = available_solvers()
 N_PROBLEMS = 60
