@@ -6,11 +6,9 @@
 - :mod:`.buffers`: the cascade's arrays kept between calls;
 - :mod:`.kernels`: the cascade's compiled element-wise steps (numba).
 
-The names users import from ``redres_baselines.hqp`` are re-exported here.
+``redres_baselines.hqp`` exports the resolver; the cascade's names are :mod:`.cascade`'s.
 """
 
-from .cascade import HierarchySolution, Level, level_slack, solve_hierarchy, solve_hierarchy_detailed
 from .resolver import PRIORITIES, HQPResolver
 
-__all__ = ["Level", "solve_hierarchy", "solve_hierarchy_detailed", "HierarchySolution", "level_slack",
-           "HQPResolver", "PRIORITIES"]
+__all__ = ["HQPResolver", "PRIORITIES"]
