@@ -65,7 +65,7 @@ def _random_step(rng, constraints, resolver_params=None):
                   rng.normal(0, 0.5, 3), cs)
     res = make_resolver("vjwln", **(resolver_params or {}))
     res.reset(Problem(robot, task, cs, 1e-3))
-    res._nu_prev = rng.normal(0, 1, cs.size)  # directions for the weights (43)
+    res._remember(rng.normal(0, 1, cs.size))  # directions for the weights (43)
     return res, s, res.step(s)
 
 
@@ -335,3 +335,15 @@ def test_the_step_guard_never_acts_on_the_papers_tables(reproduced, table):
 
     log = read_run_log(reproduced / "runs" / table / "vjwln.parquet").frame
     assert (log["guard_passes"].dropna() == 0).all()
+
+
+def test_the_step_reads_as_the_papers_equations_in_order():
+    """step(): (43) → (40) with (42)/(47) → (37) → guard, and no path chosen by which fields are None."""
+    import inspect
+
+    from redres.vjwln import VirtualJointWLNResolver
+
+    body = inspect.getsource(VirtualJointWLNResolver.step).split('"""', 2)[2]  # the code, not the docstring
+    positions = [body.index(mark) for mark in ("(43)", "(40)", "(42) / (47)", "(37)", "guard")]
+    assert positions == sorted(positions)
+    assert "is None" not in body and "is not None" not in body
