@@ -17,7 +17,7 @@ __all__ = [
     "ConstraintError", "ThresholdError", "InfeasibleStartError", "DependentConstraintsError",
     "UnsupportedConstraintError", "UnsupportedTaskError", "SolverError", "SimulationError", "ResolverConformanceError",
     "DivergenceError",
-    "PluginError", "ResolverUnavailableError", "ClusterError",
+    "PluginError", "ResolverUnavailableError", "ClusterError", "StoreError",
 ]
 
 
@@ -181,3 +181,10 @@ class FamilyUnavailableError(RedresError):
 
 class ClusterError(RedresError):
     """A campaign's Dask cluster cannot compute: every worker is gone and none came back."""
+
+
+class StoreError(RedresError):
+    """A campaign's results directory stopped accepting writes mid-run.
+
+    The message names where the rows computed but not stored were saved.
+    """

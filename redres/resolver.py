@@ -25,6 +25,7 @@ import numpy as np
 from .constraints import Constraint, ConstraintKind, ConstraintSet
 from .errors import (
     InputError,
+    RedresError,
     ResolverUnavailableError,
     UnknownResolverError,
     UnsupportedConstraintError,
@@ -251,16 +252,29 @@ def get_resolver_class(name: str) -> type[RedundancyResolver]:
     return cls
 
 
-def make_resolver(name: str, **params: Any) -> RedundancyResolver:
+def make_resolver(name: str, *args: Any, **params: Any) -> RedundancyResolver:
     """Instantiate the resolver ``name`` with keyword parameters.
 
-    An unknown parameter is reported with the parameters the class accepts.
+    An unknown parameter is reported with the parameters the class accepts;
+    a positional one (``make_resolver("vjwln", 0.1)``) with the same list, and
+    a parameter the constructor refuses with a non-redres exception (a
+    plugin's ``TypeError``, ``ValueError``...) as :class:`InputError`.
     """
     cls = get_resolver_class(name)
     accepted = [
         p for p in inspect.signature(cls.__init__).parameters if p != "self"
     ]
+    if args:
+        raise InputError(f"make_resolver({name!r}, ...): parameters are keywords, e.g. "
+                         f"make_resolver({name!r}, {accepted[0] if accepted else 'param'}=...); got the "
+                         f"positional value(s) {list(args)!r} (accepted: {accepted})")
     unknown = sorted(set(params) - set(accepted))
     if unknown:
         raise InputError(f"resolver {name!r} has no parameter(s) {unknown} (accepted: {accepted})")
-    return cls(**params)
+    try:
+        return cls(**params)
+    except RedresError:
+        raise
+    except Exception as exc:  # the constructor's own refusal of a value
+        raise InputError(f"resolver {name!r} refused the parameters {params!r}: {type(exc).__name__}: {exc}") \
+            from exc

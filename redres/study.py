@@ -23,6 +23,7 @@ import pandas as pd
 
 from .constraints import Constraint
 from .errors import (
+    InputError,
     PluginError,
     RedresError,
     ResolverUnavailableError,
@@ -139,9 +140,12 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
     -------
     (log, status, message): the log (None when there is none), the status
     and a message ("" when the run completed). Every exception is a status:
-    "completed"; "failed" (a redres error: a back-end failure the method
-    reports, a non-finite term, a set-up redres refuses; the log stops there
-    when the run had started); "diverged" (see :class:`redres.loop.DivergenceBounds`);
+    "completed"; "invalid" (a set-up redres refuses before the first step,
+    :class:`~redres.errors.InputError`: parameters or scenario input of the
+    wrong shape or value; never the method's failure); "failed" (any other
+    redres error: a back-end failure the method reports, a non-finite term,
+    an infeasible start; the log stops there when the run had started);
+    "diverged" (see :class:`redres.loop.DivergenceBounds`);
     "unsupported" (the method cannot express a constraint or take the task); "unavailable"
     (its plugin cannot be loaded); "error" (any other exception, e.g. a
     plugin's KeyError, ValueError or LinAlgError, or a bad return value:
@@ -168,6 +172,8 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
         return None, "unavailable", f"{type(exc).__name__}: {exc}"
     except PluginError as exc:
         return None, "error", f"{type(exc).__name__}: {exc}"
+    except InputError as exc:  # raised before the first step: the set-up, not the method, is at fault
+        return None, "invalid", f"{type(exc).__name__}: {exc}"
     except RedresError as exc:
         return None, "failed", f"{type(exc).__name__}: {exc}"
     except Exception as exc:  # a bug outside the loop (a plugin's constructor, the scenario builder)
@@ -220,6 +226,10 @@ def run_studies(
     # every method id checked (UnknownMethodError) before anything is submitted
     chosen = [(study, list(study.methods) if methods is None else [study.method(m) for m in methods])
               for study, methods in jobs]
+    for study, specs in chosen:  # a table of no methods would be a table of no columns
+        if not specs:
+            raise InputError(f"study {study.name!r}: no methods to run (the study has {len(study.methods)} and "
+                             f"{'none was' if study.methods else 'none is'} asked for); give at least one")
     pending = [{spec.method: executor.submit(run_method, study.scenario.build, spec)
                 for spec in specs if executor is not None and spec.resolver in installed}
                for study, specs in chosen]

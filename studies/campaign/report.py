@@ -16,13 +16,15 @@ import numpy as np
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
+from redres.errors import InputError
 from redres.latex import latex_table
 from redres.metrics import SATISFIED_TOL
 from redres.study import versions
 
-from .stats import outcome, paired_comparison, summarize, unsolved_scenarios
+from .stats import NOT_JUDGED, outcome, paired_comparison, summarize, unsolved_scenarios
 
-__all__ = ["write_report", "seed_ranges", "display_table", "summary_latex", "plot_success", "plot_distribution",
+__all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
+           "display_table", "summary_latex", "plot_success", "plot_distribution",
            "CSV_FORMAT", "worst_runs"]
 
 CSV_FORMAT = "%.6g"
@@ -63,6 +65,7 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
             "family": rec["family"], "robot": rec["robot"], "method": rec["method"],
             "n": rec["n"],
             "success [95 % CI]": "unsupported" if rec["n_unsupported"] == rec["n"] else
+            "not judged" if rec["n_unsupported"] + rec.get("n_not_judged", 0) == rec["n"] else
             _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"]),
             "violation": _fmt(rec["violation_rate"]),
             "failure": _fmt(rec["failure_rate"]),
@@ -185,7 +188,7 @@ def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: P
     one panel per (family, robot); ``mark`` draws a dashed line (e.g. the tolerance)."""
     plt = _pyplot()
     result = outcome(runs)
-    keep = result.eq("success") if successes_only else ~result.eq("unsupported")
+    keep = result.eq("success") if successes_only else ~result.isin(NOT_JUDGED)
     frame = runs[keep]
     groups = _groups(runs)
     fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
@@ -271,7 +274,8 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
 def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None) -> str:
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
-    first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported") if c in counts]
+    first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported", "invalid", "unknown")
+             if c in counts]
     counts = counts[first + sorted(c for c in counts.columns if c not in first)]
     sessions = settings.get("sessions", [])
     # the commands of the sessions that computed runs, in order, each once
@@ -287,7 +291,8 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "## Outcomes per method", "", counts.rename_axis("method").reset_index().to_markdown(index=False), "",
               "## Summary", "",
               "Success = completed with every constraint kept (margin ≥ −"
-              f"{SATISFIED_TOL:g}). Rates are over the runs a method accepted (not `unsupported`); "
+              f"{SATISFIED_TOL:g}). Rates are over the runs a method accepted (not `unsupported`, `invalid` "
+              "or `unknown`); "
               "'solvable' restricts them to the scenarios at least one method succeeded on. "
               "IAE over successful runs; max. violation p95 over accepted runs (inf: a margin "
               "that could not be evaluated).", "", _md(display_table(summary)), ""]
@@ -329,12 +334,30 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
     return "\n".join(lines)
 
 
+#: The columns of runs.parquet a report reads.
+REPORT_COLUMNS = ("family", "robot", "seed", "method", "status", "satisfied", "iae", "max_violation",
+                  "us_per_step_median")
+
+
+def check_report_input(runs) -> None:
+    """Raise :class:`InputError` (before any file is written) unless ``runs`` is a non-empty table of runs."""
+    if not isinstance(runs, pd.DataFrame):
+        raise InputError(f"a campaign report needs a pandas DataFrame of runs, got {type(runs).__name__}")
+    missing = [c for c in REPORT_COLUMNS if c not in runs.columns]
+    if missing:
+        raise InputError(f"the runs table lacks the columns {missing} (expected the rows of a campaign's "
+                         "runs.parquet); no report written")
+    if runs.empty:
+        raise InputError("the runs table is empty: there is nothing to report (no file written)")
+
+
 def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
                  replays: Sequence[tuple[dict, Path]] = ()) -> tuple[pd.DataFrame, dict]:
     """Write every report file of a campaign into ``out``; return (summary, paths).
 
     ``replays``: (run row, HTML path) of the replayed worst runs, linked from CAMPAIGN.md.
     """
+    check_report_input(runs)
     out = Path(out)
     known = settings.get("method_order", [])
     order = [m for m in known if m in set(runs["method"])] + sorted(set(runs["method"]) - set(known))

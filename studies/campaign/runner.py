@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import sys
 import time
 from collections.abc import Iterable, Sequence
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from redres.errors import ClusterError, InputError
+from redres.errors import ClusterError, InputError, StoreError
 from redres.resolver import get_resolver_class
 from redres.run_files import check_format
 
@@ -39,11 +40,13 @@ from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
 from .interrupt import DeferredInterrupt
 from .methods import resolve_methods
-from .store import CampaignStore
+from .setup import check_setup
+from .store import CampaignStore, save_unwritten
 from .worker import CampaignContext, error_row, run_batch
 
 __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
-           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE"]
+           "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE", "MAX_RUNS",
+           "SCHEDULER_TIMEOUT"]
 
 #: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
 TARGET_STEPS_PER_TASK = 20_000
@@ -58,6 +61,10 @@ CONSOLIDATE_EVERY = 120.0
 #: ClusterError instead of waiting for ever (a killed worker's nanny restarts it
 #: within seconds; a cluster whose workers all died, or were all retired, never does).
 NO_WORKER_GRACE = 120.0
+#: The most runs (family × robot × seed × method) one invocation plans; more is refused up front.
+MAX_RUNS = 1_000_000
+#: Seconds to wait for a ``--scheduler`` to answer before giving up (nothing is written meanwhile).
+SCHEDULER_TIMEOUT = 5.0
 
 
 @dataclass
@@ -80,6 +87,12 @@ class CampaignResult:
     timing: dict = field(default_factory=dict)
 
 
+def _check_plan_size(n_runs: int, what: str) -> None:
+    if n_runs > MAX_RUNS:
+        raise InputError(f"{what} asks for {n_runs} runs; one invocation plans at most {MAX_RUNS:,} "
+                         "(split the seeds into several --seed-range invocations into the same --out)")
+
+
 def parse_seeds(seeds) -> list[int]:
     """``N`` → seeds 0 … N−1; ``"A:B"`` → A … B−1; an iterable → those seeds (sorted, unique)."""
     if isinstance(seeds, str):
@@ -90,11 +103,15 @@ def parse_seeds(seeds) -> list[int]:
             raise InputError(f"a seed range must be A:B with integers 0 ≤ A < B, got {seeds!r}") from None
         if not sep or a < 0 or b <= a:
             raise InputError(f"a seed range must be A:B with integers 0 ≤ A < B, got {seeds!r}")
+        _check_plan_size(b - a, f"--seed-range {seeds}")
         return list(range(a, b))
     if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
         if seeds < 1:
             raise InputError(f"the number of seeds must be ≥ 1, got {seeds}")
+        _check_plan_size(int(seeds), f"--seeds {seeds}")
         return list(range(int(seeds)))
+    if isinstance(seeds, range):
+        _check_plan_size(len(seeds), f"seeds {seeds}")
     try:
         values = list(seeds)
     except TypeError:
@@ -207,7 +224,14 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
                 span[2] += result["compute_s"]
             finally:
                 fut.release()
-            store.write_part(rows)
+            try:
+                store.write_part(rows)
+            except OSError as exc:  # the directory stopped taking writes: keep these rows elsewhere, stop
+                saved = save_unwritten(rows, exc)
+                raise StoreError(
+                    f"cannot write into {str(store.parts)!r} any more ({exc.strerror or exc}); the runs stored "
+                    f"before are kept there, the {len(rows)} of the last batch were saved to {str(saved)!r}; "
+                    "make the directory writable and run the same command to compute the rest") from exc
             failures += sum(r["status"] != "completed" for r in rows)
             violating += sum(r["status"] == "completed" and not r["satisfied"] for r in rows)
             bar.update(len(rows))
@@ -336,6 +360,12 @@ def run_campaign(
                                    or batch_size < 1):
         raise InputError(f"batch_size must be an integer ≥ 1, got {batch_size!r}")
 
+    _check_plan_size(len(pairs) * len(seed_list) * len(specs),
+                     f"{len(pairs)} (family, robot) pairs × {len(seed_list)} seeds × {len(specs)} methods")
+    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+        raise InputError(f"the campaign directory (--out) must be a non-empty path, got {out!r}")
+    check_setup(pairs[0], seed_list[0], specs, duration)
+
     settings = {
         "duration": duration,
         "methods": {s.method: {"resolver": s.resolver, "params": s.params} for s in specs},
@@ -343,8 +373,21 @@ def run_campaign(
                      for f in fams},
         "method_order": [s.method for s in specs],
     }
+    with contextlib.ExitStack() as remote:
+        if client is None and scheduler is not None:  # reachable, or refused before anything is written
+            client = remote.enter_context(dask_client(scheduler=scheduler, timeout=SCHEDULER_TIMEOUT))
+        return _run(out, store_settings=settings, fresh=fresh, pairs=pairs, seed_list=seed_list, specs=specs,
+                    fams=fams, duration=duration, workers=workers, scheduler=scheduler, client=client,
+                    given_client=given_client, save_runs=save_runs, batch_size=batch_size, progress=progress,
+                    report=report, command=command, replay_worst=replay_worst)
+
+
+def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fams, duration, workers, scheduler,
+         client, given_client: bool, save_runs: bool, batch_size, progress: bool, report: bool, command,
+         replay_worst: int) -> CampaignResult:
+    """:func:`run_campaign` once every argument is checked (and a ``scheduler`` answered)."""
     store = CampaignStore(out)
-    store.open(settings, fresh=fresh)
+    store.open(store_settings, fresh=fresh)
     try:
         plan = plan_runs(pairs, seed_list, [s.method for s in specs])
         done = store.done_keys()
@@ -368,22 +411,28 @@ def run_campaign(
                     n_workers = sum(client.nthreads().values())
                     size = batch_size or default_batch_size(len(todo), n_workers, duration)
                     timing = _execute(client, todo, ctx, store, size, progress, interrupt)
-            except (KeyboardInterrupt, ClusterError):
-                store.consolidate()  # what finished is kept; the next call computes the rest
+            except (KeyboardInterrupt, ClusterError, StoreError):
+                with contextlib.suppress(OSError):  # the parts stay complete files if this cannot be done
+                    store.consolidate()  # what finished is kept; the next call computes the rest
                 raise
             timing["batch_size"] = size
-        runs = store.consolidate()
-        where = scheduler or ("given client" if given_client else "local cluster")
-        store.record_session({"scheduler": where, "workers": timing["workers"],
-                              "computed": len(todo), "skipped": len(plan) - len(todo),
-                              "wall_s": round(timing["wall_s"], 3), "command": command,
-                              "code": source_commit()})
-        result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
-        replays = _write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
-        if report:
-            from .report import write_report
+        try:
+            runs = store.consolidate()
+            where = scheduler or ("given client" if given_client else "local cluster")
+            store.record_session({"scheduler": where, "workers": timing["workers"],
+                                  "computed": len(todo), "skipped": len(plan) - len(todo),
+                                  "wall_s": round(timing["wall_s"], 3), "command": command,
+                                  "code": source_commit()})
+            result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
+            replays = _write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
+            if report:
+                from .report import write_report
 
-            result.summary, result.paths = write_report(store.out, runs, store.settings, replays)
+                result.summary, result.paths = write_report(store.out, runs, store.settings, replays)
+        except OSError as exc:  # every row computed is in parts/ or runs.parquet (complete files)
+            raise StoreError(f"cannot write the results of {str(store.out)!r} ({exc}); every computed row is "
+                             f"kept in {str(store.runs_path)!r} or {str(store.parts)!r}: make the directory "
+                             "writable and run the same command to finish") from exc
         return result
     finally:
         store.close()

@@ -6,8 +6,10 @@ Definitions (one row of ``runs.parquet`` is one run):
   (``status == "completed"`` and ``satisfied``), a **violation** when it
   completed but left a limit, a **failure** when it did not complete
   (failed, diverged, error); ``unsupported`` runs (the method cannot express
-  a constraint of the scenario) are counted apart, and the rates are over
-  the runs the method accepted (n − n_unsupported), so they add up to 1;
+  a constraint of the scenario) are counted apart, as are ``invalid`` runs (a
+  set-up refused before the first step) and ``unknown`` ones (completed, but
+  ``satisfied`` missing), and the rates are over the runs the method accepted
+  (n − n_unsupported − n_not_judged), so they add up to 1;
 - a **scenario** is (family, robot, seed); it is **solvable** when at least
   one method of the campaign succeeded on it. The ``solvable_*`` columns
   restrict a method's runs to those scenarios, so that a method is not
@@ -31,7 +33,7 @@ import pandas as pd
 
 from redres.errors import InputError
 
-__all__ = ["Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
+__all__ = ["NOT_JUDGED", "Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
            "mcnemar_exact", "SCENARIO", "GROUP"]
 
 #: Two-sided 95 % standard-normal quantile.
@@ -74,13 +76,26 @@ def mcnemar_exact(a_only: int, b_only: int) -> float:
     return min(1.0, 2.0 * tail)
 
 
+#: Outcomes that are no verdict on the method, counted apart from the rates like ``unsupported``:
+#: ``invalid`` (a set-up redres refused before the first step) and ``unknown`` (a completed run
+#: whose ``satisfied`` is missing).
+NOT_JUDGED = ("unsupported", "invalid", "unknown")
+
+
 def outcome(runs: pd.DataFrame) -> pd.Series:
-    """Per run: "success", "violation", "unsupported" or the status of a failure."""
+    """Per run: "success", "violation", "unsupported", "invalid", "unknown" or the status of a failure.
+
+    ``satisfied`` is read as a verdict only when it is a boolean: a missing
+    one (NaN, None) makes a completed run "unknown", never a success.
+    """
     completed = runs["status"] == "completed"
-    satisfied = runs["satisfied"].astype(bool)
+    verdict = runs["satisfied"] if "satisfied" in runs else pd.Series(np.nan, index=runs.index)
+    known = verdict.map(lambda v: isinstance(v, (bool, np.bool_)))
+    satisfied = verdict.where(known, False).astype(bool)
     out = runs["status"].astype(str).copy()
-    out[completed & satisfied] = "success"
-    out[completed & ~satisfied] = "violation"
+    out[completed & known & satisfied] = "success"
+    out[completed & known & ~satisfied] = "violation"
+    out[completed & ~known] = "unknown"
     return out
 
 
@@ -115,7 +130,7 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
             if mine.empty:
                 continue
             res = result.loc[mine.index]
-            accepted = mine[res != "unsupported"]
+            accepted = mine[~res.isin(NOT_JUDGED)]
             m = len(accepted)
             k = int((res == "success").sum())
             violations = int((res == "violation").sum())
@@ -126,7 +141,8 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
             ok = accepted[res.loc[accepted.index] == "success"]
             rows.append({
                 "family": family, "robot": robot, "method": method,
-                "n": len(mine), "n_unsupported": len(mine) - m, "n_success": k,
+                "n": len(mine), "n_unsupported": int((res == "unsupported").sum()),
+                "n_not_judged": int(res.isin(("invalid", "unknown")).sum()), "n_success": k,
                 "success_rate": k / m if m else math.nan, "success_ci_low": low, "success_ci_high": high,
                 "violation_rate": violations / m if m else math.nan,
                 "failure_rate": (m - k - violations) / m if m else math.nan,
@@ -159,8 +175,8 @@ def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
         for a, b in combinations(present, 2):
             ga, gb = by_method[a], by_method[b]
             seeds = ga.index.intersection(gb.index)
-            seeds = seeds[(ga.loc[seeds, "outcome"] != "unsupported").to_numpy()
-                          & (gb.loc[seeds, "outcome"] != "unsupported").to_numpy()]
+            seeds = seeds[~ga.loc[seeds, "outcome"].isin(NOT_JUDGED).to_numpy()
+                          & ~gb.loc[seeds, "outcome"].isin(NOT_JUDGED).to_numpy()]
             sa = ga.loc[seeds, "outcome"].eq("success").to_numpy()
             sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
             both = seeds[sa & sb]

@@ -28,10 +28,10 @@ import pandas as pd
 
 from redres.atomic import atomic_path, write_text
 from redres.columns import COLUMNS
-from redres.errors import InputError, RedresError
+from redres.errors import InputError, RedresError, StoreError
 
 __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
-           "registered_names", "merge_settings"]
+           "registered_names", "merge_settings", "check_settings", "check_writable", "save_unwritten"]
 
 KEY = ("family", "robot", "seed", "method")
 #: Columns that differ between identical runs (wall-clock measurements).
@@ -97,6 +97,8 @@ class CampaignStore:
     """The files of one campaign directory (see the module docstring)."""
 
     def __init__(self, out: str | Path):
+        if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+            raise InputError(f"the campaign directory (--out) must be a non-empty path, got {out!r}")
         self.out = Path(out)
         self.parts = self.out / "parts"
         self.runs_path = self.out / "runs.parquet"
@@ -120,8 +122,8 @@ class CampaignStore:
             self.parts.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"cannot create the campaign directory {str(self.out)!r}: {exc}") from exc
-        if not os.access(self.out, os.W_OK | os.X_OK):
-            raise InputError(f"the campaign directory {str(self.out)!r} is not writable")
+        for where in (self.out, self.parts):
+            check_writable(where)
         self._lock()
         try:
             for stale in [*self.parts.glob(".*.tmp"), *self.out.glob(".*.tmp")]:
@@ -129,6 +131,10 @@ class CampaignStore:
             if fresh:
                 self._clear()
             previous = self._read_settings()
+            if not previous and self.has_rows():
+                raise InputError(f"{str(self.out)!r} holds results but no campaign.json, so the settings they "
+                                 "were computed with (duration, methods) cannot be verified; start over with "
+                                 "--fresh, or give another --out")
             self.settings = merge_settings(previous, settings, self.out)
             write_text(self.settings_path, json.dumps(self.settings, indent=2, sort_keys=True) + "\n")
         except BaseException:
@@ -136,8 +142,8 @@ class CampaignStore:
             raise
 
     def close(self) -> None:
-        """Release the lock (idempotent)."""
-        with contextlib.suppress(FileNotFoundError):
+        """Release the lock (idempotent; a lock that cannot be removed is taken over by the next campaign)."""
+        with contextlib.suppress(OSError):
             if self.lock_path.read_text().strip() == str(os.getpid()):
                 self.lock_path.unlink()
 
@@ -172,10 +178,15 @@ class CampaignStore:
         if not self.settings_path.exists():
             return {}
         try:
-            return json.loads(self.settings_path.read_text(encoding="utf-8"))
+            settings = json.loads(self.settings_path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise InputError(f"{str(self.settings_path)!r} is not readable JSON ({exc}); "
                              "start over with --fresh") from exc
+        return check_settings(settings, self.settings_path)
+
+    def has_rows(self) -> bool:
+        """Whether the directory holds results (runs.parquet or a part)."""
+        return self.runs_path.exists() or bool(self._part_files())
 
     def record_session(self, session: dict) -> None:
         """Append one invocation's facts (workers, runs computed, wall time) to campaign.json."""
@@ -194,6 +205,21 @@ class CampaignStore:
             pd.DataFrame(rows).to_parquet(tmp, index=False)
         return path
 
+    def _read(self, path: Path) -> pd.DataFrame:
+        """One Parquet file of the store; :class:`InputError` if it is not a table of runs."""
+        try:
+            frame = pd.read_parquet(path)
+        except FileNotFoundError:
+            raise
+        except Exception as exc:  # pyarrow's ArrowInvalid, OSError, ...: not a Parquet file
+            raise InputError(f"{str(path)!r} is not a Parquet table of runs ({type(exc).__name__}: {exc}); "
+                             "move it away, or start over with --fresh") from exc
+        missing = [c for c in KEY if c not in frame.columns]
+        if missing and len(frame.columns):
+            raise InputError(f"{str(path)!r} is a Parquet table without the campaign columns {missing}; "
+                             "move it away, or start over with --fresh")
+        return frame
+
     def load(self) -> pd.DataFrame:
         """Every row in the directory (runs.parquet and the parts), once per key.
 
@@ -207,8 +233,8 @@ class CampaignStore:
         for _ in range(_LOAD_ATTEMPTS):
             before = _file_stamp(self.runs_path)
             try:
-                frames = [pd.read_parquet(self.runs_path)] if before is not None else []
-                frames += [pd.read_parquet(p) for p in self._part_files()]
+                frames = [self._read(self.runs_path)] if before is not None else []
+                frames += [self._read(p) for p in self._part_files()]
             except FileNotFoundError:  # a consolidation deleted a part, or replaced runs.parquet, under the read
                 continue
             if _file_stamp(self.runs_path) == before:
@@ -238,6 +264,64 @@ class CampaignStore:
             for path in parts:
                 path.unlink(missing_ok=True)
         return frame
+
+
+def check_writable(directory: Path) -> None:
+    """Raise :class:`InputError` unless a file can be created in ``directory``
+    (``os.access`` is blind to read-only mounts: this creates one)."""
+    import tempfile
+
+    try:
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as exc:
+        raise InputError(f"the campaign directory {str(directory)!r} is not writable: "
+                         f"{exc.strerror or exc}") from exc
+
+
+#: The top-level fields of campaign.json and the JSON types they hold.
+_SETTINGS_TYPES: dict[str, tuple[type, ...]] = {
+    "duration": (int, float, type(None)), "methods": (dict,), "families": (dict,), "method_order": (list,),
+    "sessions": (list,)}
+
+
+def check_settings(settings, path: Path) -> dict:
+    """``settings`` read from ``path`` if they have campaign.json's shape, else :class:`InputError`."""
+    def bad(what: str) -> InputError:
+        return InputError(f"{str(path)!r} is not a campaign's settings file ({what}); "
+                          "move it away, or start over with --fresh")
+
+    if not isinstance(settings, dict):
+        raise bad(f"a JSON {type(settings).__name__}, expected an object")
+    for key, types in _SETTINGS_TYPES.items():
+        if key in settings and (not isinstance(settings[key], types) or isinstance(settings[key], bool)):
+            raise bad(f"{key!r} is {settings[key]!r}")
+    for method, spec in settings.get("methods", {}).items():
+        if not (isinstance(spec, dict) and isinstance(spec.get("resolver"), str)
+                and isinstance(spec.get("params"), dict)):
+            raise bad(f"method {method!r} is {spec!r}, expected {{'resolver': str, 'params': {{...}}}}")
+    if not all(isinstance(m, str) for m in settings.get("method_order", [])):
+        raise bad(f"'method_order' is {settings['method_order']!r}")
+    if "methods" not in settings:
+        raise bad("no 'methods'")
+    return settings
+
+
+def save_unwritten(rows: list[dict], reason: BaseException) -> Path:
+    """Save rows the store could not take to a new file in the temporary directory; its path.
+
+    The last resort that keeps a computed row when the campaign directory
+    stopped accepting writes mid-run.
+    """
+    import tempfile
+
+    fd, name = tempfile.mkstemp(prefix="redres-campaign-unsaved-", suffix=".parquet")
+    os.close(fd)
+    try:
+        pd.DataFrame(rows).to_parquet(name, index=False)
+    except Exception as exc:
+        raise StoreError(f"could not write {len(rows)} computed rows anywhere ({reason}; then {exc})") from exc
+    return Path(name)
 
 
 def merge_settings(previous: dict, new: dict, out: Path) -> dict:
