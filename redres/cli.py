@@ -47,8 +47,11 @@ def output_directory(path: str | os.PathLike) -> Path:
     Raises
     ------
     InputError
-        ``path`` is a file, cannot be created, or is not writable.
+        ``path`` is empty, is a file, cannot be created, or is not writable.
     """
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise InputError(f"--out must name a directory, got {path!r} (an empty name would be the current "
+                         "directory; give '.' for that)")
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {str(out)!r} is not a directory (it is a file); give a directory")

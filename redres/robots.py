@@ -172,7 +172,8 @@ def load_urdf(path: str | Path) -> Robot:
     InputError
         When ``path`` is not a path, does not exist, cannot be parsed by
         Pinocchio (the parser's message is kept), or describes a robot with
-        no joints or with joints other than revolute, prismatic and continuous.
+        no joints, with joints other than revolute, prismatic and continuous,
+        or with a joint whose axis is zero.
     """
     if not isinstance(path, (str, Path)):
         raise InputError(f"URDF path must be a str or pathlib.Path, got {path!r}")
@@ -186,9 +187,26 @@ def load_urdf(path: str | Path) -> Robot:
             f"URDF file {str(path)!r} cannot be read by Pinocchio ({type(exc).__name__}: {exc}); "
             f"expected a well-formed URDF of a fixed-base robot"
         ) from exc
+    check_joint_axes(model, f"URDF file {str(path)!r}")
     robot = Robot(model)
     robot.source = {"builder": "load_urdf", "path": str(path.resolve())}
     return robot
+
+
+def check_joint_axes(model: pin.Model, where: str) -> None:
+    """Raise :class:`InputError` for a joint whose axis is zero (or not finite).
+
+    Pinocchio takes ``<axis xyz="0 0 0"/>`` as it is: the joint then "rotates"
+    by a matrix that is not a rotation (cos q · I) and moves nothing.
+    """
+    for jid in range(1, model.njoints):
+        axis = getattr(model.joints[jid].extract(), "axis", None)
+        if axis is None:  # an aligned joint (RX, PZ, ...): a unit axis by construction
+            continue
+        axis = np.asarray(axis, dtype=float)
+        if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) > 1e-9):
+            raise InputError(f"{where}: joint {model.names[jid]!r} has the axis {axis.tolist()}; expected a "
+                             "non-zero finite vector (e.g. <axis xyz=\"0 0 1\"/>)")
 
 
 def _example_robot_data_dir() -> Path:

@@ -48,6 +48,7 @@ from .resolver import Command, RedundancyResolver, StepInput
 from .run_log import SimulationLog
 from .run_record import run_record
 from .tasks import Task
+from .tasks.stack import check_trajectory_rows
 from .trajectories import Trajectory
 from .validation import as_vector
 
@@ -169,6 +170,8 @@ def simulate(
     duration = trajectory.duration if duration is None else _time_value(duration, "duration")
     if trajectory.dim != task.dim:
         raise InputError(f"the trajectory has dimension {trajectory.dim} but the task has {task.dim}")
+    if isinstance(task, Task):
+        check_trajectory_rows(task, trajectory)
     if integrator not in ("zoh", "euler"):
         raise InputError(f"integrator must be 'zoh' or 'euler', got {integrator!r}")
     if resolver.order not in (1, 2):

@@ -41,6 +41,19 @@ def _frame_name(frame, what: str) -> str:
     return frame
 
 
+def moved_frame(robot, frame: str, what: str) -> int:
+    """The Pinocchio id of ``frame``; :class:`InputError` if no joint moves it (e.g. ``universe``).
+
+    A task on such a frame has J ≡ 0: it cannot be tracked, and a resolver
+    would either fail in a factorization or command nothing.
+    """
+    fid = robot.frame_id(frame)
+    if robot.model.frames[fid].parentJoint == 0:
+        raise InputError(f"{what}: frame {frame!r} is fixed to the world (no joint moves it), so a task on it "
+                         "cannot be tracked; expected a frame on a moving link, e.g. the tool frame")
+    return fid
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """S(v) with S(v) w = v × w."""
     x, y, z = v.tolist()  # Python floats: the 3×3 array is built without numpy scalars

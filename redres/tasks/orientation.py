@@ -42,7 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..kinematics import Robot
-from .base import Task, _frame_name
+from .base import Task, _frame_name, moved_frame
 
 __all__ = ["FrameOrientationTask", "FramePoseTask", "rotation_error"]
 
@@ -60,7 +60,7 @@ class _OneFrameTask(Task):
     def __init__(self, robot: Robot, frame: str):
         super().__init__(robot)
         self.frame = _frame_name(frame, f"{type(self).__name__}: frame")
-        self.frame_id = robot.frame_id(frame)
+        self.frame_id = moved_frame(robot, frame, type(self).__name__)
 
     def describe(self) -> dict:
         """The base description plus the frame name."""

@@ -8,9 +8,10 @@ from __future__ import annotations
 import numpy as np
 from pinocchio import LOCAL_WORLD_ALIGNED, getFrameClassicalAcceleration, getFrameJacobian
 
+from ..errors import InputError
 from ..kinematics import Robot
 from ..numerics.frame_maps import FrameViews, frame_views, relative_position_into
-from .base import Task, _frame_name
+from .base import Task, _frame_name, moved_frame
 
 __all__ = ["FramePositionTask", "RelativePositionTask"]
 
@@ -23,7 +24,7 @@ class FramePositionTask(Task):
     def __init__(self, robot: Robot, frame: str):
         super().__init__(robot)
         self.frame = _frame_name(frame, "FramePositionTask: frame")
-        self.frame_id = robot.frame_id(frame)
+        self.frame_id = moved_frame(robot, frame, "FramePositionTask")
 
     def evaluate(self):
         """``(p (3,) [m], J_p (3, n), J̇_p q̇ (3,) [m/s²])`` of the frame, world-aligned."""
@@ -68,6 +69,11 @@ class RelativePositionTask(Task):
         self.frame_b = _frame_name(frame_b, "RelativePositionTask: frame_b")
         self.id_a = robot.frame_id(frame_a)
         self.id_b = robot.frame_id(frame_b)
+        joints = robot.model.frames[self.id_a].parentJoint, robot.model.frames[self.id_b].parentJoint
+        if joints[0] == joints[1]:
+            raise InputError(f"RelativePositionTask: frames {frame_a!r} and {frame_b!r} are on the same "
+                             f"{'world' if joints[0] == 0 else 'link'}: no joint moves one relative to the other, "
+                             "so their relative position cannot be tracked; expected frames on different links")
         self._J, self._drift = np.zeros((3, robot.n)), np.zeros(3)
         self._views: tuple[FrameViews, FrameViews] | None = None
 

@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InputError
 from .base import Task
 
-__all__ = ["TaskStack", "StackLevel"]
+__all__ = ["TaskStack", "StackLevel", "check_trajectory_rows"]
 
 
 @dataclass(frozen=True)
@@ -153,3 +153,53 @@ class TaskStack(Task):
         return {**super().describe(),
                 "levels": [[{**t.describe(), "weight": w} for t, w in zip(lv.tasks, lv.weights, strict=True)]
                            for lv in self.levels]}
+
+
+def _part_rows(trajectory, start: int = 0) -> tuple[set[int], list[tuple[slice, object]]]:
+    """The row boundaries of a (nested) stacked trajectory and its leaf parts with their rows."""
+    from ..pose_trajectories import StackedTrajectory
+
+    if not isinstance(trajectory, StackedTrajectory):
+        return {start, start + trajectory.dim}, [(slice(start, start + trajectory.dim), trajectory)]
+    cuts, leaves = {start}, []
+    for part in trajectory.parts:
+        c, lv = _part_rows(part, start)
+        cuts |= c
+        leaves += lv
+        start += part.dim
+    return cuts, leaves
+
+
+def check_trajectory_rows(task: Task, trajectory) -> None:
+    """Raise :class:`InputError` when a stacked trajectory's parts do not line up with the task's rows.
+
+    A :class:`~redres.pose_trajectories.StackedTrajectory` feeds its parts to
+    the task's rows in order: for a :class:`TaskStack` no part may straddle
+    two of its tasks (parts in another order or size than the levels), and
+    for any task an orientation part (:class:`~redres.pose_trajectories.HeldOrientation`,
+    :class:`~redres.pose_trajectories.SlerpOrientation`) must feed orientation
+    rows. Other trajectories are left alone (their dimension is checked by
+    the simulator).
+    """
+    from ..pose_trajectories import HeldOrientation, SlerpOrientation, StackedTrajectory
+
+    if not isinstance(trajectory, StackedTrajectory) or trajectory.dim != task.dim:
+        return
+    cuts, leaves = _part_rows(trajectory)
+    sizes = [lv.dim for _, lv in leaves]
+    if isinstance(task, TaskStack):
+        for t, rows in zip(task.tasks, task.task_rows, strict=True):
+            if rows.start not in cuts or rows.stop not in cuts:
+                raise InputError(
+                    f"the stacked trajectory's parts (sizes {sizes}) do not line up with the stack's tasks "
+                    f"(sizes {[x.dim for x in task.tasks]}, level after level): the rows {rows.start}…"
+                    f"{rows.stop - 1} of {type(t).__name__} are fed by parts that straddle another task; "
+                    "give the parts in the order and sizes of the tasks")
+    kinds = task.row_kinds
+    for rows, part in leaves:
+        if isinstance(part, (HeldOrientation, SlerpOrientation)) \
+                and any(k != "orientation" for k in kinds[rows]):
+            raise InputError(
+                f"the stacked trajectory's part {type(part).__name__} (an orientation) feeds the task rows "
+                f"{rows.start}…{rows.stop - 1}, which measure {sorted(set(kinds[rows]))}; give the parts in "
+                "the order of the task's rows")
