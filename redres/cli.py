@@ -1,8 +1,9 @@
 """``redres``: the command line, a small core that application layers extend.
 
-The core has one command of its own, ``redres list`` (every registered
+The core has two commands of its own: ``redres list`` (every registered
 resolver, its order, a one-line description, how it takes a task stack, and whether it enforces
-constraints). Every other command is a plugin: an entry point in the group
+constraints) and ``redres warm-up`` (compile the numba kernels now, :mod:`redres.warmup`).
+Every other command is a plugin: an entry point in the group
 ``redres.commands`` whose object is a callable ``register(subparsers)`` that
 adds one subparser and sets ``func=handler`` with ``handler(args) -> int``.
 The paper's ``redres reproduce`` and ``redres bench`` are registered that
@@ -125,6 +126,15 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_warm_up(args: argparse.Namespace) -> int:
+    from .warmup import warm_up
+
+    done = warm_up(lambda line: print(line, file=sys.stderr, flush=True))
+    print(f"redres warm-up: {done['compiled']} of {done['kernels']} kernels compiled or loaded from numba's "
+          f"cache in {done['seconds']:.1f} s (the rest serve rare branches)", file=sys.stderr)
+    return 0
+
+
 def _add_plugin_commands(sub: argparse._SubParsersAction) -> list[str]:
     """Load every entry point of :data:`COMMAND_GROUP`; returns one line per broken one."""
     broken = []
@@ -153,6 +163,9 @@ def build_parser() -> tuple[argparse.ArgumentParser, list[str]]:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("list", help="list the registered resolvers")
     p.set_defaults(func=_cmd_list)
+    p = sub.add_parser("warm-up", help="compile the numba kernels now (once per install, about 25 s; "
+                                       "later processes load them from the cache)")
+    p.set_defaults(func=_cmd_warm_up)
     broken = _add_plugin_commands(sub)
     if broken:
         parser.epilog = "unavailable commands:\n  " + "\n  ".join(broken)

@@ -22,6 +22,7 @@ import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -155,7 +156,7 @@ class TaskStack(Task):
                            for lv in self.levels]}
 
 
-def _part_rows(trajectory, start: int = 0) -> tuple[set[int], list[tuple[slice, object]]]:
+def _part_rows(trajectory, start: int = 0) -> tuple[set[int], list[tuple[slice, Any]]]:
     """The row boundaries of a (nested) stacked trajectory and its leaf parts with their rows."""
     from ..pose_trajectories import StackedTrajectory
 
