@@ -117,7 +117,22 @@ def _plan(args: argparse.Namespace) -> tuple[list[tuple[str, list[str] | None]],
             if not methods:
                 continue
         jobs.append((name, methods))
+    _check_added_setup(jobs, extra, studies)
     return jobs, extra
+
+
+def _check_added_setup(jobs, extra: tuple[MethodSpec, ...], studies: dict[str, Study]) -> None:
+    """Refuse an ``--add`` whose parameters construct but cannot start on a study's scenario
+    (:func:`redres_studies.campaign.setup.setup_error`: no step is taken)."""
+    from .campaign.setup import setup_error
+
+    for name, _ in jobs if extra else ():
+        inst = studies[name].scenario.build()
+        for spec in extra:
+            why = setup_error(spec, inst)
+            if why is not None:
+                raise InputError(f"--add {spec.method!r} ({spec.resolver} with {spec.params}) cannot start on "
+                                 f"{name}'s scenario: {why}; nothing was computed")
 
 
 #: Methods whose runs get a 3D replay beside each table's figures.
