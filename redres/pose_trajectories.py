@@ -37,7 +37,10 @@ ROTATION_TOLERANCE = 1e-9
 
 def as_rotation(value, what: str) -> np.ndarray:
     """A rotation matrix (3, 3) from a matrix or a rotation vector (3,); refused if not a rotation."""
-    arr = np.asarray(value, dtype=float) if not isinstance(value, (str, bytes)) else None
+    try:
+        arr = np.asarray(value, dtype=float) if not isinstance(value, (str, bytes)) else None
+    except (TypeError, ValueError):  # an object, a ragged list: no array of numbers
+        arr = None
     if arr is not None and arr.shape == (3,):
         arr = pin.exp3(as_vector(arr, 3, what))
     if arr is None or arr.shape != (3, 3) or not np.isfinite(arr).all():

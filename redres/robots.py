@@ -120,7 +120,20 @@ def build_dh_chain(
 def build_dh_robot(
     joints: Sequence[DHJoint], base: pin.SE3 | None = None, *, name: str = "dh_robot"
 ) -> Robot:
-    """A single serial chain from a DH table; its tool frame is called ``tool``."""
+    """A single serial chain from a DH table; its tool frame is called ``tool``.
+
+    Parameters
+    ----------
+    joints : a non-empty sequence of :class:`DHJoint` (finite d, a [m], alpha, offset [rad]).
+    base : the chain's base in the world (a ``pin.SE3`` or a 4×4 homogeneous matrix; default identity).
+    name : the model's name.
+
+    Raises
+    ------
+    InputError
+        For anything else.
+    """
+    joints, base = _check_dh(joints, base, name)
     model = pin.Model()
     model.name = name
     build_dh_chain(model, joints, base)
@@ -129,6 +142,31 @@ def build_dh_robot(
                     "joints": [[j.d, j.a, j.alpha, j.offset] for j in joints],
                     "base": (pin.SE3.Identity() if base is None else base).homogeneous.tolist()}
     return robot
+
+
+def _check_dh(joints, base, name) -> tuple[list[DHJoint], pin.SE3 | None]:
+    """The arguments of :func:`build_dh_robot` checked (base as a ``pin.SE3``)."""
+    if not isinstance(name, str) or not name:
+        raise InputError(f"build_dh_robot: name must be a non-empty string, got {name!r}")
+    if isinstance(joints, (str, bytes)) or not isinstance(joints, Sequence) or len(joints) == 0:
+        raise InputError(f"build_dh_robot: joints must be a non-empty list of DHJoint, got {joints!r}")
+    for i, joint in enumerate(joints):
+        if not isinstance(joint, DHJoint):
+            raise InputError(f"build_dh_robot: joint {i + 1} must be a DHJoint, got {joint!r}")
+        for field in ("d", "a", "alpha", "offset"):
+            real_number(getattr(joint, field), f"build_dh_robot: joint {i + 1}'s {field}")
+    if base is None or isinstance(base, pin.SE3):
+        return list(joints), base
+    try:
+        matrix = np.asarray(base, dtype=float)
+    except (TypeError, ValueError):
+        matrix = np.zeros(0)
+    rigid = matrix.shape == (4, 4) and np.all(np.isfinite(matrix)) and np.allclose(matrix[3], [0, 0, 0, 1]) \
+        and np.allclose(matrix[:3, :3].T @ matrix[:3, :3], np.eye(3), atol=1e-9) \
+        and abs(np.linalg.det(matrix[:3, :3]) - 1.0) < 1e-9
+    if not rigid:
+        raise InputError(f"build_dh_robot: base must be a pinocchio.SE3 or a 4×4 rigid transform, got {base!r}")
+    return list(joints), pin.SE3(matrix)
 
 
 def paper_arm(side: str = "left") -> Robot:

@@ -8,7 +8,15 @@ from collections.abc import Callable
 import numpy as np
 
 from .errors import InputError, ShapeError
-from .validation import as_vector, check_callable, check_finite, positive_integer, positive_number, real_number
+from .validation import (
+    MAX_ROWS,
+    as_vector,
+    check_callable,
+    check_finite,
+    positive_integer,
+    positive_number,
+    real_number,
+)
 
 __all__ = ["Trajectory", "QuinticCircle", "CallableTrajectory", "quintic", "AXES_TOLERANCE"]
 
@@ -137,7 +145,7 @@ class CallableTrajectory(Trajectory):
 
     def __init__(self, fn: Callable[[float], tuple], dim: int, duration: float):
         self.fn = check_callable(fn, "trajectory fn")
-        self.dim = positive_integer(dim, "trajectory dim")
+        self.dim = positive_integer(dim, "trajectory dim", maximum=MAX_ROWS)
         self.duration = positive_number(duration, "trajectory duration [s]")
 
     def __call__(self, t):

@@ -19,6 +19,8 @@ import numpy as np
 from .errors import InputError, NonFiniteError, ShapeError
 
 __all__ = [
+    "MAX_ROWS",
+    "array_ndim",
     "as_vector",
     "check_finite",
     "real_number",
@@ -31,6 +33,14 @@ __all__ = [
     "flag",
     "fraction",
 ]
+
+
+def array_ndim(value: Any, what: str) -> int:
+    """``np.ndim(value)``, or :class:`InputError` for a value numpy cannot make an array of (a ragged list)."""
+    try:
+        return int(np.ndim(value))
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{what} must be a number or a vector of numbers, got {value!r}") from exc
 
 
 def _is_real_scalar(value: Any) -> bool:
@@ -132,8 +142,12 @@ def gain_vector(value: Any, size: int, what: str) -> np.ndarray:
     return as_vector(value, size, what)
 
 
-def positive_integer(value: Any, what: str) -> int:
-    """``value`` as an int >= 1 (an integer, not a float, str, None or bool).
+#: The most rows a constraint, or dimensions a trajectory, may declare (their arrays are dense).
+MAX_ROWS = 100_000
+
+
+def positive_integer(value: Any, what: str, *, maximum: int | None = None) -> int:
+    """``value`` as an int >= 1 (an integer, not a float, str, None or bool), at most ``maximum``.
 
     Raises
     ------
@@ -143,6 +157,8 @@ def positive_integer(value: Any, what: str) -> int:
     ok = isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
     if not ok or int(value) < 1:
         raise InputError(f"{what} must be an integer >= 1, got {value!r}")
+    if maximum is not None and int(value) > maximum:
+        raise InputError(f"{what} must be at most {maximum:,}, got {value!r}")
     return int(value)
 
 

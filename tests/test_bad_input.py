@@ -141,6 +141,30 @@ def test_a_store_that_stops_taking_writes_keeps_every_computed_row(client, tmp_p
     assert len(again.runs) == 3
 
 
+def test_a_store_write_failure_on_a_local_cluster_is_a_clean_stop(tmp_path, monkeypatch, capfd):
+    """Status 2, the message naming the saved rows, no traceback on stderr (the workers' too: they
+    write to the same file descriptor)."""
+    real = CampaignStore.write_part
+    calls = []
+
+    def flaky(self, rows):
+        calls.append(len(rows))
+        if len(calls) > 1:
+            raise OSError(30, "Read-only file system", str(self.parts))
+        return real(self, rows)
+
+    monkeypatch.setattr(CampaignStore, "write_part", flaky)
+    out = tmp_path / "c"
+    assert main(["campaign", "--out", str(out), "--method", "ln", "--seeds", "3", "--duration", "0.05",
+                 "--workers", "1", "--batch-size", "1", "--no-progress"]) == 2
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Read-only file system" in err, err[-3000:]
+    saved = re.search(r"saved to '([^']+)'", err)
+    assert saved and len(pd.read_parquet(saved.group(1))) == 1
+    os.unlink(saved.group(1))
+    assert len(CampaignStore(out).load()) == 1
+
+
 def test_the_store_is_checked_writable_before_computing(tmp_path):
     out = tmp_path / "c"
     out.mkdir()

@@ -166,6 +166,9 @@ def _kill_after_rows(out: Path, sig: int, rows: int) -> int:
         else:
             proc.send_signal(sig)
         proc.wait(timeout=60)
+        if sig == signal.SIGINT:  # a clean stop: no traceback, the workers' logs included
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            assert "Traceback" not in err, err[-3000:]
         return proc.returncode
     finally:
         if proc.poll() is None:

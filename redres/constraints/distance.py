@@ -15,7 +15,7 @@ from ..collision import NearestPairs
 from ..collision.distance import object_pair
 from ..errors import InputError
 from ..kinematics import Robot
-from ..validation import positive_integer, positive_number
+from ..validation import MAX_ROWS, positive_integer, positive_number
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
 
 __all__ = ["DistanceConstraint"]
@@ -93,7 +93,7 @@ class DistanceConstraint(Constraint):
         if not act > self.d_safe:
             raise InputError(f"{name}: activation must be above d_safe = {self.d_safe} m, got {activation}")
         self.activation = float(act)
-        self.size = positive_integer(rows, f"{name}: rows")
+        self.size = positive_integer(rows, f"{name}: rows", maximum=MAX_ROWS)
         self.gain = proposition1_gain(gain, name)
         self.bounds = (np.zeros(self.size), np.full(self.size, np.inf))
         self.lower, self.upper = np.zeros(self.size), np.full(self.size, np.inf)

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import InputError, ShapeError
-from ..validation import check_callable, positive_integer
+from ..validation import MAX_ROWS, check_callable, positive_integer
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
 from .fd import central_difference, central_jacobian, tangent_difference, tangent_jacobian
 
@@ -101,7 +101,7 @@ class PositionConstraint(_Callables):
         self.f = check_callable(f, f"{name}: f")
         self.gradient = check_callable(gradient, f"{name}: gradient", optional=True)
         self.gain, self.name = proposition1_gain(gain, name), name
-        self.size = positive_integer(size, f"{name}: size")
+        self.size = positive_integer(size, f"{name}: size", maximum=MAX_ROWS)
         self.bounds = thresholds(lower, upper, self.size, name)
         self.lower, self.upper = self.gain * self.bounds[0], self.gain * self.bounds[1]
 
@@ -152,7 +152,7 @@ class FunctionConstraint(_Callables):
         self.dc_dq_fn = check_callable(dc_dq, f"{name}: dc_dq", optional=True)
         self.tau_fn = check_callable(tau, f"{name}: tau", optional=True)
         self.dtau_fn = check_callable(dtau, f"{name}: dtau", optional=True)
-        self.name, self.size = name, positive_integer(size, f"{name}: size")
+        self.name, self.size = name, positive_integer(size, f"{name}: size", maximum=MAX_ROWS)
         self.lower, self.upper = thresholds(lower, upper, self.size, name)
 
     def _c(self, q, dq):

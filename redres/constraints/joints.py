@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..kinematics import Robot
+from ..validation import array_ndim
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
 
 __all__ = ["JointPositionLimits", "JointVelocityLimits"]
@@ -25,8 +26,8 @@ def _check_joints(joints, owner: str):
     """``joints`` as a list of ints / names (or None), refusing a bare string or number."""
     if joints is None:
         return None
-    if isinstance(joints, (str, bytes)) or np.ndim(joints) != 1:
-        raise InputError(f"{owner}: joints must be a list of joint indices or names, got {joints!r}")
+    if isinstance(joints, (str, bytes)) or array_ndim(joints, f"{owner}: joints") != 1 or len(joints) == 0:
+        raise InputError(f"{owner}: joints must be a non-empty list of joint indices or names, got {joints!r}")
     out = list(joints)
     for j in out:
         ok = isinstance(j, str) or (isinstance(j, numbers.Integral) and not isinstance(j, (bool, np.bool_)))
@@ -65,7 +66,7 @@ class _JointBox(Constraint):
         self._joints = _check_joints(joints, name)
         if self._joints is not None:
             self.size = len(self._joints)
-        elif np.ndim(lower) or np.ndim(upper):
+        elif array_ndim(lower, f"{name}: lower") or array_ndim(upper, f"{name}: upper"):
             self.size = max(np.size(lower), np.size(upper))
         else:  # two scalars: one box per joint, sized when bound to a robot
             self.size = None  # type: ignore[assignment]  # set by bind()

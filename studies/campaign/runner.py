@@ -46,7 +46,7 @@ from .worker import CampaignContext, error_row, run_batch
 
 __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
            "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE", "MAX_RUNS",
-           "SCHEDULER_TIMEOUT"]
+           "MAX_WORKERS", "SCHEDULER_TIMEOUT"]
 
 #: Aim for tasks of about this many simulation steps (≈ 1 s of compute).
 TARGET_STEPS_PER_TASK = 20_000
@@ -63,6 +63,8 @@ CONSOLIDATE_EVERY = 120.0
 NO_WORKER_GRACE = 120.0
 #: The most runs (family × robot × seed × method) one invocation plans; more is refused up front.
 MAX_RUNS = 1_000_000
+#: The most local worker processes a campaign starts (more would exhaust the machine; use --scheduler).
+MAX_WORKERS = 1024
 #: Seconds to wait for a ``--scheduler`` to answer before giving up (nothing is written meanwhile).
 SCHEDULER_TIMEOUT = 5.0
 
@@ -352,8 +354,10 @@ def run_campaign(
         duration = float(duration)
     if scheduler is not None:
         check_address(scheduler)
-    elif workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise InputError(f"workers must be an integer ≥ 1, got {workers!r}")
+    elif workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                  or not 1 <= workers <= MAX_WORKERS):
+        raise InputError(f"workers must be an integer from 1 to {MAX_WORKERS} (local worker processes), "
+                         f"got {workers!r}")
     if isinstance(replay_worst, bool) or not isinstance(replay_worst, int) or replay_worst < 0:
         raise InputError(f"replay_worst must be an integer ≥ 0, got {replay_worst!r}")
     if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int)

@@ -18,6 +18,7 @@ missing (``unavailable``), a start the scenario makes infeasible.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 
 from redres.errors import InputError, PluginError, RedresError
@@ -26,7 +27,10 @@ from redres.resolver import make_resolver
 from redres.simulate import simulate
 from redres.study import MethodSpec
 
-__all__ = ["check_setup", "setup_error"]
+__all__ = ["check_setup", "setup_error", "MAX_STEPS"]
+
+#: simulate's default ``max_steps``: the longest run a campaign can make.
+MAX_STEPS: int = inspect.signature(simulate).parameters["max_steps"].default
 
 
 class _Ready(Exception):
@@ -41,6 +45,10 @@ class _StopBeforeFirstStep(LoopObserver):
 def setup_error(spec: MethodSpec, inst) -> str | None:
     """Why ``spec`` cannot start on the scenario instance ``inst``, or None (no step is taken)."""
     try:
+        duration = inst.duration if inst.duration is not None else inst.trajectory.duration
+        if not duration / inst.dt <= MAX_STEPS + 0.5:  # checked apart: a run's log is allocated whole
+            return (f"InputError: duration {duration:g} s with dt = {inst.dt:g} s makes more than "
+                    f"{MAX_STEPS:,} steps (simulate's max_steps)")
         resolver = make_resolver(spec.resolver, **spec.params)
         simulate(inst.robot, inst.task, inst.trajectory, resolver, inst.q0, constraints=inst.constraints,
                  dq0=inst.dq0, dt=inst.dt, duration=inst.dt, observers=(_StopBeforeFirstStep(),))
