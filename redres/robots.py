@@ -27,6 +27,7 @@ __all__ = [
     "paper_arm",
     "paper_dual_arm",
     "load_urdf",
+    "check_joint_axes",
     "example_robot",
     "lock_joints",
     "link_end_points",
@@ -144,19 +145,14 @@ def build_dh_robot(
     return robot
 
 
-def _check_dh(joints, base, name) -> tuple[list[DHJoint], pin.SE3 | None]:
-    """The arguments of :func:`build_dh_robot` checked (base as a ``pin.SE3``)."""
+def _check_dh(joints, base, name) -> tuple[Sequence[DHJoint], pin.SE3 | None]:
+    """The name and base of :func:`build_dh_robot` checked (base as a ``pin.SE3``; the joints
+    are checked by :func:`build_dh_chain`).
+    """
     if not isinstance(name, str) or not name:
         raise InputError(f"build_dh_robot: name must be a non-empty string, got {name!r}")
-    if isinstance(joints, (str, bytes)) or not isinstance(joints, Sequence) or len(joints) == 0:
-        raise InputError(f"build_dh_robot: joints must be a non-empty list of DHJoint, got {joints!r}")
-    for i, joint in enumerate(joints):
-        if not isinstance(joint, DHJoint):
-            raise InputError(f"build_dh_robot: joint {i + 1} must be a DHJoint, got {joint!r}")
-        for field in ("d", "a", "alpha", "offset"):
-            real_number(getattr(joint, field), f"build_dh_robot: joint {i + 1}'s {field}")
     if base is None or isinstance(base, pin.SE3):
-        return list(joints), base
+        return joints, base
     try:
         matrix = np.asarray(base, dtype=float)
     except (TypeError, ValueError):
@@ -166,7 +162,7 @@ def _check_dh(joints, base, name) -> tuple[list[DHJoint], pin.SE3 | None]:
         and abs(np.linalg.det(matrix[:3, :3]) - 1.0) < 1e-9
     if not rigid:
         raise InputError(f"build_dh_robot: base must be a pinocchio.SE3 or a 4×4 rigid transform, got {base!r}")
-    return list(joints), pin.SE3(matrix)
+    return joints, pin.SE3(matrix)
 
 
 def paper_arm(side: str = "left") -> Robot:

@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics import Robot
 
-__all__ = ["Task", "skew", "ROW_KINDS"]
+__all__ = ["Task", "skew", "ROW_KINDS", "moved_frame"]
 
 #: The kinds of task rows and their units.
 ROW_KINDS = {"position": "m", "orientation": "rad", "joint": "rad"}

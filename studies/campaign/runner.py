@@ -234,7 +234,7 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
                     f"cannot write into {str(store.parts)!r} any more ({exc.strerror or exc}); the runs stored "
                     f"before are kept there, the {len(rows)} of the last batch were saved to {str(saved)!r}; "
                     "make the directory writable and run the same command to compute the rest") from exc
-            failures += sum(r["status"] != "completed" for r in rows)
+            failures += sum(r["status"] not in ("completed", "unsupported", "invalid") for r in rows)
             violating += sum(r["status"] == "completed" and not r["satisfied"] for r in rows)
             bar.update(len(rows))
             bar.set_postfix(failed=failures, violating=violating, refresh=False)
