@@ -146,8 +146,9 @@ def build_dh_robot(
 
 
 def _check_dh(joints, base, name) -> tuple[Sequence[DHJoint], pin.SE3 | None]:
-    """The name and base of :func:`build_dh_robot` checked (base as a ``pin.SE3``; the joints
-    are checked by :func:`build_dh_chain`).
+    """The name and base of :func:`build_dh_robot` checked; the base as a ``pin.SE3``.
+
+    The joints are checked by :func:`build_dh_chain`.
     """
     if not isinstance(name, str) or not name:
         raise InputError(f"build_dh_robot: name must be a non-empty string, got {name!r}")
