@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+from importlib import metadata
 import time
 import warnings
 from collections.abc import Callable
@@ -127,7 +128,8 @@ def _scenarios() -> list[tuple[str, Callable[[], tuple]]]:
 def warm_up(progress: Callable[[str], None] | None = None, *, steps: int = 20) -> dict[str, float]:
     """Compile (or load from numba's cache) every kernel redres's resolvers use.
 
-    Runs every installed resolver ``steps`` steps on each warm-up scenario
+    Runs every installed resolver (its entry point; never one registered at
+    run time) ``steps`` steps on each warm-up scenario
     (a run a resolver refuses, e.g. a stack it cannot take, is skipped: the
     point is the kernels, not the result).
 
@@ -142,10 +144,12 @@ def warm_up(progress: Callable[[str], None] | None = None, *, steps: int = 20) -
     """
     import redres
     from redres.errors import RedresError
+    from redres.resolver import ENTRY_POINT_GROUP
 
     start = time.perf_counter()
     dispatchers = kernel_dispatchers()
-    names = redres.available_resolvers()
+    # the installed resolvers only (entry points): one registered at run time is user code, not run here
+    names = sorted({ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)})
     for label, build in _scenarios():
         for name in names:
             try:
