@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
-from importlib import metadata
 import time
 import warnings
 from collections.abc import Callable
+from importlib import metadata
 
 import numpy as np
 
