@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 import redres
 from redres.errors import RedresError
-from redres.kinematics import EXAMPLE_ROBOTS
+from redres.robots import EXAMPLE_ROBOTS
 
 SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
@@ -146,7 +146,7 @@ def test_robot_builders(side, name, path):
 @given(rows=st.lists(st.lists(scalars, min_size=3, max_size=4), max_size=4), name=st.one_of(texts, scalars),
        base=st.one_of(st.none(), anything))
 def test_dh_robots(rows, name, base):
-    from redres.kinematics import DHJoint
+    from redres.robots import DHJoint
 
     joints = [DHJoint(*row) for row in rows]  # a dataclass: its fields are checked by the builder
     result_or_redres_error(redres.build_dh_robot, joints, name=name)
