@@ -383,12 +383,12 @@ def run_campaign(
         return _run(out, store_settings=settings, fresh=fresh, pairs=pairs, seed_list=seed_list, specs=specs,
                     fams=fams, duration=duration, workers=workers, scheduler=scheduler, client=client,
                     given_client=given_client, save_runs=save_runs, batch_size=batch_size, progress=progress,
-                    report=report, command=command, replay_worst=replay_worst)
+                    report=report, command=command, replay_worst=replay_worst, run_format=run_format)
 
 
 def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fams, duration, workers, scheduler,
          client, given_client: bool, save_runs: bool, batch_size, progress: bool, report: bool, command,
-         replay_worst: int) -> CampaignResult:
+         replay_worst: int, run_format: str) -> CampaignResult:
     """:func:`run_campaign` once every argument is checked (and a ``scheduler`` answered)."""
     store = CampaignStore(out)
     store.open(store_settings, fresh=fresh)
