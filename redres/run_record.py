@@ -144,4 +144,31 @@ def read_record(path: str | Path) -> dict[str, Any]:
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         found = record.get("format") if isinstance(record, dict) else type(record).__name__
         raise InputError(f"run record {str(path)!r} has format {found!r}; expected {FORMAT!r}")
+    check_record(record, path)
     return record
+
+
+#: The fields of a record a reader uses and their JSON types (only ``robot`` must be there).
+_RECORD_TYPES: dict[str, type] = {"robot": dict, "task": dict, "limits": dict, "obstacles": list, "geometry": str}
+
+
+def check_record(record: dict[str, Any], path: str | Path) -> None:
+    """Raise :class:`InputError` unless ``record`` is a record a reader can use.
+
+    ``robot`` must be an object with a ``source``; every other field a reader
+    uses (task, limits, obstacles, geometry) is absent, null or of its type.
+    """
+    where = f"run record {str(path)!r}"
+    if not isinstance(record.get("robot"), dict) or "source" not in record["robot"]:
+        found = "missing" if "robot" not in record else repr(record["robot"])[:80]
+        raise InputError(f"{where}: the field 'robot' (an object with the 'source' the robot was built "
+                         f"from) is {found}; give --robot or --urdf instead")
+    for key, kind in _RECORD_TYPES.items():
+        value = record.get(key)
+        if value is not None and not isinstance(value, kind):
+            raise InputError(f"{where}: the field {key!r} is {type(value).__name__} {value!r:.80}; expected "
+                             f"a JSON {dict(dict='object', list='list', str='string')[kind.__name__]}")
+    limits = record.get("limits") or {}
+    for side in ("lower", "upper"):
+        if side in limits and not isinstance(limits[side], list):
+            raise InputError(f"{where}: limits.{side} is {limits[side]!r:.80}; expected a list (null: no limit)")
