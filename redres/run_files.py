@@ -248,6 +248,11 @@ def read_run_log(path: str | Path, *, record: bool = True) -> RunFile:
             frame = pd.read_csv(path, comment="#")  # a "#" line names continuous joints
     except Exception as exc:  # pyarrow's ArrowInvalid, pandas' ParserError, UnicodeDecodeError...
         raise InputError(f"run log {str(path)!r} cannot be read as {format} ({type(exc).__name__}: {exc})") from exc
+    columns = [str(c) for c in frame.columns]
+    if "t" not in columns or "q1" not in columns:  # e.g. a study table given for a run log
+        raise InputError(f"{str(path)!r} is not a run log: it has no columns t and q1…qn (found "
+                         f"{columns[:6]}{'…' if len(columns) > 6 else ''}); expected a run log such as "
+                         "reports/runs/table3/vjwln.parquet")
     sidecar = record_path(path)
     found = read_record(sidecar) if record and sidecar.is_file() else {}
     return RunFile(frame, found, path, format, continuous)
