@@ -445,3 +445,10 @@ def test_no_nan_or_inf_crosses_the_campaign_arguments():
         with pytest.raises(RedresError):
             run_campaign("never", seeds=1, duration=bad, **{k: v for k, v in TINY.items() if k != "duration"})
     assert not Path("never").exists()
+
+
+def test_an_empty_replay_out_is_refused(run_log, capsys):
+    before = sorted(run_log.parent.iterdir())
+    assert main(["replay", str(run_log), "--out", ""]) == 2
+    assert "--out ''" in capsys.readouterr().err
+    assert sorted(run_log.parent.iterdir()) == before  # no RUN.html written beside the log

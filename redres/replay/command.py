@@ -47,7 +47,9 @@ def _handler(args: argparse.Namespace) -> int:
     if run.suffix.lower() not in (".parquet", ".csv") or not run.is_file():
         raise InputError(f"run log {args.run!r} is not an existing .parquet or .csv file; expected e.g. "
                          "reports/runs/table3/vjwln.parquet")
-    out = Path(args.out) if args.out else run.with_suffix(".html")
+    if args.out is not None and not args.out.strip():
+        raise InputError(f"--out {args.out!r} is empty; give a file name ending in .html (or leave --out out)")
+    out = Path(args.out) if args.out is not None else run.with_suffix(".html")
     if out.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"--out {str(out)!r} must name an .html file")
     if out.is_dir():
