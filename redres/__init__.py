@@ -3,7 +3,8 @@
 The core: Pinocchio kinematics (:mod:`redres.kinematics`, :mod:`redres.robots`, :mod:`redres.tasks`),
 method-neutral constraints (:mod:`redres.constraints`), the resolver interface
 and registry (:mod:`redres.resolver`), the proposed scheme
-(:mod:`redres.vjwln`), the closed loop (:mod:`redres.loop`), the simulator
+(:mod:`redres.vjwln`), the online controller (:mod:`redres.controller`), the
+plants it runs against (:mod:`redres.plants`), the closed loop (:mod:`redres.loop`), the simulator
 (:mod:`redres.simulate`; a run's data :mod:`redres.run_log`, its files
 :mod:`redres.run_files`, its record :mod:`redres.run_record`), the
 vocabulary of results (:mod:`redres.columns`), the study
@@ -27,10 +28,12 @@ from .constraints import (
     PositionConstraint,
     SphereConstraint,
 )
+from .controller import OnlineController
 from .errors import RedresError
 from .family import Family, available_families, register_family
 from .kinematics import Robot
 from .loop import DivergenceBounds, LoopObserver
+from .plants import Plant, available_plants
 from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
 from .resolver import Command, Problem, RedundancyResolver, StepInput, available_resolvers, make_resolver, register
 from .robots import build_dh_robot, example_robot, load_urdf, paper_arm, paper_dual_arm
@@ -65,5 +68,6 @@ __all__ = [
     "ConstraintKind", "DistanceConstraint", "KeepOutSphere", "__version__",
     # what a plugin author needs: a resolver's step types, a constraint's, a task, an observer, a family
     "StepInput", "Command", "Problem", "Constraint", "ConstraintTerms", "Task", "LoopObserver", "MethodSpec",
-    "Family", "available_families", "register_family",
+    "Family", "available_families", "register_family", "Plant", "available_plants",
+    "OnlineController",
 ]

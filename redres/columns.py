@@ -119,6 +119,9 @@ _add("x*", "task", "task coordinate x_i", "log")
 _add("xd*", "task", "desired task coordinate x_d,i", "log")
 _add("margin:*", "row", "constraint row's margin c − threshold (negative: violated)", "log")
 _add("step_time_us", "µs", "wall-clock time of the resolver call", "log")
+_add("q_measured*", "rad", "joint position the controller measured (a plant such as sensed; absent under exact)",
+     "log")
+_add("dq_measured*", "rad/s", "joint velocity the controller measured (a plant such as sensed)", "log")
 
 # ---- per-run results: study tables and campaigns
 _add("study", "", "study name", "study")
@@ -127,6 +130,8 @@ _add("robot", "", "robot name", "campaign")
 _add("seed", "", "scenario seed", "campaign")
 _add("method", "", "method id (a resolver with parameters)", "study", "campaign")
 _add("resolver", "", "registered resolver name", "study", "campaign")
+_add("plant", "", "the plant the run ran against (redres.plants: exact, sensed, ...)", "campaign")
+_add("plant_params", "", "the plant's parameters as given (JSON; {}: its defaults)", "campaign")
 _add("label", "", "method's display label", "study")
 _add("params", "", "method's parameters (JSON)", "study", "campaign")
 _add("status", "", "completed, failed, diverged, unsupported, unavailable or error", "study", "campaign")

@@ -61,6 +61,10 @@ class SimulationLog:
     #: rows 0..primary_dim − 1 are the main task (level 1 of a stack); None: every row
     primary_dim: int | None = None
     continuous: list[int] = field(default_factory=list)  # columns j of q that are continuous joints' angles
+    #: (N + 1, n) the joint positions and velocities the controller measured (a plant that does not
+    #: measure the true state, e.g. ``sensed``); empty (0, 0) when it saw the true state
+    q_measured: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    dq_measured: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def csv_header(self, columns) -> str:
         """The header of the run's CSV (see :func:`redres.run_files.csv_header`)."""

@@ -1,7 +1,9 @@
-"""Fixed-step simulation of a resolver on the paper's plant: the closed loop plus a log.
+"""Fixed-step simulation of a resolver against a plant (default the paper's): the closed loop plus a log.
 
-The loop itself (kinematics, task, trajectory, constraints, resolver,
-integration, run safety) is :func:`redres.loop.run_loop`. The robot is a
+The loop itself is :func:`redres.loop.drive`: an
+:class:`~redres.controller.OnlineController` (kinematics, task, trajectory,
+constraints, resolver, run safety) against a plant (:mod:`redres.plants`).
+Under the default plant, ``exact``, the robot is a
 double integrator (the paper's "low-level controller plus robot", Section
 3.5): with the command held over a step (zero-order hold, ``integrator="zoh"``,
 the default and exact for a double integrator),
@@ -41,9 +43,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from .constraints import ConstraintSet
-from .errors import DivergenceError, InputError, NonFiniteError, PluginError, SimulationError
+from .controller import OnlineController
+from .errors import DivergenceError, InputError, PluginError, SimulationError
 from .kinematics import Robot
-from .loop import DivergenceBounds, LoopObserver, run_loop
+from .loop import DivergenceBounds, LoopObserver, drive
+from .plants import Plant, parse_plant
 from .resolver import Command, RedundancyResolver, StepInput
 from .run_log import SimulationLog
 from .run_record import run_record
@@ -85,6 +89,11 @@ class _Logger(LoopObserver):
         log.margins[k] = cs.margins(s.q, s.dq, s.t)
         log.c[k], log.tau[k] = cs.c, cs.tau
         self.dq = s.dq
+
+    def on_measure(self, k: int, q: np.ndarray, dq: np.ndarray) -> None:
+        log = self.log
+        log.q_measured[k] = q if self.positions is None else self.positions(q)
+        log.dq_measured[k] = dq
 
     def on_step(self, k: int, command: Command, wall: float) -> None:
         log = self.log
@@ -129,6 +138,7 @@ def simulate(
     bounds: DivergenceBounds | None = None,
     max_steps: int = MAX_STEPS,
     observers: Sequence[LoopObserver] = (),
+    plant: Plant | str | None = None,
 ) -> SimulationLog:
     """Run ``resolver`` on ``robot`` tracking ``trajectory`` with ``task``.
 
@@ -148,6 +158,10 @@ def simulate(
     integrator : "zoh" (exact for the double integrator) or "euler".
     bounds : :class:`DivergenceBounds` (default: the defaults documented there).
     observers : further :class:`~redres.loop.LoopObserver` objects, called after the log's.
+    plant : a :class:`~redres.plants.Plant`, or ``NAME[:JSON]`` (:func:`redres.plants.parse_plant`);
+        default ``exact``. The log's q, q̇, x, e and margins are the plant's true
+        state; under a plant that does not measure it exactly, ``q_measured``
+        and ``dq_measured`` hold what the controller saw.
 
     Returns
     -------
@@ -172,30 +186,20 @@ def simulate(
         raise InputError(f"the trajectory has dimension {trajectory.dim} but the task has {task.dim}")
     if isinstance(task, Task):
         check_trajectory_rows(task, trajectory)
-    if integrator not in ("zoh", "euler"):
-        raise InputError(f"integrator must be 'zoh' or 'euler', got {integrator!r}")
-    if resolver.order not in (1, 2):
-        raise InputError(f"resolver {resolver.name!r} declares order {resolver.order}; expected 1 or 2")
     if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
         raise InputError(f"max_steps must be a positive integer, got {max_steps!r}")
-    bounds = DivergenceBounds() if bounds is None else bounds
-    if not isinstance(bounds, DivergenceBounds):
-        raise InputError(f"bounds must be a redres.loop.DivergenceBounds, got {type(bounds).__name__}")
+    plant = parse_plant(plant)
+    # integrator, order, bounds, constraints (bound here) and their thresholds checked by the controller
+    controller = OnlineController(robot, task, trajectory, resolver, constraints=constraints, dt=dt,
+                                  integrator=integrator, bounds=bounds)
     steps = round(duration / dt)
     if steps < 1 or steps > max_steps:
         raise InputError(
             f"duration {duration:g} s with dt = {dt:g} s makes {steps} steps; expected between 1 and "
             f"max_steps = {max_steps}" + (" (dt larger than the duration?)" if steps < 1 else "")
         )
-    if not isinstance(constraints, ConstraintSet):
-        constraints = ConstraintSet(constraints or [])
-    constraints.bind(robot)
-    for side, values in (("lower", constraints.lower), ("upper", constraints.upper)):
-        bad = np.flatnonzero(np.isnan(values))
-        if bad.size:
-            raise NonFiniteError(f"the {side} threshold of {constraints.row_names[bad[0]]} is NaN "
-                                 "(expected a number, or ±inf for no threshold)")
-    constraints.check_start(q, dq, 0.0)
+    constraints = controller.constraints
+    q, dq = controller.checked_start(q, dq)
 
     N = steps + 1
     m, r = task.dim, constraints.size
@@ -218,13 +222,14 @@ def simulate(
         constraint_names=list(constraints.row_names),
         constraint_families=list(constraints.row_families),
         settings={"dt": dt, "duration": duration, "integrator": integrator, "resolver": resolver.name,
-                  **resolver.get_params()},
+                  **resolver.get_params(), "plant": plant.name, "plant_params": plant.get_params()},
         run=run_record(robot, task, constraints, dt=dt),
         continuous=[int(j) for j in np.flatnonzero(robot.continuous)],
     )
+    if not plant.exact_sensing:
+        log.q_measured, log.dq_measured = np.full((N, n), np.nan), np.full((N, n), np.nan)
     try:
-        run_loop(robot, task, trajectory, resolver, constraints, q, dq, dt, steps, integrator=integrator,
-                 bounds=bounds, observers=(_Logger(log, constraints, resolver, dt), *observers))
+        drive(controller, plant, q, dq, steps, observers=(_Logger(log, constraints, resolver, dt), *observers))
     except PluginError:
         raise
     except DivergenceError as exc:
@@ -247,4 +252,6 @@ def _truncate(log: SimulationLog, k: int) -> None:
     """Keep the samples 0..k of a run that ended early."""
     for name in ("t", "q", "dq", "ddq", "x", "x_d", "e", "margins", "c", "tau", "step_time"):
         setattr(log, name, getattr(log, name)[: k + 1])
+    if log.q_measured.size:
+        log.q_measured, log.dq_measured = log.q_measured[: k + 1], log.dq_measured[: k + 1]
     log.diagnostics = {key: arr[: k + 1] for key, arr in log.diagnostics.items()}

@@ -1,0 +1,37 @@
+"""``exact``: the paper's plant, the default. The controller sees the true state; the command is integrated exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..bounds import DivergenceBounds
+from ..kinematics import Robot
+from .base import Plant
+from .integration import DoubleIntegrator
+
+__all__ = ["ExactPlant"]
+
+
+class ExactPlant(Plant):
+    """The perfect robot: measured state = true state, no delay, the double integrator (zero-order hold)."""
+
+    name = "exact"
+    description = "the perfect robot: the true state measured, the command integrated exactly (default)"
+    exact_sensing = True
+
+    def reset(self, robot: Robot, q0: np.ndarray, dq0: np.ndarray, dt: float, order: int, integrator: str,
+              bounds: DivergenceBounds) -> None:
+        """Start at (q0, q̇0)."""
+        self.integrator = DoubleIntegrator(robot, order, dt, integrator, bounds, q0)
+        self.q, self.dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
+        self.q.setflags(write=False)
+        self.dq.setflags(write=False)
+
+    def measure(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The true state."""
+        return self.q, self.dq
+
+    def apply(self, k: int, t: float, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One period of the double integrator under ``u``."""
+        self.q, self.dq = q, dq = self.integrator.advance(k, t, self.q, self.dq, u)
+        return q, dq
