@@ -128,13 +128,15 @@ def versions() -> dict[str, str]:
     return out
 
 
-def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple[SimulationLog | None, str, str]:
+def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec,
+               plant=None) -> tuple[SimulationLog | None, str, str]:
     """Run one method on a freshly built scenario instance.
 
     Parameters
     ----------
     build : callable returning a :class:`ScenarioInstance` (called once, here).
     spec : the method to run.
+    plant : the :class:`~redres.plants.Plant` to run against (default ``exact``), fresh for this run.
 
     Returns
     -------
@@ -164,6 +166,7 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec) -> tuple
             dq0=inst.dq0,
             dt=inst.dt,
             duration=inst.duration,
+            plant=plant,
         )
         return log, log.status, log.error or ""
     except (UnsupportedConstraintError, UnsupportedTaskError) as exc:

@@ -84,8 +84,39 @@ def test_two_workers_give_the_same_values(reference, client2, tmp_path):
     pd.testing.assert_frame_equal(values(result.runs), values(reference.runs))
 
 
+def test_plant_exact_gives_the_rows_of_a_campaign_without_plant(reference, client2, tmp_path):
+    result = run_campaign(tmp_path, families=["case1"], seeds=SEEDS, methods=METHODS, duration=DURATION,
+                          client=client2, plants=["exact"], report=False)
+    pd.testing.assert_frame_equal(values(result.runs), values(reference.runs))
+    for column in ("iae", "max_violation", "min_sigma", "max_error"):
+        assert np.array_equal(result.runs[column], reference.runs[column], equal_nan=True)
+    assert set(result.runs["plant"]) == {"exact"} and set(result.runs["plant_params"]) == {"{}"}
+
+
+def test_two_plants_are_compared_seed_by_seed(reference, client2, tmp_path):
+    sensed = 'sensed:{"noise_q": 0.002, "noise_dq": 0.02, "delay": 5}'
+    result = run_campaign(tmp_path, families=["case1"], seeds=4, methods=["ln", "vjwln"], duration=DURATION,
+                          client=client2, plants=["exact", sensed])
+    runs = result.runs
+    assert len(runs) == 16 and sorted(set(runs["plant"])) == ["exact", "sensed"]
+    exact = runs[runs["plant"] == "exact"].reset_index(drop=True)
+    same = reference.runs[reference.runs["seed"].lt(4) & reference.runs["method"].isin(["ln", "vjwln"])]
+    pd.testing.assert_frame_equal(values(exact), values(same).reset_index(drop=True))
+    noisy = runs[runs["plant"] == "sensed"]
+    assert set(noisy["plant_params"]) == {'{"delay": 5, "noise_dq": 0.02, "noise_q": 0.002}'}
+    assert not np.array_equal(noisy["iae"].to_numpy(), exact["iae"].to_numpy())
+    plants = pd.read_csv(tmp_path / "plants.csv")
+    assert plants["method"].tolist() == ["ln", "vjwln"] and plants["n_pairs"].eq(4).all()
+    assert (plants[["kept_a_lost_b", "kept_b_lost_a", "both", "neither"]].sum(axis=1) == 4).all()
+    text = (tmp_path / "CAMPAIGN.md").read_text(encoding="utf-8")
+    label = "sensed(delay=5, noise_dq=0.02, noise_q=0.002)"
+    assert "## Plants" in text and "### Ranking under each plant" in text and f"vjwln @ {label}" in text
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    assert summary["method"].tolist() == ["ln @ exact", "vjwln @ exact", f"ln @ {label}", f"vjwln @ {label}"]
+
+
 def test_saved_run_logs_match_an_in_process_run(reference):
-    key = ("case1", "paper-arm", 3, "vjwln")
+    key = ("case1", "paper-arm", 3, "vjwln", "exact", "{}")
     path = reference.out / "runs" / "case1" / "paper-arm" / "3" / "vjwln.parquet"
     saved = read_run_log(path).frame
     inst, _ = get_family("case1").build(3)

@@ -167,7 +167,7 @@ def test_plan_and_robots():
     with pytest.raises(InputError, match="kuka"):
         _family_robots([case1], ["kuka"])
     plan = plan_runs(pairs, [0, 1], ["ln", "sns"])
-    assert len(plan) == 8 and len(set(plan)) == 8 and plan[0] == ("case1", "paper-arm", 0, "ln")
+    assert len(plan) == 8 and len(set(plan)) == 8 and plan[0] == ("case1", "paper-arm", 0, "ln", "exact", "{}")
 
 
 def test_batch_size():
@@ -263,7 +263,8 @@ def test_store_parts_consolidate_and_settings(tmp_path):
     row = {"family": "f", "robot": "r", "seed": 1, "method": "ln", "status": "completed"}
     store.write_part([row, {**row, "seed": 0}])
     store.write_part([{**row, "seed": 0, "status": "failed"}])  # a duplicate key is kept once
-    assert store.done_keys() == {("f", "r", 0, "ln"), ("f", "r", 1, "ln")}
+    # rows written without the plant columns (stores from before plants were plugs) ran under exact
+    assert store.done_keys() == {("f", "r", 0, "ln", "exact", "{}"), ("f", "r", 1, "ln", "exact", "{}")}
     frame = store.consolidate()
     assert frame["seed"].tolist() == [0, 1] and not list(store.parts.glob("*.parquet"))
     assert pd.read_parquet(store.runs_path)["seed"].tolist() == [0, 1]
@@ -444,3 +445,57 @@ def test_the_runner_raises_a_noted_interrupt_at_its_next_poll():
         with pytest.raises(KeyboardInterrupt):
             next(runner._finished(NeverDone(), Client(), 10.0, interrupt))
         interrupt.pending = False
+
+
+# --- plants -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("spec, named", [
+    ('sensed:{"noise_q": -0.1}', "noise_q"),
+    ('sensed:{"delay": 0.5}', "delay"),
+    ('sensed:{"delay": -2}', "delay"),
+    ('sensed:{"lag": 1}', "lag"),
+    ("perfect", "perfect"),
+])
+def test_bad_plants_exit_2_before_any_run(tmp_path, capsys, spec, named):
+    from redres.cli import main
+
+    out = tmp_path / "never"
+    assert main(["campaign", "--plant", spec, "--seeds", "1", "--method", "ln", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert named in err and "error" in err
+    assert not out.exists()  # refused before the store (let alone Dask) started
+
+
+def test_plant_specs_labels_and_seeds():
+    from redres_studies.campaign.plants import DEFAULT_PLANT, PlantSpec, build_plant, resolve_plants
+
+    assert resolve_plants(None) == [DEFAULT_PLANT] == [PlantSpec("exact", "{}")]
+    specs = resolve_plants(["exact", 'sensed:{"noise_q": 0.001, "delay": 1}'])
+    assert [s.label for s in specs] == ["exact", "sensed(delay=1, noise_q=0.001)"]
+    assert specs[1].params == '{"delay": 1, "noise_q": 0.001}'
+    with pytest.raises(InputError, match="twice"):
+        resolve_plants(["sensed", "sensed"])
+    assert build_plant("sensed", specs[1].params, 7).seed == 7  # the scenario's seed
+    assert build_plant("sensed", '{"seed": 3}', 7).seed == 3  # unless given
+    plan = plan_runs(_family_robots([fam.get_family("case1")], None), [0], ["ln"], specs)
+    assert plan == [("case1", "paper-arm", 0, "ln", "exact", "{}"),
+                    ("case1", "paper-arm", 0, "ln", "sensed", '{"delay": 1, "noise_q": 0.001}')]
+
+
+def test_plant_comparison_and_ranking():
+    from redres_studies.campaign.stats import plant_comparison, plant_ranking
+
+    rows = []
+    for seed in range(4):
+        for plant, kept in (("exact", {"a": True, "b": True}), ("sensed", {"a": seed < 1, "b": True})):
+            for method in ("a", "b"):
+                rows.append({"family": "f", "robot": "r", "seed": seed, "method": method, "plant_label": plant,
+                             "status": "completed", "satisfied": kept[method], "iae": 1.0 + seed})
+    runs = pd.DataFrame(rows)
+    cmp = plant_comparison(runs, ["exact", "sensed"], ["a", "b"]).set_index("method")
+    assert cmp.loc["a", ["n_pairs", "kept_a_lost_b", "kept_b_lost_a", "both", "neither"]].tolist() == [4, 3, 0, 1, 0]
+    assert cmp.loc["b", ["kept_a_lost_b", "both"]].tolist() == [0, 4]
+    assert cmp.loc["a", "iae_median_a"] == cmp.loc["a", "iae_median_b"] == 1.0  # over seed 0, kept under both
+    ranking = plant_ranking(runs, ["exact", "sensed"], ["a", "b"])
+    assert ranking["exact"].tolist() == ["a 4/4", "b 4/4"] and ranking["sensed"].tolist() == ["b 4/4", "a 1/4"]

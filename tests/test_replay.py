@@ -217,7 +217,7 @@ def test_campaign_replays_each_methods_worst_runs(tmp_path, capsys):
     for method in ("ln", "vjwln"):
         mine = runs[runs["method"] == method].sort_values(["max_violation", "iae"], ascending=False)
         worst = mine.iloc[0]
-        key = (worst["family"], worst["robot"], int(worst["seed"]), method)
+        key = (worst["family"], worst["robot"], int(worst["seed"]), method, "exact", "{}")
         html = tmp_path / "replays" / method / f"{key[0]}_{key[1]}_{key[2]}.html"
         assert html.is_file() and f"(replays/{method}/{html.name})" in report
         assert len(list((tmp_path / "replays" / method).glob("*.html"))) == 1

@@ -1,7 +1,7 @@
 """``redres campaign``: the command, registered as a ``redres.commands`` plugin.
 
     redres campaign [--family F ...] [--robot R ...] [--seeds N | --seed-range A:B]
-                    [--method M ...] [--add SPEC ...] [--duration S] [--workers K]
+                    [--method M ...] [--add SPEC ...] [--plant NAME[:JSON] ...] [--duration S] [--workers K]
                     [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs] [--run-format F] [--replay-worst K]
 
 Every argument (and the output directory) is checked before Dask starts; a
@@ -56,6 +56,9 @@ def register(subparsers) -> None:
         methods=lambda: catalogue(), resolvers=available_resolvers, defaults=lambda: DEFAULT_METHOD_IDS)
     p.add_argument("--add", action="append", default=[], metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver, e.g. --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
+    p.add_argument("--plant", nargs="+", metavar="NAME[:JSON]",
+                   help="plants to run every method against, e.g. --plant exact "
+                        "'sensed:{\"noise_q\": 1e-4, \"delay\": 1}' (default: exact; see redres.plants)")
     p.add_argument("--duration", type=float, metavar="S",
                    help="simulate only the first S seconds of every scenario (quick looks)")
     p.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: the cores)")
@@ -95,7 +98,8 @@ def handler(args: argparse.Namespace) -> int:
             args.out, families=args.family, robots=args.robot, seeds=seeds, methods=args.method,
             add=args.add, duration=args.duration, workers=args.workers, scheduler=args.scheduler,
             fresh=args.fresh, save_runs=args.save_runs, run_format=args.run_format, batch_size=args.batch_size,
-            progress=not args.no_progress, command=command, replay_worst=args.replay_worst)
+            progress=not args.no_progress, command=command, replay_worst=args.replay_worst,
+            plants=args.plant)
     except RedresError as exc:
         print(f"redres campaign: error: {exc}", file=sys.stderr)
         return 2

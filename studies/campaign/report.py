@@ -4,6 +4,11 @@ Everything is generated from ``runs.parquet`` and ``campaign.json`` (never
 edited by hand). Files under ``DIR``: ``summary.csv`` / ``.md`` / ``.tex``,
 ``paired.csv``, ``unsolved.csv``, ``figures/success_rate.png``,
 ``figures/iae.png``, ``figures/max_violation.png`` and ``CAMPAIGN.md``.
+
+A campaign under several plants (``--plant``) reports each (method, plant)
+as its own row, ``METHOD @ PLANT``, and adds ``plants.csv`` (each method's
+outcome under the first plant against each other one, seed by seed) and the
+ranking of the methods under each plant side by side.
 """
 
 from __future__ import annotations
@@ -21,7 +26,16 @@ from redres.latex import latex_table
 from redres.metrics import SATISFIED_TOL
 from redres.study import versions
 
-from .stats import NOT_JUDGED, outcome, paired_comparison, summarize, unsolved_scenarios
+from .plants import plant_label
+from .stats import (
+    NOT_JUDGED,
+    outcome,
+    paired_comparison,
+    plant_comparison,
+    plant_ranking,
+    summarize,
+    unsolved_scenarios,
+)
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
@@ -271,7 +285,39 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
     return lines + [""]
 
 
-def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None) -> str:
+def plant_labels(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with a ``plant_label`` column (rows from before plants were plugs: ``exact``)."""
+    if "plant" not in runs.columns:
+        runs = runs.assign(plant="exact", plant_params="{}")
+    labels = [plant_label(p, pp) for p, pp in zip(runs["plant"], runs["plant_params"], strict=True)]
+    return runs.assign(plant_label=labels)
+
+
+def _plant_lines(plants: list[str], comparison: pd.DataFrame, ranking: pd.DataFrame) -> list[str]:
+    if len(plants) < 2:
+        return [f"Plant: `{plants[0] if plants else 'exact'}` (`redres.plants`).", ""]
+    lines = ["## Plants", "",
+             f"Every run is made under {len(plants)} plants ({', '.join(f'`{p}`' for p in plants)}); above, "
+             "each method under each plant is a row `METHOD @ PLANT`. Verdicts are on the plant's true state.", "",
+             f"### Each method under `{plants[0]}` against the other plants (same seeds)", "",
+             "Kept = completed with every constraint kept. Counts, McNemar p-values and the IAE under both "
+             "plants on the seeds kept under both are in `plants.csv`.", ""]
+    for (family, robot), sub in comparison.groupby(["family", "robot"], sort=True) if len(comparison) else []:
+        table = pd.DataFrame({
+            "method": sub["method"], "plant B": sub["plant_b"], "seeds": sub["n_pairs"],
+            f"kept under {plants[0]}, lost under B": sub["kept_a_lost_b"],
+            f"lost under {plants[0]}, kept under B": sub["kept_b_lost_a"],
+            "kept under both": sub["both"], "lost under both": sub["neither"],
+            "McNemar p": [f"{p:.2g}" for p in sub["mcnemar_p"]]})
+        lines += [f"#### {family} / {robot}", "", _md(table), ""]
+    lines += ["### Ranking under each plant", "",
+              "Methods by their rate of kept runs over the runs they accepted (families pooled; ties: smaller "
+              "median IAE first); a cell reads `method kept/accepted`.", "", _md(ranking), ""]
+    return lines
+
+
+def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None,
+                 plant_lines=()) -> str:
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
     first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported", "invalid", "unknown")
@@ -287,7 +333,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
                    "computed runs, in order") + " (each resumes: only missing runs are computed):", "",
                   *(f"    {c}" for c in commands), ""]
     lines += [f"{len(runs)} runs: {runs.groupby(['family', 'robot', 'seed']).ngroups} scenarios × "
-              f"{runs['method'].nunique()} methods.", "",
+              f"{runs['method'].nunique()} methods.", "", *plant_lines,
               "## Outcomes per method", "", counts.rename_axis("method").reset_index().to_markdown(index=False), "",
               "## Summary", "",
               "Success = completed with every constraint kept (margin ≥ −"
@@ -325,7 +371,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               f"Simulated time: {'each scenario its own duration' if duration is None else f'{duration} s'}.",
               "", "## Methods", "",
               _md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
-                                if m in order])), "",
+                                if m in order or any(o.startswith(f"{m} @ ") for o in order)])), "",
               "## Machine and versions", "", _hardware(), "",
               ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions:", ""]
     lines += [f"- {s.get('scheduler')} ({s.get('workers')} workers): {s.get('computed')} runs computed, "
@@ -359,14 +405,28 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     """
     check_report_input(runs)
     out = Path(out)
+    runs = plant_labels(runs)
     known = settings.get("method_order", [])
     order = [m for m in known if m in set(runs["method"])] + sorted(set(runs["method"]) - set(known))
+    known_plants = settings.get("plant_order", [])
+    present = set(runs["plant_label"])
+    plants = [p for p in known_plants if p in present] + sorted(present - set(known_plants))
+    comparison, ranking = plant_comparison(runs, plants, order), plant_ranking(runs, plants, order)
+    lines = _plant_lines(plants, comparison, ranking)
+    if len(plants) > 1:  # each (method, plant) its own row in everything below
+        runs = runs.assign(method=runs["method"] + " @ " + runs["plant_label"])
+        order = [f"{m} @ {p}" for p in plants for m in order]
+        order = [m for m in order if m in set(runs["method"])]
     summary = summarize(runs, order)
     paired = paired_comparison(runs, order)
     unsolved = unsolved_scenarios(runs, order)
     paths = {name: out / name for name in ("summary.csv", "summary.md", "summary.tex", "paired.csv",
                                              "unsolved.csv", "CAMPAIGN.md")}
-    for name, frame in (("summary.csv", summary), ("paired.csv", paired), ("unsolved.csv", unsolved)):
+    tables = [("summary.csv", summary), ("paired.csv", paired), ("unsolved.csv", unsolved)]
+    if len(plants) > 1:
+        paths["plants.csv"] = out / "plants.csv"
+        tables.append(("plants.csv", comparison))
+    for name, frame in tables:
         with atomic_path(paths[name]) as tmp:
             frame.to_csv(tmp, index=False, float_format=CSV_FORMAT)
     table = display_table(summary)
@@ -383,5 +443,5 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     }
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
-                                                        replays, out))
+                                                        replays, out, lines))
     return summary, paths

@@ -40,6 +40,7 @@ from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
 from .interrupt import DeferredInterrupt
 from .methods import resolve_methods
+from .plants import DEFAULT_PLANT, PlantSpec, resolve_plants
 from .setup import check_setup
 from .store import CampaignStore, save_unwritten
 from .worker import CampaignContext, error_row, run_batch
@@ -141,9 +142,11 @@ def _family_robots(families: list[Family], robots: Sequence[str] | None) -> list
     return pairs
 
 
-def plan_runs(pairs: list[tuple[Family, str]], seeds: list[int], methods: list[str]) -> list[tuple]:
-    """Every (family, robot, seed, method) key, in a fixed order."""
-    return [(fam.name, robot, seed, m) for fam, robot in pairs for seed in seeds for m in methods]
+def plan_runs(pairs: list[tuple[Family, str]], seeds: list[int], methods: list[str],
+              plants: Sequence[PlantSpec] = (DEFAULT_PLANT,)) -> list[tuple]:
+    """Every (family, robot, seed, method, plant, plant_params) key, in a fixed order."""
+    return [(fam.name, robot, seed, m, p.name, p.params) for p in plants for fam, robot in pairs
+            for seed in seeds for m in methods]
 
 
 def default_batch_size(n_runs: int, workers: int, duration: float | None) -> int:
@@ -261,17 +264,19 @@ def _write_replays(out: Path, runs: pd.DataFrame, ctx: CampaignContext, k: int) 
     from redres.replay import replay_log
 
     from .report import worst_runs
-    from .worker import rerun_log
+    from .worker import rerun_log, run_log_path
 
     written = []
-    for rec in worst_runs(runs[runs["method"].isin(list(ctx.methods))
-                               & runs["family"].isin(list(ctx.families))], k).to_dict("records"):
-        key = (rec["family"], rec["robot"], int(rec["seed"]), rec["method"])
-        log = rerun_log(key, ctx)
-        if log is None:
-            continue
-        path = out / "replays" / rec["method"] / f"{rec['family']}_{rec['robot']}_{rec['seed']}.html"
-        written.append((rec, replay_log(log, path, title=f"{rec['method']}: {key[0]} / {key[1]} / seed {key[2]}")))
+    mine = runs[runs["method"].isin(list(ctx.methods)) & runs["family"].isin(list(ctx.families))]
+    for _, under in mine.groupby(["plant", "plant_params"], sort=True):  # each plant's worst runs
+        for rec in worst_runs(under, k).to_dict("records"):
+            key = (rec["family"], rec["robot"], int(rec["seed"]), rec["method"], rec["plant"], rec["plant_params"])
+            log = rerun_log(key, ctx)
+            if log is None:
+                continue
+            name = run_log_path(out, key).stem  # <method>, or <method>@<plant>[-hash]
+            path = out / "replays" / name / f"{rec['family']}_{rec['robot']}_{rec['seed']}.html"
+            written.append((rec, replay_log(log, path, title=f"{rec['method']}: {key[0]} / {key[1]} / seed {key[2]}")))
     return written
 
 
@@ -295,6 +300,7 @@ def run_campaign(
     report: bool = True,
     command: str | None = None,
     replay_worst: int = 0,
+    plants: Sequence[str] | None = None,
 ) -> CampaignResult:
     """Run (or complete) a campaign into ``out``.
 
@@ -327,6 +333,8 @@ def run_campaign(
     replay_worst : write 3D replays of each method's ``replay_worst`` worst runs
         (largest max. violation, then largest IAE; re-run in this process) to
         ``out/replays/<method>/<family>_<robot>_<seed>.html``, linked from CAMPAIGN.md.
+    plants : ``NAME[:JSON]`` plant specs (:mod:`redres.plants`; default ``exact``): every run
+        is made under each; the report compares them seed by seed.
 
     Returns
     -------
@@ -347,6 +355,7 @@ def run_campaign(
     seed_list = parse_seeds(seeds)
     specs = resolve_methods(methods, add)
     run_format = check_format(run_format)
+    plant_specs = resolve_plants(plants)
     if duration is not None:
         if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
                 or not (np.isfinite(duration) and duration > 0):
@@ -376,6 +385,7 @@ def run_campaign(
         "families": {f.name: {"description": f.description, "robots": list(f.robots), "ranges": dict(f.ranges)}
                      for f in fams},
         "method_order": [s.method for s in specs],
+        "plant_order": [p.label for p in plant_specs],
     }
     with contextlib.ExitStack() as remote:
         if client is None and scheduler is not None:  # reachable, or refused before anything is written
@@ -383,17 +393,18 @@ def run_campaign(
         return _run(out, store_settings=settings, fresh=fresh, pairs=pairs, seed_list=seed_list, specs=specs,
                     fams=fams, duration=duration, workers=workers, scheduler=scheduler, client=client,
                     given_client=given_client, save_runs=save_runs, batch_size=batch_size, progress=progress,
-                    report=report, command=command, replay_worst=replay_worst, run_format=run_format)
+                    report=report, command=command, replay_worst=replay_worst, run_format=run_format,
+                    plant_specs=plant_specs)
 
 
 def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fams, duration, workers, scheduler,
          client, given_client: bool, save_runs: bool, batch_size, progress: bool, report: bool, command,
-         replay_worst: int, run_format: str) -> CampaignResult:
+         replay_worst: int, run_format: str, plant_specs: Sequence[PlantSpec] = (DEFAULT_PLANT,)) -> CampaignResult:
     """:func:`run_campaign` once every argument is checked (and a ``scheduler`` answered)."""
     store = CampaignStore(out)
     store.open(store_settings, fresh=fresh)
     try:
-        plan = plan_runs(pairs, seed_list, [s.method for s in specs])
+        plan = plan_runs(pairs, seed_list, [s.method for s in specs], plant_specs)
         done = store.done_keys()
         todo = [key for key in plan if key not in done]
         timing: dict = {"wall_s": 0.0, "compute_s": 0.0, "tasks": 0, "workers": 0}

@@ -34,7 +34,7 @@ import pandas as pd
 from redres.errors import InputError
 
 __all__ = ["NOT_JUDGED", "Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
-           "mcnemar_exact", "SCENARIO", "GROUP"]
+           "mcnemar_exact", "plant_comparison", "plant_ranking", "SCENARIO", "GROUP"]
 
 #: Two-sided 95 % standard-normal quantile.
 Z95 = 1.959963984540054
@@ -209,3 +209,73 @@ def unsolved_scenarios(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
             "outcomes": "; ".join(f"{m}: {got[m]}" for m in methods if m in got),
         })
     return pd.DataFrame(rows)
+
+
+def plant_comparison(runs: pd.DataFrame, plant_order: list[str], method_order=None) -> pd.DataFrame:
+    """Each method's outcome under the first plant (A) against each other plant (B), seed by seed.
+
+    ``runs`` has a ``plant_label`` column. Per (family, robot, method, plant B), on
+    the seeds the method ran (and accepted) under both: ``kept_a_lost_b`` (success
+    under A, not under B), ``kept_b_lost_a``, both, neither, the exact McNemar
+    p-value, and the median IAE under each over the seeds kept under both.
+    """
+    if runs.empty or len(plant_order) < 2:
+        return pd.DataFrame()
+    frame = runs.assign(outcome=outcome(runs))
+    reference, others = plant_order[0], plant_order[1:]
+    rows = []
+    for (family, robot), group in frame.groupby(GROUP, sort=True):
+        for method in _method_order(group, method_order):
+            mine = group[group["method"] == method]
+            by_plant = {p: g.set_index("seed") for p, g in mine.groupby("plant_label")}
+            if reference not in by_plant:
+                continue
+            ga = by_plant[reference]
+            for other in (p for p in others if p in by_plant):
+                gb = by_plant[other]
+                seeds = ga.index.intersection(gb.index)
+                seeds = seeds[(ga.loc[seeds, "outcome"] != "unsupported").to_numpy()
+                              & (gb.loc[seeds, "outcome"] != "unsupported").to_numpy()]
+                sa = ga.loc[seeds, "outcome"].eq("success").to_numpy()
+                sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
+                both = seeds[sa & sb]
+                a_only, b_only = int((sa & ~sb).sum()), int((~sa & sb).sum())
+                rows.append({
+                    "family": family, "robot": robot, "method": method, "plant_a": reference, "plant_b": other,
+                    "n_pairs": len(seeds), "kept_a_lost_b": a_only, "kept_b_lost_a": b_only,
+                    "both": len(both), "neither": int((~sa & ~sb).sum()),
+                    "mcnemar_p": mcnemar_exact(a_only, b_only),
+                    "iae_median_a": _quantile(ga.loc[both, "iae"], 0.5),
+                    "iae_median_b": _quantile(gb.loc[both, "iae"], 0.5),
+                })
+    return pd.DataFrame(rows)
+
+
+def plant_ranking(runs: pd.DataFrame, plant_order: list[str], method_order=None) -> pd.DataFrame:
+    """The methods ranked under each plant: one column per plant, row i the i-th best.
+
+    Over every run of the campaign under that plant (families pooled) a
+    method's rate is its successes over the runs it accepted; ties are broken
+    by the median IAE of the successful runs (smaller first), then by name.
+    Cells read ``method k/m``.
+    """
+    if runs.empty:
+        return pd.DataFrame()
+    result = outcome(runs)
+    columns: dict[str, list[str]] = {}
+    for plant in plant_order:
+        mine = runs[runs["plant_label"] == plant]
+        scored = []
+        for method in _method_order(mine, method_order):
+            res = result.loc[mine.index[mine["method"] == method]]
+            accepted = res[res != "unsupported"]
+            if accepted.empty:
+                continue
+            k = int((accepted == "success").sum())
+            iae = _quantile(mine.loc[accepted.index[accepted == "success"], "iae"], 0.5)
+            scored.append((-k / len(accepted), math.inf if math.isnan(iae) else iae, method,
+                           f"{method} {k}/{len(accepted)}"))
+        columns[plant] = [cell for *_, cell in sorted(scored)]
+    depth = max((len(c) for c in columns.values()), default=0)
+    return pd.DataFrame({"rank": range(1, depth + 1),
+                         **{p: c + [""] * (depth - len(c)) for p, c in columns.items()}})

@@ -33,7 +33,7 @@ from redres.errors import InputError, RedresError, StoreError
 __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
            "registered_names", "merge_settings", "check_settings", "check_writable", "save_unwritten"]
 
-KEY = ("family", "robot", "seed", "method")
+KEY = ("family", "robot", "seed", "method", "plant", "plant_params")
 #: Columns that differ between identical runs (wall-clock measurements).
 TIMING_COLUMNS = ("us_per_step_median", "us_per_step_p95", "run_s")
 #: The run's own columns (besides ``max_violation_<constraint family>``).
@@ -245,14 +245,14 @@ class CampaignStore:
         frames = [f for f in frames if len(f)]
         if not frames:
             return pd.DataFrame(columns=list(KEY))
-        frame = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+        frame = pd.concat([_with_plant(f) for f in frames], ignore_index=True)
         frame = frame.drop_duplicates(subset=list(KEY), keep="first")
         return order_columns(registered_names(frame))
 
     def done_keys(self) -> set[tuple]:
-        """The (family, robot, seed, method) keys already computed."""
+        """The (family, robot, seed, method, plant, plant_params) keys already computed."""
         frame = self.load()
-        return {(f, r, int(s), m) for f, r, s, m in frame[list(KEY)].itertuples(index=False)}
+        return {(f, r, int(s), m, p, pp) for f, r, s, m, p, pp in frame[list(KEY)].itertuples(index=False)}
 
     def consolidate(self) -> pd.DataFrame:
         """Fold the parts into runs.parquet (atomically), delete them, return every row."""
@@ -282,7 +282,7 @@ def check_writable(directory: Path) -> None:
 #: The top-level fields of campaign.json and the JSON types they hold.
 _SETTINGS_TYPES: dict[str, tuple[type, ...]] = {
     "duration": (int, float, type(None)), "methods": (dict,), "families": (dict,), "method_order": (list,),
-    "sessions": (list,)}
+    "plant_order": (list,), "sessions": (list,)}
 
 
 def check_settings(settings, path: Path) -> dict:
@@ -324,6 +324,13 @@ def save_unwritten(rows: list[dict], reason: BaseException) -> Path:
     return Path(name)
 
 
+def _with_plant(frame: pd.DataFrame) -> pd.DataFrame:
+    """Rows of a store written before plants were plugs ran under ``exact``: say so."""
+    if "plant" in frame.columns:
+        return frame
+    return frame.assign(plant="exact", plant_params="{}")
+
+
 def merge_settings(previous: dict, new: dict, out: Path) -> dict:
     """``previous`` settings of a directory extended by ``new``; raise if they disagree.
 
@@ -347,10 +354,11 @@ def merge_settings(previous: dict, new: dict, out: Path) -> dict:
         merged.setdefault("families", {})[name] = family
     # the report lists methods in the order they were first asked for: a later session
     # with fewer methods (or others) keeps that order and appends its new ones
-    order = list(merged.get("method_order", []))
-    merged["method_order"] = order + [m for m in new.get("method_order", []) if m not in order]
+    for key in ("method_order", "plant_order"):
+        order = list(merged.get(key, []))
+        merged[key] = order + [m for m in new.get(key, []) if m not in order]
     for key, value in new.items():
-        if key not in ("methods", "families", "sessions", "method_order"):
+        if key not in ("methods", "families", "sessions", "method_order", "plant_order"):
             merged[key] = value
     return merged
 

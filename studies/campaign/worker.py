@@ -1,7 +1,8 @@
-"""What a Dask worker runs: a batch of (family, robot, seed, method) runs → rows.
+"""What a Dask worker runs: a batch of (family, robot, seed, method, plant, plant_params) runs → rows.
 
 Every run builds its scenario anew from the seed (:meth:`Family.build`), runs
-one method on it (:func:`redres.study.run_method`) and becomes one row of
+one method on it against a fresh plant (:func:`redres.study.run_method`,
+:func:`.plants.build_plant`) and becomes one row of
 ``runs.parquet``: the key, the method's resolver and parameters, the
 metrics (:func:`redres.metrics.run_metrics`, :func:`~redres.metrics.campaign_metrics`,
 :func:`~redres.metrics.timing_metrics`), and the scenario's parameters. Any
@@ -13,6 +14,7 @@ timing columns aside).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 import traceback
@@ -29,6 +31,7 @@ from redres.run_record import write_record
 from redres.study import MethodSpec, run_method
 
 from .families import Family
+from .plants import build_plant
 from .store import RESULT_COLUMNS, TIMING_COLUMNS
 
 __all__ = ["CampaignContext", "run_batch", "error_row", "run_log_path", "rerun_log"]
@@ -55,16 +58,21 @@ class CampaignContext:
 
 
 def run_log_path(root: str | Path, key: tuple, format: str = "parquet") -> Path:
-    """``root/runs/<family>/<robot>/<seed>/<method>.<format>`` (``format``: "parquet" or "csv")."""
-    family, robot, seed, method = key
+    """``root/runs/<family>/<robot>/<seed>/<method>.<format>`` (``format``: "parquet" or "csv";
+    ``<method>@<plant>[-<hash of its parameters>]`` for a plant other than a bare ``exact``)."""
+    family, robot, seed, method, plant, plant_params = key
+    if (plant, plant_params) != ("exact", "{}"):
+        method += f"@{plant}" + ("" if plant_params == "{}" else
+                                 "-" + hashlib.sha1(plant_params.encode()).hexdigest()[:8])
     return Path(root) / "runs" / family / robot / str(seed) / f"{method}.{format}"
 
 
 def _base(key: tuple, ctx: CampaignContext) -> dict:
-    family, robot, seed, method = key
+    family, robot, seed, method, plant, plant_params = key
     spec = ctx.methods[method]
-    return {"family": family, "robot": robot, "seed": int(seed), "method": method,
-            "resolver": spec.resolver, "params": json.dumps(spec.params, sort_keys=True)}
+    return {"family": family, "robot": robot, "seed": int(seed), "method": method, "plant": plant,
+            "plant_params": plant_params, "resolver": spec.resolver,
+            "params": json.dumps(spec.params, sort_keys=True)}
 
 
 def _describe(exc: BaseException) -> str:
@@ -88,7 +96,7 @@ def error_row(key: tuple, ctx: CampaignContext, message: str) -> dict:
 
 
 def _row(key: tuple, ctx: CampaignContext) -> dict:
-    family, robot, seed, method = key
+    family, robot, seed, method, plant, plant_params = key
     spec = ctx.methods[method]
     row, log = _base(key, ctx), None
     params: dict = {}
@@ -101,7 +109,7 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
         if ctx.duration is not None:
             inst.duration = ctx.duration
         params["sim_duration"] = float(inst.duration if inst.duration is not None else params["duration"])
-        log, status, message = run_method(lambda: inst, spec)
+        log, status, message = run_method(lambda: inst, spec, build_plant(plant, plant_params, seed))
     except Exception as exc:  # a family's or a plugin's bug: a row with its message
         status, message = "error", _describe(exc)
     if log is None:
@@ -123,11 +131,11 @@ def rerun_log(key: tuple, ctx: CampaignContext):
 
     The same scenario and method as the campaign's run: identical numbers.
     """
-    family, robot, seed, method = key
+    family, robot, seed, method, plant, plant_params = key
     inst, _ = ctx.families[family].build(seed, robot)
     if ctx.duration is not None:
         inst.duration = ctx.duration
-    log, _, _ = run_method(lambda: inst, ctx.methods[method])
+    log, _, _ = run_method(lambda: inst, ctx.methods[method], build_plant(plant, plant_params, seed))
     return log
 
 
