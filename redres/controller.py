@@ -164,6 +164,8 @@ class OnlineController:
         self._build_buffers()
         self.input: StepInput | None = None  # set by reset
         self.output: ControlOutput | None = None
+        self._sample: Callable = _not_reset
+        self._command: Callable = _not_reset
 
     def _build_buffers(self) -> None:
         """What the resolver reads of the task and the trajectory, copied into one buffer per sample.
@@ -218,7 +220,7 @@ class OnlineController:
         self.output = ControlOutput(DoubleIntegrator(self.robot, self.resolver.order, self.dt, self.integrator,
                                                      self.bounds, q))
         self.k, self.stage = -1, ""
-        self._checked = False
+        self._sample, self._command = self._compile()
         try:
             self.resolver.reset(self.problem)
         except RedresError:
@@ -240,75 +242,99 @@ class OnlineController:
             User code raised an exception that is not a redres error, or the
             resolver returned something other than a Command of shape (n,).
         """
-        self.k += 1
+        self.k = k = self.k + 1
         try:
-            self.sample(t, q, dq)
-            return self.command()
+            self._sample(k, t, q, dq)
+            command, wall = self._command(k)
         except RedresError:
             raise
         except Exception as exc:
             part = self.who if self.stage == "resolver" else f"the {self.stage} stage"
-            raise PluginError(f"{part} raised {type(exc).__name__}: {exc} (at {error_location(exc)})",
-                              self.k, t) from exc
-
-    def sample(self, t: float, q: np.ndarray, dq: np.ndarray) -> StepInput:
-        """Steps 1–4 of a step: the :class:`StepInput` at (t, q, q̇), what the resolver will see.
-
-        ``self.k`` (the sample's index, for error messages) is set by the caller.
-        """
-        robot, task, cs, s = self.robot, self.task, self.constraints, self.input
-        stage = "kinematics"
-        try:
-            robot.update(q, dq)
-            stage = "task"
-            x, J, drift = task.evaluate()
-            stage = "trajectory"
-            x_d, dx_d, ddx_d = self.trajectory(t)
-            stage = "constraints"
-            cs.evaluate(q, dq, t)
-            stage = "checks"
-            if not cs.terms_finite():
-                what = cs.nonfinite_term()
-                if what is not None:
-                    raise NonFiniteError(f"{what} at t = {t:.6g} s")
-            first = not self._checked
-            if first:
-                _check_shapes(task.dim, robot.n, x, J, drift, x_d, dx_d, ddx_d)
-            stage = "task"
-            e = self.task_error(x, x_d)  # the task-defined error: x_d − x for a position
-            stage = "checks"
-            if first:
-                _check_shapes(task.dim, robot.n, e=e)
-                self._checked = True
-            np.concatenate((J.ravel(), x, drift, x_d, dx_d, ddx_d, e), out=self.filled)
-            e1, filled, emax = self.e1_in, self.filled, self.bounds.max_task_error
-            if not (e1.dot(e1) <= emax * emax) or not math.isfinite(filled.dot(filled)):
-                _check_task(self.k, t, self.dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
-            views = self.views
-            np.subtract(views[4], views[0].dot(dq), out=self.de_out)  # ė = ẋ_d − J q̇ (.dot: cheaper than @ here)
-        except BaseException:
-            self.stage = stage
-            raise
-        s.t, s.q, s.dq = t, q, dq  # type: ignore[union-attr]
-        return s  # type: ignore[return-value]
-
-    def command(self) -> ControlOutput:
-        """Step 5: the resolver's command for the last :meth:`sample`, checked and timed."""
+            raise PluginError(f"{part} raised {type(exc).__name__}: {exc} (at {error_location(exc)})", k, t) from exc
         out = self.output
-        clock = time.perf_counter
-        self.stage = "resolver"
-        begin = clock()
-        command = self.resolver.step(self.input)  # type: ignore[arg-type]
-        wall = clock() - begin
-        s = self.input
-        u = _command_value(command, s.dq.size, self.who, self.k, s.t)  # type: ignore[union-attr]
-        second = out._integrator.second  # type: ignore[union-attr]
-        bound = self.bounds.max_acceleration if second else self.bounds.max_velocity
-        if not (u.dot(u) <= bound * bound):
-            check_command(self.k, s.t, u, bound, second, self.robot.joint_names)  # type: ignore[union-attr]
-        self.stage = ""
-        out._set(command, wall, s.q, s.dq)  # type: ignore[union-attr]
+        out._set(command, wall, q, dq)  # type: ignore[union-attr]
         return out  # type: ignore[return-value]
+
+    def loop_functions(self) -> tuple[Callable[[int, float, np.ndarray, np.ndarray], StepInput],
+                                      Callable[[int], tuple[Command, float]]]:
+        """``(sample, command)``, the two halves of :meth:`step` for a loop that runs code between them.
+
+        ``sample(k, t, q, dq)`` (steps 1–4) returns the :class:`StepInput` the
+        resolver will see; ``command(k)`` (step 5) returns ``(Command, wall [s])``
+        for the last sample, checked. ``k`` is the sample's index (error
+        messages; k = 0 checks the shapes). Both are bound at :meth:`reset`; a
+        non-redres exception is raised as it is, with :attr:`stage` naming the part.
+        """
+        return self._sample, self._command
+
+    def _compile(self):
+        """The per-run closures of :meth:`loop_functions`: every part and buffer bound once (no lookups per step)."""
+        robot, task, cs, dt = self.robot, self.task, self.constraints, self.dt
+        s = self.input
+        assert s is not None  # start() made it
+        update, evaluate, trajectory, cs_evaluate, terms_finite = (robot.update, task.evaluate, self.trajectory,
+                                                                   cs.evaluate, cs.terms_finite)
+        task_error, filled, e1, m, n = self.task_error, self.filled, self.e1_in, task.dim, robot.n
+        emax = self.bounds.max_task_error
+        emax2 = emax * emax
+        J_in, dx_d_in, de_out = self.views[0], self.views[4], self.de_out
+        concatenate, subtract, isfinite, clock = np.concatenate, np.subtract, math.isfinite, time.perf_counter
+        resolver_step, who, names = self.resolver.step, self.who, robot.joint_names
+        second = self.resolver.order == 2
+        bound = self.bounds.max_acceleration if second else self.bounds.max_velocity
+        bound2 = bound * bound
+        controller = self
+
+        def sample(k: int, t: float, q: np.ndarray, dq: np.ndarray) -> StepInput:
+            stage = "kinematics"
+            try:
+                update(q, dq)
+                stage = "task"
+                x, J, drift = evaluate()
+                stage = "trajectory"
+                x_d, dx_d, ddx_d = trajectory(t)
+                stage = "constraints"
+                cs_evaluate(q, dq, t)
+                stage = "checks"
+                if not terms_finite():
+                    what = cs.nonfinite_term()
+                    if what is not None:
+                        raise NonFiniteError(f"{what} at t = {t:.6g} s")
+                if k == 0:
+                    _check_shapes(m, n, x, J, drift, x_d, dx_d, ddx_d)
+                stage = "task"
+                e = task_error(x, x_d)  # the task-defined error: x_d − x for a position
+                stage = "checks"
+                if k == 0:
+                    _check_shapes(m, n, e=e)
+                concatenate((J.ravel(), x, drift, x_d, dx_d, ddx_d, e), out=filled)
+                if not (e1.dot(e1) <= emax2) or not isfinite(filled.dot(filled)):
+                    _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
+                subtract(dx_d_in, J_in.dot(dq), out=de_out)  # ė = ẋ_d − J q̇ (.dot: cheaper than @ here)
+            except BaseException:
+                controller.stage = stage
+                raise
+            s.t, s.q, s.dq = t, q, dq
+            return s
+
+        def command(k: int) -> tuple[Command, float]:
+            try:
+                begin = clock()
+                c = resolver_step(s)
+                wall = clock() - begin
+            except BaseException:
+                controller.stage = "resolver"
+                raise
+            u = _command_value(c, n, who, k, s.t)
+            if not (u.dot(u) <= bound2):
+                check_command(k, s.t, u, bound, second, names)
+            return c, wall
+
+        return sample, command
+
+
+def _not_reset(*args):
+    raise InputError("OnlineController: call reset(q0, dq0) before step()")
 
 
 def _vector_error(x: np.ndarray, x_d: np.ndarray) -> np.ndarray:

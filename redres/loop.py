@@ -9,12 +9,12 @@ benchmark (timing and profiling observers) and the campaigns. One run of
    state (q_k, q̇_k), then the observers' ``on_sample(k, s)``; the last
    sample (k = N) stops here;
 2. under a plant whose measurement is not the true state (``sensed``), the
-   evaluation again at the measured state ``plant.measure(k)``, then the
+   evaluation again at the measured state ``plant.measure(k, q_k, q̇_k)``, then the
    observers' ``on_measure``: the resolver sees only the measured state,
    the verdicts (margins, task error) come from the true one;
 3. ``u = resolver.step(s)`` (:meth:`~redres.controller.OnlineController.command`),
    timed [s], then the observers' ``on_step``;
-4. ``plant.apply(k, t_k, u)``: one period (the double integrator, see
+4. ``plant.apply(k, t_k, q_k, q̇_k, u)``: one period (the double integrator, see
    :mod:`redres.plants.integration`), the new true state.
 
 Run safety: the controller's checks (a non-finite term raises
@@ -146,12 +146,12 @@ def drive(controller: OnlineController, plant: Plant, q0: np.ndarray, dq0: np.nd
     q.setflags(write=False)
     dq.setflags(write=False)
     plant.reset(controller.robot, q, dq, dt, controller.resolver.order, controller.integrator, controller.bounds)
+    apply = plant.stepper()
     samplers, steppers = _hooks(observers, "on_sample"), _hooks(observers, "on_step")
     measurers = _hooks(observers, "on_measure")
-    sample, command, apply, measure = controller.sample, controller.command, plant.apply, plant.measure
-    exact = plant.exact_sensing
-    q, dq = plant.q, plant.dq
     controller.start(q, dq)
+    sample, command = controller.loop_functions()
+    measure, exact = plant.measure, plant.exact_sensing
     problem: Problem = controller.problem
     k, kept, stage = 0, -1, "controller"
     error: BaseException | None = None
@@ -161,30 +161,28 @@ def drive(controller: OnlineController, plant: Plant, q0: np.ndarray, dq0: np.nd
         for k in range(steps + 1):
             t = k * dt
             stage = "controller"
-            controller.k = k
-            s = sample(t, q, dq)
+            s = sample(k, t, q, dq)
             stage = "observer"
             for hook in samplers:
                 hook(k, s)
             if not exact:  # the resolver sees the measured state; the observers get both
                 stage = "plant"
-                qm, dqm = measure(k)
+                qm, dqm = measure(k, q, dq)
                 stage = "observer"
                 for mhook in measurers:
                     mhook(k, qm, dqm)
             kept = k
             if k == steps:
                 break
-            if not exact:
-                stage = "controller"
-                sample(t, qm, dqm)
             stage = "controller"
-            out = command()
+            if not exact:
+                sample(k, t, qm, dqm)
+            c, wall = command(k)
             stage = "observer"
             for hook in steppers:
-                hook(k, out.command, out.wall)
+                hook(k, c, wall)
             stage = "integration"
-            q, dq = apply(k, t, out.command.value)  # type: ignore[union-attr]
+            q, dq = apply(k, t, q, dq, c.value)
     except (DivergenceError, PluginError) as exc:
         error = exc
         raise

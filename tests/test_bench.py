@@ -25,13 +25,16 @@ def test_quick_bench_writes_files_and_columns(tmp_path):
     ok = df[df["status"] == "completed"]
     assert (ok["us_per_step_min"] <= ok["us_per_step_median"]).all()
     assert (ok["us_per_step_median"] <= ok["us_per_step_p95"]).all()
+    # the controller's per-call latency, beside the loop's
+    assert (ok["call_us_median"] > 0).all() and (ok["call_us_median"] <= ok["call_us_p99"]).all()
+    assert (ok["call_us_p99"] <= ok["call_us_max"]).all()
     # SNS cannot express the sphere: recorded, not dropped; Pink expresses it as its own limit
     sns5 = df[(df["method"] == "sns") & (df["scenario"] == "table5")].iloc[0]
     assert sns5["status"] == "unsupported" and "sphere" in sns5["message"]
     assert df[(df["method"] == "pink") & (df["scenario"] == "table5")].iloc[0]["status"] == "completed"
     assert df[(df["method"] == "pink") & (df["scenario"] == "table3")].iloc[0]["status"] == "completed"
     text = md.read_text()
-    assert "CPU:" in text and "Pinocchio" in text and "step / Pink" in text
+    assert "CPU:" in text and "Pinocchio" in text and "step / Pink" in text and "call p99 µs" in text
     assert "Profile of the vjwln step" in text and "bench_dof.png" in text
     assert set(df["n_dof"]) == {7, 14}
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -19,11 +20,13 @@ __all__ = ["Plant", "nonnegative", "nonnegative_int"]
 class Plant:
     """What a closed loop runs its controller against (see :mod:`redres.plants`).
 
-    A run calls :meth:`reset` once, then for each sample k: :meth:`measure`
-    (the state the controller sees), and for each command :meth:`apply`
-    (one period; it returns the new true state). The true state, on which
-    every verdict is computed, is ``plant.q`` (nq,) [rad] and ``plant.dq``
-    (n,) [rad/s] (read-only arrays, replaced at each period).
+    The loop holds the true state (q (nq,) [rad], q̇ (n,) [rad/s], read-only
+    arrays), on which every verdict is computed; the plant maps it. A run
+    calls :meth:`reset` once, then for each sample k :meth:`measure` (the
+    state the controller sees; not called when ``exact_sensing``) and for each
+    command the function :meth:`stepper` returned (by default :meth:`apply`:
+    one period, the new true state). A plant keeps only its own state (a
+    noise generator, a delay line).
 
     Subclasses set ``name``, ``description``, ``defaults`` (every parameter
     with its default: a name alone runs) and check their parameters in
@@ -36,9 +39,6 @@ class Plant:
     defaults: ClassVar[dict[str, Any]] = {}
     #: measure() is always the true state itself: the loop evaluates each sample once
     exact_sensing: ClassVar[bool] = False
-
-    q: np.ndarray
-    dq: np.ndarray
 
     def get_params(self) -> dict[str, Any]:
         """The parameters (JSON-compatible), defaults included."""
@@ -53,19 +53,25 @@ class Plant:
         """Start a run at (q0 (nq,), q̇0 (n,)), checked by the caller; ``order`` is the command's (1 or 2)."""
         raise NotImplementedError
 
-    def measure(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """What the controller sees at sample k: (q (nq,), q̇ (n,)), read-only."""
+    def measure(self, k: int, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the controller sees at sample k of the true state (q, q̇): (q (nq,), q̇ (n,)), read-only."""
         raise NotImplementedError
 
-    def apply(self, k: int, t: float, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Apply the command ``u`` (n,) computed at sample k (time t) for one period; the new (q, q̇).
+    def apply(self, k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The true state after one period from (q, q̇) under the command ``u`` (n,) computed at sample k (time t).
+
+        Returns fresh read-only arrays (q (nq,), q̇ (n,)).
 
         Raises
         ------
         DivergenceError
-            The true state beyond the divergence bounds.
+            The new state beyond the divergence bounds.
         """
         raise NotImplementedError
+
+    def stepper(self) -> Callable[[int, float, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """The function the loop calls each period, after :meth:`reset`: :meth:`apply` or an equivalent."""
+        return self.apply
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.get_params().items())})"

@@ -23,15 +23,15 @@ class ExactPlant(Plant):
               bounds: DivergenceBounds) -> None:
         """Start at (q0, q̇0)."""
         self.integrator = DoubleIntegrator(robot, order, dt, integrator, bounds, q0)
-        self.q, self.dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
-        self.q.setflags(write=False)
-        self.dq.setflags(write=False)
 
-    def measure(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+    def measure(self, k: int, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The true state."""
-        return self.q, self.dq
-
-    def apply(self, k: int, t: float, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One period of the double integrator under ``u``."""
-        self.q, self.dq = q, dq = self.integrator.advance(k, t, self.q, self.dq, u)
         return q, dq
+
+    def apply(self, k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One period of the double integrator under ``u``."""
+        return self.integrator.advance(k, t, q, dq, u)
+
+    def stepper(self):
+        """The integrator's own closure (:meth:`apply` without its call)."""
+        return self.integrator.advance

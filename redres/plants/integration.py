@@ -11,6 +11,8 @@ addition, chosen once per run.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
@@ -42,43 +44,50 @@ class DoubleIntegrator:
         self.vmax2, self.dmax2 = self.vmax * self.vmax, self.dmax * self.dmax
         self.start_q = np.array(q0, dtype=float)
         self.travel = np.zeros(robot.n)  # nq ≠ nv: q ⊖ q0 without wrapping continuous joints' angles
+        #: ``advance(k, t, q, q̇, u)``: (q_{k+1}, q̇_{k+1}) from (q_k, q̇_k) under the command ``u`` (n,), fresh
+        #: read-only arrays; raises DivergenceError (``step`` k, time t) for a q̇ or a displacement from q0
+        #: beyond the bounds
+        self.advance = self._make_advance()
 
-    def advance(self, k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(q_{k+1}, q̇_{k+1}) from (q_k, q̇_k) under the command ``u`` (n,), fresh read-only arrays.
+    def _make_advance(self) -> Callable[[int, float, np.ndarray, np.ndarray, np.ndarray],
+                                         tuple[np.ndarray, np.ndarray]]:
+        """:attr:`advance`, with every constant bound once (a closure: no attribute lookups per period)."""
+        dt, half_dt2, second, flat, model, names = (self.dt, self.half_dt2, self.second, self.flat, self.model,
+                                                    self.names)
+        vmax, dmax, vmax2, dmax2, start_q, travel = (self.vmax, self.dmax, self.vmax2, self.dmax2, self.start_q,
+                                                     self.travel)
+        integrate = pin.integrate
 
-        Raises
-        ------
-        DivergenceError
-            q̇ or the displacement from q0 beyond the bounds (``step`` k, time t).
-        """
-        dt, half_dt2, second = self.dt, self.half_dt2, self.second
-        if self.flat and second:  # nq == nv: plain addition, exact, in one compiled pass (fresh arrays)
-            q, dq, vv, dd = double_integrator_step(q, dq, u, dt, half_dt2, self.start_q)
-            if not (vv <= self.vmax2):
-                check_state(k, t, dq, self.vmax, "q̇", "rad/s", "max_velocity", self.names)
-            if not (dd <= self.dmax2):
-                check_state(k, t, q - self.start_q, self.dmax, "q − q0", "rad", "max_displacement", self.names)
-        else:
-            if self.flat:
-                q = q + dt * u
-                dq = u.copy()
-                d = q - self.start_q
-            else:  # the same tangent step through pin.integrate, the travel summed in the tangent space
-                step = dt * dq + half_dt2 * u if second else dt * u
-                q = pin.integrate(self.model, q, step)
-                self.travel += step
-                if second:
-                    dq = dq + dt * u
-                    if not (dq.dot(dq) <= self.vmax2):
-                        check_state(k, t, dq, self.vmax, "q̇", "rad/s", "max_velocity", self.names)
-                else:
+        def advance(k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            if flat and second:  # nq == nv: plain addition, exact, in one compiled pass (fresh arrays)
+                q, dq, vv, dd = double_integrator_step(q, dq, u, dt, half_dt2, start_q)
+                if not (vv <= vmax2):
+                    check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
+                if not (dd <= dmax2):
+                    check_state(k, t, q - start_q, dmax, "q − q0", "rad", "max_displacement", names)
+            else:
+                if flat:
+                    q = q + dt * u
                     dq = u.copy()
-                d = self.travel
-            if not (d.dot(d) <= self.dmax2):
-                check_state(k, t, d, self.dmax, "q − q0", "rad", "max_displacement", self.names)
-        q.setflags(write=False)
-        dq.setflags(write=False)
-        return q, dq
+                    d = q - start_q
+                else:  # the same tangent step through pin.integrate, the travel summed in the tangent space
+                    step = dt * dq + half_dt2 * u if second else dt * u
+                    q = integrate(model, q, step)
+                    np.add(travel, step, out=travel)
+                    if second:
+                        dq = dq + dt * u
+                        if not (dq.dot(dq) <= vmax2):
+                            check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
+                    else:
+                        dq = u.copy()
+                    d = travel
+                if not (d.dot(d) <= dmax2):
+                    check_state(k, t, d, dmax, "q − q0", "rad", "max_displacement", names)
+            q.setflags(write=False)
+            dq.setflags(write=False)
+            return q, dq
+
+        return advance
 
     def predict(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`advance`'s (q_{k+1}, q̇_{k+1}) by the same operations, without checks or travel."""

@@ -70,15 +70,12 @@ class SensedPlant(Plant):
         self.quantized = np.flatnonzero(self.step_q > 0)
         self.robot, self.rng = robot, np.random.default_rng(self.seed)
         self.integrator = DoubleIntegrator(robot, order, dt, integrator, bounds, q0)
-        self.q, self.dq = np.array(q0, dtype=float), np.array(dq0, dtype=float)
-        self.q.setflags(write=False)
-        self.dq.setflags(write=False)
-        self.hold = np.zeros(n) if order == 2 else self.dq.copy()  # applied while the delay line fills
+        self.hold = np.zeros(n) if order == 2 else np.array(dq0, dtype=float)  # applied while the line fills
         self.line: deque[np.ndarray] = deque()
 
-    def measure(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """The measured (q̃, q̃̇) of sample k (module docstring)."""
-        q, dq, j = self.q, self.dq.copy(), self.quantized
+    def measure(self, k: int, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The measured (q̃, q̃̇) of the true (q, q̇) at sample k (module docstring)."""
+        dq, j = dq.copy(), self.quantized
         noisy = self.sigma_q.any()
         if noisy or j.size:  # else q is read exactly (no round trip through the joint positions)
             p = np.array(self.robot.joint_positions(q), dtype=float)
@@ -93,10 +90,9 @@ class SensedPlant(Plant):
         dq.setflags(write=False)
         return q, dq
 
-    def apply(self, k: int, t: float, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def apply(self, k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Queue ``u`` and apply the command of sample k − delay (the start motion before)."""
         if self.delay:
             self.line.append(u.copy())
             u = self.line.popleft() if len(self.line) > self.delay else self.hold
-        self.q, self.dq = q, dq = self.integrator.advance(k, t, self.q, self.dq, u)
-        return q, dq
+        return self.integrator.advance(k, t, q, dq, u)

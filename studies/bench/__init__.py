@@ -20,6 +20,11 @@ Methodology (one process, one resolver at a time, :func:`time.perf_counter`):
    block-timing observer. Same warm-up and blocks: ``loop_us_median``,
    ``_p95``, ``_min``. Pink computes its own kinematics inside ``step``, so
    only the loop cost compares like with like.
+4. *Call (controller latency).* :func:`~.timing.controller_latency`: a
+   :class:`redres.OnlineController` driven from a hand-written loop as a
+   robot's control loop drives it (``out = step(t, q, q̇)``, then
+   ``q, q̇ = out.q, out.dq``), each of the same number of steps timed alone:
+   ``call_us_median``, ``_p99``, ``_max`` [µs].
 
 The garbage collector is disabled inside timed blocks. Every method on every
 scenario is a row with its ``status``: ``completed``; ``unavailable`` (its

@@ -164,7 +164,10 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
              "(kinematics, task map, trajectory, constraint evaluation, resolver, integration; no logging), "
              "timed the same way. Pink runs its own forward kinematics inside `step`, the others reuse the "
              "loop's: compare the loop columns for like with like. Ratios are medians divided by Pink's on "
-             "the same scenario (— when Pink cannot run it). GC disabled in timed blocks; one process, "
+             "the same scenario (— when Pink cannot run it). *Call* is the latency of one "
+             "`redres.OnlineController.step` (what a robot's control loop calls each period) in a "
+             "hand-written loop feeding back the integrated command: each of the loop's timed steps timed "
+             "alone (median, p99, max over the calls). GC disabled in timed blocks; one process, "
              "one method at a time.", ""]
     for scen in SCENARIOS.values():
         sub = df[df["scenario"] == scen.name]
@@ -179,6 +182,8 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                                   ("us_per_step_p95", "step p95 µs", 1), ("us_per_step_min", "step min µs", 1),
                                   ("ratio_vs_pink", "step / Pink", 2), ("loop_us_median", "loop median µs", 1),
                                   ("loop_us_p95", "loop p95 µs", 1), ("loop_ratio_vs_pink", "loop / Pink", 2),
+                                  ("call_us_median", "call median µs", 1), ("call_us_p99", "call p99 µs", 1),
+                                  ("call_us_max", "call max µs", 1),
                                   ("sim_us_per_step", "simulate µs/step", 1)]), ""]
         failed = sub[sub["status"] != "completed"]
         for _, row in failed.iterrows():

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from redres.constraints import ConstraintSet
+from redres.controller import OnlineController
 from redres.errors import DivergenceError, RedresError, ResolverUnavailableError, UnsupportedConstraintError
 from redres.loop import LoopObserver, error_location, run_loop
 from redres.resolver import Problem, StepInput, make_resolver
@@ -23,7 +24,7 @@ from redres.study import ScenarioInstance
 
 from .scenarios import BenchScenario
 
-__all__ = ["BenchSettings", "BlockTimer", "frozen_input", "time_resolver"]
+__all__ = ["BenchSettings", "BlockTimer", "frozen_input", "time_resolver", "controller_latency"]
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,40 @@ def _time_loop(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int,
     return _block_stats(timer.samples)
 
 
+def controller_latency(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int,
+                       steps: int) -> dict[str, float]:
+    """Per-call latency of :meth:`OnlineController.step` in a hand-written loop, as a robot's loop calls it [µs].
+
+    The loop feeds each call's integrated command (``out.q``, ``out.dq``, the
+    ``exact`` plant) back as the next state; after ``warmup`` untimed calls,
+    ``steps`` calls are timed one by one with the garbage collector off.
+    Returns the median, the 99th percentile and the maximum.
+    """
+    robot, dt = inst.robot, inst.dt
+    controller = OnlineController(robot, inst.task, inst.trajectory, resolver, constraints=cs, dt=dt)
+    controller.reset(inst.q0, inst.dq0)
+    q = robot.as_configuration(inst.q0, "q0")
+    dq = np.zeros(robot.n) if inst.dq0 is None else np.array(inst.dq0, dtype=float)
+    step, clock = controller.step, time.perf_counter
+    wall = np.empty(steps)
+    for k in range(warmup):
+        out = step(k * dt, q, dq)
+        q, dq = out.q, out.dq
+    gc.collect()
+    gc.disable()
+    try:
+        for i in range(steps):
+            k = warmup + i
+            begin = clock()
+            out = step(k * dt, q, dq)
+            wall[i] = clock() - begin
+            q, dq = out.q, out.dq
+    finally:
+        gc.enable()
+    us = wall * 1e6
+    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+
+
 def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
                   params: dict | None = None) -> dict:
     """One row of ``bench.csv``: the costs of ``method`` on ``scenario`` (see the package docstring).
@@ -172,6 +207,7 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
            "status": "completed", "message": ""}
     nan3 = {"median": np.nan, "p95": np.nan, "min": np.nan}
     step = loop = nan3
+    call = {"median": np.nan, "p99": np.nan, "max": np.nan}
     sim = np.nan
     W, B, K = settings.warmup, settings.blocks or 0, settings.block_steps
     try:
@@ -193,6 +229,7 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
             inputs = _replay_inputs(inst, cs, log.q[:steps], log.dq[:steps], log.t[:steps])
             step = _time_replay(resolver, Problem(inst.robot, inst.task, cs, inst.dt), inputs, W, B, K)
             loop = _time_loop(resolver, inst, cs, W, B, K)
+            call = controller_latency(resolver, inst, cs, W, B * K)
     except UnsupportedConstraintError as exc:
         row["status"], row["message"] = "unsupported", str(exc)
     except ResolverUnavailableError as exc:
@@ -207,5 +244,6 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
         "us_per_step_median": step["median"], "us_per_step_p95": step["p95"], "us_per_step_min": step["min"],
         "loop_us_median": loop["median"], "loop_us_p95": loop["p95"], "loop_us_min": loop["min"],
         "sim_us_per_step": sim, "blocks": B, "block_steps": K,
+        "call_us_median": call["median"], "call_us_p99": call["p99"], "call_us_max": call["max"],
     })
     return row
