@@ -27,7 +27,7 @@ def test_quick_bench_writes_files_and_columns(tmp_path):
     assert (ok["us_per_step_median"] <= ok["us_per_step_p95"]).all()
     # the controller's per-call latency, beside the loop's
     assert (ok["call_us_median"] > 0).all() and (ok["call_us_median"] <= ok["call_us_p99"]).all()
-    assert (ok["call_us_p99"] <= ok["call_us_max"]).all()
+    assert (ok["call_us_p99"] <= ok["call_us_max"]).all() and (ok["call_best_us_median"] <= ok["call_us_max"]).all()
     # SNS cannot express the sphere: recorded, not dropped; Pink expresses it as its own limit
     sns5 = df[(df["method"] == "sns") & (df["scenario"] == "table5")].iloc[0]
     assert sns5["status"] == "unsupported" and "sphere" in sns5["message"]

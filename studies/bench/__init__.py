@@ -24,7 +24,10 @@ Methodology (one process, one resolver at a time, :func:`time.perf_counter`):
    :class:`redres.OnlineController` driven from a hand-written loop as a
    robot's control loop drives it (``out = step(t, q, q̇)``, then
    ``q, q̇ = out.q, out.dq``), each of the same number of steps timed alone:
-   ``call_us_median``, ``_p99``, ``_max`` [µs].
+   ``call_us_median``, ``_p99``, ``_max`` [µs] over the calls of one run, and
+   ``call_best_us_*`` over each call's fastest of ``call_repeats`` runs (a
+   shared machine's preemptions hit random calls; a call slow in every run
+   is slow by itself).
 
 The garbage collector is disabled inside timed blocks. Every method on every
 scenario is a row with its ``status``: ``completed``; ``unavailable`` (its

@@ -167,7 +167,9 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
              "the same scenario (— when Pink cannot run it). *Call* is the latency of one "
              "`redres.OnlineController.step` (what a robot's control loop calls each period) in a "
              "hand-written loop feeding back the integrated command: each of the loop's timed steps timed "
-             "alone (median, p99, max over the calls). GC disabled in timed blocks; one process, "
+             f"alone (median, p99, max over the calls of one run; *best*: each call's fastest of "
+             f"{settings.call_repeats} runs, the machine's preemptions left out). GC disabled in timed blocks; "
+             "one process, "
              "one method at a time.", ""]
     for scen in SCENARIOS.values():
         sub = df[df["scenario"] == scen.name]
@@ -183,7 +185,7 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                                   ("ratio_vs_pink", "step / Pink", 2), ("loop_us_median", "loop median µs", 1),
                                   ("loop_us_p95", "loop p95 µs", 1), ("loop_ratio_vs_pink", "loop / Pink", 2),
                                   ("call_us_median", "call median µs", 1), ("call_us_p99", "call p99 µs", 1),
-                                  ("call_us_max", "call max µs", 1),
+                                  ("call_us_max", "call max µs", 1), ("call_best_us_p99", "call p99 µs (best)", 1),
                                   ("sim_us_per_step", "simulate µs/step", 1)]), ""]
         failed = sub[sub["status"] != "completed"]
         for _, row in failed.iterrows():

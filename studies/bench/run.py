@@ -40,7 +40,8 @@ def _method_names(methods: Sequence[str] | None) -> tuple[list[str], dict[str, s
 
 COLUMNS = ["method", "scenario", "n_dof", "n_constraints", "us_per_step_median", "us_per_step_p95",
            "us_per_step_min", "status", "loop_us_median", "loop_us_p95", "loop_us_min", "sim_us_per_step",
-           "blocks", "block_steps", "call_us_median", "call_us_p99", "call_us_max", "message"]
+           "blocks", "block_steps", "call_us_median", "call_us_p99", "call_us_max", "call_best_us_median",
+           "call_best_us_p99", "call_best_us_max", "message"]
 
 
 def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None = None,

@@ -48,8 +48,10 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
            median("hqp-constraints-first", "table4") / pink4, 1.0)
     target("vjwln closed loop on Table 5 / on Table 4",
            median("vjwln", "table5", "loop_us_median") / median("vjwln", "table4", "loop_us_median"), 1.5)
-    target("OnlineController.step on Table 4 (vjwln), per call: p99 / median",
-           median("vjwln", "table4", "call_us_p99") / median("vjwln", "table4", "call_us_median"), 3)
+    target("OnlineController.step on Table 4 (vjwln), per call, each call's fastest of the repeats: p99 / median",
+           median("vjwln", "table4", "call_best_us_p99") / median("vjwln", "table4", "call_best_us_median"), 3)
+    target("OnlineController.step on Table 4 (vjwln), per call, one run (this machine's load included): "
+           "p99 / median", median("vjwln", "table4", "call_us_p99") / median("vjwln", "table4", "call_us_median"), 3)
     target("vjwln step at 28 DOF / at 7 DOF", median("vjwln", "dof-28") / median("vjwln", "dof-7"), 2)
     for method in ("vjwln", "ln", "dls"):
         base = median(method, "table3")

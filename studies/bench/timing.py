@@ -41,13 +41,14 @@ class BenchSettings:
     block_steps: int
     study_cost: bool
     profile_steps: int
+    call_repeats: int = 1  # runs of the controller-latency loop (each call's fastest is kept)
 
     @classmethod
     def for_mode(cls, quick: bool) -> BenchSettings:
         """The quick (smoke-test) or the full settings (the whole run of each scenario)."""
         if quick:
-            return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100)
-        return cls(warmup=200, blocks=None, block_steps=50, study_cost=True, profile_steps=2000)
+            return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100, call_repeats=2)
+        return cls(warmup=200, blocks=None, block_steps=50, study_cost=True, profile_steps=2000, call_repeats=3)
 
     def blocks_for(self, run_steps: int) -> int:
         """The number of timed blocks for a scenario of ``run_steps`` steps."""
@@ -159,38 +160,48 @@ def _time_loop(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int,
     return _block_stats(timer.samples)
 
 
-def controller_latency(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int,
-                       steps: int) -> dict[str, float]:
+def controller_latency(resolver, inst: ScenarioInstance, cs: ConstraintSet, warmup: int, steps: int,
+                       repeats: int = 1) -> dict[str, float]:
     """Per-call latency of :meth:`OnlineController.step` in a hand-written loop, as a robot's loop calls it [µs].
 
     The loop feeds each call's integrated command (``out.q``, ``out.dq``, the
     ``exact`` plant) back as the next state; after ``warmup`` untimed calls,
-    ``steps`` calls are timed one by one with the garbage collector off.
-    Returns the median, the 99th percentile and the maximum.
+    ``steps`` calls are timed one by one (wall clock, garbage collector off).
+    The run is made ``repeats`` times (the same states each time). Returns
+    the median, 99th percentile and maximum of the first run's calls
+    (``median``, ``p99``, ``max``: what a loop on this machine waits for, its
+    other processes' preemptions included) and of each call's fastest of the
+    repeats (``best_median``, ``best_p99``, ``best_max``: the controller's own
+    latency along the run; a call slow in every repeat is slow by itself).
     """
     robot, dt = inst.robot, inst.dt
     controller = OnlineController(robot, inst.task, inst.trajectory, resolver, constraints=cs, dt=dt)
-    controller.reset(inst.q0, inst.dq0)
-    q = robot.as_configuration(inst.q0, "q0")
-    dq = np.zeros(robot.n) if inst.dq0 is None else np.array(inst.dq0, dtype=float)
-    step, clock = controller.step, time.perf_counter
-    wall = np.empty(steps)
-    for k in range(warmup):
-        out = step(k * dt, q, dq)
-        q, dq = out.q, out.dq
-    gc.collect()
-    gc.disable()
-    try:
-        for i in range(steps):
-            k = warmup + i
-            begin = clock()
+    clock = time.perf_counter
+    wall = np.empty((max(1, repeats), steps))
+    for r in range(wall.shape[0]):
+        controller.reset(inst.q0, inst.dq0)
+        q = robot.as_configuration(inst.q0, "q0")
+        dq = np.zeros(robot.n) if inst.dq0 is None else np.array(inst.dq0, dtype=float)
+        step, times = controller.step, wall[r]
+        for k in range(warmup):
             out = step(k * dt, q, dq)
-            wall[i] = clock() - begin
             q, dq = out.q, out.dq
-    finally:
-        gc.enable()
-    us = wall * 1e6
-    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+        gc.collect()
+        gc.disable()
+        try:
+            for i in range(steps):
+                t = (warmup + i) * dt
+                begin = clock()
+                out = step(t, q, dq)
+                times[i] = clock() - begin
+                q, dq = out.q, out.dq
+        finally:
+            gc.enable()
+    stats = {}
+    for prefix, values in (("", wall[0] * 1e6), ("best_", wall.min(axis=0) * 1e6)):
+        stats.update({f"{prefix}median": float(np.median(values)), f"{prefix}p99": float(np.percentile(values, 99)),
+                      f"{prefix}max": float(values.max())})
+    return stats
 
 
 def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
@@ -207,7 +218,7 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
            "status": "completed", "message": ""}
     nan3 = {"median": np.nan, "p95": np.nan, "min": np.nan}
     step = loop = nan3
-    call = {"median": np.nan, "p99": np.nan, "max": np.nan}
+    call = dict.fromkeys(("median", "p99", "max", "best_median", "best_p99", "best_max"), np.nan)
     sim = np.nan
     W, B, K = settings.warmup, settings.blocks or 0, settings.block_steps
     try:
@@ -229,7 +240,7 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
             inputs = _replay_inputs(inst, cs, log.q[:steps], log.dq[:steps], log.t[:steps])
             step = _time_replay(resolver, Problem(inst.robot, inst.task, cs, inst.dt), inputs, W, B, K)
             loop = _time_loop(resolver, inst, cs, W, B, K)
-            call = controller_latency(resolver, inst, cs, W, B * K)
+            call = controller_latency(resolver, inst, cs, W, B * K, settings.call_repeats)
     except UnsupportedConstraintError as exc:
         row["status"], row["message"] = "unsupported", str(exc)
     except ResolverUnavailableError as exc:
@@ -245,5 +256,7 @@ def time_resolver(method: str, scenario: BenchScenario, settings: BenchSettings,
         "loop_us_median": loop["median"], "loop_us_p95": loop["p95"], "loop_us_min": loop["min"],
         "sim_us_per_step": sim, "blocks": B, "block_steps": K,
         "call_us_median": call["median"], "call_us_p99": call["p99"], "call_us_max": call["max"],
+        "call_best_us_median": call["best_median"], "call_best_us_p99": call["best_p99"],
+        "call_best_us_max": call["best_max"],
     })
     return row
