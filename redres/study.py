@@ -34,6 +34,7 @@ from .errors import (
 from .kinematics import Robot
 from .loop import error_location
 from .metrics import run_metrics, timing_metrics
+from .plants import parse_plant
 from .resolver import available_resolvers, make_resolver
 from .simulate import SimulationLog, simulate
 from .tasks import Task
@@ -136,7 +137,7 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec,
     ----------
     build : callable returning a :class:`ScenarioInstance` (called once, here).
     spec : the method to run.
-    plant : the :class:`~redres.plants.Plant` to run against (default ``exact``), fresh for this run.
+    plant : the plant to run against: a :class:`~redres.plants.Plant`, ``NAME[:JSON]`` or None (``exact``).
 
     Returns
     -------
@@ -189,6 +190,7 @@ def run_study(
     *,
     progress: Callable[[str], None] | None = None,
     executor: Any = None,
+    plant: str | None = None,
 ) -> StudyResult:
     """Run ``study`` for every method (or only the ids in ``methods``).
 
@@ -207,8 +209,10 @@ def run_study(
         parallel; the rows are the same and in the same order. Without one
         (the default) every run happens in this process, which resolvers
         registered at run time with :func:`redres.resolver.register` need.
+    plant : ``NAME[:JSON]`` of the plant every method runs against (:mod:`redres.plants`;
+        default ``exact``), checked before any run.
     """
-    return next(run_studies([(study, methods)], progress=progress, executor=executor))
+    return next(run_studies([(study, methods)], progress=progress, executor=executor, plant=plant))
 
 
 def run_studies(
@@ -216,6 +220,7 @@ def run_studies(
     *,
     progress: Callable[[str], None] | None = None,
     executor: Any = None,
+    plant: str | None = None,
 ) -> Iterator[StudyResult]:
     """:func:`run_study` for several (study, method ids) at once, yielding the results in order.
 
@@ -226,6 +231,7 @@ def run_studies(
     runs in this process when the iterator reaches it.
     """
     installed = set(available_resolvers())
+    parse_plant(plant)  # its parameters checked before anything runs; each run builds its own
     # every method id checked (UnknownMethodError) before anything is submitted
     chosen = [(study, list(study.methods) if methods is None else [study.method(m) for m in methods])
               for study, methods in jobs]
@@ -233,15 +239,15 @@ def run_studies(
         if not specs:
             raise InputError(f"study {study.name!r}: no methods to run (the study has {len(study.methods)} and "
                              f"{'none was' if study.methods else 'none is'} asked for); give at least one")
-    pending = [{spec.method: executor.submit(run_method, study.scenario.build, spec)
+    pending = [{spec.method: executor.submit(run_method, study.scenario.build, spec, plant)
                 for spec in specs if executor is not None and spec.resolver in installed}
                for study, specs in chosen]
-    return (_collect(study, specs, futures, installed, progress)
+    return (_collect(study, specs, futures, installed, progress, plant)
             for (study, specs), futures in zip(chosen, pending, strict=True))
 
 
 def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], installed: set[str],
-             progress: Callable[[str], None] | None) -> StudyResult:
+             progress: Callable[[str], None] | None, plant: str | None = None) -> StudyResult:
     """The study's result from its submitted runs (``pending``: method id → future) or runs made here."""
     rows, timing_rows, logs = [], [], {}
     for spec in specs:
@@ -256,7 +262,7 @@ def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], ins
             status = "unavailable"
         else:
             future = pending.get(spec.method)
-            log, status, message = future.result() if future else run_method(study.scenario.build, spec)
+            log, status, message = future.result() if future else run_method(study.scenario.build, spec, plant)
             result = message if log is None else log
         if isinstance(result, str):
             metrics = {"status": status, "iae": np.nan, "satisfied": False, "max_violation": np.nan,

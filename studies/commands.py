@@ -149,6 +149,7 @@ def _write_replays(result: StudyResult, out) -> list:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from redres.plants import parse_plant
     from redres.report import write_study
     from redres.study import run_studies
 
@@ -157,9 +158,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.case3 import case3_latex, case3_layout, distance_columns, write_distance_figure
     from .paper.figures import write_figures
 
+    plant = parse_plant(args.plant)  # a bad plant exits 2 before anything runs
     jobs, extra = _plan(args)
     out = output_directory(args.out)
-    report = "all" in args.study and not args.method and not extra
+    # REPRODUCTION.md explains the differences with the paper on the paper's plant
+    report = "all" in args.study and not args.method and not extra and plant.exact_sensing \
+        and plant.name == "exact"
     start = time.perf_counter()
 
     def write(result: StudyResult) -> StudyResult:
@@ -183,13 +187,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         from .campaign.client import dask_client
 
         with dask_client(workers=args.workers) as client:
-            studies = run_studies(planned, progress=_progress, executor=client)
+            studies = run_studies(planned, progress=_progress, executor=client, plant=args.plant)
             sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
                             for key in (reproduction.SENSITIVITY_RUNS if report else ())}
             results = [write(r) for r in studies]
             sens = {key: f.result() for key, f in sens_futures.items()}
     else:
-        results = [write(r) for r in run_studies(planned, progress=_progress)]
+        results = [write(r) for r in run_studies(planned, progress=_progress, plant=args.plant)]
         sens = None
     if report:
         _progress("writing the reproduction report...")
@@ -226,6 +230,9 @@ def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
                         "e.g. --add mymethod or --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
     p.add_argument("--no-replays", action="store_true",
                    help="skip the 3D replays (figures/<table>_ln.html, _vjwln.html)")
+    p.add_argument("--plant", metavar="NAME[:JSON]",
+                   help="the plant every method runs against (default: exact, the paper's; another plant "
+                        "skips REPRODUCTION.md), e.g. 'sensed:{\"noise_q\": 1e-4}'")
     p.set_defaults(func=_cmd_reproduce)
 
 

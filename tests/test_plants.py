@@ -144,3 +144,19 @@ def test_delay_applies_the_command_of_k_periods_before(method):
         applied = (log.dq[k + 1] - log.dq[k]) / dt if second else log.dq[k + 1]
         expected = (np.zeros(7) if second else log.dq[0]) if k < delay else u[k - delay]
         np.testing.assert_allclose(applied, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_reproduce_takes_a_plant_and_refuses_a_bad_one(tmp_path, capsys):
+    import pandas as pd
+
+    from redres.cli import main
+
+    base = ["reproduce", "--study", "table3", "--method", "ln", "vjwln", "--jobs", "1", "--no-replays"]
+    assert main([*base, "--plant", 'sensed:{"delay": -1}', "--out", str(tmp_path / "bad")]) == 2
+    assert "delay" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+    assert main([*base, "--out", str(tmp_path / "default")]) == 0
+    assert main([*base, "--plant", "exact", "--out", str(tmp_path / "exact")]) == 0
+    assert main([*base, "--plant", 'sensed:{"noise_q": 1e-4}', "--out", str(tmp_path / "sensed")]) == 0
+    default, exact, sensed = (pd.read_csv(tmp_path / d / "table3.csv") for d in ("default", "exact", "sensed"))
+    pd.testing.assert_frame_equal(default, exact)
+    assert not np.array_equal(default["iae"], sensed["iae"])

@@ -18,6 +18,7 @@ import sys
 from redres.cli import RawEpilogFormatter, registry_help
 from redres.errors import RedresError
 from redres.family import available_families
+from redres.plants import available_plants
 from redres.resolver import available_resolvers
 
 from .methods import DEFAULT_METHOD_IDS, catalogue
@@ -56,9 +57,11 @@ def register(subparsers) -> None:
         methods=lambda: catalogue(), resolvers=available_resolvers, defaults=lambda: DEFAULT_METHOD_IDS)
     p.add_argument("--add", action="append", default=[], metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver, e.g. --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
-    p.add_argument("--plant", nargs="+", metavar="NAME[:JSON]",
-                   help="plants to run every method against, e.g. --plant exact "
-                        "'sensed:{\"noise_q\": 1e-4, \"delay\": 1}' (default: exact; see redres.plants)")
+    registry_help(p.add_argument(
+        "--plant", nargs="+", metavar="NAME[:JSON]",
+        help="plants to run every method against (entry points redres.plants): %(plants)s, e.g. --plant exact "
+             "'sensed:{\"noise_q\": 1e-4, \"delay\": 1}' (default: exact)"),
+        plants=available_plants)
     p.add_argument("--duration", type=float, metavar="S",
                    help="simulate only the first S seconds of every scenario (quick looks)")
     p.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: the cores)")

@@ -39,7 +39,7 @@ from .stats import (
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
-           "CSV_FORMAT", "worst_runs"]
+           "CSV_FORMAT", "worst_runs", "plant_labels"]
 
 CSV_FORMAT = "%.6g"
 
