@@ -26,6 +26,7 @@ where it was raised.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 import traceback
 from collections.abc import Callable
@@ -134,7 +135,7 @@ class OnlineController:
             raise InputError(f"robot must be a redres Robot, got {type(robot).__name__}")
         if not isinstance(resolver, RedundancyResolver):
             raise InputError(f"resolver must be a RedundancyResolver, got {type(resolver).__name__}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
+        if isinstance(dt, bool) or not isinstance(dt, (float, int, numbers.Real)) or not (math.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive finite time [s], got {dt!r}")
         dim = getattr(trajectory, "dim", task.dim)
         if dim != task.dim:
