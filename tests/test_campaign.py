@@ -279,7 +279,11 @@ class RaisingResolver(RedundancyResolver):
         raise KeyError("missing")
 
 
-def test_a_crashing_plugin_is_an_error_row_and_the_campaign_goes_on(client2, tmp_path):
+def test_a_crashing_plugin_is_an_error_row_and_the_campaign_goes_on(client2, tmp_path, monkeypatch):
+    from redres import resolver as registry
+
+    # registered for this test only: later tests list the registered methods (capabilities, help)
+    monkeypatch.setattr(registry, "_registered", dict(registry._registered))
     redres.register(CrashingResolver)
     redres.register(RaisingResolver)
     result = run_campaign(tmp_path, families=["case1"], seeds=2, methods=["ln", "test-crasher", "test-raiser"],
