@@ -214,6 +214,8 @@ class CampaignStore:
         except Exception as exc:  # pyarrow's ArrowInvalid, OSError, ...: not a Parquet file
             raise InputError(f"{str(path)!r} is not a Parquet table of runs ({type(exc).__name__}: {exc}); "
                              "move it away, or start over with --fresh") from exc
+        if len(frame.columns):
+            frame = _with_plant(frame)  # a table from before plants were plugs ran under exact
         missing = [c for c in KEY if c not in frame.columns]
         if missing and len(frame.columns):
             raise InputError(f"{str(path)!r} is a Parquet table without the campaign columns {missing}; "
