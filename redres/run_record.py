@@ -38,7 +38,7 @@ from .atomic import write_text
 from .errors import InputError
 from .kinematics import Robot
 
-__all__ = ["FORMAT", "run_record", "write_record", "read_record", "record_path"]
+__all__ = ["FORMAT", "run_record", "write_record", "read_record", "record_path", "check_record"]
 
 #: The record's format tag; a reader refuses any other.
 FORMAT = "redres-run/1"
