@@ -114,7 +114,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
             rows.append((name, "?", f"unavailable: {exc}"))
             continue
         order = "q̈ (2nd order)" if cls.order == 2 else "q̇ (1st order)"
-        note = (f" [enforces constraints, tolerance {cls.constraint_tolerance:g}]"
+        # the declared tolerance is the method's own claim; verdicts use the success tolerance (redres.tolerance)
+        note = (f" [enforces constraints, declared tolerance {cls.constraint_tolerance:g}]"
                 if cls.enforces_constraints else " [no guarantee: does not enforce constraints]")
         stacks = getattr(cls, "task_stacks", "none")
         if stacks != "none":

@@ -159,6 +159,15 @@ _add("error", "", "message of a run that did not complete", "study", "campaign")
 _add("us_per_step_median", "µs", "median resolver call time", "study", "campaign")
 _add("us_per_step_p95", "µs", "95th percentile of the resolver call time", "study", "campaign")
 _add("run_s", "s", "wall-clock time of the whole run", "campaign")
+# how far a campaign row's verdict can be trusted (redres.tolerance, redres.fragility, its code)
+_add("success_tolerance", "row", "the success tolerance the verdict used (redres.tolerance's label: one "
+     "number in every unit, or FAMILY=VALUE,...)", "campaign")
+_add("fragile", "", "whether a start moved by 1e-9 rad changed the verdict (redres.fragility)", "campaign")
+_add("fragile_reasons", "", "why the verdict could flip: sigma_min, margin, diverged (space-separated; "
+     "empty: not suspect, not re-run)", "campaign")
+_add("fragile_verdicts", "", "the verdicts of the perturbed re-runs (space-separated)", "campaign")
+_add("code_hash", "", "the code that computed the row (commit, commit+dirty:<source hash> or "
+     "sources:<hash>)", "campaign")
 # scenario parameters of campaigns (a family's own ones after them)
 _add("q0", "rad", "start configuration (JSON)", "campaign")
 _add("duration", "s", "trajectory duration", "campaign")

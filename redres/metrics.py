@@ -4,9 +4,11 @@ A margin is a row's signed distance to violating the constraint the user
 asked for (:meth:`Constraint.margin <redres.constraints.Constraint.margin>`:
 ``q − q_min`` and ``q_max − q`` for a position limit, not the virtual
 variable; ``radius − ‖δ‖`` for a sphere), in the row's units (rad, rad/s,
-m); a row is violated at a sample when its margin is below
-−:data:`SATISFIED_TOL` *or NaN* (a margin that cannot be evaluated is never
-counted as kept). Only the samples the simulator recorded count: a run that
+m); a row is violated at a sample when its margin is below −tol *or NaN* (a
+margin that cannot be evaluated is never counted as kept), tol being the row's
+success tolerance under a :class:`~redres.tolerance.TolerancePolicy` (default
+:data:`~redres.tolerance.SUCCESS_TOLERANCE`, 1e-9 in every unit): the only
+success threshold of redres. Only the samples the simulator recorded count: a run that
 failed at sample k has k + 1 of them.
 
 Task errors: ``iae`` and ``max_error`` measure the position error [m] of the
@@ -25,6 +27,7 @@ import numpy as np
 
 from .columns import with_role
 from .run_log import SimulationLog
+from .tolerance import DEFAULT_TOLERANCE, SUCCESS_TOLERANCE, TolerancePolicy
 
 __all__ = [
     "SATISFIED_TOL",
@@ -39,11 +42,9 @@ __all__ = [
     "timing_metrics",
 ]
 
-#: A margin below −SATISFIED_TOL (in the constraint's units: rad, rad/s, m)
-#: counts as a violation. 1e-9 is far below anything physical and above the
-#: feasibility tolerance of the QP back-ends, which stop *at* a bound up to
-#: their own round-off. The raw ``max_violation`` is reported beside it.
-SATISFIED_TOL = 1e-9
+#: The default success tolerance (1e-9 in every unit; :mod:`redres.tolerance` defines the
+#: policy, per constraint family). The raw ``max_violation`` is reported beside it.
+SATISFIED_TOL = DEFAULT_TOLERANCE
 
 #: Diagnostics read as "the fraction of the task kept" (1 = full task), in
 #: order of preference: the diagnostics registered with role ``"task_scale"``
@@ -118,12 +119,13 @@ def max_violation_by_family(log: SimulationLog) -> dict[str, float]:
     return out
 
 
-def violated_rows(log: SimulationLog) -> list[str]:
-    """Names of the constraint rows with at least one sample beyond a limit (or NaN)."""
+def violated_rows(log: SimulationLog, tolerance: TolerancePolicy = SUCCESS_TOLERANCE) -> list[str]:
+    """Names of the constraint rows with a sample beyond a limit by more than the row's tolerance (or NaN)."""
     if log.margins.size == 0:
         return []
     worst = _worst_margins(log)
-    return [name for name, value in zip(log.constraint_names, worst, strict=True) if value < -SATISFIED_TOL]
+    tol = tolerance.rows(log.constraint_families)
+    return [name for name, value, t in zip(log.constraint_names, worst, tol, strict=True) if value < -t]
 
 
 def _diagnostic_min(log: SimulationLog, key: str) -> float:
@@ -133,13 +135,14 @@ def _diagnostic_min(log: SimulationLog, key: str) -> float:
     return float(np.nanmin(values))
 
 
-def run_metrics(log: SimulationLog) -> dict:
+def run_metrics(log: SimulationLog, tolerance: TolerancePolicy = SUCCESS_TOLERANCE) -> dict:
     """The deterministic metrics of a run (no timings): IAE, violations, σ_min, steps.
 
-    ``satisfied`` is True only for a completed run with no violated row.
+    ``satisfied`` is True only for a completed run with no row violated beyond
+    ``tolerance``.
     """
     by_family = max_violation_by_family(log)
-    violated = violated_rows(log)
+    violated = violated_rows(log, tolerance)
     return {
         "status": log.status,
         "iae": iae(log),
@@ -157,29 +160,30 @@ def run_metrics(log: SimulationLog) -> dict:
     }
 
 
-def campaign_metrics(log: SimulationLog) -> dict:
+def campaign_metrics(log: SimulationLog, tolerance: TolerancePolicy = SUCCESS_TOLERANCE) -> dict:
     """The campaign's extra per-run metrics (deterministic, no timings).
 
     Returns
     -------
     dict with
         ``time_violated`` [s]: time during which at least one margin was below
-        −SATISFIED_TOL or NaN (samples × dt);
+        minus its row's tolerance, or NaN (samples × dt);
         ``n_violated_rows``: number of constraint rows violated at least once
         (also as ``violated_rows``, its earlier name: not :func:`violated_rows`'s list);
         ``sigma_min``: the smallest ``sigma_min`` diagnostic (NaN if none; also
         as ``min_sigma``, its earlier campaign name);
         ``min_task_scale``: the smallest task scale the method logged (the
-        first of :data:`TASK_SCALE_KEYS` it logs; NaN if it scales no task).
+        first of :data:`TASK_SCALE_KEYS` it logs; NaN if it scales no task);
+        ``success_tolerance``: ``tolerance``'s label (the policy the verdict used).
     """
     margins = _recorded_margins(log)
     if margins.size:
-        bad = (np.isnan(margins) | (margins < -SATISFIED_TOL)).any(axis=1)
+        bad = (np.isnan(margins) | (margins < -tolerance.rows(log.constraint_families))).any(axis=1)
         dt = float(log.settings.get("dt", log.t[1] - log.t[0] if log.t.size > 1 else 0.0))
         time_violated = float(bad.sum()) * dt
     else:
         time_violated = 0.0
-    n_violated, sigma = len(violated_rows(log)), _diagnostic_min(log, "sigma_min")
+    n_violated, sigma = len(violated_rows(log, tolerance)), _diagnostic_min(log, "sigma_min")
     scale_key = next((key for key in with_role("task_scale") if key in log.diagnostics), None)
     return {
         "time_violated": time_violated,
@@ -188,6 +192,7 @@ def campaign_metrics(log: SimulationLog) -> dict:
         "sigma_min": sigma,
         "min_sigma": sigma,
         "min_task_scale": np.nan if scale_key is None else _diagnostic_min(log, scale_key),
+        "success_tolerance": tolerance.label(),
     }
 
 

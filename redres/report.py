@@ -27,6 +27,7 @@ from .latex import latex_table, split_table_title
 from .run_files import check_format
 from .run_record import write_record
 from .study import StudyResult
+from .tolerance import SUCCESS_TOLERANCE
 
 __all__ = ["write_study", "method_layout", "study_latex", "column_label", "format_number", "verdict_mark",
            "FLOAT_FORMAT"]
@@ -166,6 +167,9 @@ def write_study(result: StudyResult, out: str | Path, *,
         f"Scenario: {result.study.scenario.description}.",
         "",
         shown.to_markdown(),
+        "",
+        f"Success tolerance: {SUCCESS_TOLERANCE.describe()} (a margin below −tol is a violation; "
+        "`redres.tolerance`).",
         "",
         *(_notes(result) or ["- no failures and no violations beyond the table"]),
         "",

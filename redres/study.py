@@ -31,6 +31,7 @@ from .errors import (
     UnsupportedConstraintError,
     UnsupportedTaskError,
 )
+from .interrupt import wait_result
 from .kinematics import Robot
 from .loop import error_location
 from .metrics import run_metrics, timing_metrics
@@ -253,7 +254,7 @@ def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], ins
             status = "unavailable"
         else:
             future = pending.get(spec.method)
-            log, status, message = future.result() if future else run_method(study.scenario.build, spec)
+            log, status, message = wait_result(future) if future else run_method(study.scenario.build, spec)
             result = message if log is None else log
         if isinstance(result, str):
             metrics = {"status": status, "iae": np.nan, "satisfied": False, "max_violation": np.nan,

@@ -10,15 +10,20 @@ with the same id end the command with exit status 2 before the first run.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
 import sys
 import time
+from collections.abc import Callable
 
 from redres.cli import RawEpilogFormatter, output_directory
 from redres.errors import InputError, RedresError, UnknownMethodError, UnknownStudyError
+from redres.interrupt import DeferredInterrupt, check_interrupt, wait_result
 from redres.resolver import make_resolver
 from redres.study import MethodSpec, Study, StudyResult
+
+from .freshness import write_stamp
 
 __all__ = ["register_reproduce", "register_bench", "parse_added", "DEFAULT_WORKERS"]
 
@@ -26,7 +31,18 @@ __all__ = ["register_reproduce", "register_bench", "parse_added", "DEFAULT_WORKE
 DEFAULT_WORKERS = min(2, os.cpu_count() or 1)
 
 
+def _load_resolver(name: str) -> None:
+    """Import a resolver's module (a missing plugin is skipped: its rows say so)."""
+    from redres.resolver import get_resolver_class
+
+    try:
+        get_resolver_class(name)
+    except RedresError:
+        pass
+
+
 def _progress(msg: str) -> None:
+    check_interrupt()
     print(msg, file=sys.stderr, flush=True)
 
 
@@ -150,9 +166,8 @@ def _write_replays(result: StudyResult, out) -> list:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from redres.report import write_study
-    from redres.study import run_studies
 
-    from .paper import paper_latex, paper_layout, reproduction
+    from .paper import paper_latex, paper_layout
     from .paper.case3 import STUDIES as CASE3
     from .paper.case3 import case3_latex, case3_layout, distance_columns, write_distance_figure
     from .paper.figures import write_figures
@@ -170,11 +185,26 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                             latex=case3_latex if ours else paper_latex, run_format=args.run_format)
         figures = write_figures(result, out) + [p for p in [write_distance_figure(result, out)] if p]
         replays = [] if args.no_replays else _write_replays(result, out)
+        for spec in result.study.methods:
+            _load_resolver(spec.resolver)  # its sources, loaded here, are in the stamp
+        write_stamp(out, result.study.name, [*paths.values(), *figures, *replays])
         _progress(f"wrote {paths['csv']}, {paths['md']}, {paths['tex']}, {len(figures)} figures"
                   f" and {len(replays)} replays")
         return result
 
     planned = _studies_to_run(jobs, extra)
+    # with workers, Ctrl-C is noted and raised at the next wait or progress line, never inside
+    # a Dask future's __del__ where it would be dropped (redres.interrupt); in this process
+    # the default handler stops the run at once
+    with DeferredInterrupt() if args.workers > 1 else contextlib.nullcontext():
+        return _reproduce(args, planned, write, report, out, start)
+
+
+def _reproduce(args: argparse.Namespace, planned: list, write: Callable, report: bool, out, start: float) -> int:
+    from redres.study import run_studies
+
+    from .paper import reproduction
+
     if args.workers > 1:
         # every method of every study runs on a local Dask cluster (the campaigns'
         # executor), then the report's extra runs, all submitted at once: the
@@ -187,13 +217,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
                             for key in (reproduction.SENSITIVITY_RUNS if report else ())}
             results = [write(r) for r in studies]
-            sens = {key: f.result() for key, f in sens_futures.items()}
+            sens = {key: wait_result(f) for key, f in sens_futures.items()}
     else:
         results = [write(r) for r in run_studies(planned, progress=_progress)]
         sens = None
     if report:
         _progress("writing the reproduction report...")
         path = reproduction.write_reproduction_report(results, out, sens)
+        write_stamp(out, "reproduction", [path])
         _progress(f"wrote {path}")
     _progress(f"done in {time.perf_counter() - start:.1f} s")
     return 0

@@ -5,6 +5,7 @@ Every campaign here is tiny (runs of 0.2 s of simulated time); the costly part
 is starting Dask, so one 2-worker local cluster serves several tests.
 """
 
+import json
 import os
 import re
 import signal
@@ -36,8 +37,8 @@ DURATION = 0.2  # [s] of each scenario simulated
 
 
 def values(frame: pd.DataFrame) -> pd.DataFrame:
-    """Every non-timing column."""
-    return frame.drop(columns=[c for c in TIMING_COLUMNS if c in frame.columns])
+    """Every non-timing column but ``code_hash`` (provenance: it moves with any edit of the sources)."""
+    return frame.drop(columns=[c for c in (*TIMING_COLUMNS, "code_hash") if c in frame.columns])
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,11 @@ def test_reference_campaign_is_complete(reference):
     assert summary["n"].tolist() == [SEEDS] * len(METHODS)
     text = (out / "CAMPAIGN.md").read_text()
     assert "0–7" in text and "U(0.05, 0.3) m" in text and "CPU" in text
-    assert re.search(r"runs computed, 0 already there, [0-9.]+ s, code ([0-9a-f]{7,}(\+changes)?|redres )", text)
+    assert re.search(r"completed: local cluster \(1 workers\): 24 runs computed, 0 already there, [0-9.]+ s, "
+                     r"code `([0-9a-f]{40}(\+dirty:[0-9a-f]{16})?|sources:[0-9a-f]{16})`", text)
+    assert "Success tolerance: 1e-09 in every unit" in text and "All 24 rows come from one code version" in text
+    assert runs["success_tolerance"].eq("1e-09").all() and runs["code_hash"].nunique() == 1
+    assert runs["fragile"].dtype == bool and not runs["fragile"].any()
 
 
 def test_two_workers_give_the_same_values(reference, client2, tmp_path):
@@ -210,6 +215,12 @@ def test_resume_after_sigint_and_sigkill(client2, tmp_path):
     again = run_campaign(out, families=["case1"], seeds=SEEDS, methods=METHODS, duration=RESUME_DURATION,
                          client=client2, report=False)
     assert again.computed == 0
+    # every session is kept, in order, each with its code: interrupted, killed (left "running"), completed
+    sessions = json.loads((out / "campaign.json").read_text())["sessions"]
+    assert [x["status"] for x in sessions] == ["interrupted", "running", "completed", "completed"]
+    assert all(x["code_hash"] and x["versions"]["numpy"] and x["blas"] for x in sessions)
+    assert sessions[0]["computed"] == len(first) and sessions[0]["argv"][1] == "campaign"
+    assert sessions[2]["computed"] == total - len(second) and sessions[3]["computed"] == 0
 
 
 def test_a_cluster_left_without_workers_is_an_error_not_a_hang(tmp_path, monkeypatch):

@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 
 from redres.errors import InputError, UnknownNameError
+from redres.interrupt import DeferredInterrupt
 from redres.study import ScenarioInstance, run_method
 from redres_studies import paper_families
 from redres_studies.campaign import families as fam
 from redres_studies.campaign import runner
-from redres_studies.campaign.interrupt import DeferredInterrupt
 from redres_studies.campaign.methods import catalogue, default_methods, parse_method, resolve_methods
 from redres_studies.campaign.runner import _family_robots, default_batch_size, parse_seeds, plan_runs
 from redres_studies.campaign.stats import (
@@ -444,3 +444,19 @@ def test_the_runner_raises_a_noted_interrupt_at_its_next_poll():
         with pytest.raises(KeyboardInterrupt):
             next(runner._finished(NeverDone(), Client(), 10.0, interrupt))
         interrupt.pending = False
+
+
+def test_a_wait_on_a_future_raises_a_noted_interrupt():
+    """wait_result (redres reproduce --jobs K) polls: a Ctrl-C noted while a future runs is raised."""
+    import concurrent.futures
+
+    from redres.interrupt import wait_result
+
+    never = concurrent.futures.Future()  # a run that does not end
+    with pytest.raises(KeyboardInterrupt), DeferredInterrupt():
+        os.kill(os.getpid(), signal.SIGINT)  # noted, not raised
+        wait_result(never)
+        pytest.fail("wait_result did not raise")  # pragma: no cover
+    done = concurrent.futures.Future()
+    done.set_result(3)
+    assert wait_result(done) == 3  # outside a block: future.result()

@@ -75,3 +75,12 @@ def test_pinks_step_with_the_distance_limit_equals_cvxpy_and_the_row_is_the_barr
     assert d(q) < case3.D_SAFE + 0.05  # near the ball
     np.testing.assert_allclose(qp.G[-1], -grad, atol=1e-6)
     assert qp.h[-1] == pytest.approx(res.config_limit_gain * (d(q) - block.d_safe), abs=1e-12)
+
+
+def test_the_nearest_pair_label_breaks_ties_by_name():
+    names = [("B_link1", "A_link2"), ("A_link7", "B_link7"), ("A_link3", "B_link3")]
+    d = [0.05 + 5e-7, 0.05, 0.05 + 2e-6]  # the first two tie (within 1 µm), the third does not
+    label = case3.tied_pairs(names, d)
+    assert label == "A_link7–B_link7, B_link1–A_link2"
+    order = [2, 0, 1]
+    assert case3.tied_pairs([names[i] for i in order], [d[i] for i in order]) == label

@@ -143,6 +143,15 @@ def test_too_many_virtual_joints():
         _setup([JointPositionLimits(QMIN, QMAX), sphere])
 
 
+def test_too_many_virtual_joints_read_unsupported_in_a_run():
+    """r > n is a set-up GWLN cannot express: the run's status is ``unsupported``, never ``failed``."""
+    from redres.study import MethodSpec, run_method
+    from redres_studies.case3 import STUDIES
+
+    log, status, message = run_method(STUDIES["case3"].scenario.build, MethodSpec("gwln", "gwln"))
+    assert status == "unsupported" and log is None and "virtual joints" in message
+
+
 def test_dependent_rows():
     with pytest.raises(DependentConstraintsError, match="dependent"):
         robot, task, cs, res = _setup([JointPositionLimits(-1.0, 1.0, joints=[0]),

@@ -137,4 +137,8 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
                            throughput, side_by_side, baseline, pink, distance)
     progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")
-    return {"csv": csv_path, "md": md_path, "figures": figures, "table": df}
+    from ..freshness import write_stamp
+
+    figure_paths = list(figures.values()) if isinstance(figures, dict) else list(figures)
+    stamp = write_stamp(out, "bench", [csv_path, md_path, *figure_paths])
+    return {"csv": csv_path, "md": md_path, "figures": figures, "table": df, "stamp": stamp}

@@ -3,6 +3,8 @@
     redres campaign [--family F ...] [--robot R ...] [--seeds N | --seed-range A:B]
                     [--method M ...] [--add SPEC ...] [--duration S] [--workers K]
                     [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs] [--run-format F] [--replay-worst K]
+                    [--tolerance TOL] [--fragile-seeds K] [--recompute-stale]
+    redres campaign --report-only --out DIR
 
 Every argument (and the output directory) is checked before Dask starts; a
 bad one exits with status 2 and one line, an interrupt with 130 (what
@@ -18,6 +20,7 @@ import sys
 from redres.cli import RawEpilogFormatter, registry_help
 from redres.errors import RedresError
 from redres.family import available_families
+from redres.fragility import FRAGILE_SEEDS
 from redres.resolver import available_resolvers
 
 from .methods import DEFAULT_METHOD_IDS, catalogue
@@ -70,6 +73,17 @@ def register(subparsers) -> None:
     p.add_argument("--replay-worst", type=int, default=0, metavar="K",
                    help="write 3D replays of each method's K worst runs (largest violation, then IAE) "
                         "to DIR/replays/, linked from CAMPAIGN.md")
+    p.add_argument("--tolerance", metavar="TOL",
+                   help="success tolerance: a margin below -TOL is a violation; one number for every "
+                        "constraint family (in its units) or FAMILY=VALUE,... (default: 1e-9 in every unit)")
+    p.add_argument("--fragile-seeds", type=int, default=FRAGILE_SEEDS, metavar="K",
+                   help="re-run each run whose verdict could flip from K starts perturbed by 1e-9 rad and "
+                        f"mark it fragile when they disagree (default: {FRAGILE_SEEDS}; 0: no check)")
+    p.add_argument("--recompute-stale", action="store_true",
+                   help="recompute the rows of DIR that another code version computed")
+    p.add_argument("--report-only", action="store_true",
+                   help="only re-render DIR's report from its stored rows with the current report code "
+                        "(no run computed)")
     p.add_argument("--batch-size", type=int, metavar="B", help="runs per Dask task (default: automatic)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
@@ -82,20 +96,30 @@ def _family_robots() -> list[str]:
 
 def handler(args: argparse.Namespace) -> int:
     """Run the campaign of ``args``; 0 on success, 2 on bad input, 130 on interrupt."""
-    from .runner import run_campaign
+    from .runner import rewrite_report, run_campaign
 
+    if args.report_only:
+        try:
+            paths = rewrite_report(args.out)
+        except RedresError as exc:
+            print(f"redres campaign: error: {exc}", file=sys.stderr)
+            return 2
+        print(f"redres campaign: report re-rendered from the stored rows: {paths['CAMPAIGN.md']}", file=sys.stderr)
+        return 0
     if args.workers is not None and args.scheduler is not None:
         print("redres campaign: error: give --workers or --scheduler, not both", file=sys.stderr)
         return 2
     seeds = args.seed_range if args.seed_range is not None else (10 if args.seeds is None else args.seeds)
-    argv = [a for a in sys.argv[1:] if a != "--fresh"]  # the command that completes this campaign
+    # the command that completes this campaign
+    argv = [a for a in sys.argv[1:] if a not in ("--fresh", "--recompute-stale")]
     command = "redres " + " ".join(shlex.quote(a) for a in argv) if argv[:1] == ["campaign"] else None
     try:
         result = run_campaign(
             args.out, families=args.family, robots=args.robot, seeds=seeds, methods=args.method,
             add=args.add, duration=args.duration, workers=args.workers, scheduler=args.scheduler,
             fresh=args.fresh, save_runs=args.save_runs, run_format=args.run_format, batch_size=args.batch_size,
-            progress=not args.no_progress, command=command, replay_worst=args.replay_worst)
+            progress=not args.no_progress, command=command, replay_worst=args.replay_worst,
+            tolerance=args.tolerance, fragile_seeds=args.fragile_seeds, recompute_stale=args.recompute_stale)
     except RedresError as exc:
         print(f"redres campaign: error: {exc}", file=sys.stderr)
         return 2

@@ -2,8 +2,12 @@
 
 Everything is generated from ``runs.parquet`` and ``campaign.json`` (never
 edited by hand). Files under ``DIR``: ``summary.csv`` / ``.md`` / ``.tex``,
-``paired.csv``, ``unsolved.csv``, ``figures/success_rate.png``,
+``paired.csv``, ``unsolved.csv``, ``tolerance.csv`` (success rate against the
+tolerance), ``fragile.csv``, ``figures/success_rate.png``,
 ``figures/iae.png``, ``figures/max_violation.png`` and ``CAMPAIGN.md``.
+Every report states its success tolerance (``campaign.json["tolerance"]``;
+the defaults for a campaign that recorded none), the code versions its rows
+come from, and whether they are this code's.
 """
 
 from __future__ import annotations
@@ -18,14 +22,24 @@ import pandas as pd
 from redres.atomic import atomic_path, write_text
 from redres.errors import InputError
 from redres.latex import latex_table
-from redres.metrics import SATISFIED_TOL
+from redres.resolver import get_resolver_class
 from redres.study import versions
+from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
-from .stats import NOT_JUDGED, outcome, paired_comparison, summarize, unsolved_scenarios
+from .report_sections import code_lines, fragile_lines, session_line, tolerance_lines
+from .stats import (
+    NOT_JUDGED,
+    fragile_runs,
+    outcome,
+    paired_comparison,
+    success_by_tolerance,
+    summarize,
+    unsolved_scenarios,
+)
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
-           "CSV_FORMAT", "worst_runs"]
+           "CSV_FORMAT", "worst_runs", "declared_tolerance"]
 
 CSV_FORMAT = "%.6g"
 
@@ -55,8 +69,26 @@ def _rate(rate, low, high) -> str:
     return f"{rate:.2f} [{low:.2f}, {high:.2f}]"
 
 
-def display_table(summary: pd.DataFrame) -> pd.DataFrame:
-    """The summary as text cells, one row per method (for Markdown and LaTeX)."""
+def declared_tolerance(resolver: str) -> str:
+    """A method's own declared tolerance (``constraint_tolerance`` of a method that enforces
+    constraints), shown beside its verdict and never used for it; "—" otherwise."""
+    try:
+        cls = get_resolver_class(resolver)
+    except Exception:  # a plugin no longer installed: nothing to show  # noqa: BLE001
+        return "—"
+    return f"{cls.constraint_tolerance:g}" if getattr(cls, "enforces_constraints", False) else "—"
+
+
+def _fragile_cell(rec: dict) -> str:
+    n = rec.get("n_fragile", np.nan)
+    return "not checked" if n is None or (isinstance(n, float) and np.isnan(n)) else str(int(n))
+
+
+def display_table(summary: pd.DataFrame, resolvers: dict[str, str] | None = None) -> pd.DataFrame:
+    """The summary as text cells, one row per method (for Markdown and LaTeX).
+
+    ``resolvers``: method → resolver, for the column of the declared tolerances.
+    """
     rows = []
     # the orientation IAE only where a family has pose tasks (position-only campaigns keep their columns)
     orientation = "iae_orientation_median" in summary and bool(summary["iae_orientation_median"].notna().any())
@@ -75,6 +107,8 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
             "IAE p90 [m·s]": _fmt(rec["iae_p90"]),
             **({"IAE orient. median [rad·s]": _fmt(rec["iae_orientation_median"])} if orientation else {}),
             "max viol. p95": _fmt(rec["max_violation_p95"]),
+            "fragile": _fragile_cell(rec),
+            "declared tol.": declared_tolerance((resolvers or {}).get(rec["method"], rec["method"])),
             "µs/step": _fmt(rec["us_per_step_median"], 3),
         })
     return pd.DataFrame(rows)
@@ -99,32 +133,35 @@ LATEX_COLUMNS = {
 LATEX_ROWS_PER_PAGE = 44
 
 
-def summary_latex(summary: pd.DataFrame) -> str:
+def summary_latex(summary: pd.DataFrame, tolerance: TolerancePolicy | None = None) -> str:
     """``summary.tex``: a ``table*`` of :func:`display_table`'s cells (the Markdown digits),
     one group of rows per (family, robot), one row per method.
 
     A summary longer than :data:`LATEX_ROWS_PER_PAGE` rows becomes one float per
     family (labels ``tab:campaign`` for the first, ``tab:campaign-<family>`` after).
     """
+    tolerance = tolerance or TolerancePolicy()
     table = display_table(summary)
     if table.empty:
         return latex_table(pd.DataFrame({"": ["no runs"]}, index=[""]), caption="Campaign summary",
                            label="tab:campaign", wide=True)
     if len(table) <= LATEX_ROWS_PER_PAGE:
-        return _summary_float(table, "tab:campaign", "")
+        return _summary_float(table, "tab:campaign", "", tolerance)
     families = list(dict.fromkeys(table["family"]))
     return "\n".join(_summary_float(table[table["family"] == family],
-                                     "tab:campaign" if i == 0 else f"tab:campaign-{family}", f" ({family})")
+                                     "tab:campaign" if i == 0 else f"tab:campaign-{family}", f" ({family})",
+                                     tolerance)
                       for i, family in enumerate(families))
 
 
-def _summary_float(table: pd.DataFrame, label: str, what: str) -> str:
+def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: TolerancePolicy) -> str:
     """One ``table*`` of display cells (see :func:`summary_latex`)."""
     index = pd.MultiIndex.from_arrays([table["family"] + " / " + table["robot"], table["method"]])
     columns = [c for c in LATEX_COLUMNS if c in table.columns]
     body = table[columns].set_axis(index).set_axis(
         pd.MultiIndex.from_tuples([LATEX_COLUMNS[c] for c in columns]), axis=1)
-    notes = [f"Success: completed with every constraint kept (margin ≥ −{SATISFIED_TOL:g}); rates over "
+    notes = [f"Success: completed with every constraint kept (margin ≥ −tol; success tolerance "
+             f"{tolerance.describe()}); rates over "
              "the runs a method accepted, with 95 % Wilson intervals; “solvable”: over the scenarios at "
              "least one method succeeded on. IAE over successful runs; max. violation: 95th percentile "
              "over accepted runs; cost: median time of one resolver step."]
@@ -271,7 +308,9 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
     return lines + [""]
 
 
-def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None) -> str:
+def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None,
+                 current_code=None) -> str:
+    tolerance = TolerancePolicy.from_json(settings.get("tolerance"))
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
     first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported", "invalid", "unknown")
@@ -279,23 +318,31 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
     counts = counts[first + sorted(c for c in counts.columns if c not in first)]
     sessions = settings.get("sessions", [])
     # the commands of the sessions that computed runs, in order, each once
-    commands = list(dict.fromkeys(s["command"] for s in sessions if s.get("command") and s.get("computed")))
+    # (a session killed before its end recorded no count: it may have computed some)
+    commands = list(dict.fromkeys(s["command"] for s in sessions if s.get("command") and s.get("computed", 1)))
     lines = ["# Campaign report", "",
-             "Generated by `redres campaign` from `runs.parquet`; do not edit.", ""]
+             "Generated by `redres campaign` from `runs.parquet`; do not edit.", "",
+             f"Success tolerance: {tolerance.describe()} (a margin below −tol is a violation).", ""]
     if commands:
         lines += [("Regenerate" if len(commands) == 1 else "Regenerate with the commands of the sessions that "
                    "computed runs, in order") + " (each resumes: only missing runs are computed):", "",
                   *(f"    {c}" for c in commands), ""]
+    resolvers = {m: spec.get("resolver", m) for m, spec in settings.get("methods", {}).items()}
     lines += [f"{len(runs)} runs: {runs.groupby(['family', 'robot', 'seed']).ngroups} scenarios × "
-              f"{runs['method'].nunique()} methods.", "",
-              "## Outcomes per method", "", counts.rename_axis("method").reset_index().to_markdown(index=False), "",
+              f"{runs['method'].nunique()} methods.", ""]
+    lines += code_lines(runs, sessions, current_code)
+    lines += ["## Outcomes per method", "", counts.rename_axis("method").reset_index().to_markdown(index=False), "",
               "## Summary", "",
-              "Success = completed with every constraint kept (margin ≥ −"
-              f"{SATISFIED_TOL:g}). Rates are over the runs a method accepted (not `unsupported`, `invalid` "
+              f"Success = completed with every constraint kept (margin ≥ −tol, success tolerance "
+              f"{tolerance.describe()}). Rates are over the runs a method accepted (not `unsupported`, `invalid` "
               "or `unknown`); "
               "'solvable' restricts them to the scenarios at least one method succeeded on. "
               "IAE over successful runs; max. violation p95 over accepted runs (inf: a margin "
-              "that could not be evaluated).", "", _md(display_table(summary)), ""]
+              "that could not be evaluated). `fragile`: runs whose verdict a 1e-9 rad change of the start "
+              "flips; `declared tol.`: the method's own declared constraint tolerance, shown beside its "
+              "verdict, never used for it.", "", _md(display_table(summary, resolvers)), ""]
+    lines += tolerance_lines(runs, order, tolerance)
+    lines += fragile_lines(runs)
     lines += ["## Paired comparison (same seeds)", "",
               "Cell (A, B): seeds on which A succeeded and B did not. Counts, McNemar p-values and "
               "the IAE of both on the seeds both succeeded are in `paired.csv`.", ""]
@@ -326,11 +373,10 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "", "## Methods", "",
               _md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
                                 if m in order])), "",
-              "## Machine and versions", "", _hardware(), "",
-              ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions:", ""]
-    lines += [f"- {s.get('scheduler')} ({s.get('workers')} workers): {s.get('computed')} runs computed, "
-              f"{s.get('skipped')} already there, {s.get('wall_s')} s"
-              + (f", code {s['code']}" if s.get("code") else "") for s in sessions] + [""]
+              "## Machine and versions", "", "This report was rendered on: " + _hardware(), "",
+              ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions (each computing call, "
+              "in order; campaign.json has each one's versions, CPU, BLAS and command line):", ""]
+    lines += [session_line(s) for s in sessions] + [""]
     return "\n".join(lines)
 
 
@@ -356,32 +402,45 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     """Write every report file of a campaign into ``out``; return (summary, paths).
 
     ``replays``: (run row, HTML path) of the replayed worst runs, linked from CAMPAIGN.md.
+    The files are stamped with the sources that compute them (:mod:`redres_studies.freshness`).
     """
+    from ..freshness import write_stamp
+    from ..provenance import code_hash
+
     check_report_input(runs)
     out = Path(out)
+    tolerance = TolerancePolicy.from_json(settings.get("tolerance"))
     known = settings.get("method_order", [])
     order = [m for m in known if m in set(runs["method"])] + sorted(set(runs["method"]) - set(known))
+    resolvers = {m: spec.get("resolver", m) for m, spec in settings.get("methods", {}).items()}
     summary = summarize(runs, order)
     paired = paired_comparison(runs, order)
     unsolved = unsolved_scenarios(runs, order)
+    by_tolerance = success_by_tolerance(runs, TOLERANCE_SWEEP, order, by=["family", "robot"])
     paths = {name: out / name for name in ("summary.csv", "summary.md", "summary.tex", "paired.csv",
-                                             "unsolved.csv", "CAMPAIGN.md")}
-    for name, frame in (("summary.csv", summary), ("paired.csv", paired), ("unsolved.csv", unsolved)):
+                                             "unsolved.csv", "tolerance.csv", "fragile.csv", "CAMPAIGN.md")}
+    for name, frame in (("summary.csv", summary), ("paired.csv", paired), ("unsolved.csv", unsolved),
+                        ("tolerance.csv", by_tolerance), ("fragile.csv", fragile_runs(runs))):
         with atomic_path(paths[name]) as tmp:
             frame.to_csv(tmp, index=False, float_format=CSV_FORMAT)
-    table = display_table(summary)
-    write_text(paths["summary.md"], "# Campaign summary\n\n" + _md(table) + "\n")
-    write_text(paths["summary.tex"], summary_latex(summary))
+    table = display_table(summary, resolvers)
+    write_text(paths["summary.md"], "# Campaign summary\n\n"
+               f"Success tolerance: {tolerance.describe()}.\n\n" + _md(table) + "\n")
+    write_text(paths["summary.tex"], summary_latex(summary, tolerance))
     figdir = out / "figures"
     figures = {
         "success rate": plot_success(summary, order, figdir / "success_rate.png"),
         "IAE of successful runs": plot_distribution(runs, "iae", order, figdir / "iae.png",
                                                     successes_only=True, label="IAE [m·s]", floor=1e-9),
-        "max. violation (dashed: the tolerance)": plot_distribution(
+        "max. violation (dashed: the default success tolerance)": plot_distribution(
             runs, "max_violation", order, figdir / "max_violation.png", successes_only=False,
-            label="max. violation", floor=1e-12, mark=SATISFIED_TOL),
+            label="max. violation", floor=1e-12, mark=tolerance.default),
     }
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
-                                                        replays, out))
+                                                  replays, out, current_code=code_hash()))
+    rows_code = [s.get("code_hash") or s.get("code") or "" for s in settings.get("sessions", [])
+                 if s.get("computed", 1)]
+    paths["stamp"] = write_stamp(out, "campaign", [*paths.values(), out / "runs.parquet", out / "campaign.json"],
+                                 rows_code=rows_code)
     return summary, paths

@@ -13,6 +13,14 @@
    run that kills its worker again is recorded as ``error``;
 5. fold the parts into ``runs.parquet`` and write the report.
 
+Every call is a *session*, appended to ``campaign.json["sessions"]`` when it
+starts (status ``running``) and completed when it ends (``completed`` or
+``interrupted``, with the runs it computed): an interrupted and resumed
+campaign keeps every session's record, each with its code
+(:func:`~redres_studies.provenance.session_record`). Every row records the
+``code_hash`` that computed it; ``recompute_stale`` recomputes the rows of
+other code.
+
 The rows do not depend on the number of workers, the scheduler or the order
 in which results arrive (every column except :data:`~.store.TIMING_COLUMNS`).
 """
@@ -32,19 +40,21 @@ import numpy as np
 import pandas as pd
 
 from redres.errors import ClusterError, InputError, StoreError
+from redres.fragility import FRAGILE_SEEDS
+from redres.interrupt import DeferredInterrupt
 from redres.resolver import get_resolver_class
 from redres.run_files import check_format
+from redres.tolerance import parse_tolerance
 
-from ..provenance import source_commit
+from ..provenance import session_record
 from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
-from .interrupt import DeferredInterrupt
 from .methods import resolve_methods
 from .setup import check_setup
 from .store import CampaignStore, save_unwritten
 from .worker import CampaignContext, error_row, run_batch
 
-__all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
+__all__ = ["CampaignResult", "run_campaign", "rewrite_report", "plan_runs", "parse_seeds", "default_batch_size",
            "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE", "MAX_RUNS",
            "MAX_WORKERS", "SCHEDULER_TIMEOUT"]
 
@@ -295,6 +305,9 @@ def run_campaign(
     report: bool = True,
     command: str | None = None,
     replay_worst: int = 0,
+    tolerance=None,
+    fragile_seeds: int = FRAGILE_SEEDS,
+    recompute_stale: bool = False,
 ) -> CampaignResult:
     """Run (or complete) a campaign into ``out``.
 
@@ -327,6 +340,13 @@ def run_campaign(
     replay_worst : write 3D replays of each method's ``replay_worst`` worst runs
         (largest max. violation, then largest IAE; re-run in this process) to
         ``out/replays/<method>/<family>_<robot>_<seed>.html``, linked from CAMPAIGN.md.
+    tolerance : the success tolerance (:func:`redres.tolerance.parse_tolerance`: a number for
+        every constraint family, ``"FAMILY=VALUE,..."`` or a policy); default 1e-9 in every
+        unit. A directory holds the verdicts of one policy.
+    fragile_seeds : perturbed re-runs of each run whose verdict could flip
+        (:mod:`redres.fragility`); 0 checks none.
+    recompute_stale : recompute the rows of the directory that another code computed (their
+        ``code_hash`` differs from this code's, or was not recorded).
 
     Returns
     -------
@@ -363,6 +383,10 @@ def run_campaign(
     if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int)
                                    or batch_size < 1):
         raise InputError(f"batch_size must be an integer ≥ 1, got {batch_size!r}")
+    if isinstance(fragile_seeds, bool) or not isinstance(fragile_seeds, int) or fragile_seeds < 0:
+        raise InputError(f"fragile_seeds must be an integer ≥ 0, got {fragile_seeds!r}")
+    policy = parse_tolerance(tolerance)
+    provenance = session_record()
 
     _check_plan_size(len(pairs) * len(seed_list) * len(specs),
                      f"{len(pairs)} (family, robot) pairs × {len(seed_list)} seeds × {len(specs)} methods")
@@ -376,6 +400,7 @@ def run_campaign(
         "families": {f.name: {"description": f.description, "robots": list(f.robots), "ranges": dict(f.ranges)}
                      for f in fams},
         "method_order": [s.method for s in specs],
+        "tolerance": policy.to_json(),
     }
     with contextlib.ExitStack() as remote:
         if client is None and scheduler is not None:  # reachable, or refused before anything is written
@@ -383,19 +408,28 @@ def run_campaign(
         return _run(out, store_settings=settings, fresh=fresh, pairs=pairs, seed_list=seed_list, specs=specs,
                     fams=fams, duration=duration, workers=workers, scheduler=scheduler, client=client,
                     given_client=given_client, save_runs=save_runs, batch_size=batch_size, progress=progress,
-                    report=report, command=command, replay_worst=replay_worst, run_format=run_format)
+                    report=report, command=command, replay_worst=replay_worst, run_format=run_format,
+                    policy=policy, fragile_seeds=fragile_seeds, recompute_stale=recompute_stale,
+                    provenance=provenance)
 
 
 def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fams, duration, workers, scheduler,
          client, given_client: bool, save_runs: bool, batch_size, progress: bool, report: bool, command,
-         replay_worst: int, run_format: str) -> CampaignResult:
+         replay_worst: int, run_format: str, policy, fragile_seeds: int, recompute_stale: bool,
+         provenance: dict) -> CampaignResult:
     """:func:`run_campaign` once every argument is checked (and a ``scheduler`` answered)."""
     store = CampaignStore(out)
     store.open(store_settings, fresh=fresh)
     try:
         plan = plan_runs(pairs, seed_list, [s.method for s in specs])
+        stale = store.drop_stale(provenance["code_hash"], set(plan)) if recompute_stale else 0
         done = store.done_keys()
         todo = [key for key in plan if key not in done]
+        where = scheduler or ("given client" if given_client else "local cluster")
+        session = store.record_session({**provenance, "status": "running", "started": time.time(),
+                                        "scheduler": where, "command": command, "planned": len(plan),
+                                        "skipped": len(plan) - len(todo), "recomputed_stale": stale,
+                                        "tolerance": policy.label(), "fragile_seeds": fragile_seeds})
         timing: dict = {"wall_s": 0.0, "compute_s": 0.0, "tasks": 0, "workers": 0}
         ctx = CampaignContext(
             families={f.name: f for f in fams},
@@ -404,6 +438,9 @@ def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fam
             duration=duration,
             save_dir=str(Path(out).resolve()) if save_runs else None,
             run_format=run_format,
+            tolerance=policy,
+            fragile_seeds=fragile_seeds,
+            code_hash=provenance["code_hash"],
         )
         if todo:
             try:
@@ -415,18 +452,19 @@ def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fam
                     n_workers = sum(client.nthreads().values())
                     size = batch_size or default_batch_size(len(todo), n_workers, duration)
                     timing = _execute(client, todo, ctx, store, size, progress, interrupt)
-            except (KeyboardInterrupt, ClusterError, StoreError):
+            except (KeyboardInterrupt, ClusterError, StoreError) as exc:
                 with contextlib.suppress(OSError):  # the parts stay complete files if this cannot be done
                     store.consolidate()  # what finished is kept; the next call computes the rest
+                    store.update_session(session, {
+                        "status": "interrupted" if isinstance(exc, KeyboardInterrupt) else type(exc).__name__,
+                        "computed": len(store.done_keys() & set(todo)), "ended": time.time()})
                 raise
             timing["batch_size"] = size
         try:
             runs = store.consolidate()
-            where = scheduler or ("given client" if given_client else "local cluster")
-            store.record_session({"scheduler": where, "workers": timing["workers"],
-                                  "computed": len(todo), "skipped": len(plan) - len(todo),
-                                  "wall_s": round(timing["wall_s"], 3), "command": command,
-                                  "code": source_commit()})
+            store.update_session(session, {"status": "completed", "workers": timing["workers"],
+                                           "computed": len(todo), "wall_s": round(timing["wall_s"], 3),
+                                           "ended": time.time()})
             result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
             replays = _write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
             if report:
@@ -441,3 +479,27 @@ def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fam
     finally:
         store.close()
 
+
+
+def rewrite_report(out: str | Path) -> dict:
+    """Re-render the report of the campaign in ``out`` from its stored rows and settings, with
+    the current report code (no run is computed, no session recorded); return the paths.
+
+    Raises
+    ------
+    InputError
+        ``out`` holds no campaign (no ``campaign.json``), or another campaign is writing into it.
+    """
+    from .report import write_report
+
+    store = CampaignStore(out)
+    if not store.settings_path.exists():
+        raise InputError(f"{str(out)!r} holds no campaign (no campaign.json)")
+    store._lock()
+    try:
+        store.settings = store._read_settings()
+        runs = store.consolidate()
+        _, paths = write_report(store.out, runs, store.settings)
+        return paths
+    finally:
+        store.close()

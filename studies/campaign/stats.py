@@ -34,7 +34,8 @@ import pandas as pd
 from redres.errors import InputError
 
 __all__ = ["NOT_JUDGED", "Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
-           "mcnemar_exact", "SCENARIO", "GROUP"]
+           "mcnemar_exact", "SCENARIO", "GROUP", "success_at", "success_by_tolerance", "fragile_runs",
+           "code_versions", "column_agreement"]
 
 #: Two-sided 95 % standard-normal quantile.
 Z95 = 1.959963984540054
@@ -139,10 +140,16 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
             ks = int((result.loc[solv.index] == "success").sum())
             s_low, s_high = wilson_interval(ks, len(solv))
             ok = accepted[res.loc[accepted.index] == "success"]
+            fragile = _fragile(accepted)
             rows.append({
                 "family": family, "robot": robot, "method": method,
                 "n": len(mine), "n_unsupported": int((res == "unsupported").sum()),
                 "n_not_judged": int(res.isin(("invalid", "unknown")).sum()), "n_success": k,
+                # fragile runs are counted apart: the successes whose verdict a perturbation flips,
+                # and every fragile run (NaN: the rows were computed before fragility was checked)
+                "n_success_fragile": int((fragile & (res.loc[accepted.index] == "success")).sum())
+                if "fragile" in accepted else math.nan,
+                "n_fragile": int(fragile.sum()) if "fragile" in accepted else math.nan,
                 "success_rate": k / m if m else math.nan, "success_ci_low": low, "success_ci_high": high,
                 "violation_rate": violations / m if m else math.nan,
                 "failure_rate": (m - k - violations) / m if m else math.nan,
@@ -156,6 +163,83 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
                 "us_per_step_median": _quantile(accepted["us_per_step_median"], 0.5)
                 if "us_per_step_median" in accepted else math.nan,
             })
+    return pd.DataFrame(rows)
+
+
+def _fragile(runs: pd.DataFrame) -> pd.Series:
+    """The ``fragile`` column as booleans (False where it is missing)."""
+    if "fragile" not in runs:
+        return pd.Series(False, index=runs.index)
+    return runs["fragile"].fillna(False).astype(bool)
+
+
+def success_at(runs: pd.DataFrame, tol: float) -> pd.Series:
+    """Per run: completed with every constraint family's max. violation ≤ ``tol`` (one tolerance
+    in every unit), i.e. the verdict at that tolerance, from the stored columns alone."""
+    completed = runs["status"] == "completed"
+    violation = runs["max_violation"].astype(float).fillna(np.inf)
+    return completed & (violation <= tol)
+
+
+def success_by_tolerance(runs: pd.DataFrame, tolerances, method_order=None,
+                         by: list[str] | None = None) -> pd.DataFrame:
+    """Success rate over the accepted runs at each tolerance: one row per method (and per ``by``
+    group), one column per tolerance (``f"{tol:g}"``)."""
+    if runs.empty:
+        return pd.DataFrame()
+    accepted = runs[outcome(runs) != "unsupported"]
+    keys = (by or []) + ["method"]
+    rows = []
+    methods = _method_order(runs, method_order)
+    for group, sub in accepted.groupby(keys, sort=True) if by else accepted.groupby("method"):
+        names = group if isinstance(group, tuple) else (group,)
+        rows.append({**dict(zip(keys, names, strict=True)),
+                     "n": len(sub), **{f"{t:g}": float(success_at(sub, t).mean()) for t in tolerances}})
+    frame = pd.DataFrame(rows)
+    if frame.empty:
+        return frame
+    frame["_order"] = frame["method"].map({m: i for i, m in enumerate(methods)})
+    return frame.sort_values([*(by or []), "_order"]).drop(columns="_order").reset_index(drop=True)
+
+
+def fragile_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs marked fragile: key, own verdict, perturbed verdicts, reasons."""
+    if "fragile" not in runs:
+        return pd.DataFrame(columns=[*SCENARIO, "method", "outcome", "fragile_verdicts", "fragile_reasons"])
+    frame = runs.assign(outcome=outcome(runs))[_fragile(runs)]
+    return frame[[*SCENARIO, "method", "outcome", "fragile_verdicts", "fragile_reasons"]].reset_index(drop=True)
+
+
+def code_versions(runs: pd.DataFrame) -> pd.Series:
+    """Rows per ``code_hash`` (``"not recorded"`` for rows computed before rows carried it)."""
+    if "code_hash" not in runs:
+        return pd.Series({"not recorded": len(runs)}, dtype=int)
+    codes = runs["code_hash"].fillna("").astype(str).replace("", "not recorded")
+    return codes.value_counts(sort=True)
+
+
+def column_agreement(a: pd.DataFrame, b: pd.DataFrame, key=("family", "robot", "seed", "method")) -> pd.DataFrame:
+    """How two computations of the same runs agree, per column shared by both: rows compared,
+    rows bit-identical (NaN = NaN), largest relative difference of the numeric ones."""
+    key = list(key)
+    left, right = a.set_index(key).sort_index(), b.set_index(key).sort_index()
+    common = left.index.intersection(right.index)
+    left, right = left.loc[common], right.loc[common]
+    rows = []
+    for column in [c for c in left.columns if c in right.columns]:
+        x, y = left[column], right[column]
+        same = (x == y) | (x.isna() & y.isna())
+        rel = math.nan
+        if pd.api.types.is_numeric_dtype(x) and pd.api.types.is_numeric_dtype(y) \
+                and not pd.api.types.is_bool_dtype(x):
+            xv, yv = x.to_numpy(dtype=float), y.to_numpy(dtype=float)
+            finite = np.isfinite(xv) & np.isfinite(yv)
+            scale = np.maximum(np.abs(xv), np.abs(yv))[finite]
+            diff = np.abs(xv - yv)[finite]
+            rel = float(np.max(np.where(scale > 0, diff / np.where(scale > 0, scale, 1.0), 0.0))) \
+                if diff.size else 0.0
+        rows.append({"column": column, "rows": len(common), "identical": int(same.sum()),
+                     "max_rel_diff": rel})
     return pd.DataFrame(rows)
 
 

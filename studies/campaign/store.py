@@ -29,6 +29,7 @@ import pandas as pd
 from redres.atomic import atomic_path, write_text
 from redres.columns import COLUMNS
 from redres.errors import InputError, RedresError, StoreError
+from redres.tolerance import TolerancePolicy
 
 __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
            "registered_names", "merge_settings", "check_settings", "check_writable", "save_unwritten"]
@@ -41,7 +42,8 @@ TIMING_COLUMNS = ("us_per_step_median", "us_per_step_p95", "run_s")
 #: are the earlier names of ``n_violated_rows`` and ``sigma_min``, written beside them).
 RESULT_COLUMNS = (*KEY, "resolver", "params", "status", "iae", "max_error", "satisfied", "max_violation",
                   "time_violated", "n_violated_rows", "violated_rows", "violated", "sigma_min", "min_sigma",
-                  "min_task_scale", "n_steps", "failed_step", "error")
+                  "min_task_scale", "n_steps", "failed_step", "error",
+                  "success_tolerance", "fragile", "fragile_reasons", "fragile_verdicts", "code_hash")
 #: Scenario parameters every family records (a family adds its own after them).
 SCENARIO_COLUMNS = ("q0", "duration", "sim_duration", "dt", "radius")
 _FIRST = RESULT_COLUMNS + SCENARIO_COLUMNS
@@ -188,10 +190,36 @@ class CampaignStore:
         """Whether the directory holds results (runs.parquet or a part)."""
         return self.runs_path.exists() or bool(self._part_files())
 
-    def record_session(self, session: dict) -> None:
-        """Append one invocation's facts (workers, runs computed, wall time) to campaign.json."""
-        self.settings.setdefault("sessions", []).append(session)
-        write_text(self.settings_path, json.dumps(self.settings, indent=2, sort_keys=True) + "\n")
+    def record_session(self, session: dict) -> int:
+        """Append one invocation's facts (code, machine, runs computed, ...) to campaign.json
+        at once (never replacing an earlier session's); return its index."""
+        sessions = self.settings.setdefault("sessions", [])
+        sessions.append(session)
+        self._write_settings()
+        return len(sessions) - 1
+
+    def update_session(self, index: int, facts: dict) -> None:
+        """Add ``facts`` to session ``index`` (e.g. its status and runs computed, at its end)."""
+        self.settings["sessions"][index].update(facts)
+        self._write_settings()
+
+    def _write_settings(self) -> None:
+        write_text(self.settings_path, json.dumps(self.settings, indent=2, sort_keys=True, default=str) + "\n")
+
+    def drop_stale(self, code_hash: str, keys: set[tuple]) -> int:
+        """Delete the rows of ``keys`` computed by another code than ``code_hash`` (or by an
+        unrecorded one), so that they are computed again; return how many."""
+        frame = self.consolidate()
+        if frame.empty:
+            return 0
+        recorded = frame["code_hash"] if "code_hash" in frame else pd.Series("", index=frame.index)
+        key = [(f, r, int(s), m) for f, r, s, m in frame[list(KEY)].itertuples(index=False)]
+        stale = (recorded.fillna("").astype(str) != code_hash) & pd.Series([k in keys for k in key],
+                                                                             index=frame.index)
+        if stale.any():
+            with atomic_path(self.runs_path) as tmp:
+                frame[~stale].to_parquet(tmp, index=False)
+        return int(stale.sum())
 
     # -- rows ------------------------------------------------------------------
 
@@ -336,6 +364,12 @@ def merge_settings(previous: dict, new: dict, out: Path) -> dict:
     if previous.get("duration") != new.get("duration"):
         raise InputError(f"{where} simulated with --duration {previous.get('duration')}, not "
                          f"{new.get('duration')}; use the same, another --out, or --fresh")
+    # a directory written before the policy was recorded judged at the defaults
+    old_tol = TolerancePolicy.from_json(previous.get("tolerance"))
+    new_tol = TolerancePolicy.from_json(new.get("tolerance"))
+    if old_tol != new_tol:
+        raise InputError(f"{where} judged at the success tolerance {old_tol.label()}, not {new_tol.label()}; "
+                         "use the same --tolerance, another --out, or --fresh")
     merged = json.loads(json.dumps(previous))
     for method, spec in new.get("methods", {}).items():
         old = merged.setdefault("methods", {}).get(method)

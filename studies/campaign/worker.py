@@ -21,12 +21,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from redres.errors import InputError
+from redres.fragility import FRAGILE_SEEDS, check_fragile
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
 from redres.resolver import available_resolvers, register
 from redres.run_record import write_record
 from redres.study import MethodSpec, run_method
+from redres.tolerance import SUCCESS_TOLERANCE, TolerancePolicy
 
 from .families import Family
 from .store import RESULT_COLUMNS, TIMING_COLUMNS
@@ -44,6 +47,9 @@ class CampaignContext:
     at run time in the client (not through entry points) exist on the workers.
     ``save_dir``: write each run's log under ``save_dir/runs/...`` (a path the
     workers can write), or None; ``run_format``: its format, "parquet" or "csv".
+    ``tolerance``: the success policy of the verdicts; ``fragile_seeds``: perturbed re-runs of a run whose verdict
+    could flip (:mod:`redres.fragility`; 0: none); ``code_hash``: the code
+    computing the rows (:func:`redres_studies.provenance.code_hash`), written in each.
     """
 
     families: dict[str, Family]
@@ -52,6 +58,9 @@ class CampaignContext:
     duration: float | None = None
     save_dir: str | None = None
     run_format: str = "parquet"
+    tolerance: TolerancePolicy = SUCCESS_TOLERANCE
+    fragile_seeds: int = FRAGILE_SEEDS
+    code_hash: str = ""
 
 
 def run_log_path(root: str | Path, key: tuple, format: str = "parquet") -> Path:
@@ -64,7 +73,8 @@ def _base(key: tuple, ctx: CampaignContext) -> dict:
     family, robot, seed, method = key
     spec = ctx.methods[method]
     return {"family": family, "robot": robot, "seed": int(seed), "method": method,
-            "resolver": spec.resolver, "params": json.dumps(spec.params, sort_keys=True)}
+            "resolver": spec.resolver, "params": json.dumps(spec.params, sort_keys=True),
+            "success_tolerance": ctx.tolerance.label(), "code_hash": ctx.code_hash}
 
 
 def _describe(exc: BaseException) -> str:
@@ -79,7 +89,8 @@ def _empty_metrics(status: str, message: str) -> dict:
             "max_violation": np.nan, "time_violated": np.nan, "n_violated_rows": 0, "violated_rows": 0,
             "violated": "", "sigma_min": np.nan, "min_sigma": np.nan, "min_task_scale": np.nan, "n_steps": 0,
             "failed_step": np.nan,
-            "error": message, "us_per_step_median": np.nan, "us_per_step_p95": np.nan}
+            "error": message, "fragile": False, "fragile_reasons": "", "fragile_verdicts": "",
+            "us_per_step_median": np.nan, "us_per_step_p95": np.nan}
 
 
 def error_row(key: tuple, ctx: CampaignContext, message: str) -> dict:
@@ -104,18 +115,36 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
         log, status, message = run_method(lambda: inst, spec)
     except Exception as exc:  # a family's or a plugin's bug: a row with its message
         status, message = "error", _describe(exc)
+    run_s = time.perf_counter() - start  # the run itself, not its perturbed re-runs
     if log is None:
         metrics = _empty_metrics(status, message)
     else:
-        metrics = run_metrics(log)
-        metrics.update(campaign_metrics(log), status=status, error=message,
+        metrics = run_metrics(log, ctx.tolerance)
+        metrics.update(campaign_metrics(log, ctx.tolerance), status=status, error=message,
                        failed_step=np.nan if log.failed_step is None else float(log.failed_step))
         metrics.update(timing_metrics(log))
+        metrics.update(_fragility(key, ctx, log, status))
         if ctx.save_dir is not None:
             path = log.write(run_log_path(ctx.save_dir, key, ctx.run_format))
             if log.run:  # the run's record, for `redres replay` (redres.run_record)
                 write_record(path.with_suffix(".json"), log.run)
-    return {**row, **metrics, **params, "run_s": time.perf_counter() - start}
+    return {**row, **metrics, **params, "run_s": run_s}
+
+
+def _fragility(key: tuple, ctx: CampaignContext, log, status: str) -> dict:
+    """The ``fragile`` columns of a run (:func:`redres.fragility.check_fragile`, each
+    re-run from the family's scenario built anew)."""
+    family, robot, seed, method = key
+
+    def build():
+        inst, _ = ctx.families[family].build(seed, robot)
+        if ctx.duration is not None:
+            inst.duration = ctx.duration
+        return inst
+
+    check = check_fragile(build, ctx.methods[method], log, status, ctx.tolerance, seeds=ctx.fragile_seeds)
+    return {"fragile": check.fragile, "fragile_reasons": " ".join(check.reasons),
+            "fragile_verdicts": " ".join(check.verdicts)}
 
 
 def rerun_log(key: tuple, ctx: CampaignContext):
@@ -154,7 +183,8 @@ def run_batch(keys: list[tuple], ctx: CampaignContext) -> dict:
             register(cls, name)
     start, wall_start = time.perf_counter(), time.time()
     rows = []
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
+    # one BLAS thread: the same summation order on every worker, and no oversubscription
+    with threadpool_limits(limits=1), warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # a diverging run says so in its row
         for key in keys:
             rows.append(_row(key, ctx))

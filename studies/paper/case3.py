@@ -42,7 +42,7 @@ from . import scenarios as paper
 __all__ = ["STUDIES", "CASE_III", "CASE_III_DUAL", "case_three", "case_three_dual", "distance_columns",
            "write_distance_figure", "report_section", "case3_layout", "case3_latex", "BALL_CENTER",
            "BALL_RADIUS", "D_SAFE", "ARM_D_SAFE",
-           "ACTIVATION"]
+           "ACTIVATION", "TIE_DISTANCE", "tied_pairs"]
 
 BALL_CENTER = (0.475, 0.41, 0.38)  # [m], world frame: on LN's elbow path near t = 7.4 s
 BALL_RADIUS = 0.05  # [m]
@@ -131,8 +131,14 @@ def _nearest(log, inst) -> tuple[float, float, str]:
     nearest = block.nearest  # evaluate() placed the objects at (q, t)
     d = np.array([pin.computeDistance(nearest.geometry, nearest.data, i).min_distance
                   for i in range(len(nearest.names))])
-    near = sorted("–".join(nearest.names[i]) for i in np.flatnonzero(d <= d.min() + TIE_DISTANCE))
-    return float(np.nanmin(margins[k])), float(log.t[k]), ", ".join(near)
+    return float(np.nanmin(margins[k])), float(log.t[k]), tied_pairs(nearest.names, d)
+
+
+def tied_pairs(names, distances) -> str:
+    """The label of the nearest pairs: every pair within :data:`TIE_DISTANCE` of the nearest, as
+    "a–b" sorted by name and joined by ", " (the same label whatever order the pairs come in)."""
+    d = np.asarray(distances, dtype=float)
+    return ", ".join(sorted("–".join(names[i]) for i in np.flatnonzero(d <= d.min() + TIE_DISTANCE)))
 
 
 def distance_columns(result: StudyResult) -> StudyResult:

@@ -14,9 +14,9 @@ import inspect
 import numpy as np
 
 from redres.constraints import JointPositionLimits, SphereConstraint
-from redres.metrics import SATISFIED_TOL
 from redres.resolver import get_resolver_class, make_resolver
 from redres.study import StudyResult
+from redres.tolerance import SUCCESS_TOLERANCE
 
 from . import scenarios as paper
 
@@ -52,8 +52,9 @@ def choices() -> list[tuple[str, str]]:
          f"{paper.DURATION:g} s (see the set-up facts below). Case II's relative position is expressed "
          "in tool A's frame."),
         ("Satisfied", "A method satisfies the constraints when every sample of every row has a margin "
-         f"of at least −{_g(SATISFIED_TOL)} (rad, rad/s or m): QP back-ends stop at a bound up to their "
-         "round-off. The raw maximum violation is in every table."),
+         f"of at least −tol, the success tolerance: {SUCCESS_TOLERANCE.describe()} (QP back-ends stop at "
+         "a bound up to their round-off). The raw maximum violation is in every table; a method's own "
+         "declared tolerance is listed beside it, never used instead."),
         ("Proposition 1 gain", f"k = {gain:g} for every position-type constraint (the paper's choice)."),
         ("Direction in the weights (43)", "The sign of the previous step's ν = J_vᵀ(J_vW⁻¹J_vᵀ)⁻¹b "
          "(Theorem 1 writes v̇_i = w_i ν_i); the first step uses a predictor pass with unit weights. "

@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from redres.simulate import SimulationLog
+from redres.tolerance import SUCCESS_TOLERANCE
 from redres.vjwln import BINDING_WEIGHT
 
 __all__ = [
-    "VIOLATION_TOL",
     "RunClass",
     "classify_run",
     "discrete_rate_bound",
@@ -44,17 +44,13 @@ __all__ = [
     "task_events",
 ]
 
-#: A margin below −VIOLATION_TOL counts as a violation (the campaigns' tolerance).
-VIOLATION_TOL = 1e-6
-
-
 @dataclass
 class RunClass:
     """What :func:`classify_run` finds in one run (indices are samples of the log)."""
 
     verdict: str  # "kept", "hypothesis-lost", "healthy-violation", "failed"
     status: str
-    first_violation: int | None  # first sample with a margin below −VIOLATION_TOL
+    first_violation: int | None  # first sample with a margin below −its tolerance
     first_virtual_crossing: int | None  # first sample with v outside [lower, upper] (34)
     first_low_sigma: int | None  # first sample with σ_min below the threshold
     sigma_before: float  # min σ_min over the samples up to the first crossing (nan if none)
@@ -101,10 +97,11 @@ def classify_run(log: SimulationLog, threshold: float) -> RunClass:
     sigma = log.diagnostics["sigma_min"]
     weights = log.diagnostics["weights"]
     margins = log.margins
-    violated = (margins < -VIOLATION_TOL) if margins.size else np.zeros((len(log.t), 0), bool)
+    tol = SUCCESS_TOLERANCE.rows(log.constraint_families)  # the one success policy (redres.tolerance)
+    violated = (margins < -tol) if margins.size else np.zeros((len(log.t), 0), bool)
     k_violation = _first(np.asarray(violated.any(axis=1)))
     v = log.c + log.tau
-    k_virtual = _first(((v < log.lower - VIOLATION_TOL) | (v > log.upper + VIOLATION_TOL)).any(axis=1))
+    k_virtual = _first(((v < log.lower - tol) | (v > log.upper + tol)).any(axis=1))
     k_low = _first(sigma < threshold)
     finite = np.isfinite(sigma)
     min_sigma = float(sigma[finite].min()) if finite.any() else float("nan")

@@ -29,6 +29,7 @@ from redres.errors import RedresError
 from redres.resolver import make_resolver
 from redres.simulate import SimulationLog, simulate
 from redres.study import ScenarioInstance
+from redres.tolerance import SUCCESS_TOLERANCE
 from redres.vjwln import projection_weights
 
 from ..campaign.families import get_family
@@ -211,8 +212,9 @@ def dual_arm_direction(old: Run | None = None, new: Run | None = None, window: i
         return out
     i = log.constraint_names.index(SPHERE)
     v = (log.c + log.tau)[:, i]
-    crossed = np.flatnonzero((v < log.lower[i] - rb.VIOLATION_TOL) | (v > log.upper[i] + rb.VIOLATION_TOL))
-    outside = np.flatnonzero(log.margins[:, i] < -rb.VIOLATION_TOL)
+    tol = SUCCESS_TOLERANCE.of(log.constraint_families[i])
+    crossed = np.flatnonzero((v < log.lower[i] - tol) | (v > log.upper[i] + tol))
+    outside = np.flatnonzero(log.margins[:, i] < -tol)
     end = int(crossed[0]) if crossed.size else len(log.t) - 1
     lo = max(0, end - window)
     weights = log.diagnostics["weights"][lo:end, i]

@@ -4,8 +4,8 @@ Pure functions of a campaign's ``runs.parquet`` rows (no runs are made here). Th
 outcome of a run and the Wilson intervals are the campaign's own
 (:func:`redres_studies.campaign.stats.outcome`, :func:`~redres_studies.campaign.stats.wilson_interval`,
 :func:`~redres_studies.campaign.stats.paired_comparison`): *kept* = completed with
-every margin ≥ −1e-6 (``satisfied``), *violating* = completed with a margin below
-that, *failed* / *diverged* / *error* = did not complete.
+every margin ≥ −its success tolerance (``satisfied``, :mod:`redres.tolerance`), *violating* =
+completed with a margin below that, *failed* / *diverged* / *error* = did not complete.
 """
 
 from __future__ import annotations

@@ -1,0 +1,84 @@
+"""The sections of CAMPAIGN.md that say how far its verdicts can be trusted.
+
+The success tolerance and the rates at other tolerances, the fragile runs,
+the code versions the rows come from, and one line per session.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from redres.fragility import MARGIN_MULTIPLE, PERTURBATION, SIGMA_FRAGILE
+from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
+
+from .stats import code_versions, fragile_runs, success_by_tolerance
+
+__all__ = ["code_lines", "tolerance_lines", "fragile_lines", "session_line", "md_table"]
+
+
+def md_table(frame: pd.DataFrame) -> str:
+    """A frame as a Markdown table, "(none)" when empty."""
+    return frame.to_markdown(index=False) if len(frame) else "(none)"
+
+
+def code_lines(runs: pd.DataFrame, sessions: list[dict], current: str | None) -> list[str]:
+    """Which code versions the rows come from, and whether they are ``current``'s."""
+    counts = code_versions(runs)
+    lines = ["## Code versions", ""]
+    recorded = [c for c in counts.index if c != "not recorded"]
+    if len(counts) == 1 and recorded:
+        lines.append(f"All {len(runs)} rows come from one code version, `{recorded[0]}`.")
+    elif len(counts) == 1:
+        codes = list(dict.fromkeys(s.get("code_hash") or s.get("code") for s in sessions
+                                   if s.get("computed", 1) and (s.get("code_hash") or s.get("code"))))
+        lines.append(f"The rows do not record their code (computed before rows carried `code_hash`); the "
+                     f"sessions that computed them ran {', '.join(f'`{c}`' for c in codes) or 'unrecorded code'}"
+                     + (" (more than one code version)." if len(codes) > 1 else "."))
+    else:
+        lines += [f"The rows come from {len(counts)} code versions (rows per `code_hash`):", "",
+                  *(f"- `{c}`: {n}" for c, n in counts.items())]
+    if current is not None:
+        stale = int(counts.drop(current, errors="ignore").sum())
+        lines += ["", f"This report was rendered by code `{current}`: " + (
+            "every row comes from it." if stale == 0 else
+            f"{stale} of {len(runs)} rows come from other (or unrecorded) code; `redres campaign ... "
+            "--recompute-stale` recomputes them.")]
+    return lines + [""]
+
+
+def tolerance_lines(runs: pd.DataFrame, order: list[str], tolerance: TolerancePolicy) -> list[str]:
+    table = success_by_tolerance(runs, TOLERANCE_SWEEP, order)
+    lines = ["## Success rate against the tolerance", "",
+             "The success rate over the accepted runs of every family if the success tolerance were each "
+             "of these values in every unit (from the stored max. violations; per family and robot in "
+             f"`tolerance.csv`). The verdicts of this report use {tolerance.describe()}.", ""]
+    if table.empty:
+        return lines + ["(none)", ""]
+    cells = table.copy()
+    for column in [f"{t:g}" for t in TOLERANCE_SWEEP]:
+        cells[column] = cells[column].map(lambda v: f"{v:.2f}")
+    cells["n"] = cells["n"].astype(str)
+    return lines + [cells.to_markdown(index=False, disable_numparse=True), ""]
+
+
+def fragile_lines(runs: pd.DataFrame) -> list[str]:
+    lines = ["## Fragile verdicts", ""]
+    if "fragile" not in runs:
+        return lines + ["These rows were computed before fragile verdicts were checked: not checked.", ""]
+    checked = runs["fragile_reasons"].fillna("").astype(str) != "" if "fragile_reasons" in runs else runs["fragile"]
+    frame = fragile_runs(runs)
+    lines += [f"{int(checked.sum())} runs could flip (σ_min below {SIGMA_FRAGILE:g}, a margin within "
+              f"{MARGIN_MULTIPLE:g} tolerances of the threshold, or a divergence) and were re-run from starts "
+              f"perturbed by up to {PERTURBATION:g} rad per joint; {len(frame)} of them changed verdict "
+              "(fragile, counted apart in the summary's `fragile` column; also in `fragile.csv`):", ""]
+    shown = frame.head(50)
+    return lines + [md_table(shown), "" if len(frame) <= 50 else f"\n… and {len(frame) - 50} more.", ""]
+
+
+def session_line(s: dict) -> str:
+    status = f"{s['status']}: " if s.get("status") else ""
+    code = s.get("code_hash") or s.get("code")
+    cpu = f", on {s['cpu']}" if s.get("cpu") else ""
+    return (f"- {status}{s.get('scheduler', '?')} ({s.get('workers', '?')} workers): {s.get('computed', 0)} runs "
+            f"computed, {s.get('skipped', '?')} already there, {s.get('wall_s', '?')} s"
+            + (f", code `{code}`" if code else "") + cpu)

@@ -1,0 +1,193 @@
+"""How fresh the committed reports are: stamps of the sources that compute them, and ``redres freshness``.
+
+Every report writer (``redres reproduce``, ``campaign``, ``robustness``,
+``bench``) ends by writing a *stamp* beside its files, ``<kind>.stamp.json``:
+
+- ``files``: the report files it wrote (paths relative to the stamp);
+- ``sources``: SHA-256 of every source file of redres, its baselines and its
+  studies loaded in the writing process (the code that computed them), keyed
+  by checkout path (``redres/metrics.py``);
+- ``rows_code`` (campaigns): the code of every session that computed rows
+  (a campaign's rows may be older than its report, which is re-rendered
+  from them).
+
+:func:`check_freshness` compares a directory's stamps with the sources as
+they are now: a report is *stale* when a stamped source changed or vanished,
+or when its rows come from a commit whose sources differ from the current
+ones (``git diff`` in a checkout), and *unstamped* when no stamp covers it.
+``redres freshness`` prints that list (``--check``: exit 1 if any report is
+stale or unstamped).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from redres.atomic import write_text
+from redres.errors import InputError
+
+from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
+
+__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "loaded_sources", "write_stamp", "Freshness", "check_freshness",
+           "register"]
+
+STAMP_SUFFIX = ".stamp.json"
+#: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
+#: in the stamps that write them, but only these are reported as unstamped).
+REPORT_SUFFIXES = (".md", ".csv", ".tex", ".parquet")
+
+
+def loaded_sources() -> list[str]:
+    """Checkout paths of the source files of :data:`SOURCE_PACKAGES` this process has imported."""
+    out = []
+    for name, module in list(sys.modules.items()):
+        top = name.split(".")[0]
+        path = getattr(module, "__file__", None)
+        if top not in SOURCE_PACKAGES or not path:
+            continue
+        import importlib
+
+        base = Path(importlib.import_module(top).__file__).resolve().parent  # type: ignore[arg-type]
+        try:
+            rel = Path(path).resolve().relative_to(base).as_posix()
+        except ValueError:
+            continue
+        out.append(f"{SOURCE_PACKAGES[top]}/{rel}")
+    return sorted(set(out))
+
+
+def write_stamp(out: str | Path, kind: str, files: Iterable[str | Path], *, sources: Iterable[str] | None = None,
+                root: str | Path | None = None, rows_code: Iterable[str] = ()) -> Path:
+    """Write ``out/<kind>.stamp.json`` for the report ``files`` (see the module docstring).
+
+    ``sources``: checkout paths of the computing sources (default :func:`loaded_sources`);
+    ``root``: the checkout to hash them in (default: the installed packages);
+    ``rows_code``: code identities of the sessions that computed the report's rows.
+    """
+    out = Path(out)
+    available = source_files(root)
+    chosen = sorted(set(loaded_sources() if sources is None else sources))
+    missing = [s for s in chosen if s not in available]
+    if missing:
+        raise InputError(f"stamp of {kind!r}: no source file {missing[0]!r} (sources are under "
+                         f"{', '.join(f'{d}/' for d in SOURCE_PACKAGES.values())})")
+    listed = []
+    for f in files:
+        path = Path(f)
+        path = path if path.is_absolute() else out / path
+        listed.append(path.resolve().relative_to(out.resolve()).as_posix())
+    stamp = {"kind": kind, "code": source_commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+             "files": sorted(set(listed)), "sources": {s: file_hash(available[s]) for s in chosen},
+             "rows_code": list(dict.fromkeys(rows_code))}
+    path = out / f"{kind}{STAMP_SUFFIX}"
+    write_text(path, json.dumps(stamp, indent=2, sort_keys=True) + "\n")
+    return path
+
+
+@dataclass
+class Freshness:
+    """One stamp's verdict: ``fresh``, or why not (``changed`` sources, ``rows`` from older code)."""
+
+    stamp: Path
+    kind: str
+    files: list[str]
+    changed: list[str] = field(default_factory=list)
+    rows: list[str] = field(default_factory=list)
+
+    @property
+    def fresh(self) -> bool:
+        return not self.changed and not self.rows
+
+
+def _rows_stale(code: str, root: Path | None, current_sources: str) -> str | None:
+    """Why rows computed by ``code`` are not the current code's (None when they are)."""
+    if not code:
+        return "unrecorded code (cannot be compared)"
+    if code.startswith("sources:"):
+        return None if current_sources.startswith(code.split(":", 1)[1]) else f"{code} (other sources)"
+    if "+dirty:" in code:
+        return None if current_sources.startswith(code.split("+dirty:", 1)[1]) else f"{code} (uncommitted)"
+    commit = code.removesuffix("+changes")
+    if commit.startswith("redres ") or root is None:
+        return f"{code} (not a commit: cannot be compared)"
+    diff = subprocess.run(["git", "-C", str(root), "diff", "--quiet", commit, "--", *SOURCE_PACKAGES.values()],
+                          capture_output=True, text=True, timeout=30)
+    if diff.returncode == 0 and not code.endswith("+changes"):
+        return None
+    if diff.returncode > 1:
+        return f"{code} (unknown to this checkout)"
+    return f"{code} (sources changed since)" if diff.returncode == 1 else f"{code} (uncommitted changes)"
+
+
+def check_freshness(reports: str | Path, root: str | Path | None = None) -> tuple[list[Freshness], list[str]]:
+    """Every stamp under ``reports`` against the sources now (at ``root``, a checkout, or installed).
+
+    Returns (one :class:`Freshness` per stamp, the report files no stamp covers, relative to ``reports``).
+    """
+    reports = Path(reports)
+    if not reports.is_dir():
+        raise InputError(f"--reports {str(reports)!r} is not a directory")
+    checkout = Path(root) if root is not None else None
+    if checkout is None:
+        import redres
+
+        guess = Path(redres.__file__).resolve().parents[1]
+        checkout = guess if (guess / ".git").exists() else None
+    sources_now = source_files(root)
+    current = sources_hash(root)
+    results, covered = [], set()
+    for path in sorted(reports.rglob(f"*{STAMP_SUFFIX}")):
+        try:
+            stamp = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{str(path)!r} is not a readable stamp ({exc})") from exc
+        changed = [s for s, digest in sorted(stamp.get("sources", {}).items())
+                   if s not in sources_now or file_hash(sources_now[s]) != digest]
+        rows = [why for code in stamp.get("rows_code", []) if (why := _rows_stale(code, checkout, current))]
+        files = [(path.parent / f).relative_to(reports).as_posix() for f in stamp.get("files", [])]
+        covered.update(files)
+        results.append(Freshness(path, stamp.get("kind", "?"), files, changed, rows))
+    unstamped = sorted(p.relative_to(reports).as_posix() for p in reports.rglob("*")
+                       if p.is_file() and p.suffix in REPORT_SUFFIXES and "runs" not in p.relative_to(reports).parts
+                       and p.relative_to(reports).as_posix() not in covered)
+    return results, unstamped
+
+
+def _handler(args: argparse.Namespace) -> int:
+    results, unstamped = check_freshness(args.reports, args.root)
+    for r in results:
+        where = r.stamp.relative_to(args.reports).as_posix()
+        if r.fresh:
+            print(f"fresh  {where} ({len(r.files)} files)")
+            continue
+        print(f"STALE  {where} ({len(r.files)} files)")
+        for s in r.changed:
+            print(f"         source changed: {s}")
+        for why in r.rows:
+            print(f"         rows computed by {why}")
+    for f in unstamped:
+        print(f"UNSTAMPED {f}")
+    stale = sum(not r.fresh for r in results)
+    print(f"redres freshness: {len(results) - stale} fresh, {stale} stale, {len(unstamped)} unstamped report files",
+          file=sys.stderr)
+    return 1 if args.check and (stale or unstamped) else 0
+
+
+def register(subparsers) -> None:
+    """Add ``redres freshness`` (an entry point of ``redres.commands``)."""
+    p = subparsers.add_parser(
+        "freshness", help="list the committed reports whose computing sources changed since they were made",
+        description="Compare every report stamp (<kind>.stamp.json) under --reports with the sources as they "
+                    "are now; list the stale reports (with the sources that changed) and the unstamped ones.")
+    p.add_argument("--reports", default="reports", metavar="DIR", help="the reports directory (default: reports/)")
+    p.add_argument("--root", metavar="CHECKOUT",
+                   help="the checkout whose sources to compare (default: the installed redres)")
+    p.add_argument("--check", action="store_true", help="exit 1 if any report is stale or unstamped")
+    p.set_defaults(func=_handler)

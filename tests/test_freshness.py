@@ -1,0 +1,78 @@
+"""Report freshness: a stamp lists the computing sources; a change to one makes the report stale (on a copy)."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from redres.errors import InputError
+from redres_studies.freshness import check_freshness, loaded_sources, write_stamp
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = ["redres/metrics.py", "studies/campaign/stats.py"]
+
+
+@pytest.fixture
+def copy(tmp_path):
+    """A copy of the checkout's sources (a git repository of its own) with one report."""
+    root = tmp_path / "repo"
+    for folder in ("redres", "baselines", "studies"):
+        shutil.copytree(ROOT / folder, root / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    (root / "reports").mkdir()
+    (root / "reports" / "table.md").write_text("# a report\n")
+    git = ["git", "-C", str(root), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "-A"], check=True)
+    subprocess.run([*git, "commit", "-qm", "copy"], check=True)
+    commit = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    return root, commit
+
+
+def _touch(path: Path) -> None:
+    path.write_text(path.read_text() + "\n# changed\n")
+
+
+def test_a_change_to_a_computing_module_makes_its_report_stale(copy):
+    root, commit = copy
+    reports = root / "reports"
+    write_stamp(reports, "demo", ["table.md"], sources=SOURCES, root=root, rows_code=[commit])
+    (results,), unstamped = check_freshness(reports, root)
+    assert results.fresh and results.files == ["table.md"] and unstamped == []
+    _touch(root / "redres" / "figures.py")  # not a computing source of this report
+    (results,), _ = check_freshness(reports, root)
+    assert results.changed == [] and results.rows  # ... but its rows' commit no longer matches the sources
+    subprocess.run(["git", "-C", str(root), "checkout", "-q", "--", "redres/figures.py"], check=True)
+    _touch(root / "redres" / "metrics.py")
+    (results,), _ = check_freshness(reports, root)
+    assert not results.fresh and results.changed == ["redres/metrics.py"]
+    (root / "reports" / "other.csv").write_text("a\n1\n")
+    _, unstamped = check_freshness(reports, root)
+    assert unstamped == ["other.csv"]
+
+
+def test_the_command_lists_the_stale_report(copy):
+    root, _ = copy
+    reports = root / "reports"
+    write_stamp(reports, "demo", ["table.md"], sources=SOURCES, root=root)
+    cmd = [sys.executable, "-m", "redres", "freshness", "--reports", str(reports), "--root", str(root), "--check"]
+    fresh = subprocess.run(cmd, capture_output=True, text=True)
+    assert fresh.returncode == 0 and fresh.stdout.startswith("fresh  demo.stamp.json"), fresh.stderr
+    _touch(root / "studies" / "campaign" / "stats.py")
+    stale = subprocess.run(cmd, capture_output=True, text=True)
+    assert stale.returncode == 1
+    assert "STALE  demo.stamp.json" in stale.stdout and "source changed: studies/campaign/stats.py" in stale.stdout
+
+
+def test_stamps_default_to_the_loaded_sources_and_refuse_unknown_ones(tmp_path):
+    import redres.metrics  # noqa: F401
+
+    assert "redres/metrics.py" in loaded_sources()
+    path = write_stamp(tmp_path, "here", [])
+    assert "redres/metrics.py" in json.loads(path.read_text())["sources"]
+    with pytest.raises(InputError, match="no source file 'redres/nothing.py'"):
+        write_stamp(tmp_path, "bad", [], sources=["redres/nothing.py"])
+    with pytest.raises(InputError, match="not a directory"):
+        check_freshness(tmp_path / "missing")
