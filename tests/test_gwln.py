@@ -146,7 +146,7 @@ def test_too_many_virtual_joints():
 def test_too_many_virtual_joints_read_unsupported_in_a_run():
     """r > n is a set-up GWLN cannot express: the run's status is ``unsupported``, never ``failed``."""
     from redres.study import MethodSpec, run_method
-    from redres_studies.case3 import STUDIES
+    from redres_studies.paper.case3 import STUDIES
 
     log, status, message = run_method(STUDIES["case3"].scenario.build, MethodSpec("gwln", "gwln"))
     assert status == "unsupported" and log is None and "virtual joints" in message
