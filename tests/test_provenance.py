@@ -11,7 +11,7 @@ import pytest
 from redres.errors import InputError
 from redres_studies import provenance
 from redres_studies.campaign.report import write_report
-from redres_studies.campaign.runner import rewrite_report
+from redres_studies.campaign.rewrite import rewrite_report
 from redres_studies.campaign.stats import (
     code_versions,
     column_agreement,

@@ -96,7 +96,8 @@ def _family_robots() -> list[str]:
 
 def handler(args: argparse.Namespace) -> int:
     """Run the campaign of ``args``; 0 on success, 2 on bad input, 130 on interrupt."""
-    from .runner import rewrite_report, run_campaign
+    from .rewrite import rewrite_report
+    from .runner import run_campaign
 
     if args.report_only:
         try:

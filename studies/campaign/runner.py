@@ -54,7 +54,7 @@ from .setup import check_setup
 from .store import CampaignStore, save_unwritten
 from .worker import CampaignContext, error_row, run_batch
 
-__all__ = ["CampaignResult", "run_campaign", "rewrite_report", "plan_runs", "parse_seeds", "default_batch_size",
+__all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
            "TARGET_STEPS_PER_TASK", "SINGLE_ATTEMPTS", "CONSOLIDATE_EVERY", "NO_WORKER_GRACE", "MAX_RUNS",
            "MAX_WORKERS", "SCHEDULER_TIMEOUT"]
 
@@ -476,30 +476,5 @@ def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fam
                              f"kept in {str(store.runs_path)!r} or {str(store.parts)!r}: make the directory "
                              "writable and run the same command to finish") from exc
         return result
-    finally:
-        store.close()
-
-
-
-def rewrite_report(out: str | Path) -> dict:
-    """Re-render the report of the campaign in ``out`` from its stored rows and settings, with
-    the current report code (no run is computed, no session recorded); return the paths.
-
-    Raises
-    ------
-    InputError
-        ``out`` holds no campaign (no ``campaign.json``), or another campaign is writing into it.
-    """
-    from .report import write_report
-
-    store = CampaignStore(out)
-    if not store.settings_path.exists():
-        raise InputError(f"{str(out)!r} holds no campaign (no campaign.json)")
-    store._lock()
-    try:
-        store.settings = store._read_settings()
-        runs = store.consolidate()
-        _, paths = write_report(store.out, runs, store.settings)
-        return paths
     finally:
         store.close()
