@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 
 from redres.errors import InputError, UnknownNameError
+from redres.interrupt import DeferredInterrupt
 from redres.study import ScenarioInstance, run_method
 from redres_studies import paper_families
 from redres_studies.campaign import families as fam
 from redres_studies.campaign import runner
-from redres_studies.campaign.interrupt import DeferredInterrupt
 from redres_studies.campaign.methods import catalogue, default_methods, parse_method, resolve_methods
 from redres_studies.campaign.runner import _family_robots, default_batch_size, parse_seeds, plan_runs
 from redres_studies.campaign.stats import (
@@ -499,3 +499,17 @@ def test_plant_comparison_and_ranking():
     assert cmp.loc["a", "iae_median_a"] == cmp.loc["a", "iae_median_b"] == 1.0  # over seed 0, kept under both
     ranking = plant_ranking(runs, ["exact", "sensed"], ["a", "b"])
     assert ranking["exact"].tolist() == ["a 4/4", "b 4/4"] and ranking["sensed"].tolist() == ["b 4/4", "a 1/4"]
+def test_a_wait_on_a_future_raises_a_noted_interrupt():
+    """wait_result (redres reproduce --jobs K) polls: a Ctrl-C noted while a future runs is raised."""
+    import concurrent.futures
+
+    from redres.interrupt import wait_result
+
+    never = concurrent.futures.Future()  # a run that does not end
+    with pytest.raises(KeyboardInterrupt), DeferredInterrupt():
+        os.kill(os.getpid(), signal.SIGINT)  # noted, not raised
+        wait_result(never)
+        pytest.fail("wait_result did not raise")  # pragma: no cover
+    done = concurrent.futures.Future()
+    done.set_result(3)
+    assert wait_result(done) == 3  # outside a block: future.result()
