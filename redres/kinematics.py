@@ -44,6 +44,8 @@ class Robot:
     builder and its arguments, e.g. ``{"builder": "paper_arm", "side":
     "left"}``; ``"locked"`` lists joints locked by :func:`lock_joints`), so
     that a run's record can rebuild it; None for a model built elsewhere.
+    ``limits`` is its :class:`~redres.limits.LimitProfile` (a URDF's limits,
+    a datasheet's, the user's), None when none is known.
     """
 
     def __init__(self, model: pin.Model):
@@ -62,6 +64,8 @@ class Robot:
         self._motions: dict[int, tuple] = {}  # frame_acceleration's, until the next update
         self.dq = self._zero  # the q̇ of the last update (the caller's array)
         self.source: dict | None = None
+        #: the joint limit profile (:class:`redres.limits.LimitProfile`), None when unknown
+        self.limits = None
         self._joint_maps()
 
     def _joint_maps(self) -> None:

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from .errors import InputError, UnknownRobotError
 from .kinematics import Robot
+from .limits import DATASHEETS, urdf_profile, with_datasheet
 from .validation import real_number
 
 __all__ = [
@@ -225,6 +226,7 @@ def load_urdf(path: str | Path) -> Robot:
     check_joint_axes(model, f"URDF file {str(path)!r}")
     robot = Robot(model)
     robot.source = {"builder": "load_urdf", "path": str(path.resolve())}
+    robot.limits = urdf_profile(robot)
     return robot
 
 
@@ -266,11 +268,15 @@ def example_robot(name: str) -> Robot:
 
     ``kinova`` is Kinova's 6-joint Jaco² arm (j2s6s200) with three continuous
     joints (1, 4 and 6); its tool frame is ``j2s6s200_end_effector``.
+    Its ``limits`` are the URDF's, with a built-in datasheet profile
+    (:data:`redres.limits.DATASHEETS`: the Panda's) laid over them.
     """
     if name not in EXAMPLE_ROBOTS:
         raise UnknownRobotError(name, EXAMPLE_ROBOTS)
     robot = load_urdf(_example_robot_data_dir() / EXAMPLE_ROBOTS[name])
     robot.source = {"builder": "example_robot", "name": name}
+    if name in DATASHEETS:
+        robot.limits = with_datasheet(robot.limits, DATASHEETS[name])
     return robot
 
 
@@ -288,6 +294,8 @@ def lock_joints(robot: Robot, joints: Sequence[str]) -> Robot:
             raise InputError(f"cannot lock joint {joint!r}: expected one of {robot.joint_names}")
     ids = [model.getJointId(joint) for joint in joints]
     reduced = Robot(pin.buildReducedModel(model, ids, pin.neutral(model)))
+    if robot.limits is not None:  # the profile of the joints left
+        reduced.limits = robot.limits.restrict(reduced.joint_names)
     if robot.source is not None:
         reduced.source = {**robot.source, "locked": [*robot.source.get("locked", []), *joints]}
     return reduced

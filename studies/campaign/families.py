@@ -26,7 +26,11 @@ same group. Families here (ranges in :attr:`Family.ranges`, printed in CAMPAIGN.
 - ``urdf-pose`` (Panda by default): the draws of ``urdf`` with a full-pose
   task (:class:`~redres.tasks.FramePoseTask`, m = 6): the tool's start
   orientation held while its position draws the circle. The summaries report
-  its orientation IAE [rad·s] apart.
+  its orientation IAE [rad·s] apart;
+- ``urdf-deploy``: the ``urdf`` Panda with the URDF's own position and
+  velocity limits (not shrunk) as constraints, random start and circle as in
+  ``urdf``; its runs are judged (``deployable``) against the Panda
+  datasheet's acceleration, jerk and torque limits, which no method is given.
 
 Units: rad, rad/s, m, s.
 """
@@ -49,7 +53,7 @@ from redres.trajectories import QuinticCircle
 
 __all__ = [
     "Family", "UnknownFamilyError", "FAMILIES", "register_family", "get_family", "random_plane",
-    "urdf_family", "START_MARGIN", "URDF_ARMS", "URDF_RADIUS", "URDF_DURATION", "URDF", "URDF_POSE",
+    "urdf_family", "START_MARGIN", "URDF_ARMS", "URDF_RADIUS", "URDF_DURATION", "URDF", "URDF_POSE", "URDF_DEPLOY",
 ]
 
 START_MARGIN = 0.2  # [rad] the start is at least this far inside every position limit
@@ -114,13 +118,18 @@ def _arm(name: str) -> Robot:
     return lock_joints(robot, locked) if locked else robot
 
 
-def urdf_family(shrink: float = 0.75, name: str = "urdf", pose: bool = False) -> Family:
+def urdf_family(shrink: float = 0.75, name: str = "urdf", pose: bool = False,
+                robots: tuple[str, ...] = tuple(URDF_ARMS)) -> Family:
     """The ``urdf`` family with the URDF limits shrunk by ``shrink`` ∈ (0, 1] about their middle.
 
     With ``pose`` the task is the tool's full pose (start orientation held), drawn as the position family.
+    ``robots``: the arms of :data:`URDF_ARMS` it takes (the first is the default).
     """
     if not (isinstance(shrink, (int, float)) and 0 < shrink <= 1):
         raise InputError(f"shrink must be in (0, 1], got {shrink!r}")
+    unknown = [r for r in robots if r not in URDF_ARMS]
+    if unknown or not robots:
+        raise InputError(f"urdf_family takes robots among {list(URDF_ARMS)}, got {list(robots)!r}")
 
     def draw(rng: np.random.Generator, robot: str):
         arm = _arm(robot)
@@ -146,7 +155,7 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf", pose: bool = False) ->
     what = "full pose (start orientation held) of the tool, " if pose else ""
     return Family(
         name, draw, f"arm of example-robot-data, {what}URDF limits × {shrink}, random start and circle",
-        tuple(URDF_ARMS),
+        tuple(robots),
         {"q0": f"uniform in the shrunk limits with a margin of min({START_MARGIN} rad, a quarter of the range); "
                "a continuous joint's angle uniform in [-π, π)",
          "limits": f"URDF position limits shrunk × {shrink} about their middle; velocity limits × {shrink}",
@@ -156,6 +165,24 @@ def urdf_family(shrink: float = 0.75, name: str = "urdf", pose: bool = False) ->
     )
 
 
-#: The families of this module, registered as the entry points ``urdf`` and ``urdf-pose``.
+#: The families of this module, registered as the entry points ``urdf``, ``urdf-pose`` and ``urdf-deploy``.
 URDF = urdf_family()
 URDF_POSE = urdf_family(name="urdf-pose", pose=True)
+
+
+def _deploy_family() -> Family:
+    """``urdf-deploy``: the Panda of ``urdf`` with its own (unshrunk) URDF limits as constraints,
+    judged against its full datasheet profile (:data:`redres.limits.PANDA_DATASHEET`)."""
+    base = urdf_family(shrink=1.0, name="urdf-deploy", robots=("panda",))
+    ranges = {**base.ranges,
+              "limits": "the URDF's own position and velocity limits (not shrunk) as constraints",
+              "robots": "panda (example-robot-data's panda.urdf, finger joints locked at 0)",
+              "profile": "Franka Emika Panda datasheet: acceleration, jerk, torque, torque rate "
+                         "(measured, not constrained; the deployable verdict)"}
+    return Family(base.name, base.draw,
+                  "Panda, its URDF position and velocity limits, random start and circle; "
+                  "judged against the Panda datasheet's acceleration, jerk and torque limits",
+                  base.robots, ranges)
+
+
+URDF_DEPLOY = _deploy_family()

@@ -3,7 +3,9 @@
 Everything is generated from ``runs.parquet`` and ``campaign.json`` (never
 edited by hand). Files under ``DIR``: ``summary.csv`` / ``.md`` / ``.tex``,
 ``paired.csv``, ``unsolved.csv``, ``figures/success_rate.png``,
-``figures/iae.png``, ``figures/max_violation.png`` and ``CAMPAIGN.md``.
+``figures/iae.png``, ``figures/max_violation.png``, ``CAMPAIGN.md``, and where
+the runs carry a deployable verdict (their robot has a limit profile)
+``figures/<ratio>.png`` for each ratio of :data:`redres.deployability.RATIOS`.
 """
 
 from __future__ import annotations
@@ -16,12 +18,13 @@ import numpy as np
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
+from redres.deployability import RATIOS, VERDICT_TOLERANCES
 from redres.errors import InputError
 from redres.latex import latex_table
 from redres.metrics import SATISFIED_TOL
 from redres.study import versions
 
-from .stats import NOT_JUDGED, outcome, paired_comparison, summarize, unsolved_scenarios
+from .stats import NOT_JUDGED, judged, outcome, paired_comparison, summarize, unsolved_scenarios
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
@@ -60,6 +63,8 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
     rows = []
     # the orientation IAE only where a family has pose tasks (position-only campaigns keep their columns)
     orientation = "iae_orientation_median" in summary and bool(summary["iae_orientation_median"].notna().any())
+    # the deployable rate only where a robot has a limit profile (other campaigns keep their columns)
+    deploy = "deployable_rate" in summary and bool(summary["deployable_rate"].notna().any())
     for rec in summary.to_dict("records"):
         rows.append({
             "family": rec["family"], "robot": rec["robot"], "method": rec["method"],
@@ -67,6 +72,8 @@ def display_table(summary: pd.DataFrame) -> pd.DataFrame:
             "success [95 % CI]": "unsupported" if rec["n_unsupported"] == rec["n"] else
             "not judged" if rec["n_unsupported"] + rec.get("n_not_judged", 0) == rec["n"] else
             _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"]),
+            **({"deployable [95 % CI]": _rate(rec["deployable_rate"], rec["deployable_ci_low"],
+                                              rec["deployable_ci_high"])} if deploy else {}),
             "violation": _fmt(rec["violation_rate"]),
             "failure": _fmt(rec["failure_rate"]),
             "success, solvable [95 % CI]": _rate(rec["solvable_success_rate"], rec["solvable_ci_low"],
@@ -85,6 +92,7 @@ LATEX_COLUMNS = {
     "n": ("", "n"),
     "success [95 % CI]": ("Success rate [95 % CI]", "all"),
     "success, solvable [95 % CI]": ("Success rate [95 % CI]", "solvable"),
+    "deployable [95 % CI]": ("Deployable [95 % CI]", "all"),
     "violation": ("Rate", "violation"),
     "failure": ("Rate", "failure"),
     "IAE median [m·s]": ("IAE [m·s]", "median"),
@@ -271,6 +279,60 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
     return lines + [""]
 
 
+def _deploy_pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """Cell (A, B): seeds where A's run was deployable and B's was not."""
+    return _pair_matrix(paired.assign(a_only=paired["deploy_a_only"].astype(int),
+                                      b_only=paired["deploy_b_only"].astype(int)), order)
+
+
+def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """Per (family, robot) with a verdict and method: the deployable rate beside the success rate,
+    how many accepted runs went past each limit, and the largest ratio of each."""
+    rows = []
+    for (family, robot), group in runs.groupby(["family", "robot"], sort=True):
+        if not judged(group):
+            continue
+        accepted = group[outcome(group) != "unsupported"]
+        sub = summary[(summary["family"] == family) & (summary["robot"] == robot)].set_index("method")
+        for method in order:
+            mine = accepted[accepted["method"] == method]
+            if method not in sub.index:
+                continue
+            rec = sub.loc[method]
+            row = {"family": family, "robot": robot, "method": method, "n": len(mine),
+                   "deployable [95 % CI]": _rate(rec["deployable_rate"], rec["deployable_ci_low"],
+                                                 rec["deployable_ci_high"]),
+                   "success [95 % CI]": _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"])}
+            for ratio in RATIOS:
+                values = mine[ratio].to_numpy(dtype=float) if ratio in mine else np.full(len(mine), np.nan)
+                tol = VERDICT_TOLERANCES.get(ratio, 0.0)
+                row[f"past {RATIOS[ratio].replace('_', ' ')}"] = int((values > 1.0 + tol).sum())
+                row[f"max {ratio}"] = _fmt(float(np.nanmax(values)) if np.isfinite(values).any() else np.nan)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _deploy_lines(runs, summary, paired, order) -> list[str]:
+    table = deployability_table(runs, summary, order)
+    if table.empty:
+        return []
+    tolerances = ", ".join(f"`{k}` ≤ 1 + {v:g}" for k, v in VERDICT_TOLERANCES.items())
+    lines = ["## Deployability", "",
+             "A run is deployable when it succeeded (completed, every constraint kept) and its motion stays "
+             f"within the robot's limit profile: {tolerances}, where the profile has the limit. The ratios "
+             "are the largest over joints and steps of |q̈|/a_max, |jerk|/j_max, |τ|/τ_max and |τ̇|/τ̇_max "
+             "(jerk and τ̇ from consecutive commands; τ by RNEA on the logged q, q̇, q̈); `tau_rate_ratio` is "
+             "reported but not part of the verdict. Rates over the runs a method accepted, with 95 % Wilson "
+             "intervals; 'past' counts the accepted runs beyond each limit.", "", _md(table), ""]
+    sub = paired
+    if len(sub) and "deploy_a_only" in sub:
+        for (family, robot), pairs in sub[sub["deploy_a_only"].notna()].groupby(["family", "robot"], sort=True):
+            lines += [f"### Paired comparison of deployable runs: {family} / {robot}", "",
+                      "Cell (A, B): seeds on which A's run was deployable and B's was not (McNemar p-values "
+                      "in `paired.csv`, `deploy_mcnemar_p`).", "", _md(_deploy_pair_matrix(pairs, order)), ""]
+    return lines
+
+
 def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None) -> str:
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
@@ -303,6 +365,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
         sub = paired[(paired["family"] == family) & (paired["robot"] == robot)] if len(paired) else paired
         if len(sub):
             lines += [f"### {family} / {robot}", "", _md(_pair_matrix(sub, order)), ""]
+    lines += _deploy_lines(runs, summary, paired, order)
     lines += ["## Scenarios no method solved", "",
               f"{len(unsolved)} scenario(s), listed in `unsolved.csv` (not held against any method "
               "in the 'solvable' columns).", ""]
@@ -381,6 +444,13 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
             runs, "max_violation", order, figdir / "max_violation.png", successes_only=False,
             label="max. violation", floor=1e-12, mark=SATISFIED_TOL),
     }
+    if judged(runs):  # the ratio distributions of the runs with a verdict (dashed: the limit)
+        profiled = runs[runs["deployable"].notna()]
+        for ratio, kind in RATIOS.items():
+            if ratio in profiled and profiled[ratio].notna().any():
+                figures[f"{ratio} (largest |{kind.replace('_', ' ')}| / limit; dashed: 1)"] = plot_distribution(
+                    profiled, ratio, order, figdir / f"{ratio}.png", successes_only=False,
+                    label=ratio, floor=1e-6, mark=1.0)
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
                                                         replays, out))

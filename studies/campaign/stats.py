@@ -15,6 +15,11 @@ Definitions (one row of ``runs.parquet`` is one run):
   restrict a method's runs to those scenarios, so that a method is not
   blamed for a scenario no method could do (with one method in the campaign
   they are its successes only: read them beside the others);
+- a run is **deployable** when it is a success and its acceleration, jerk
+  and torque stay within the robot's limit profile (the ``deployable``
+  column, :mod:`redres.deployability`); the deployable rate is over the
+  accepted runs, a run without a log counting as not deployable, and only
+  for the (family, robot) whose runs carry a verdict (NaN elsewhere);
 - confidence intervals are 95 % Wilson score intervals;
 - IAE quantiles are over the successful runs (linear interpolation); the
   ``max_violation`` 95th percentile is over every accepted run with a log,
@@ -34,7 +39,7 @@ import pandas as pd
 from redres.errors import InputError
 
 __all__ = ["NOT_JUDGED", "Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
-           "mcnemar_exact", "SCENARIO", "GROUP"]
+           "mcnemar_exact", "judged", "deployed", "SCENARIO", "GROUP"]
 
 #: Two-sided 95 % standard-normal quantile.
 Z95 = 1.959963984540054
@@ -99,6 +104,29 @@ def outcome(runs: pd.DataFrame) -> pd.Series:
     return out
 
 
+def judged(runs: pd.DataFrame) -> bool:
+    """True when some run of ``runs`` has a deployable verdict (its robot has a limit profile)."""
+    return "deployable" in runs.columns and bool(runs["deployable"].notna().any())
+
+
+def deployed(runs: pd.DataFrame) -> pd.Series:
+    """Per run: True when it is deployable (a missing verdict, e.g. no log, is False)."""
+    if "deployable" not in runs.columns:
+        return pd.Series(False, index=runs.index)
+    return runs["deployable"].eq(True).fillna(False).astype(bool)
+
+
+def _deployable_columns(accepted: pd.DataFrame, verdict: bool) -> dict:
+    """n_deployable, deployable_rate and its Wilson interval over the accepted runs (NaN without verdict)."""
+    if not verdict:
+        return {"n_deployable": math.nan, "deployable_rate": math.nan,
+                "deployable_ci_low": math.nan, "deployable_ci_high": math.nan}
+    k, m = int(deployed(accepted).sum()), len(accepted)
+    low, high = wilson_interval(k, m)
+    return {"n_deployable": k, "deployable_rate": k / m if m else math.nan,
+            "deployable_ci_low": low, "deployable_ci_high": high}
+
+
 def _solvable(runs: pd.DataFrame, result: pd.Series) -> pd.Series:
     solved = result.eq("success").groupby([runs[c] for c in SCENARIO]).transform("any")
     return solved.astype(bool)
@@ -125,6 +153,7 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
     rows = []
     methods = _method_order(runs, method_order)
     for (family, robot), group in runs.groupby(GROUP, sort=True):
+        verdict = judged(group)
         for method in methods:
             mine = group[group["method"] == method]
             if mine.empty:
@@ -144,6 +173,7 @@ def summarize(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
                 "n": len(mine), "n_unsupported": int((res == "unsupported").sum()),
                 "n_not_judged": int(res.isin(("invalid", "unknown")).sum()), "n_success": k,
                 "success_rate": k / m if m else math.nan, "success_ci_low": low, "success_ci_high": high,
+                **_deployable_columns(accepted, verdict),
                 "violation_rate": violations / m if m else math.nan,
                 "failure_rate": (m - k - violations) / m if m else math.nan,
                 "n_solvable": len(solv),
@@ -163,13 +193,16 @@ def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
     """For each pair of methods (A before B) and each (family, robot), on the seeds both ran
     (and both accepted): on how many A succeeded where B did not (``a_only``), the
     reverse (``b_only``), both, neither, the exact McNemar p-value, and the median
-    IAE of each over the seeds where both succeeded."""
+    IAE of each over the seeds where both succeeded. Where the runs carry a deployable verdict,
+    the same counts for it (``deploy_a_only``, ``deploy_b_only``, ``deploy_both``,
+    ``deploy_neither``, ``deploy_mcnemar_p``; NaN elsewhere)."""
     if runs.empty:
         return pd.DataFrame()
-    frame = runs.assign(outcome=outcome(runs))
+    frame = runs.assign(outcome=outcome(runs), _deployed=deployed(runs))
     methods = _method_order(runs, method_order)
     rows = []
     for (family, robot), group in frame.groupby(GROUP, sort=True):
+        verdict = judged(group)
         by_method = {m: g.set_index("seed") for m, g in group.groupby("method")}
         present = [m for m in methods if m in by_method]
         for a, b in combinations(present, 2):
@@ -181,6 +214,14 @@ def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
             sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
             both = seeds[sa & sb]
             a_only, b_only = int((sa & ~sb).sum()), int((~sa & sb).sum())
+            deploy: dict = dict.fromkeys(("deploy_a_only", "deploy_b_only", "deploy_both", "deploy_neither",
+                                          "deploy_mcnemar_p"), math.nan)
+            if verdict:
+                da = ga.loc[seeds, "_deployed"].to_numpy(dtype=bool)
+                db = gb.loc[seeds, "_deployed"].to_numpy(dtype=bool)
+                d_a, d_b = int((da & ~db).sum()), int((~da & db).sum())
+                deploy = {"deploy_a_only": d_a, "deploy_b_only": d_b, "deploy_both": int((da & db).sum()),
+                          "deploy_neither": int((~da & ~db).sum()), "deploy_mcnemar_p": mcnemar_exact(d_a, d_b)}
             rows.append({
                 "family": family, "robot": robot, "method_a": a, "method_b": b,
                 "n_pairs": len(seeds), "a_only": a_only, "b_only": b_only,
@@ -188,6 +229,7 @@ def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
                 "mcnemar_p": mcnemar_exact(a_only, b_only),
                 "iae_median_a": _quantile(ga.loc[both, "iae"], 0.5),
                 "iae_median_b": _quantile(gb.loc[both, "iae"], 0.5),
+                **deploy,
             })
     return pd.DataFrame(rows)
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from redres.deployability import deployability_metrics
 from redres.errors import InputError
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
 from redres.resolver import available_resolvers, register
@@ -111,6 +112,9 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
         metrics.update(campaign_metrics(log), status=status, error=message,
                        failed_step=np.nan if log.failed_step is None else float(log.failed_step))
         metrics.update(timing_metrics(log))
+        if inst.robot.limits is not None:  # acc/jerk/torque ratios and the deployable verdict
+            metrics.update(deployability_metrics(inst.robot, log.t, log.q, log.dq, log.ddq,
+                                                 bool(metrics["satisfied"])))
         if ctx.save_dir is not None:
             path = log.write(run_log_path(ctx.save_dir, key, ctx.run_format))
             if log.run:  # the run's record, for `redres replay` (redres.run_record)
