@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, UnknownFrameError
+from .limits import LimitProfile
 from .validation import as_vector
 
 __all__ = ["Robot"]
@@ -65,7 +66,7 @@ class Robot:
         self.dq = self._zero  # the q̇ of the last update (the caller's array)
         self.source: dict | None = None
         #: the joint limit profile (:class:`redres.limits.LimitProfile`), None when unknown
-        self.limits = None
+        self.limits: LimitProfile | None = None
         self._joint_maps()
 
     def _joint_maps(self) -> None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -63,13 +64,13 @@ class LimitProfile:
     """
 
     joints: tuple[str, ...]
-    position_lower: np.ndarray | None = None
-    position_upper: np.ndarray | None = None
-    velocity: np.ndarray | None = None
-    acceleration: np.ndarray | None = None
-    jerk: np.ndarray | None = None
-    torque: np.ndarray | None = None
-    torque_rate: np.ndarray | None = None
+    position_lower: Any = None  # array-like in, (n,) float ndarray after __post_init__
+    position_upper: Any = None
+    velocity: Any = None
+    acceleration: Any = None
+    jerk: Any = None
+    torque: Any = None
+    torque_rate: Any = None
     sources: Mapping[str, str] = field(default_factory=dict)
     name: str = "user"
 

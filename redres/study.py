@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .constraints import Constraint
+from .deployability import deployability_metrics
 from .errors import (
     InputError,
     PluginError,
@@ -241,6 +242,7 @@ def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], ins
              progress: Callable[[str], None] | None) -> StudyResult:
     """The study's result from its submitted runs (``pending``: method id → future) or runs made here."""
     rows, timing_rows, logs = [], [], {}
+    robot = None  # the scenario's robot, built once when a run needs its limit profile
     for spec in specs:
         base = {
             "study": study.name,
@@ -263,6 +265,10 @@ def _collect(study: Study, specs: list[MethodSpec], pending: dict[str, Any], ins
             logs[spec.method] = result
             metrics = run_metrics(result)
             timing = timing_metrics(result)
+            robot = robot or study.scenario.build().robot
+            if robot.limits is not None:  # acc/jerk/torque ratios, deployable (the paper's arms have none)
+                metrics.update(deployability_metrics(robot, result.t, result.q, result.dq, result.ddq,
+                                                     bool(metrics["satisfied"])))
         params = json.dumps(spec.params, sort_keys=True)
         rows.append({**base, **metrics, **spec.reference, "params": params})
         timing_rows.append({**base, **timing, "n_steps": metrics.get("n_steps", 0)})

@@ -198,3 +198,20 @@ def test_campaign_columns_agree_with_the_saved_run_logs(tmp_path):
     assert summary["deployable_rate"].notna().all()
     text = (out / "CAMPAIGN.md").read_text()
     assert "## Deployability" in text and (out / "figures" / "jerk_ratio.png").stat().st_size > 0
+
+
+def test_a_study_on_a_robot_with_a_profile_gets_the_columns_the_paper_arm_none(table3_logs):
+    from redres.study import MethodSpec, Scenario, Study, run_study
+    from redres_studies.campaign.families import get_family
+
+    def build():
+        inst, _ = get_family("urdf-deploy").build(4)
+        inst.duration = 0.1
+        return inst
+
+    study = Study("deploy-study", "a Panda run", Scenario("panda", "urdf-deploy seed 4", build),
+                  (MethodSpec("vjwln-robust", "vjwln-robust"),))
+    table = run_study(study).table
+    assert {"acc_ratio", "jerk_ratio_j2", "torque_ratio", "deployable"} <= set(table.columns)
+    assert table["deployable"].iloc[0] in (True, False) and np.isfinite(table["torque_ratio"].iloc[0])
+    assert "acc_ratio" not in table3_logs.table.columns  # the paper's arm has no profile: Table 3 unchanged

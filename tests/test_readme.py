@@ -30,3 +30,11 @@ def test_the_architecture_section_names_every_core_module_and_every_kind_of_chan
     assert not missing, f"the README's architecture section does not name {missing}"
     for change in ("A new constraint", "A new method", "A new study", "A new campaign family"):
         assert change in section
+
+
+def test_the_readme_quotes_the_deployability_campaign_unedited():
+    text = README.read_text(encoding="utf-8")
+    name = "reports/campaign-deploy/deployability.md"
+    quoted = re.search(rf"<!-- begin {name} -->\n(.*?)<!-- end {name} -->", text, flags=re.S)
+    assert quoted is not None
+    assert quoted.group(1).strip() == (README.parent / name).read_text(encoding="utf-8").strip()

@@ -5,7 +5,8 @@ edited by hand). Files under ``DIR``: ``summary.csv`` / ``.md`` / ``.tex``,
 ``paired.csv``, ``unsolved.csv``, ``figures/success_rate.png``,
 ``figures/iae.png``, ``figures/max_violation.png``, ``CAMPAIGN.md``, and where
 the runs carry a deployable verdict (their robot has a limit profile)
-``figures/<ratio>.png`` for each ratio of :data:`redres.deployability.RATIOS`.
+``figures/<ratio>.png`` for each ratio of :data:`redres.deployability.RATIOS` and
+``deployability.md`` (which methods' motions the robot accepts, quoted by the README).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .stats import NOT_JUDGED, judged, outcome, paired_comparison, summarize, un
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
-           "CSV_FORMAT", "worst_runs"]
+           "CSV_FORMAT", "worst_runs", "deployability_table", "deployability_text"]
 
 CSV_FORMAT = "%.6g"
 
@@ -300,6 +301,7 @@ def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[s
                 continue
             rec = sub.loc[method]
             row = {"family": family, "robot": robot, "method": method, "n": len(mine),
+                   "n_deployable": int(rec["n_deployable"]),
                    "deployable [95 % CI]": _rate(rec["deployable_rate"], rec["deployable_ci_low"],
                                                  rec["deployable_ci_high"]),
                    "success [95 % CI]": _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"])}
@@ -310,6 +312,25 @@ def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[s
                 row[f"max {ratio}"] = _fmt(float(np.nanmax(values)) if np.isfinite(values).any() else np.nan)
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _names(methods: list[str]) -> str:
+    return ", ".join(f"`{m}`" for m in methods) or "no method"
+
+
+def deployability_text(table: pd.DataFrame, commit: str | None = None) -> str:
+    """``deployability.md``: per (family, robot), which methods had every accepted run deployable,
+    some, or none, then :func:`deployability_table` (generated; the README quotes it)."""
+    lines = []
+    for (family, robot), sub in table.groupby(["family", "robot"], sort=False):
+        counts = [(rec["method"], rec["n"], rec["n_deployable"]) for rec in sub.to_dict("records") if rec["n"]]
+        every = [m for m, n, k in counts if k == n]
+        some = [m for m, n, k in counts if 0 < k < n]
+        none = [m for m, n, k in counts if k == 0]
+        lines.append(f"On `{family}` / {robot}, every accepted run was deployable for {_names(every)}; "
+                     f"some were for {_names(some)}; none were for {_names(none)}.")
+    head = [f"Computed by code {commit}."] if commit else []
+    return " ".join(head + lines) + "\n\n" + _md(table.drop(columns=["n_deployable"])) + "\n"
 
 
 def _deploy_lines(runs, summary, paired, order) -> list[str]:
@@ -323,7 +344,8 @@ def _deploy_lines(runs, summary, paired, order) -> list[str]:
              "are the largest over joints and steps of |q̈|/a_max, |jerk|/j_max, |τ|/τ_max and |τ̇|/τ̇_max "
              "(jerk and τ̇ from consecutive commands; τ by RNEA on the logged q, q̇, q̈); `tau_rate_ratio` is "
              "reported but not part of the verdict. Rates over the runs a method accepted, with 95 % Wilson "
-             "intervals; 'past' counts the accepted runs beyond each limit.", "", _md(table), ""]
+             "intervals; 'past' counts the accepted runs beyond each limit.", "",
+             _md(table.drop(columns=["n_deployable"])), ""]
     sub = paired
     if len(sub) and "deploy_a_only" in sub:
         for (family, robot), pairs in sub[sub["deploy_a_only"].notna()].groupby(["family", "robot"], sort=True):
@@ -454,4 +476,10 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
                                                         replays, out))
+    deploy = deployability_table(runs, summary, order)
+    if not deploy.empty:  # the README quotes it
+        codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
+                                   and s.get("code")))
+        paths["deployability.md"] = out / "deployability.md"
+        write_text(paths["deployability.md"], deployability_text(deploy, ", ".join(codes) or None))
     return summary, paths
