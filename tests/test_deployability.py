@@ -215,3 +215,28 @@ def test_a_study_on_a_robot_with_a_profile_gets_the_columns_the_paper_arm_none(t
     assert {"acc_ratio", "jerk_ratio_j2", "torque_ratio", "deployable"} <= set(table.columns)
     assert table["deployable"].iloc[0] in (True, False) and np.isfinite(table["torque_ratio"].iloc[0])
     assert "acc_ratio" not in table3_logs.table.columns  # the paper's arm has no profile: Table 3 unchanged
+
+
+def test_summaries_give_the_deployable_rate_and_the_paired_counts_only_where_there_is_a_verdict():
+    from redres_studies.campaign.report import display_table
+    from redres_studies.campaign.stats import paired_comparison, summarize, wilson_interval
+
+    rows = []
+    # method a: 3 successes, 2 of them deployable; b: 2 successes, 1 deployable, 1 run without a log
+    for seed, (a, b) in enumerate([(True, False), (True, True), (False, None), (None, False)]):
+        rows.append({"family": "f", "robot": "panda", "seed": seed, "method": "a", "status": "completed",
+                     "satisfied": a is not None, "deployable": a, "iae": 1.0, "max_violation": 0.0})
+        rows.append({"family": "f", "robot": "panda", "seed": seed, "method": "b",
+                     "status": "error" if b is None else "completed", "satisfied": b is not None,
+                     "deployable": b, "iae": 1.0, "max_violation": 0.0})
+    runs = pd.DataFrame(rows)
+    summary = summarize(runs, ["a", "b"]).set_index("method")
+    assert summary.loc["a", "n_deployable"] == 2 and summary.loc["b", "n_deployable"] == 1
+    assert summary.loc["a", "deployable_rate"] == 0.5
+    assert (summary.loc["a", "deployable_ci_low"], summary.loc["a", "deployable_ci_high"]) == wilson_interval(2, 4)
+    pair = paired_comparison(runs, ["a", "b"]).iloc[0]
+    assert (pair["deploy_a_only"], pair["deploy_b_only"], pair["deploy_both"], pair["deploy_neither"]) == (1, 0, 1, 2)
+    assert "deployable [95 % CI]" in display_table(summary.reset_index())
+    plain = summarize(runs.drop(columns="deployable"), ["a", "b"])  # no profile: no verdict, no column shown
+    assert plain["deployable_rate"].isna().all() and "deployable [95 % CI]" not in display_table(plain)
+    assert paired_comparison(runs.drop(columns="deployable"))["deploy_a_only"].isna().all()
