@@ -287,18 +287,20 @@ def _deploy_pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
 
 
 def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[str]) -> pd.DataFrame:
-    """Per (family, robot) with a verdict and method: the deployable rate beside the success rate,
-    how many accepted runs went past each limit, and the largest ratio of each."""
+    """Per (family, robot) with a verdict and method that accepted runs: the deployable rate beside
+    the success rate, then, over the successful runs, how many went past each limit and the
+    largest ratio of each."""
     rows = []
     for (family, robot), group in runs.groupby(["family", "robot"], sort=True):
         if not judged(group):
             continue
-        accepted = group[outcome(group) != "unsupported"]
+        result = outcome(group)
         sub = summary[(summary["family"] == family) & (summary["robot"] == robot)].set_index("method")
         for method in order:
-            mine = accepted[accepted["method"] == method]
-            if method not in sub.index:
+            mine = group[(group["method"] == method) & (result != "unsupported")]
+            if method not in sub.index or mine.empty:
                 continue
+            ok = mine[result.loc[mine.index] == "success"]
             rec = sub.loc[method]
             row = {"family": family, "robot": robot, "method": method, "n": len(mine),
                    "n_deployable": int(rec["n_deployable"]),
@@ -306,16 +308,16 @@ def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[s
                                                  rec["deployable_ci_high"]),
                    "success [95 % CI]": _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"])}
             for ratio in RATIOS:
-                values = mine[ratio].to_numpy(dtype=float) if ratio in mine else np.full(len(mine), np.nan)
+                values = ok[ratio].to_numpy(dtype=float) if ratio in ok else np.full(len(ok), np.nan)
                 tol = VERDICT_TOLERANCES.get(ratio, 0.0)
-                row[f"past {RATIOS[ratio].replace('_', ' ')}"] = int((values > 1.0 + tol).sum())
+                row[f"successes past {RATIOS[ratio].replace('_', ' ')}"] = int((values > 1.0 + tol).sum())
                 row[f"max {ratio}"] = _fmt(float(np.nanmax(values)) if np.isfinite(values).any() else np.nan)
             rows.append(row)
     return pd.DataFrame(rows)
 
 
 def _names(methods: list[str]) -> str:
-    return ", ".join(f"`{m}`" for m in methods) or "no method"
+    return ", ".join(f"`{m}`" for m in methods) or "—"
 
 
 def deployability_text(table: pd.DataFrame, commit: str | None = None) -> str:
@@ -327,8 +329,8 @@ def deployability_text(table: pd.DataFrame, commit: str | None = None) -> str:
         every = [m for m, n, k in counts if k == n]
         some = [m for m, n, k in counts if 0 < k < n]
         none = [m for m, n, k in counts if k == 0]
-        lines.append(f"On `{family}` / {robot}, every accepted run was deployable for {_names(every)}; "
-                     f"some were for {_names(some)}; none were for {_names(none)}.")
+        lines.append(f"On `{family}` / {robot}, the methods whose every accepted run was deployable: "
+                     f"{_names(every)}; some of them: {_names(some)}; none: {_names(none)}.")
     head = [f"Computed by code {commit}."] if commit else []
     return " ".join(head + lines) + "\n\n" + _md(table.drop(columns=["n_deployable"])) + "\n"
 
@@ -344,7 +346,8 @@ def _deploy_lines(runs, summary, paired, order) -> list[str]:
              "are the largest over joints and steps of |q̈|/a_max, |jerk|/j_max, |τ|/τ_max and |τ̇|/τ̇_max "
              "(jerk and τ̇ from consecutive commands; τ by RNEA on the logged q, q̇, q̈); `tau_rate_ratio` is "
              "reported but not part of the verdict. Rates over the runs a method accepted, with 95 % Wilson "
-             "intervals; 'past' counts the accepted runs beyond each limit.", "",
+             "intervals; 'successes past' counts the successful runs beyond each limit, 'max' is the largest "
+             "ratio over the successful runs.", "",
              _md(table.drop(columns=["n_deployable"])), ""]
     sub = paired
     if len(sub) and "deploy_a_only" in sub:
