@@ -9,8 +9,9 @@ import pytest
 
 from redres.deployability import RATIOS, deployability_metrics, jerk, joint_torques, ratio_columns, ratios
 from redres.errors import InputError
-from redres.kinematics import Robot, example_robot, lock_joints, paper_arm
+from redres.kinematics import Robot
 from redres.limits import PANDA_DATASHEET, LimitProfile, urdf_profile, with_datasheet
+from redres.robots import example_robot, lock_joints, paper_arm
 
 FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
 
