@@ -30,6 +30,7 @@ from .constraints import (
 from .errors import RedresError
 from .family import Family, available_families, register_family
 from .kinematics import Robot
+from .limits import LimitProfile
 from .loop import DivergenceBounds, LoopObserver
 from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
 from .resolver import Command, Problem, RedundancyResolver, StepInput, available_resolvers, make_resolver, register
@@ -66,4 +67,6 @@ __all__ = [
     # what a plugin author needs: a resolver's step types, a constraint's, a task, an observer, a family
     "StepInput", "Command", "Problem", "Constraint", "ConstraintTerms", "Task", "LoopObserver", "MethodSpec",
     "Family", "available_families", "register_family",
+    # a robot's joint limits (Robot.limits), built by users for their own robots
+    "LimitProfile",
 ]
