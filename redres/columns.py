@@ -159,6 +159,18 @@ _add("error", "", "message of a run that did not complete", "study", "campaign")
 _add("us_per_step_median", "µs", "median resolver call time", "study", "campaign")
 _add("us_per_step_p95", "µs", "95th percentile of the resolver call time", "study", "campaign")
 _add("run_s", "s", "wall-clock time of the whole run", "campaign")
+# deployability (redres.deployability): only for robots with a limit profile
+_add("acc_ratio", "1", "largest |q̈| over its limit, over joints and steps (NaN: no such limit)",
+     "study", "campaign")
+_add("jerk_ratio", "1", "largest |jerk| over its limit, jerk from consecutive commands", "study", "campaign")
+_add("torque_ratio", "1", "largest |τ| over its limit, τ by RNEA on the logged q, q̇, q̈", "study", "campaign")
+_add("tau_rate_ratio", "1", "largest |τ̇| over its limit (reported, not part of the verdict)", "study", "campaign")
+_add("acc_ratio_j*", "1", "acc_ratio of joint j", "study", "campaign")
+_add("jerk_ratio_j*", "1", "jerk_ratio of joint j", "study", "campaign")
+_add("torque_ratio_j*", "1", "torque_ratio of joint j", "study", "campaign")
+_add("tau_rate_ratio_j*", "1", "tau_rate_ratio of joint j", "study", "campaign")
+_add("deployable", "", "succeeded, and acc, jerk and torque within the robot's limit profile (empty: no "
+     "profile)", "study", "campaign", label="Deployable")
 # scenario parameters of campaigns (a family's own ones after them)
 _add("q0", "rad", "start configuration (JSON)", "campaign")
 _add("duration", "s", "trajectory duration", "campaign")

@@ -165,8 +165,11 @@ def test_bad_log_shapes_are_input_errors(panda):
 
 def test_campaign_columns_agree_with_the_saved_run_logs(tmp_path):
     """``--save-runs`` on urdf-deploy: the ratio columns of runs.parquet, recomputed from each saved
-    log here (Pinocchio's RNEA and numpy differences, not redres.deployability), agree to 1 %."""
+    log here (Pinocchio's RNEA and numpy differences, not redres.deployability), agree to 1 %
+    (the saved log keeps q̈ in single precision)."""
     from redres.cli import main
+    from redres.columns import unregistered
+    from redres.run_files import read_run_log
 
     out = tmp_path / "deploy"
     assert main(["campaign", "--family", "urdf-deploy", "--seeds", "2", "--method", "vjwln-robust", "sns", "gpm",
@@ -175,11 +178,13 @@ def test_campaign_columns_agree_with_the_saved_run_logs(tmp_path):
     assert len(runs) == 6 and runs["status"].eq("completed").all()
     for name in (*RATIOS, "acc_ratio_j1", "torque_ratio_j7", "deployable"):
         assert name in runs.columns, name
+    assert unregistered(runs.columns, "campaign") == []
     robot = lock_joints(example_robot("panda"), FINGERS)
     model, data = robot.model, robot.model.createData()
     sheet = PANDA_DATASHEET
     for rec in runs.to_dict("records"):
-        log = pd.read_csv(out / "runs" / "urdf-deploy" / "panda" / str(rec["seed"]) / f"{rec['method']}.csv")
+        log = read_run_log(out / "runs" / "urdf-deploy" / "panda" / str(rec["seed"]) / f"{rec['method']}.parquet",
+                           record=False).frame
         log = log[np.isfinite(log[[f"ddq{j}" for j in range(1, 8)]]).all(axis=1)]
         t = log["t"].to_numpy()
         q, dq, ddq = (log[[f"{v}{j}" for j in range(1, 8)]].to_numpy() for v in ("q", "dq", "ddq"))
