@@ -32,6 +32,7 @@ from .controller import OnlineController
 from .errors import RedresError
 from .family import Family, available_families, register_family
 from .kinematics import Robot
+from .limits import LimitProfile
 from .loop import DivergenceBounds, LoopObserver
 from .plants import Plant, available_plants
 from .pose_trajectories import HeldOrientation, HeldTrajectory, SlerpOrientation, StackedTrajectory, pose_trajectory
@@ -70,4 +71,6 @@ __all__ = [
     "StepInput", "Command", "Problem", "Constraint", "ConstraintTerms", "Task", "LoopObserver", "MethodSpec",
     "Family", "available_families", "register_family", "Plant", "available_plants",
     "OnlineController",
+    # a robot's joint limits (Robot.limits), built by users for their own robots
+    "LimitProfile",
 ]

@@ -89,7 +89,7 @@ def test_campaign_rows_use_registered_names():
     spec = catalogue()["sns"]
     ctx = CampaignContext(families={"case1": get_family("case1")}, methods={"sns": spec},
                           classes={}, duration=0.05)
-    row = run_batch([("case1", "paper-arm", 0, "sns")], ctx)["rows"][0]
+    row = run_batch([("case1", "paper-arm", 0, "sns", "exact", "{}")], ctx)["rows"][0]
     assert columns.unregistered(row, "campaign") == []
     assert row["sigma_min"] == row["min_sigma"] or np.isnan(row["sigma_min"]) and np.isnan(row["min_sigma"])
     assert row["n_violated_rows"] == row["violated_rows"]

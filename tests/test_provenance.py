@@ -107,7 +107,8 @@ def test_sessions_are_appended_and_stale_rows_dropped(tmp_path):
     row = {"family": "f", "robot": "r", "method": "a", "plant": "exact", "plant_params": "{}", "status": "completed"}
     store.write_part([{**row, "seed": 0, "code_hash": "old"}, {**row, "seed": 1, "code_hash": "new"},
                       {**row, "seed": 2, "code_hash": "old"}])
-    assert store.drop_stale("new", {("f", "r", 0, "a", "exact", "{}"), ("f", "r", 1, "a", "exact", "{}")}) == 1  # seed 2: not planned
+    planned = {("f", "r", 0, "a", "exact", "{}"), ("f", "r", 1, "a", "exact", "{}")}
+    assert store.drop_stale("new", planned) == 1  # seed 2: not planned
     assert store.done_keys() == {("f", "r", 1, "a", "exact", "{}"), ("f", "r", 2, "a", "exact", "{}")}
     store.close()
 

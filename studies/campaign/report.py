@@ -4,7 +4,10 @@ Everything is generated from ``runs.parquet`` and ``campaign.json`` (never
 edited by hand). Files under ``DIR``: ``summary.csv`` / ``.md`` / ``.tex``,
 ``paired.csv``, ``unsolved.csv``, ``tolerance.csv`` (success rate against the
 tolerance), ``fragile.csv``, ``figures/success_rate.png``,
-``figures/iae.png``, ``figures/max_violation.png`` and ``CAMPAIGN.md``.
+``figures/iae.png``, ``figures/max_violation.png``, ``CAMPAIGN.md``, and where
+the runs carry a deployable verdict (their robot has a limit profile)
+``figures/<ratio>.png`` for each ratio of :data:`redres.deployability.RATIOS` and
+``deployability.md`` (which methods' motions the robot accepts, quoted by the README).
 
 A campaign under several plants (``--plant``) reports each (method, plant)
 as its own row, ``METHOD @ PLANT``, and adds ``plants.csv`` (each method's
@@ -25,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
+from redres.deployability import RATIOS
 from redres.errors import InputError
 from redres.latex import latex_table
 from redres.resolver import get_resolver_class
@@ -36,6 +40,7 @@ from .report_sections import code_lines, fragile_lines, session_line, tolerance_
 from .stats import (
     NOT_JUDGED,
     fragile_runs,
+    judged,
     outcome,
     paired_comparison,
     plant_comparison,
@@ -100,6 +105,8 @@ def display_table(summary: pd.DataFrame, resolvers: dict[str, str] | None = None
     rows = []
     # the orientation IAE only where a family has pose tasks (position-only campaigns keep their columns)
     orientation = "iae_orientation_median" in summary and bool(summary["iae_orientation_median"].notna().any())
+    # the deployable rate only where a robot has a limit profile (other campaigns keep their columns)
+    deploy = "deployable_rate" in summary and bool(summary["deployable_rate"].notna().any())
     for rec in summary.to_dict("records"):
         rows.append({
             "family": rec["family"], "robot": rec["robot"], "method": rec["method"],
@@ -107,6 +114,8 @@ def display_table(summary: pd.DataFrame, resolvers: dict[str, str] | None = None
             "success [95 % CI]": "unsupported" if rec["n_unsupported"] == rec["n"] else
             "not judged" if rec["n_unsupported"] + rec.get("n_not_judged", 0) == rec["n"] else
             _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"]),
+            **({"deployable [95 % CI]": _rate(rec["deployable_rate"], rec["deployable_ci_low"],
+                                              rec["deployable_ci_high"])} if deploy else {}),
             "violation": _fmt(rec["violation_rate"]),
             "failure": _fmt(rec["failure_rate"]),
             "success, solvable [95 % CI]": _rate(rec["solvable_success_rate"], rec["solvable_ci_low"],
@@ -127,6 +136,7 @@ LATEX_COLUMNS = {
     "n": ("", "n"),
     "success [95 % CI]": ("Success rate [95 % CI]", "all"),
     "success, solvable [95 % CI]": ("Success rate [95 % CI]", "solvable"),
+    "deployable [95 % CI]": ("Deployable [95 % CI]", "all"),
     "violation": ("Rate", "violation"),
     "failure": ("Rate", "failure"),
     "IAE median [m·s]": ("IAE [m·s]", "median"),
@@ -350,6 +360,8 @@ def _plant_lines(plants: list[str], comparison: pd.DataFrame, ranking: pd.DataFr
 def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None,
                  plant_lines=(), current_code=None) -> str:
     tolerance = TolerancePolicy.from_json(settings.get("tolerance"))
+    from .deploy_report import deploy_lines
+
     result = outcome(runs)
     counts = pd.crosstab(runs["method"], result).reindex(order).fillna(0).astype(int)
     first = [c for c in ("success", "violation", "failed", "diverged", "error", "unsupported", "invalid", "unknown")
@@ -389,6 +401,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
         sub = paired[(paired["family"] == family) & (paired["robot"] == robot)] if len(paired) else paired
         if len(sub):
             lines += [f"### {family} / {robot}", "", _md(_pair_matrix(sub, order)), ""]
+    lines += deploy_lines(runs, summary, paired, order)
     lines += ["## Scenarios no method solved", "",
               f"{len(unsolved)} scenario(s), listed in `unsolved.csv` (not held against any method "
               "in the 'solvable' columns).", ""]
@@ -489,9 +502,24 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
             runs, "max_violation", order, figdir / "max_violation.png", successes_only=False,
             label="max. violation", floor=1e-12, mark=tolerance.default),
     }
+    if judged(runs):  # the ratio distributions of the runs with a verdict (dashed: the limit)
+        profiled = runs[runs["deployable"].notna()]
+        for ratio, kind in RATIOS.items():
+            if ratio in profiled and profiled[ratio].notna().any():
+                figures[f"{ratio} (largest |{kind.replace('_', ' ')}| / limit; dashed: 1)"] = plot_distribution(
+                    profiled, ratio, order, figdir / f"{ratio}.png", successes_only=False,
+                    label=ratio, floor=1e-6, mark=1.0)
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
                                                   replays, out, lines, current_code=code_hash()))
+    from .deploy_report import deployability_table, deployability_text
+
+    deploy = deployability_table(runs, summary, order)
+    if not deploy.empty:  # the README quotes it
+        codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
+                                   and s.get("code")))
+        paths["deployability.md"] = out / "deployability.md"
+        write_text(paths["deployability.md"], deployability_text(deploy, ", ".join(codes) or None))
     rows_code = [s.get("code_hash") or s.get("code") or "" for s in settings.get("sessions", [])
                  if s.get("computed", 1)]
     paths["stamp"] = write_stamp(out, "campaign", [*paths.values(), out / "runs.parquet", out / "campaign.json"],

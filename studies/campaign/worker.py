@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from redres.deployability import deployability_metrics
 from redres.errors import InputError
 from redres.fragility import FRAGILE_SEEDS, check_fragile
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
@@ -132,6 +133,9 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
                        failed_step=np.nan if log.failed_step is None else float(log.failed_step))
         metrics.update(timing_metrics(log))
         metrics.update(_fragility(key, ctx, log, status))
+        if inst.robot.limits is not None:  # acc/jerk/torque ratios and the deployable verdict
+            metrics.update(deployability_metrics(inst.robot, log.t, log.q, log.dq, log.ddq,
+                                                 bool(metrics["satisfied"])))
         if ctx.save_dir is not None:
             path = log.write(run_log_path(ctx.save_dir, key, ctx.run_format))
             if log.run:  # the run's record, for `redres replay` (redres.run_record)
