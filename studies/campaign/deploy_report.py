@@ -15,7 +15,7 @@ import pandas as pd
 
 from redres.deployability import RATIOS, VERDICT_TOLERANCES
 
-from .report import _fmt, _md, _pair_matrix, _rate
+from .cells import fmt, md, pair_matrix, rate_cell
 from .stats import NOT_JUDGED, judged, outcome
 
 __all__ = ["deployability_table", "deployability_text", "deploy_lines"]
@@ -23,7 +23,7 @@ __all__ = ["deployability_table", "deployability_text", "deploy_lines"]
 
 def _deploy_pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
     """Cell (A, B): seeds where A's run was deployable and B's was not."""
-    return _pair_matrix(paired.assign(a_only=paired["deploy_a_only"].astype(int),
+    return pair_matrix(paired.assign(a_only=paired["deploy_a_only"].astype(int),
                                       b_only=paired["deploy_b_only"].astype(int)), order)
 
 
@@ -45,14 +45,14 @@ def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[s
             rec = sub.loc[method]
             row = {"family": family, "robot": robot, "method": method, "n": len(mine),
                    "n_deployable": int(rec["n_deployable"]),
-                   "deployable [95 % CI]": _rate(rec["deployable_rate"], rec["deployable_ci_low"],
+                   "deployable [95 % CI]": rate_cell(rec["deployable_rate"], rec["deployable_ci_low"],
                                                  rec["deployable_ci_high"]),
-                   "success [95 % CI]": _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"])}
+                   "success [95 % CI]": rate_cell(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"])}
             for ratio in RATIOS:
                 values = ok[ratio].to_numpy(dtype=float) if ratio in ok else np.full(len(ok), np.nan)
                 tol = VERDICT_TOLERANCES.get(ratio, 0.0)
                 row[f"successes past {RATIOS[ratio].replace('_', ' ')}"] = int((values > 1.0 + tol).sum())
-                row[f"max {ratio}"] = _fmt(float(np.nanmax(values)) if np.isfinite(values).any() else np.nan)
+                row[f"max {ratio}"] = fmt(float(np.nanmax(values)) if np.isfinite(values).any() else np.nan)
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -73,7 +73,7 @@ def deployability_text(table: pd.DataFrame, commit: str | None = None) -> str:
         lines.append(f"On `{family}` / {robot}, the methods whose every accepted run was deployable: "
                      f"{_names(every)}; some of them: {_names(some)}; none: {_names(none)}.")
     head = [f"Computed by code {commit}."] if commit else []
-    return " ".join(head + lines) + "\n\n" + _md(table.drop(columns=["n_deployable"])) + "\n"
+    return " ".join(head + lines) + "\n\n" + md(table.drop(columns=["n_deployable"])) + "\n"
 
 
 def deploy_lines(runs, summary, paired, order) -> list[str]:
@@ -89,11 +89,11 @@ def deploy_lines(runs, summary, paired, order) -> list[str]:
              "reported but not part of the verdict. Rates over the runs a method accepted, with 95 % Wilson "
              "intervals; 'successes past' counts the successful runs beyond each limit, 'max' is the largest "
              "ratio over the successful runs.", "",
-             _md(table.drop(columns=["n_deployable"])), ""]
+             md(table.drop(columns=["n_deployable"])), ""]
     sub = paired
     if len(sub) and "deploy_a_only" in sub:
         for (family, robot), pairs in sub[sub["deploy_a_only"].notna()].groupby(["family", "robot"], sort=True):
             lines += [f"### Paired comparison of deployable runs: {family} / {robot}", "",
                       "Cell (A, B): seeds on which A's run was deployable and B's was not (McNemar p-values "
-                      "in `paired.csv`, `deploy_mcnemar_p`).", "", _md(_deploy_pair_matrix(pairs, order)), ""]
+                      "in `paired.csv`, `deploy_mcnemar_p`).", "", md(_deploy_pair_matrix(pairs, order)), ""]
     return lines

@@ -35,6 +35,7 @@ from redres.resolver import get_resolver_class
 from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
+from .cells import fmt, md, pair_matrix, rate_cell
 from .plants import plant_label
 from .report_sections import code_lines, fragile_lines, session_line, tolerance_lines
 from .stats import (
@@ -70,18 +71,6 @@ def seed_ranges(seeds) -> str:
     return ", ".join(parts)
 
 
-def _fmt(value, digits: int = 2) -> str:
-    if value is None or (isinstance(value, float) and np.isnan(value)):
-        return "—"
-    return f"{value:.{digits}g}"
-
-
-def _rate(rate, low, high) -> str:
-    if np.isnan(rate):
-        return "—"
-    return f"{rate:.2f} [{low:.2f}, {high:.2f}]"
-
-
 def declared_tolerance(resolver: str) -> str:
     """A method's own declared tolerance (``constraint_tolerance`` of a method that enforces
     constraints), shown beside its verdict and never used for it; "—" otherwise."""
@@ -113,20 +102,20 @@ def display_table(summary: pd.DataFrame, resolvers: dict[str, str] | None = None
             "n": rec["n"],
             "success [95 % CI]": "unsupported" if rec["n_unsupported"] == rec["n"] else
             "not judged" if rec["n_unsupported"] + rec.get("n_not_judged", 0) == rec["n"] else
-            _rate(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"]),
-            **({"deployable [95 % CI]": _rate(rec["deployable_rate"], rec["deployable_ci_low"],
+            rate_cell(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"]),
+            **({"deployable [95 % CI]": rate_cell(rec["deployable_rate"], rec["deployable_ci_low"],
                                               rec["deployable_ci_high"])} if deploy else {}),
-            "violation": _fmt(rec["violation_rate"]),
-            "failure": _fmt(rec["failure_rate"]),
-            "success, solvable [95 % CI]": _rate(rec["solvable_success_rate"], rec["solvable_ci_low"],
+            "violation": fmt(rec["violation_rate"]),
+            "failure": fmt(rec["failure_rate"]),
+            "success, solvable [95 % CI]": rate_cell(rec["solvable_success_rate"], rec["solvable_ci_low"],
                                                  rec["solvable_ci_high"]),
-            "IAE median [m·s]": _fmt(rec["iae_median"]),
-            "IAE p90 [m·s]": _fmt(rec["iae_p90"]),
-            **({"IAE orient. median [rad·s]": _fmt(rec["iae_orientation_median"])} if orientation else {}),
-            "max viol. p95": _fmt(rec["max_violation_p95"]),
+            "IAE median [m·s]": fmt(rec["iae_median"]),
+            "IAE p90 [m·s]": fmt(rec["iae_p90"]),
+            **({"IAE orient. median [rad·s]": fmt(rec["iae_orientation_median"])} if orientation else {}),
+            "max viol. p95": fmt(rec["max_violation_p95"]),
             "fragile": _fragile_cell(rec),
             "declared tol.": declared_tolerance((resolvers or {}).get(rec["method"], rec["method"])),
-            "µs/step": _fmt(rec["us_per_step_median"], 3),
+            "µs/step": fmt(rec["us_per_step_median"], 3),
         })
     return pd.DataFrame(rows)
 
@@ -286,22 +275,6 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _md(frame: pd.DataFrame) -> str:
-    return frame.to_markdown(index=False) if len(frame) else "(none)"
-
-
-def _pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
-    """Cell (A, B): seeds where A succeeded and B did not."""
-    present = [m for m in order if m in set(paired["method_a"]) | set(paired["method_b"])]
-    cells = pd.DataFrame("", index=present, columns=present)
-    for rec in paired.to_dict("records"):
-        cells.loc[rec["method_a"], rec["method_b"]] = str(rec["a_only"])
-        cells.loc[rec["method_b"], rec["method_a"]] = str(rec["b_only"])
-    for m in present:
-        cells.loc[m, m] = "·"
-    return cells.rename_axis("A \\ B").reset_index()
-
-
 def worst_runs(runs: pd.DataFrame, k: int) -> pd.DataFrame:
     """Each method's ``k`` worst runs that made a log: largest max. violation, then largest IAE."""
     ran = runs[runs["n_steps"].fillna(0) > 0].copy()
@@ -321,7 +294,7 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
              "Open Controls → Animations; joints turn red near a limit).", ""]
     for rec, path in replays:
         lines.append(f"- `{rec['method']}`: {rec['family']} / {rec['robot']} / seed {rec['seed']} "
-                     f"(max. violation {_fmt(rec['max_violation'])}, IAE {_fmt(rec['iae'])}): "
+                     f"(max. violation {fmt(rec['max_violation'])}, IAE {fmt(rec['iae'])}): "
                      f"[{path.name}]({path.relative_to(out).as_posix()})")
     return lines + [""]
 
@@ -350,10 +323,10 @@ def _plant_lines(plants: list[str], comparison: pd.DataFrame, ranking: pd.DataFr
             f"lost under {plants[0]}, kept under B": sub["kept_b_lost_a"],
             "kept under both": sub["both"], "lost under both": sub["neither"],
             "McNemar p": [f"{p:.2g}" for p in sub["mcnemar_p"]]})
-        lines += [f"#### {family} / {robot}", "", _md(table), ""]
+        lines += [f"#### {family} / {robot}", "", md(table), ""]
     lines += ["### Ranking under each plant", "",
               "Methods by their rate of kept runs over the runs they accepted (families pooled; ties: smaller "
-              "median IAE first); a cell reads `method kept/accepted`.", "", _md(ranking), ""]
+              "median IAE first); a cell reads `method kept/accepted`.", "", md(ranking), ""]
     return lines
 
 
@@ -391,7 +364,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "IAE over successful runs; max. violation p95 over accepted runs (inf: a margin "
               "that could not be evaluated). `fragile`: runs whose verdict a 1e-9 rad change of the start "
               "flips; `declared tol.`: the method's own declared constraint tolerance, shown beside its "
-              "verdict, never used for it.", "", _md(display_table(summary, resolvers)), ""]
+              "verdict, never used for it.", "", md(display_table(summary, resolvers)), ""]
     lines += tolerance_lines(runs, order, tolerance)
     lines += fragile_lines(runs)
     lines += ["## Paired comparison (same seeds)", "",
@@ -400,14 +373,14 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
     for family, robot in _groups(runs):
         sub = paired[(paired["family"] == family) & (paired["robot"] == robot)] if len(paired) else paired
         if len(sub):
-            lines += [f"### {family} / {robot}", "", _md(_pair_matrix(sub, order)), ""]
+            lines += [f"### {family} / {robot}", "", md(pair_matrix(sub, order)), ""]
     lines += deploy_lines(runs, summary, paired, order)
     lines += ["## Scenarios no method solved", "",
               f"{len(unsolved)} scenario(s), listed in `unsolved.csv` (not held against any method "
               "in the 'solvable' columns).", ""]
     if len(unsolved):
         shown = unsolved.head(30)
-        lines += [_md(shown), "" if len(unsolved) <= 30 else f"\n… and {len(unsolved) - 30} more.", ""]
+        lines += [md(shown), "" if len(unsolved) <= 30 else f"\n… and {len(unsolved) - 30} more.", ""]
     lines += ["## Figures", ""] + [f"- [{name}]({path.relative_to(path.parents[1]).as_posix()})"
                                    for name, path in figures.items()] + [""]
     lines += _replay_lines(list(replays), out)
@@ -423,7 +396,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
     lines += ["", "Each scenario is drawn from numpy's `default_rng(SeedSequence(seed))` alone.",
               f"Simulated time: {'each scenario its own duration' if duration is None else f'{duration} s'}.",
               "", "## Methods", "",
-              _md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
+              md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
                                 if m in order or any(o.startswith(f"{m} @ ") for o in order)])), "",
               "## Machine and versions", "", "This report was rendered on: " + _hardware(), "",
               ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions (each computing call, "
@@ -491,7 +464,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
             frame.to_csv(tmp, index=False, float_format=CSV_FORMAT)
     table = display_table(summary, resolvers)
     write_text(paths["summary.md"], "# Campaign summary\n\n"
-               f"Success tolerance: {tolerance.describe()}.\n\n" + _md(table) + "\n")
+               f"Success tolerance: {tolerance.describe()}.\n\n" + md(table) + "\n")
     write_text(paths["summary.tex"], summary_latex(summary, tolerance))
     figdir = out / "figures"
     figures = {
