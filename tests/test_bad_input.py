@@ -355,8 +355,9 @@ def test_a_set_up_error_is_never_a_failure_of_the_method():
     assert log is None and status == "invalid" and "kp must have shape" in message
 
 
-def test_a_crashing_step_is_not_run_by_the_set_up_check():
+def test_a_crashing_step_is_not_run_by_the_set_up_check(monkeypatch):
     """The check builds and resets each method but takes no step (a crashing plugin stays in its worker)."""
+    from redres import resolver as registry
     from redres.study import MethodSpec
     from redres_studies.campaign.families import get_family
     from redres_studies.campaign.setup import setup_error
@@ -369,6 +370,7 @@ def test_a_crashing_step_is_not_run_by_the_set_up_check():
         def step(self, s):
             raise AssertionError("a step was taken")
 
+    monkeypatch.setattr(registry, "_registered", dict(registry._registered))  # registered for this test only
     redres.register(Crasher)
     fam = get_family("case1")
     inst, _ = fam.build(0, fam.robots[0])
@@ -376,7 +378,9 @@ def test_a_crashing_step_is_not_run_by_the_set_up_check():
     assert "kp" in setup_error(MethodSpec("x", "vjwln", {"kp": [1, 2]}), inst)
 
 
-def test_positional_resolver_parameters_are_refused_naming_the_keywords():
+def test_positional_resolver_parameters_are_refused_naming_the_keywords(monkeypatch):
+    from redres import resolver as registry
+
     with pytest.raises(InputError, match="parameters are keywords.*kp="):
         redres.make_resolver("vjwln", 0.1)
 
@@ -391,6 +395,7 @@ def test_positional_resolver_parameters_are_refused_naming_the_keywords():
         def step(self, s):  # pragma: no cover - never run
             raise AssertionError
 
+    monkeypatch.setattr(registry, "_registered", dict(registry._registered))  # registered for this test only
     redres.register(Picky)
     with pytest.raises(InputError, match="refused the parameters.*ZeroDivisionError"):
         redres.make_resolver("test-picky", gain=0)

@@ -28,6 +28,7 @@ from redres.study import StudyResult
 from redres_studies import paper
 from redres_studies.campaign.report import summary_latex
 from redres_studies.campaign.stats import summarize
+from redres_studies.paper import scenarios as paper_scenarios
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 README = REPORTS.parent / "README.md"
@@ -236,7 +237,7 @@ def test_the_generic_study_table_compiles_in_one_column(tmp_path):
 
 
 def test_the_campaign_summary_compiles_across_the_page(tmp_path):
-    methods = [m for m, *_ in paper._METHODS]
+    methods = [m for m, *_ in paper_scenarios._METHODS]
     rng = np.random.default_rng(7)
     rows = []
     for family, robot in (("case1", "paper-arm"), ("case1-vel", "paper-arm"), ("urdf", "panda")):

@@ -36,8 +36,7 @@ from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
 from .cells import fmt, md, pair_matrix, rate_cell
-from .plants import plant_label
-from .report_sections import code_lines, fragile_lines, session_line, tolerance_lines
+from .report_sections import code_lines, fragile_lines, plant_labels, plant_lines, session_line, tolerance_lines
 from .stats import (
     NOT_JUDGED,
     fragile_runs,
@@ -172,13 +171,13 @@ def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: Tolera
              "the runs a method accepted, with 95 % Wilson intervals; “solvable”: over the scenarios at "
              "least one method succeeded on. IAE over successful runs; max. violation: 95th percentile "
              "over accepted runs; cost: median time of one resolver step."]
-    # the orientation IAE column makes the table wider than the page at the default spacing
-    narrow = "IAE orient. median [rad·s]" in columns
+    # the deployable or the orientation IAE column makes the table wider than the page at the default spacing
+    sep = "1pt" if "deployable [95 % CI]" in columns else "1.5pt" if "IAE orient. median [rad·s]" in columns else None
     return latex_table(body, caption=f"Campaign summary{what}: how often each method succeeds",
                        label=label, wide=True, stub="Method", notes=notes,
                        legend={"unsupported": "the method accepted none of these scenarios",
                                "inf": "a margin that could not be evaluated"},
-                       tabcolsep="1.5pt" if narrow else None)
+                       tabcolsep=sep)
 
 
 def _pyplot():
@@ -299,37 +298,6 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
     return lines + [""]
 
 
-def plant_labels(runs: pd.DataFrame) -> pd.DataFrame:
-    """``runs`` with a ``plant_label`` column (rows from before plants were plugs: ``exact``)."""
-    if "plant" not in runs.columns:
-        runs = runs.assign(plant="exact", plant_params="{}")
-    labels = [plant_label(p, pp) for p, pp in zip(runs["plant"], runs["plant_params"], strict=True)]
-    return runs.assign(plant_label=labels)
-
-
-def _plant_lines(plants: list[str], comparison: pd.DataFrame, ranking: pd.DataFrame) -> list[str]:
-    if len(plants) < 2:
-        return [f"Plant: `{plants[0] if plants else 'exact'}` (`redres.plants`).", ""]
-    lines = ["## Plants", "",
-             f"Every run is made under {len(plants)} plants ({', '.join(f'`{p}`' for p in plants)}); above, "
-             "each method under each plant is a row `METHOD @ PLANT`. Verdicts are on the plant's true state.", "",
-             f"### Each method under `{plants[0]}` against the other plants (same seeds)", "",
-             "Kept = completed with every constraint kept. Counts, McNemar p-values and the IAE under both "
-             "plants on the seeds kept under both are in `plants.csv`.", ""]
-    for (family, robot), sub in comparison.groupby(["family", "robot"], sort=True) if len(comparison) else []:
-        table = pd.DataFrame({
-            "method": sub["method"], "plant B": sub["plant_b"], "seeds": sub["n_pairs"],
-            f"kept under {plants[0]}, lost under B": sub["kept_a_lost_b"],
-            f"lost under {plants[0]}, kept under B": sub["kept_b_lost_a"],
-            "kept under both": sub["both"], "lost under both": sub["neither"],
-            "McNemar p": [f"{p:.2g}" for p in sub["mcnemar_p"]]})
-        lines += [f"#### {family} / {robot}", "", md(table), ""]
-    lines += ["### Ranking under each plant", "",
-              "Methods by their rate of kept runs over the runs they accepted (families pooled; ties: smaller "
-              "median IAE first); a cell reads `method kept/accepted`.", "", md(ranking), ""]
-    return lines
-
-
 def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None,
                  plant_lines=(), current_code=None) -> str:
     tolerance = TolerancePolicy.from_json(settings.get("tolerance"))
@@ -443,7 +411,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     present = set(runs["plant_label"])
     plants = [p for p in known_plants if p in present] + sorted(present - set(known_plants))
     comparison, ranking = plant_comparison(runs, plants, order), plant_ranking(runs, plants, order)
-    lines = _plant_lines(plants, comparison, ranking)
+    lines = plant_lines(plants, comparison, ranking)
     if len(plants) > 1:  # each (method, plant) its own row in everything below
         runs = runs.assign(method=runs["method"] + " @ " + runs["plant_label"])
         order = [f"{m} @ {p}" for p in plants for m in order]

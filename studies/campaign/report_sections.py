@@ -1,7 +1,8 @@
-"""The sections of CAMPAIGN.md that say how far its verdicts can be trusted.
+"""The sections of CAMPAIGN.md that say how far its verdicts can be trusted and under which plant.
 
 The success tolerance and the rates at other tolerances, the fragile runs,
-the code versions the rows come from, and one line per session.
+the code versions the rows come from, one line per session, and the
+comparison of the methods between plants.
 """
 
 from __future__ import annotations
@@ -11,14 +12,11 @@ import pandas as pd
 from redres.fragility import MARGIN_MULTIPLE, PERTURBATION, SIGMA_FRAGILE
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
+from .cells import md
+from .plants import plant_label
 from .stats import code_versions, fragile_runs, success_by_tolerance
 
-__all__ = ["code_lines", "tolerance_lines", "fragile_lines", "session_line", "md_table"]
-
-
-def md_table(frame: pd.DataFrame) -> str:
-    """A frame as a Markdown table, "(none)" when empty."""
-    return frame.to_markdown(index=False) if len(frame) else "(none)"
+__all__ = ["code_lines", "tolerance_lines", "fragile_lines", "session_line", "plant_labels", "plant_lines"]
 
 
 def code_lines(runs: pd.DataFrame, sessions: list[dict], current: str | None) -> list[str]:
@@ -72,7 +70,7 @@ def fragile_lines(runs: pd.DataFrame) -> list[str]:
               f"perturbed by up to {PERTURBATION:g} rad per joint; {len(frame)} of them changed verdict "
               "(fragile, counted apart in the summary's `fragile` column; also in `fragile.csv`):", ""]
     shown = frame.head(50)
-    return lines + [md_table(shown), "" if len(frame) <= 50 else f"\n… and {len(frame) - 50} more.", ""]
+    return lines + [md(shown), "" if len(frame) <= 50 else f"\n… and {len(frame) - 50} more.", ""]
 
 
 def session_line(s: dict) -> str:
@@ -82,3 +80,34 @@ def session_line(s: dict) -> str:
     return (f"- {status}{s.get('scheduler', '?')} ({s.get('workers', '?')} workers): {s.get('computed', 0)} runs "
             f"computed, {s.get('skipped', '?')} already there, {s.get('wall_s', '?')} s"
             + (f", code `{code}`" if code else "") + cpu)
+
+
+def plant_labels(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with a ``plant_label`` column (rows from before plants were plugs: ``exact``)."""
+    if "plant" not in runs.columns:
+        runs = runs.assign(plant="exact", plant_params="{}")
+    labels = [plant_label(p, pp) for p, pp in zip(runs["plant"], runs["plant_params"], strict=True)]
+    return runs.assign(plant_label=labels)
+
+
+def plant_lines(plants: list[str], comparison: pd.DataFrame, ranking: pd.DataFrame) -> list[str]:
+    if len(plants) < 2:
+        return [f"Plant: `{plants[0] if plants else 'exact'}` (`redres.plants`).", ""]
+    lines = ["## Plants", "",
+             f"Every run is made under {len(plants)} plants ({', '.join(f'`{p}`' for p in plants)}); above, "
+             "each method under each plant is a row `METHOD @ PLANT`. Verdicts are on the plant's true state.", "",
+             f"### Each method under `{plants[0]}` against the other plants (same seeds)", "",
+             "Kept = completed with every constraint kept. Counts, McNemar p-values and the IAE under both "
+             "plants on the seeds kept under both are in `plants.csv`.", ""]
+    for (family, robot), sub in comparison.groupby(["family", "robot"], sort=True) if len(comparison) else []:
+        table = pd.DataFrame({
+            "method": sub["method"], "plant B": sub["plant_b"], "seeds": sub["n_pairs"],
+            f"kept under {plants[0]}, lost under B": sub["kept_a_lost_b"],
+            f"lost under {plants[0]}, kept under B": sub["kept_b_lost_a"],
+            "kept under both": sub["both"], "lost under both": sub["neither"],
+            "McNemar p": [f"{p:.2g}" for p in sub["mcnemar_p"]]})
+        lines += [f"#### {family} / {robot}", "", md(table), ""]
+    lines += ["### Ranking under each plant", "",
+              "Methods by their rate of kept runs over the runs they accepted (families pooled; ties: smaller "
+              "median IAE first); a cell reads `method kept/accepted`.", "", md(ranking), ""]
+    return lines

@@ -51,6 +51,7 @@ from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
 from .methods import resolve_methods
 from .plants import DEFAULT_PLANT, PlantSpec, resolve_plants
+from .replays import write_replays
 from .setup import check_setup
 from .store import CampaignStore, save_unwritten
 from .worker import CampaignContext, error_row, run_batch
@@ -269,25 +270,6 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
             "idle_fraction": 1.0 - compute / (wall * n_workers) if wall > 0 and n_workers else float("nan")}
 
 
-def _write_replays(out: Path, runs: pd.DataFrame, ctx: CampaignContext, k: int) -> list[tuple[dict, Path]]:
-    """Replays of each method's ``k`` worst runs of this campaign's plan, re-run in this process."""
-    from redres.replay import replay_log
-
-    from .report import worst_runs
-    from .worker import rerun_log, run_log_path
-
-    written = []
-    mine = runs[runs["method"].isin(list(ctx.methods)) & runs["family"].isin(list(ctx.families))]
-    for _, under in mine.groupby(["plant", "plant_params"], sort=True):  # each plant's worst runs
-        for rec in worst_runs(under, k).to_dict("records"):
-            key = (rec["family"], rec["robot"], int(rec["seed"]), rec["method"], rec["plant"], rec["plant_params"])
-            log = rerun_log(key, ctx)
-            if log is None:
-                continue
-            name = run_log_path(out, key).stem  # <method>, or <method>@<plant>[-hash]
-            path = out / "replays" / name / f"{rec['family']}_{rec['robot']}_{rec['seed']}.html"
-            written.append((rec, replay_log(log, path, title=f"{rec['method']}: {key[0]} / {key[1]} / seed {key[2]}")))
-    return written
 
 
 def run_campaign(
@@ -476,7 +458,7 @@ def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fam
                                            "computed": len(todo), "wall_s": round(timing["wall_s"], 3),
                                            "ended": time.time()})
             result = CampaignResult(Path(out), runs, len(todo), len(plan) - len(todo), timing=timing)
-            replays = _write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
+            replays = write_replays(store.out, runs, ctx, replay_worst) if replay_worst else []
             if report:
                 from .report import write_report
 
