@@ -273,6 +273,26 @@ def column_agreement(a: pd.DataFrame, b: pd.DataFrame, key=("family", "robot", "
     return pd.DataFrame(rows)
 
 
+def _paired_cells(ga: pd.DataFrame, gb: pd.DataFrame) -> tuple[pd.Index, dict]:
+    """The seeds both sides judged (neither ``unsupported``, ``invalid`` nor ``unknown``) and the
+    paired cells on them: counts of success on one side only, on both, on neither, McNemar's exact
+    p-value, and the median IAE of each side over the seeds both succeeded on.
+
+    ``ga``, ``gb``: one side's rows each, indexed by seed, with an ``outcome`` column.
+    """
+    seeds = ga.index.intersection(gb.index)
+    seeds = seeds[~ga.loc[seeds, "outcome"].isin(NOT_JUDGED).to_numpy()
+                  & ~gb.loc[seeds, "outcome"].isin(NOT_JUDGED).to_numpy()]
+    sa = ga.loc[seeds, "outcome"].eq("success").to_numpy()
+    sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
+    both = seeds[sa & sb]
+    a_only, b_only = int((sa & ~sb).sum()), int((~sa & sb).sum())
+    return seeds, {"n_pairs": len(seeds), "a_only": a_only, "b_only": b_only, "both": len(both),
+                   "neither": int((~sa & ~sb).sum()), "mcnemar_p": mcnemar_exact(a_only, b_only),
+                   "iae_median_a": _quantile(ga.loc[both, "iae"], 0.5),
+                   "iae_median_b": _quantile(gb.loc[both, "iae"], 0.5)}
+
+
 def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
     """For each pair of methods (A before B) and each (family, robot), on the seeds both ran
     (and both accepted): on how many A succeeded where B did not (``a_only``), the
@@ -291,13 +311,7 @@ def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
         present = [m for m in methods if m in by_method]
         for a, b in combinations(present, 2):
             ga, gb = by_method[a], by_method[b]
-            seeds = ga.index.intersection(gb.index)
-            seeds = seeds[~ga.loc[seeds, "outcome"].isin(NOT_JUDGED).to_numpy()
-                          & ~gb.loc[seeds, "outcome"].isin(NOT_JUDGED).to_numpy()]
-            sa = ga.loc[seeds, "outcome"].eq("success").to_numpy()
-            sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
-            both = seeds[sa & sb]
-            a_only, b_only = int((sa & ~sb).sum()), int((~sa & sb).sum())
+            seeds, cells = _paired_cells(ga, gb)
             deploy: dict = dict.fromkeys(("deploy_a_only", "deploy_b_only", "deploy_both", "deploy_neither",
                                           "deploy_mcnemar_p"), math.nan)
             if verdict:
@@ -306,15 +320,7 @@ def paired_comparison(runs: pd.DataFrame, method_order=None) -> pd.DataFrame:
                 d_a, d_b = int((da & ~db).sum()), int((~da & db).sum())
                 deploy = {"deploy_a_only": d_a, "deploy_b_only": d_b, "deploy_both": int((da & db).sum()),
                           "deploy_neither": int((~da & ~db).sum()), "deploy_mcnemar_p": mcnemar_exact(d_a, d_b)}
-            rows.append({
-                "family": family, "robot": robot, "method_a": a, "method_b": b,
-                "n_pairs": len(seeds), "a_only": a_only, "b_only": b_only,
-                "both": len(both), "neither": int((~sa & ~sb).sum()),
-                "mcnemar_p": mcnemar_exact(a_only, b_only),
-                "iae_median_a": _quantile(ga.loc[both, "iae"], 0.5),
-                "iae_median_b": _quantile(gb.loc[both, "iae"], 0.5),
-                **deploy,
-            })
+            rows.append({"family": family, "robot": robot, "method_a": a, "method_b": b, **cells, **deploy})
     return pd.DataFrame(rows)
 
 
@@ -358,22 +364,10 @@ def plant_comparison(runs: pd.DataFrame, plant_order: list[str], method_order=No
                 continue
             ga = by_plant[reference]
             for other in (p for p in others if p in by_plant):
-                gb = by_plant[other]
-                seeds = ga.index.intersection(gb.index)
-                seeds = seeds[(ga.loc[seeds, "outcome"] != "unsupported").to_numpy()
-                              & (gb.loc[seeds, "outcome"] != "unsupported").to_numpy()]
-                sa = ga.loc[seeds, "outcome"].eq("success").to_numpy()
-                sb = gb.loc[seeds, "outcome"].eq("success").to_numpy()
-                both = seeds[sa & sb]
-                a_only, b_only = int((sa & ~sb).sum()), int((~sa & sb).sum())
-                rows.append({
-                    "family": family, "robot": robot, "method": method, "plant_a": reference, "plant_b": other,
-                    "n_pairs": len(seeds), "kept_a_lost_b": a_only, "kept_b_lost_a": b_only,
-                    "both": len(both), "neither": int((~sa & ~sb).sum()),
-                    "mcnemar_p": mcnemar_exact(a_only, b_only),
-                    "iae_median_a": _quantile(ga.loc[both, "iae"], 0.5),
-                    "iae_median_b": _quantile(gb.loc[both, "iae"], 0.5),
-                })
+                _, cells = _paired_cells(ga, by_plant[other])
+                cells["kept_a_lost_b"], cells["kept_b_lost_a"] = cells.pop("a_only"), cells.pop("b_only")
+                rows.append({"family": family, "robot": robot, "method": method, "plant_a": reference,
+                             "plant_b": other, **cells})
     return pd.DataFrame(rows)
 
 
