@@ -71,6 +71,13 @@ Constraint translation
   with the same gain g = ``config_limit_gain`` as the joint limits; f and ∇f
   are read from the step's evaluated constraint set. Translation is by kind,
   so a new position-type block needs no edit here.
+- :class:`~redres.constraints.JointAccelerationLimits` (kind
+  ``JOINT_ACCELERATION``) → Pink's own ``AccelerationLimit``: Pink is first
+  order, its limit bounds the change of velocity command over a step,
+  ``|Δq/dt − q̇| / dt ≤ a`` with q̇ the measured velocity (the previous
+  command, on the exact plant: the acceleration the plant then carries out),
+  plus Pink's braking-distance term toward the configuration limits. Jerk,
+  torque and the viability rows are refused (Pink has no such limits).
 - the general form (kind ``GENERAL``, e.g. a
   :class:`~redres.constraints.FunctionConstraint` of q̇): :meth:`supports` is
   False, so :meth:`reset` raises :class:`~redres.errors.UnsupportedConstraintError`
@@ -118,6 +125,7 @@ from .pink_limits import PositionTypeLimit, position_type_rows
 try:  # pin-pink is a core dependency; report a broken install as a redres error
     import pink as _pink
     import pinocchio as _pin
+    from pink.limits import AccelerationLimit as _AccelerationLimit
     from pink.limits import ConfigurationLimit as _ConfigurationLimit
     from pink.limits import Limit as _PinkLimit
     from pink.limits import VelocityLimit as _VelocityLimit
@@ -163,7 +171,7 @@ class PinkResolver(RedundancyResolver):
     name = "pink"
     order = 1
     constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
-                                  ConstraintKind.POSITION))
+                                  ConstraintKind.POSITION, ConstraintKind.JOINT_ACCELERATION))
     description = "Pink: QP differential IK (pink.solve_ik) with configuration, velocity and position-type limits"
     constraint_tolerance = 1e-2  # ProxQP's default tolerance on the one-step displacement, per dt
     task_stacks = "weights"
@@ -256,6 +264,14 @@ class PinkResolver(RedundancyResolver):
                 self._velocity_mode = "box"
         if position_type_rows(problem.constraints).size:
             limits.append(PositionTypeLimit(problem.constraints, self.config_limit_gain))
+        self._acceleration = None
+        a_max = np.full(n, np.inf)
+        for block in problem.constraints.command_blocks:
+            if block.kind is ConstraintKind.JOINT_ACCELERATION:
+                np.minimum.at(a_max, block.index, block.bounds[1])
+        if np.isfinite(a_max).any():  # Pink's own limit (module docstring); ≥ 1e20 means none to Pink
+            self._acceleration = _AccelerationLimit(model, np.where(np.isfinite(a_max), a_max, 1e30))
+            limits.append(self._acceleration)
         self._limits = limits  # [] (not None): Pink must not add the model's own limits
         pi = self._position_index
         g = self.config_limit_gain  # Pink's bounds on Δq are g (q_min − q) and g (q_max − q)
@@ -337,6 +353,8 @@ class PinkResolver(RedundancyResolver):
             else:  # posture: every joint, in configuration order
                 task.set_target(target[rows])
         dt = self.problem.dt
+        if self._acceleration is not None:
+            self._acceleration.set_last_integration(s.dq, dt)  # the velocity the next command changes
         try:
             v = _pink.solve_ik(conf, self._tasks, dt, solver=self.solver, damping=self.damping,
                                limits=self._limits, safety_break=self.safety_break, **self._options)

@@ -53,6 +53,16 @@ distance):
   :class:`~redres.errors.UnsupportedConstraintError`). The generalized
   Cartesian SNS is not implemented.
 
+Limits on the command (the datasheet's), when the problem has them
+(:mod:`redres.command_bounds`): blocks of kind ``JOINT_ACCELERATION``,
+``JOINT_JERK`` and ``JOINT_VIABILITY`` replace the shaped box above by the
+discrete-time box of :func:`redres.command_bounds.viable_box`: the same
+position and velocity terms, the viability term exact for the discrete plant
+(instead of the braking velocity read at the current position), each joint's
+own acceleration limit in place of A, and the jerk bound around the previous
+command. Torque limits are rows coupling the joints, which SNS's saturation
+of one joint at a time cannot express: a ``JOINT_TORQUE`` block is refused.
+
 Infeasible steps (diagnostic ``fallback``): 0 = normal. 1 = no s ∈ [0, 1]
 fits the box even with only the drift compensated (J q̈ = −J̇q̇ is not
 reachable, e.g. while several joints brake); SNS is then re-run with the
@@ -76,6 +86,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from redres.command_bounds import CommandBounds
 from redres.constraints import ConstraintKind
 from redres.numerics.lapack import eigmin_sym, solve
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
@@ -216,7 +227,9 @@ class SNSResolver(RedundancyResolver):
     name = "sns"
     order = 2
     #: joint-space by design
-    constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY))
+    constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
+                                  ConstraintKind.JOINT_VIABILITY, ConstraintKind.JOINT_ACCELERATION,
+                                  ConstraintKind.JOINT_JERK))
     description = "Saturation in the null space (Flacco et al. 2015), acceleration level, task scaling"
 
     def __init__(self, *, kp=15.0, kd=7.0, max_acceleration: float = 10.0, null_damping: float = 0.0,
@@ -240,11 +253,15 @@ class SNSResolver(RedundancyResolver):
         self._dt = problem.dt
         robot = problem.robot  # q (nq,) → one position per joint when continuous joints make nq ≠ nv
         self._positions = None if robot.vector_space else robot.joint_positions
+        self._command = CommandBounds.of(problem.constraints, robot, problem.dt)
 
     def step(self, s: StepInput) -> Command:
-        q = s.q if self._positions is None else self._positions(s.q)
-        lower, upper, conflict = acceleration_bounds(
-            q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt, self.max_acceleration)
+        if self._command is not None:  # the datasheet's limits (module docstring)
+            lower, upper, conflict = self._command.box(s.q, s.dq)
+        else:
+            q = s.q if self._positions is None else self._positions(s.q)
+            lower, upper, conflict = acceleration_bounds(
+                q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt, self.max_acceleration)
         full = clik_acceleration(s, self._kp, self._kd)  # ẍ_r − J̇q̇
         ref = full + s.Jdot_dq  # ẍ_r: the part that is scaled
         ddq0 = -self.null_damping * s.dq if self.null_damping else None
@@ -261,9 +278,11 @@ class SNSResolver(RedundancyResolver):
                 fallback = 2
                 res.ddq = np.clip(res.ddq, lower, upper)
         sat = res.saturated.astype(float)
+        if self._command is not None:
+            self._command.remember(res.ddq)
         return Command(res.ddq, {
             "scale": res.scale, "saturated": sat, "n_saturated": float(sat.sum()),
             "iterations": float(res.iterations), "feasible": float(res.feasible), "sigma_min": res.sigma_min,
-            "ddq_lower": lower, "ddq_upper": upper, "bounds_conflict": float(conflict.sum()),
+            "ddq_lower": lower, "ddq_upper": upper, "bounds_conflict": float(np.sum(conflict)),
             "fallback": float(fallback),
         })

@@ -185,6 +185,8 @@ _add("torque_ratio_j*", "1", "torque_ratio of joint j", "study", "campaign")
 _add("tau_rate_ratio_j*", "1", "tau_rate_ratio of joint j", "study", "campaign")
 _add("deployable", "", "succeeded, and acc, jerk and torque within the robot's limit profile (empty: no "
      "profile)", "study", "campaign", label="Deployable")
+_add("unenforced", "", "the family's optional constraints the method cannot express, left out of its run "
+     "(space-separated names; judged by the verdicts all the same)", "campaign")
 # scenario parameters of campaigns (a family's own ones after them)
 _add("q0", "rad", "start configuration (JSON)", "campaign")
 _add("duration", "s", "trajectory duration", "campaign")
@@ -231,6 +233,12 @@ _add("feasible", "", "SNS: 1 if the returned q̈ is in the shaped box", "diagnos
 _add("ddq_lower", "rad/s²", "SNS: lower bound of the shaped box per joint", "diagnostic")
 _add("ddq_upper", "rad/s²", "SNS: upper bound of the shaped box per joint", "diagnostic")
 _add("bounds_conflict", "", "SNS: joints whose shaped bounds crossed", "diagnostic")
+_add("slack_command", "rad/s²", "HQP: ‖w‖ of the command level's slack (the robot's limits on q̈)", "diagnostic")
+_add("command_change", "rad/s²", "vjwln: ‖Δq̈‖ of the projection onto the limits on the command", "diagnostic")
+_add("command_conflicts", "", "vjwln: joints whose state bounds did not fit the acceleration and jerk limits",
+     "diagnostic")
+_add("command_infeasible", "", "vjwln: 1 when the box and the torque rows had no common q̈ (the box kept)",
+     "diagnostic")
 _add("fallback", "", "SNS: 0 normal, else the infeasible step's fallback", "diagnostic")
 
 

@@ -165,7 +165,7 @@ class RedundancyResolver(ABC):
                 f"weights {sorted(set(task.row_weights.tolist()))} (it takes one task, or one level with unit "
                 f"weights); treating it as one task would drop its priorities, so the run is refused"
             )
-        for block in problem.constraints.blocks:
+        for block in problem.constraints.all_blocks:
             if not self.supports(block):
                 raise UnsupportedConstraintError(
                     f"resolver {self.name!r} cannot express constraint {block.name!r} "

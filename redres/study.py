@@ -43,7 +43,7 @@ from .tasks import Task
 from .trajectories import Trajectory
 
 __all__ = ["ScenarioInstance", "Scenario", "MethodSpec", "Study", "StudyResult", "run_study", "run_studies",
-           "run_method", "versions"]
+           "enforceable", "run_method", "versions"]
 
 
 @dataclass
@@ -131,6 +131,25 @@ def versions() -> dict[str, str]:
     return out
 
 
+def enforceable(constraints: Sequence[Constraint], resolver) -> tuple[list[Constraint], list[str]]:
+    """The blocks a run keeps, and the names of the optional ones ``resolver`` cannot express.
+
+    A family marks a block optional (``block.optional = True``) when a method
+    that cannot express it is still worth comparing without it (the
+    datasheet's limits of ``urdf-deploy``, which the deployability verdict
+    judges anyway): the run goes on without the block, and the campaign's
+    row names it in ``unenforced``. Any other block a method cannot express
+    refuses the run (``unsupported``).
+    """
+    kept, dropped = [], []
+    for block in constraints:
+        if getattr(block, "optional", False) and not resolver.supports(block):
+            dropped.append(block.name)
+        else:
+            kept.append(block)
+    return kept, dropped
+
+
 def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec,
                plant=None) -> tuple[SimulationLog | None, str, str]:
     """Run one method on a freshly built scenario instance.
@@ -165,7 +184,7 @@ def run_method(build: Callable[[], ScenarioInstance], spec: MethodSpec,
             inst.trajectory,
             resolver,
             inst.q0,
-            constraints=inst.constraints,
+            constraints=enforceable(inst.constraints, resolver)[0],
             dq0=inst.dq0,
             dt=inst.dt,
             duration=inst.duration,

@@ -104,6 +104,17 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
    :class:`~redres.constraints.DistanceConstraint`) gets w = 0, which stops
    it but cannot bring it back. The diagnostic ``n_outside`` counts them per
    step, so that a violation can be told from a failure of the scheme.
+8. *Limits on the command (beyond the paper).* The datasheet's acceleration,
+   jerk and torque limits bound q̈ itself, which (34) cannot state. After the
+   step, q̈ is projected onto them (:meth:`redres.command_bounds.CommandBounds.project`):
+   the nearest q̈ in the discrete-time box of position, velocity, viability,
+   acceleration and jerk, and within the torque rows (a clip, or a small QP
+   when the torque rows bind). The box keeps the joint limits by itself, so
+   the projection never trades a joint limit for the datasheet; task-space
+   rows the projection moves are no longer guaranteed (the campaign's
+   ``satisfied`` verdict measures that). Viability rows
+   (:class:`~redres.constraints.ViabilityLimits`) are of the form (34) and go
+   through the scheme as every row does.
 """
 
 from __future__ import annotations
@@ -112,6 +123,7 @@ from math import isfinite
 
 import numpy as np
 
+from .command_bounds import CommandBounds
 from .constraints import ConstraintKind
 from .errors import SolverError
 from .numerics.kernels import heading_weights, realized_rate
@@ -148,12 +160,18 @@ def projection_weights(w) -> np.ndarray:
     return _projection_weights(np.asarray(w, dtype=float))
 
 
+def _unlimited(s: StepInput, ddq: np.ndarray, diag: dict) -> np.ndarray:
+    """q̈ as the step computed it: a problem without limits on the command."""
+    return ddq
+
+
 class VirtualJointWLNResolver(RedundancyResolver):
     """Proposed second-order virtual-joint WLN (eq. 42 for r ≤ n, eq. 47 for r > n)."""
 
     name = "vjwln"
     order = 2
-    constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
+    # the general form (34) whole (every built-in kind and viability); the limits on the command by projection
+    constraint_kinds = frozenset((*ConstraintKind.builtin(), ConstraintKind.JOINT_VIABILITY, *ConstraintKind.command()))
     description = "Proposed: second-order virtual-joint weighted least norm (Proietti Pagnotta et al.)"
 
     def __init__(
@@ -216,6 +234,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
         # The simulator evaluated the constraints at the start (check_start):
         # refuse dependent gradients now rather than at the first step.
         self._tc = inverse.prepare(cs.A, cs.row_names)
+        # limits on the command itself (module docstring, 8): the projection after the step, when there are any
+        self._command = CommandBounds(cs, problem.robot, problem.dt)
+        self._limit_command = self._project if cs.command_blocks else _unlimited
 
     # ------------------------------------------------------------ step
     def step(self, s: StepInput) -> Command:
@@ -243,7 +264,15 @@ class VirtualJointWLNResolver(RedundancyResolver):
         diag["guard_passes"] = passes
         diag["n_set_aside"] = cs.size - tc.rk
         diag["n_outside"] = outside
-        return Command(ddq, diag)
+        return Command(self._limit_command(s, ddq, diag), diag)  # module docstring, 8
+
+    def _project(self, s: StepInput, ddq: np.ndarray, diag: dict) -> np.ndarray:
+        """q̈ projected onto the limits on the command (module docstring, 8), with its diagnostics."""
+        ddq, projection = self._command.project(s.q, s.dq, ddq)
+        diag["command_change"] = projection.change
+        diag["command_conflicts"] = projection.conflicts
+        diag["command_infeasible"] = float(projection.infeasible)
+        return ddq
 
     def _remember(self, nu: np.ndarray, real: np.ndarray | None = None) -> None:
         """Keep this step's ν and realized rate v̇ (r,) for the next step's directions in (43).

@@ -8,7 +8,7 @@ that cost lands in whatever call needs a kernel first, which a forked or
 time-limited caller takes for a hang. :func:`warm_up` compiles every kernel
 now, by running each resolver a few steps on small scenarios of the core API
 (the README's examples: a position task with joint limits, a pose, a task
-stack, a dual arm, a distance constraint, rows that bind), so that the first
+stack, a dual arm, a distance constraint, rows that bind, limits on the command), so that the first
 call of the API afterwards compiles nothing. A kernel only a rare branch
 needs (e.g. dependent constraint rows, an active row of ``hqp``'s cascade)
 may still be compiled when a run first reaches it, a few seconds once.
@@ -121,8 +121,14 @@ def _scenarios() -> list[tuple[str, Callable[[], tuple]]]:
                 redres.KeepOutSphere("tool", tool + np.array([0.0, 0.0, 0.2]), 0.05)]
         return robot, task, ref, q, near
 
+    def command():  # limits on the command and viability rows (redres.command_bounds' compiled box)
+        robot, task, ref, q, cs = position()
+        return robot, task, ref, q, [*cs, redres.constraints.JointAccelerationLimits(10.0),
+                                     redres.constraints.JointJerkLimits(5000.0),
+                                     redres.constraints.ViabilityLimits(lower, upper, 10.0)]
+
     return [("position", position), ("pose", pose), ("stack", stack), ("dual arm", dual),
-            ("distance", distance), ("binding rows", binding)]
+            ("distance", distance), ("binding rows", binding), ("command limits", command)]
 
 
 def warm_up(progress: Callable[[str], None] | None = None, *, steps: int = 20) -> dict[str, float]:

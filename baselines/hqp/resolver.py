@@ -54,6 +54,19 @@ lower levels (a posture, say) never override a constraint;
 lexicographic cascade never degrades a level for a lower one. Diagnostics add
 ``slack_task<k>`` (‖w‖ of task level k ≥ 2).
 
+Limits on the command (the datasheet's: blocks of kind ``JOINT_ACCELERATION``,
+``JOINT_JERK``, ``JOINT_TORQUE``, and ``JOINT_VIABILITY``, see
+:mod:`redres.command_bounds`) form one more level, the first in both
+priorities: the robot's own limits come before any task, as a real
+controller's bounds do. Its rows are the discrete-time box
+``lower ≤ q̈ ≤ upper`` of :func:`redres.command_bounds.viable_box` (position,
+velocity, viability, acceleration and jerk) and the torque rows
+``τ_lo − h ≤ M_s q̈ ≤ τ_hi − h`` (M by CRBA, h by RNEA at q̈ = 0). The
+viability rows, of the form (34), also go through the constraint level as
+every other row; diagnostic ``slack_command`` (‖w‖ of that level). The
+returned q̈ is clipped into the box (a move within the back-end's tolerance),
+so that the acceleration and jerk limits hold to rounding.
+
 Diagnostics per step: ``slack_task`` and ``slack_constraints`` (‖w_k‖ of each
 level at the returned q̈: m/s² for the task, the units of v̇ for the
 constraints), ``n_active`` (constraint rows active at the returned q̈: read from the QP back-end's duals, a
@@ -72,6 +85,7 @@ import math
 
 import numpy as np
 
+from redres.command_bounds import CommandBounds
 from redres.constraints import ConstraintKind
 from redres.priority import stack_rows
 from redres.qp import DEFAULT_SOLVER, check_solver
@@ -97,7 +111,8 @@ class HQPResolver(RedundancyResolver):
 
     name = "hqp"
     order = 2
-    constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
+    # the general form (34) whole, so every built-in kind and viability; the limits on the command as a level
+    constraint_kinds = frozenset((*ConstraintKind.builtin(), ConstraintKind.JOINT_VIABILITY, *ConstraintKind.command()))
     description = "Hierarchical QP with inequality tasks (Kanoun et al. 2011, [23]); task-first or constraints-first"
     task_stacks = "priority"
 
@@ -160,6 +175,16 @@ class HQPResolver(RedundancyResolver):
         else:
             self._levels = [self._cons, *tasks]
             self._itasks, self._icons = list(range(1, len(tasks) + 1)), 0
+        self._cmd_bounds = CommandBounds.of(problem.constraints, problem.robot, problem.dt)
+        self._command_level: Level | None = None
+        if self._cmd_bounds is not None:  # the robot's limits first (module docstring)
+            k = sum(b.size for b in self._cmd_bounds.torque)
+            self._cmd_C, self._cmd_lower, self._cmd_upper = np.vstack([np.eye(n), np.zeros((k, n))]), \
+                np.zeros(n + k), np.zeros(n + k)
+            self._command_level = Level(C=self._cmd_C, lower=self._cmd_lower, upper=self._cmd_upper, name="command")
+            self._levels = [self._command_level, *self._levels]
+            self._itasks = [i + 1 for i in self._itasks]
+            self._icons = None if self._icons is None else self._icons + 1
         self._itask = self._itasks[0]
         for level in self._levels:
             level.check(n)
@@ -180,6 +205,9 @@ class HQPResolver(RedundancyResolver):
                 if sw is not None:
                     A *= sw[:, None]
                     b *= sw
+        command, bounds = self._command_level, self._cmd_bounds
+        if command is not None and bounds is not None:
+            self._fill_command(s, command, bounds)
         sol = solve_hierarchy_detailed(
             self._levels, s.dq.size, rho2=self.rho2, solver=self.solver, validate=False, check_finite=False,
             active_tol=self.active_tol, workspace=self._workspace,
@@ -187,6 +215,11 @@ class HQPResolver(RedundancyResolver):
         ddq, slacks = sol.x, sol.slacks
         wt = slacks[self._itask]
         diag = {"slack_task": math.sqrt(wt.dot(wt))}
+        if command is not None and bounds is not None:  # into the box: moves q̈ by at most the back-end's tolerance
+            n = ddq.size
+            ddq = np.minimum(np.maximum(ddq, self._cmd_lower[:n]), self._cmd_upper[:n])
+            bounds.remember(ddq)
+            diag["slack_command"] = math.sqrt(slacks[0].dot(slacks[0]))
         for k, i in enumerate(self._itasks[1:], start=2):
             w = slacks[i]
             diag[f"slack_task{k}"] = math.sqrt(w.dot(w))
@@ -200,3 +233,15 @@ class HQPResolver(RedundancyResolver):
             else:
                 diag["n_violated"] = kernels.count_violated(wc, self._C.dot(ddq), self.slack_tol)
         return Command(ddq, diag)
+
+    def _fill_command(self, s: StepInput, level: Level, bounds: CommandBounds) -> None:
+        """The command level's rows at this state: the box on q̈, then the torque rows (module docstring)."""
+        n = s.dq.size
+        C, lower, upper = self._cmd_C, self._cmd_lower, self._cmd_upper
+        lower[:n], upper[:n], _ = bounds.box(s.q, s.dq)
+        rows = bounds.torque_rows(s.q, s.dq)
+        if rows is not None:
+            C[n:], lower[n:], upper[n:] = rows
+        finite = int(np.isfinite(upper).sum() + np.isfinite(lower).sum())
+        if level.iu is None or level.il is None or level.iu.size + level.il.size != finite:
+            level.check(n)  # which bounds are finite (fixed within a run; found at the first step)

@@ -12,6 +12,9 @@ terms into its own form. Modules, one job each:
 - :mod:`.distance`: distances between collision shapes (coal, via
   :mod:`redres.collision`) above a safety distance;
 - :mod:`.functions`: user constraints from callables;
+- :mod:`.viability`: the braking-distance rows of joint position limits;
+- :mod:`.command`: limits on the command itself (acceleration, jerk,
+  torque), kept apart from the stacked rows;
 - :mod:`.sets`: :class:`ConstraintSet` (the stacked rows of a scenario) and
   :class:`JointBoxes`.
 
@@ -19,12 +22,14 @@ All blocks are vectorized: a box over n joints is one object.
 """
 
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain, thresholds
+from .command import CommandConstraint, JointAccelerationLimits, JointJerkLimits, JointTorqueLimits
 from .distance import DistanceConstraint
 from .fd import FD_STEP, central_difference, central_jacobian
 from .functions import FunctionConstraint, PositionConstraint
 from .joints import JointPositionLimits, JointVelocityLimits
 from .sets import ConstraintSet, JointBoxes, PositionRows
 from .sphere import KeepOutSphere, SphereConstraint
+from .viability import ViabilityLimits
 
 __all__ = [
     "ConstraintKind",
@@ -34,6 +39,11 @@ __all__ = [
     "Constraint",
     "JointPositionLimits",
     "JointVelocityLimits",
+    "ViabilityLimits",
+    "CommandConstraint",
+    "JointAccelerationLimits",
+    "JointJerkLimits",
+    "JointTorqueLimits",
     "SphereConstraint",
     "KeepOutSphere",
     "DistanceConstraint",

@@ -69,6 +69,16 @@ class ConstraintKind:
       whose f also depends on t, e.g. a moving obstacle, puts ``∂f/∂t`` into
       ``c``, never into τ.)
     - ``GENERAL``: anything of the form (34), only for methods that take it whole.
+
+    Kinds beyond the four of the form (34) that methods take whole (not in
+    :meth:`builtin`, so a method expresses them only when it says so):
+
+    - ``JOINT_VIABILITY``: a joint can still stop before its position limit
+      braking at its acceleration limit (:mod:`.viability`): of the form (34),
+      promises ``index``, raw position ``bounds`` and ``ddq_max``.
+    - ``JOINT_ACCELERATION``, ``JOINT_JERK``, ``JOINT_TORQUE``: limits on the
+      command itself, not of the form (34) (:mod:`.command`); promise
+      ``index`` and symmetric raw ``bounds``.
     """
 
     value: str
@@ -81,6 +91,10 @@ class ConstraintKind:
     JOINT_VELOCITY: ClassVar[ConstraintKind]
     POSITION: ClassVar[ConstraintKind]
     GENERAL: ClassVar[ConstraintKind]
+    JOINT_VIABILITY: ClassVar[ConstraintKind]
+    JOINT_ACCELERATION: ClassVar[ConstraintKind]
+    JOINT_JERK: ClassVar[ConstraintKind]
+    JOINT_TORQUE: ClassVar[ConstraintKind]
 
     def __post_init__(self):
         if not (isinstance(self.value, str) and self.value):
@@ -96,6 +110,11 @@ class ConstraintKind:
         """The kinds redres ships, in order."""
         return (cls.JOINT_POSITION, cls.JOINT_VELOCITY, cls.POSITION, cls.GENERAL)
 
+    @classmethod
+    def command(cls) -> tuple[ConstraintKind, ...]:
+        """The kinds of the limits on the command itself (:mod:`redres.constraints.command`)."""
+        return (cls.JOINT_ACCELERATION, cls.JOINT_JERK, cls.JOINT_TORQUE)
+
     def __str__(self) -> str:
         return self.value
 
@@ -104,6 +123,10 @@ ConstraintKind.JOINT_POSITION = ConstraintKind("joint-position", position_type=T
 ConstraintKind.JOINT_VELOCITY = ConstraintKind("joint-velocity", joint_box=True)
 ConstraintKind.POSITION = ConstraintKind("position", position_type=True)
 ConstraintKind.GENERAL = ConstraintKind("general")
+ConstraintKind.JOINT_VIABILITY = ConstraintKind("joint-viability")
+ConstraintKind.JOINT_ACCELERATION = ConstraintKind("joint-acceleration")
+ConstraintKind.JOINT_JERK = ConstraintKind("joint-jerk")
+ConstraintKind.JOINT_TORQUE = ConstraintKind("joint-torque")
 
 
 @dataclass

@@ -13,6 +13,7 @@ from ..errors import InfeasibleStartError, InputError, ThresholdError
 from ..kinematics import Robot
 from ..validation import check_finite
 from .base import Constraint, ConstraintKind
+from .command import CommandConstraint
 
 __all__ = ["JointBoxes", "PositionRows", "ConstraintSet"]
 
@@ -84,6 +85,10 @@ class ConstraintSet:
     ``c``, ``A`` (r, n), ``kc``, ``tau``, ``dtau``, and ``v = c + τ``;
     ``lower`` and ``upper`` (r,) are the stacked thresholds. All of them are
     read-only views: a resolver cannot change what the next method sees.
+
+    Limits on the command itself (:class:`~redres.constraints.command.CommandConstraint`:
+    acceleration, jerk, torque) have no rows of the form (34): they are kept
+    apart in ``command_blocks`` (``blocks`` holds the stacked ones; ``all_blocks`` both).
     """
 
     def __init__(self, constraints: Sequence[Constraint] = ()):
@@ -102,12 +107,19 @@ class ConstraintSet:
         dup = {x for x in names if names.count(x) > 1}
         if dup:
             raise InputError(f"constraint names must be unique, got {sorted(dup)} twice")
+        self.command_blocks = [b for b in self.blocks if isinstance(b, CommandConstraint)]
+        self.blocks = [b for b in self.blocks if not isinstance(b, CommandConstraint)]
         self.robot: Robot | None = None
+
+    @property
+    def all_blocks(self) -> list[Constraint]:
+        """The stacked blocks, then the limits on the command."""
+        return [*self.blocks, *self.command_blocks]
 
     def bind(self, robot: Robot) -> ConstraintSet:
         """Bind every block to ``robot``, stack thresholds and names, allocate the buffers (once per run)."""
         self.robot = robot
-        for block in self.blocks:
+        for block in self.all_blocks:
             block.bind(robot)
         self.size = r = sum(b.size for b in self.blocks)
         self.n = n = robot.n
@@ -305,4 +317,4 @@ class ConstraintSet:
 
     def describe(self) -> list[dict]:
         """One description per block (plain data, for run records)."""
-        return [b.describe() for b in self.blocks]
+        return [b.describe() for b in self.all_blocks]

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from redres.constraints import Constraint, JointPositionLimits, PositionConstraint
+from redres.constraints import Constraint, JointAccelerationLimits, JointPositionLimits, PositionConstraint
 from redres.errors import InputError
 from redres.kinematics import Robot
 from redres.robots import BAXTER_MOUNTS, PAPER_DH, build_dh_chain
@@ -18,7 +18,7 @@ from redres.trajectories import QuinticCircle
 from .. import paper
 
 __all__ = ["BenchScenario", "SCENARIOS", "REFERENCE", "VARIANTS", "dh_chain", "coupling_matrix",
-           "case_one_coupled"]
+           "case_one_coupled", "case_one_acceleration", "TABLE4_ACC_LIMIT"]
 
 REFERENCE = "pink"
 
@@ -67,6 +67,17 @@ def case_one_coupled(extra_rows: int) -> ScenarioInstance:
     return inst
 
 
+#: The acceleration limit of ``table4-acc`` [rad/s²]: SNS's default bound, about ten times Case I's peak q̈.
+TABLE4_ACC_LIMIT = 10.0
+
+
+def case_one_acceleration() -> ScenarioInstance:
+    """Table 4's scenario plus a joint acceleration box |q̈| ≤ :data:`TABLE4_ACC_LIMIT` (a limit on the command)."""
+    inst = paper.case_one(True)
+    inst.constraints.append(JointAccelerationLimits(TABLE4_ACC_LIMIT))
+    return inst
+
+
 @dataclass(frozen=True)
 class BenchScenario:
     """A scenario of the benchmark; ``series`` groups the plotted ones."""
@@ -84,6 +95,8 @@ SCENARIOS: dict[str, BenchScenario] = {
                       lambda: paper.case_one(False), ("constraints",)),
         BenchScenario("table4", "Case I, 7 DOF, position and velocity boxes (48)-(49), r = 14",
                       lambda: paper.case_one(True), ("constraints",)),
+        BenchScenario("table4-acc", f"Table 4 plus a joint acceleration box |q̈| ≤ {TABLE4_ACC_LIMIT:g} rad/s² "
+                      "(a limit on the command)", case_one_acceleration),
         BenchScenario("table5", "Case II, dual arm, 14 DOF, relative task, one sphere row, r = 1",
                       paper.case_two),
         BenchScenario("dof-7", "Table-1 chain x1 (7 DOF), 0.05 m circle, position box, r = 7",

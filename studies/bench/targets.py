@@ -46,6 +46,8 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     target("hqp task-first (two levels) step on Table 4 / Pink's", median("hqp", "table4") / pink4, 1.0)
     target("hqp constraints-first (two levels) step on Table 4 / Pink's",
            median("hqp-constraints-first", "table4") / pink4, 1.0)
+    target("vjwln step on Table 4 with acceleration limits (table4-acc) / on Table 4",
+           median("vjwln", "table4-acc") / vjwln4, 1.5)
     target("vjwln closed loop on Table 5 / on Table 4",
            median("vjwln", "table5", "loop_us_median") / median("vjwln", "table4", "loop_us_median"), 1.5)
     target("OnlineController.step on Table 4 (vjwln), per call, each call's fastest of the repeats: p99 / median",

@@ -16,6 +16,7 @@ import pandas as pd
 from redres.deployability import RATIOS, VERDICT_TOLERANCES
 
 from .cells import fmt, md, pair_matrix, rate_cell
+from .families import DATASHEET_BLOCKS
 from .stats import NOT_JUDGED, judged, outcome
 
 __all__ = ["deployability_table", "deployability_text", "deploy_lines"]
@@ -27,10 +28,23 @@ def _deploy_pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
                                       b_only=paired["deploy_b_only"].astype(int)), order)
 
 
+def _enforced(mine: pd.DataFrame) -> list[str] | None:
+    """The datasheet blocks a method's runs enforced (None: the family has no optional datasheet blocks)."""
+    if "unenforced" not in mine or mine["unenforced"].isna().all():
+        return None
+    dropped = set(" ".join(mine["unenforced"].dropna().astype(str)).split())
+    return [name for name in DATASHEET_BLOCKS if name not in dropped]
+
+
 def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[str]) -> pd.DataFrame:
     """Per (family, robot) with a verdict and method that accepted runs: the deployable rate beside
     the success rate, then, over the successful runs, how many went past each limit and the
-    largest ratio of each."""
+    largest ratio of each.
+
+    Where the family gives the datasheet's limits as optional constraints (``urdf-deploy``), the
+    columns ``enforces`` (the limits the method took: acc, viability, jerk, torque) and ``past an
+    enforced limit`` (its accepted runs beyond a limit it enforces, by more than the verdict's
+    tolerance: a bug of the method's translation if not 0) come first."""
     rows = []
     for (family, robot), group in runs.groupby(["family", "robot"], sort=True):
         if not judged(group):
@@ -43,11 +57,21 @@ def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[s
                 continue
             ok = mine[result.loc[mine.index] == "success"]
             rec = sub.loc[method]
-            row = {"family": family, "robot": robot, "method": method, "n": len(mine),
-                   "n_deployable": int(rec["n_deployable"]),
-                   "deployable [95 % CI]": rate_cell(rec["deployable_rate"], rec["deployable_ci_low"],
-                                                 rec["deployable_ci_high"]),
-                   "success [95 % CI]": rate_cell(rec["success_rate"], rec["success_ci_low"], rec["success_ci_high"])}
+            row = {"family": family, "robot": robot, "method": method, "n": len(mine)}
+            enforced = _enforced(mine)
+            if enforced is not None:
+                row["enforces"] = ", ".join(name.removeprefix("datasheet-") for name in enforced) or "—"
+                past = np.zeros(len(mine), bool)
+                for name in enforced:
+                    ratio = DATASHEET_BLOCKS[name]
+                    if ratio is not None and ratio in mine:
+                        past |= mine[ratio].to_numpy(dtype=float) > 1.0 + VERDICT_TOLERANCES[ratio]
+                row["past an enforced limit"] = int(past.sum())
+            row |= {"n_deployable": int(rec["n_deployable"]),
+                    "deployable [95 % CI]": rate_cell(rec["deployable_rate"], rec["deployable_ci_low"],
+                                                      rec["deployable_ci_high"]),
+                    "success [95 % CI]": rate_cell(rec["success_rate"], rec["success_ci_low"],
+                                                   rec["success_ci_high"])}
             for ratio in RATIOS:
                 values = ok[ratio].to_numpy(dtype=float) if ratio in ok else np.full(len(ok), np.nan)
                 tol = VERDICT_TOLERANCES.get(ratio, 0.0)
@@ -72,6 +96,10 @@ def deployability_text(table: pd.DataFrame, commit: str | None = None) -> str:
         none = [m for m, n, k in counts if k == 0]
         lines.append(f"On `{family}` / {robot}, the methods whose every accepted run was deployable: "
                      f"{_names(every)}; some of them: {_names(some)}; none: {_names(none)}.")
+        if "past an enforced limit" in sub:
+            past = [rec["method"] for rec in sub.to_dict("records") if rec["past an enforced limit"] > 0]
+            lines.append(f"Methods with runs past a limit they enforce: {_names(past)}."
+                         if past else "No method went past a limit it enforces.")
     head = [f"Computed by code {commit}."] if commit else []
     return " ".join(head + lines) + "\n\n" + md(table.drop(columns=["n_deployable"])) + "\n"
 

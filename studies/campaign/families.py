@@ -29,8 +29,12 @@ same group. Families here (ranges in :attr:`Family.ranges`, printed in CAMPAIGN.
   its orientation IAE [rad·s] apart;
 - ``urdf-deploy``: the ``urdf`` Panda with the URDF's own position and
   velocity limits (not shrunk) as constraints, random start and circle as in
-  ``urdf``; its runs are judged (``deployable``) against the Panda
-  datasheet's acceleration, jerk and torque limits, which no method is given.
+  ``urdf``, and the Panda datasheet's limits on the command as *optional*
+  constraints (:func:`redres.study.enforceable`): acceleration, jerk, torque
+  and the viability rows of the position limits at the datasheet's
+  accelerations. A method enforces those it can express; the others are left
+  out of its run and named in the row's ``unenforced``. Every run is judged
+  (``deployable``) against the same datasheet.
 
 Units: rad, rad/s, m, s.
 """
@@ -41,7 +45,15 @@ from collections.abc import Iterator, Mapping
 
 import numpy as np
 
-from redres.constraints import Constraint, JointPositionLimits, JointVelocityLimits
+from redres.constraints import (
+    Constraint,
+    JointAccelerationLimits,
+    JointJerkLimits,
+    JointPositionLimits,
+    JointTorqueLimits,
+    JointVelocityLimits,
+    ViabilityLimits,
+)
 from redres.errors import InputError, UnknownFamilyError
 from redres.family import Family, available_families, get_family, register_family
 from redres.kinematics import Robot
@@ -178,11 +190,54 @@ def _deploy_family() -> Family:
               "limits": "the URDF's own position and velocity limits (not shrunk) as constraints",
               "robots": "panda (example-robot-data's panda.urdf, finger joints locked at 0)",
               "profile": "Franka Emika Panda datasheet: acceleration, jerk, torque, torque rate "
-                         "(measured, not constrained; the deployable verdict)"}
-    return Family(base.name, base.draw,
-                  "Panda, its URDF position and velocity limits, random start and circle; "
-                  "judged against the Panda datasheet's acceleration, jerk and torque limits",
+                         "(the deployable verdict; all but the torque rate also optional constraints)",
+              "command limits": "datasheet acceleration, jerk, torque and viability (braking at the datasheet "
+                                "acceleration) as optional constraints: each method enforces those it can express"}
+    def draw(rng: np.random.Generator, robot: str):
+        inst, extra = base.draw(rng, robot)
+        inst.constraints.extend(datasheet_constraints(inst.robot))
+        return inst, extra
+
+    return Family(base.name, draw,
+                  "Panda, its URDF position and velocity limits, random start and circle, the datasheet's "
+                  "limits on the command where a method can express them; judged against the datasheet",
                   base.robots, ranges)
+
+
+#: The blocks :func:`datasheet_constraints` makes, by name → the deployability ratio that judges each (None: none).
+DATASHEET_BLOCKS = {"datasheet-acceleration": "acc_ratio", "datasheet-viability": None,
+                    "datasheet-jerk": "jerk_ratio", "datasheet-torque": "torque_ratio"}
+
+
+def datasheet_constraints(robot: Robot) -> list[Constraint]:
+    """The robot's limit profile as optional constraints: acceleration, jerk, torque, viability.
+
+    Each kind the profile knows for every joint becomes one block with
+    ``optional = True`` (:func:`redres.study.enforceable`); the viability
+    rows use the profile's position range and accelerations.
+
+    Raises
+    ------
+    InputError
+        A robot without a limit profile.
+    """
+    profile = robot.limits
+    if profile is None:
+        raise InputError(f"robot {robot.model.name!r} has no limit profile; datasheet constraints need one")
+    profile = profile.restrict(robot.joint_names)
+    blocks: list[Constraint] = []
+    if profile.has("acceleration"):
+        blocks.append(JointAccelerationLimits(profile.acceleration, name="datasheet-acceleration"))
+        if profile.has("position"):
+            blocks.append(ViabilityLimits(profile.position_lower, profile.position_upper, profile.acceleration,
+                                          name="datasheet-viability"))
+    if profile.has("jerk"):
+        blocks.append(JointJerkLimits(profile.jerk, name="datasheet-jerk"))
+    if profile.has("torque"):
+        blocks.append(JointTorqueLimits(profile.torque, name="datasheet-torque"))
+    for block in blocks:
+        block.optional = True  # type: ignore[attr-defined]
+    return blocks
 
 
 URDF_DEPLOY = _deploy_family()

@@ -29,9 +29,9 @@ from redres.deployability import deployability_metrics
 from redres.errors import InputError
 from redres.fragility import FRAGILE_SEEDS, check_fragile
 from redres.metrics import campaign_metrics, run_metrics, timing_metrics
-from redres.resolver import available_resolvers, register
+from redres.resolver import available_resolvers, make_resolver, register
 from redres.run_record import write_record
-from redres.study import MethodSpec, run_method
+from redres.study import MethodSpec, enforceable, run_method
 from redres.tolerance import SUCCESS_TOLERANCE, TolerancePolicy
 
 from .families import Family
@@ -121,6 +121,9 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
         if ctx.duration is not None:
             inst.duration = ctx.duration
         params["sim_duration"] = float(inst.duration if inst.duration is not None else params["duration"])
+        if any(getattr(block, "optional", False) for block in inst.constraints):
+            params["unenforced"] = " ".join(enforceable(inst.constraints, make_resolver(spec.resolver,
+                                                                                        **spec.params))[1])
         log, status, message = run_method(lambda: inst, spec, build_plant(plant, plant_params, seed))
     except Exception as exc:  # a family's or a plugin's bug: a row with its message
         status, message = "error", _describe(exc)
