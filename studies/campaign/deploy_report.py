@@ -44,7 +44,7 @@ def deployability_table(runs: pd.DataFrame, summary: pd.DataFrame, order: list[s
     Where the family gives the datasheet's limits as optional constraints (``urdf-deploy``), the
     columns ``enforces`` (the limits the method took: acc, viability, jerk, torque) and ``past an
     enforced limit`` (its accepted runs beyond a limit it enforces, by more than the verdict's
-    tolerance: a bug of the method's translation if not 0) come first."""
+    tolerance: a fault of the method's translation or of its back-end's tolerance if not 0) come first."""
     rows = []
     for (family, robot), group in runs.groupby(["family", "robot"], sort=True):
         if not judged(group):

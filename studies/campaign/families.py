@@ -66,6 +66,7 @@ from redres.trajectories import QuinticCircle
 __all__ = [
     "Family", "UnknownFamilyError", "FAMILIES", "register_family", "get_family", "random_plane",
     "urdf_family", "START_MARGIN", "URDF_ARMS", "URDF_RADIUS", "URDF_DURATION", "URDF", "URDF_POSE", "URDF_DEPLOY",
+    "datasheet_constraints", "DATASHEET_BLOCKS",
 ]
 
 START_MARGIN = 0.2  # [rad] the start is at least this far inside every position limit
