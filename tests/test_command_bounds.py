@@ -266,3 +266,19 @@ def test_compiled_box_equals_the_plain_form():
         np.testing.assert_allclose(lo2, lo, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(hi2, hi, rtol=1e-12, atol=1e-9)
         assert count == int(conflicts.sum())
+
+
+def test_pink_acceleration_limit_holds_with_an_exact_back_end():
+    """Pink's own AccelerationLimit on the logged commands, with a limit the motion reaches (0.1 rad/s²):
+    within it up to quadprog's rounding."""
+    from redres.family import get_family
+    from redres.study import MethodSpec, run_method
+
+    inst, _ = get_family("urdf-deploy").build(0)
+    inst.duration = 1.0
+    inst.constraints = [b for b in inst.constraints if not b.name.startswith("datasheet")]
+    inst.constraints.append(JointAccelerationLimits(0.1))
+    log, status, message = run_method(lambda: inst, MethodSpec("pink", "pink", {"solver": "quadprog"}))
+    assert status == "completed", message
+    peak = np.abs(log.ddq[:-1]).max()
+    assert 0.1 * 0.99 <= peak <= 0.1 * (1 + 1e-6)
