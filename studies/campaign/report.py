@@ -7,7 +7,8 @@ tolerance), ``fragile.csv``, ``figures/success_rate.png``,
 ``figures/iae.png``, ``figures/max_violation.png``, ``CAMPAIGN.md``, and where
 the runs carry a deployable verdict (their robot has a limit profile)
 ``figures/<ratio>.png`` for each ratio of :data:`redres.deployability.RATIOS` and
-``deployability.md`` (which methods' motions the robot accepts, quoted by the README).
+``deployability.md`` (which methods' motions the robot accepts, quoted by the README), and
+``headline.md`` (its claims with their scope: :mod:`.headline`, quoted by the README).
 
 A campaign under several plants (``--plant``) reports each (method, plant)
 as its own row, ``METHOD @ PLANT``, and adds ``plants.csv`` (each method's
@@ -455,10 +456,13 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
                                                   replays, out, lines, current_code=code_hash()))
     from .deploy_report import deployability_table, deployability_text
 
+    from .headline import write_headline
+
+    codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
+                               and s.get("code")))
+    paths["headline.md"] = write_headline(out, runs, order, codes, tolerance.describe())  # the README quotes it
     deploy = deployability_table(runs, summary, order)
     if not deploy.empty:  # the README quotes it
-        codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
-                                   and s.get("code")))
         paths["deployability.md"] = out / "deployability.md"
         write_text(paths["deployability.md"], deployability_text(deploy, ", ".join(codes) or None))
     rows_code = [s.get("code_hash") or s.get("code") or "" for s in settings.get("sessions", [])

@@ -1,0 +1,104 @@
+"""``headline.md``: a campaign's headline claims, generated with their scope (the README quotes it).
+
+Every number a reader quotes from a campaign comes from here, never typed:
+
+- the scope: the code that computed the rows, the success tolerance, and per
+  family its robots and seeds (the ranges are in CAMPAIGN.md);
+- per method, the runs completed with every constraint kept over the runs it
+  accepted, pooled over the families, and the families it did not accept;
+- for each pair of :data:`HEADLINE_PAIRS` present, the paired comparison per
+  (family, robot) over the seeds where both succeeded: each one's median IAE,
+  how many seeds each had the lower IAE, and the two-sided sign test on those
+  wins (exact binomial, p = ½, ties left out). Two medians alone would hide
+  that one method can win most seeds and lose the median, or the reverse.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from redres.atomic import write_text
+
+from .cells import fmt, md
+from .stats import NOT_JUDGED, mcnemar_exact, outcome
+
+__all__ = ["HEADLINE_PAIRS", "kept_table", "paired_iae", "headline_text", "write_headline"]
+
+#: The comparisons a headline reports, (A, B), when both methods are in the campaign.
+HEADLINE_PAIRS = (("vjwln-robust", "sns"),)
+
+
+def _seed_ranges(seeds: pd.Series) -> str:
+    values = sorted(int(s) for s in seeds.unique())
+    if values == list(range(values[0], values[-1] + 1)):
+        return f"{values[0]}–{values[-1]}" if len(values) > 1 else str(values[0])
+    return ", ".join(map(str, values))
+
+
+def scope_line(runs: pd.DataFrame, codes: list[str], tolerance: str) -> str:
+    """One line: the rows' code, the success tolerance, and each family's robots and seeds."""
+    parts = []
+    for family, group in runs.groupby("family", sort=True):
+        robots = ", ".join(sorted(group["robot"].astype(str).unique()))
+        parts.append(f"`{family}` ({robots}; seeds {_seed_ranges(group['seed'])})")
+    code = f"code {', '.join(codes)}" if codes else "code not recorded in its rows (older than provenance)"
+    return (f"Computed by {code}; success tolerance {tolerance}; {len(runs)} runs on "
+            + "; ".join(parts) + ".")
+
+
+def kept_table(runs: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """Per method: ``kept / accepted`` over every family it accepted, and the (family, robot) it did not."""
+    result = outcome(runs)
+    rows = []
+    for method in order:
+        mine = runs["method"] == method
+        if not mine.any():
+            continue
+        accepted = mine & ~result.isin(NOT_JUDGED)
+        refused = []
+        for (family, robot), group in runs[mine].groupby(["family", "robot"], sort=True):
+            if result.loc[group.index].isin(NOT_JUDGED).all():
+                refused.append(f"{family} ({robot})")
+        kept = int((accepted & result.eq("success")).sum())
+        rows.append({"method": f"`{method}`", "kept / accepted": f"{kept} / {int(accepted.sum())}",
+                     "not accepted": ", ".join(refused)})
+    return pd.DataFrame(rows)
+
+
+def paired_iae(runs: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
+    """Per (family, robot): A against B over the seeds where both succeeded (module docstring)."""
+    frame = runs.assign(_outcome=outcome(runs))
+    rows = []
+    for (family, robot), group in frame.groupby(["family", "robot"], sort=True):
+        ga = group[(group["method"] == a) & (group["_outcome"] == "success")].set_index("seed")["iae"]
+        gb = group[(group["method"] == b) & (group["_outcome"] == "success")].set_index("seed")["iae"]
+        both = ga.index.intersection(gb.index)
+        if any(group.loc[group["method"] == m, "_outcome"].isin(NOT_JUDGED).all() for m in (a, b)):
+            continue  # a method absent here or not accepting the family: nothing to pair
+        ia, ib = ga.loc[both].astype(float), gb.loc[both].astype(float)
+        a_wins, b_wins = int((ia < ib).sum()), int((ib < ia).sum())
+        rows.append({"family": family, "robot": robot, "seeds both succeeded": len(both),
+                     f"{a} median IAE [m·s]": fmt(float(ia.median()) if len(both) else float("nan")),
+                     f"{b} median IAE [m·s]": fmt(float(ib.median()) if len(both) else float("nan")),
+                     f"{a} lower IAE": a_wins, f"{b} lower IAE": b_wins,
+                     "sign test p": fmt(mcnemar_exact(a_wins, b_wins)) if a_wins + b_wins else "—"})
+    return pd.DataFrame(rows)
+
+
+def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str) -> str:
+    """The whole ``headline.md`` (generated; quoted unedited by the README)."""
+    lines = [scope_line(runs, codes, tolerance), "", md(kept_table(runs, order)), ""]
+    for a, b in HEADLINE_PAIRS:
+        if {a, b} <= set(runs["method"]):
+            lines += [f"`{a}` against `{b}`, seed by seed where both succeeded (IAE in m·s; sign test on the "
+                      "wins, ties left out):", "", md(paired_iae(runs, a, b)), ""]
+    return "\n".join(lines)
+
+
+def write_headline(out: Path, runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str) -> Path:
+    """Write ``out/headline.md``; returns its path."""
+    path = Path(out) / "headline.md"
+    write_text(path, headline_text(runs, order, codes, tolerance))
+    return path
