@@ -36,7 +36,7 @@ from redres.errors import InputError
 from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
 
 __all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "loaded_sources", "write_stamp", "Freshness", "check_freshness",
-           "register"]
+           "stale_stamps", "register"]
 
 STAMP_SUFFIX = ".stamp.json"
 #: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
@@ -160,7 +160,17 @@ def check_freshness(reports: str | Path, root: str | Path | None = None) -> tupl
     return results, unstamped
 
 
+def stale_stamps(reports: str | Path, root: str | Path | None = None) -> list[str]:
+    """The stale stamps under ``reports``, as paths ``<reports>/<dir>/<kind>.stamp.json`` (the README lists them)."""
+    results, _ = check_freshness(reports, root)
+    return [(Path(reports) / r.stamp.relative_to(reports)).as_posix() for r in results if not r.fresh]
+
+
 def _handler(args: argparse.Namespace) -> int:
+    if args.list_stale:
+        for path in stale_stamps(args.reports, args.root):
+            print(f"- `{path}`")
+        return 0
     results, unstamped = check_freshness(args.reports, args.root)
     for r in results:
         where = r.stamp.relative_to(args.reports).as_posix()
@@ -190,4 +200,6 @@ def register(subparsers) -> None:
     p.add_argument("--root", metavar="CHECKOUT",
                    help="the checkout whose sources to compare (default: the installed redres)")
     p.add_argument("--check", action="store_true", help="exit 1 if any report is stale or unstamped")
+    p.add_argument("--list-stale", action="store_true",
+                   help="print only the stale stamps, one Markdown item each (the README's list of stale reports)")
     p.set_defaults(func=_handler)
