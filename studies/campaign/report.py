@@ -455,7 +455,6 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
                                                   replays, out, lines, current_code=code_hash()))
     from .deploy_report import deployability_table, deployability_text
-
     from .headline import write_headline
 
     codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
