@@ -24,7 +24,7 @@ from redres.atomic import write_text
 from .cells import fmt, md
 from .stats import NOT_JUDGED, mcnemar_exact, outcome
 
-__all__ = ["HEADLINE_PAIRS", "kept_table", "paired_iae", "headline_text", "write_headline"]
+__all__ = ["HEADLINE_PAIRS", "scope_line", "kept_table", "paired_iae", "headline_text", "write_headline"]
 
 #: The comparisons a headline reports, (A, B), when both methods are in the campaign.
 HEADLINE_PAIRS = (("vjwln-robust", "sns"),)
