@@ -38,6 +38,7 @@ from redres.constraints import ConstraintKind
 from redres.numerics.linalg import damped_least_norm
 from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
 __all__ = ["DLSResolver"]
@@ -60,6 +61,7 @@ class DLSResolver(RedundancyResolver):
     order = 2
     constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
     description = "Damped least squares: second-order CLIK with variable damping (13), constraints ignored (reference)"
+    tunables = (*CLIK_GAINS, Tunable("damping", 1e-3, 0.5, "log"), Tunable("damping_threshold", 1e-5, 0.1, "log"))
     enforces_constraints = False
     task_stacks = "priority"
 

@@ -89,6 +89,7 @@ from redres.constraints import ConstraintKind
 from redres.errors import ConstraintError
 from redres.numerics.linalg import damped_least_norm
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
 __all__ = ["GPMResolver", "joint_limit_index", "shaped_velocity_bounds"]
@@ -147,6 +148,8 @@ class GPMResolver(RedundancyResolver):
     constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
                                   ConstraintKind.POSITION))
     description = "Gradient projection (Liegeois) of the joint-limit index (10), acceleration level"
+    tunables = (*CLIK_GAINS, Tunable("gain", 0.1, 100.0, "log"), Tunable("null_damping", 0.1, 50.0, "log"),
+                Tunable("velocity_gain", 0.1, 100.0, "log"), Tunable("horizon", 0.01, 1.0, "log"))
     enforces_constraints = False  # steers away from the limits by a gradient; nothing stops a joint
 
     def __init__(self, *, kp=15.0, kd=7.0, gain: float = 10.0, null_damping: float = 5.0,

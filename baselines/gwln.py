@@ -85,6 +85,7 @@ from redres.constraints import Constraint, ConstraintKind
 from redres.errors import DependentConstraintsError, UnsupportedConstraintError
 from redres.numerics.linalg import damped_least_norm, pinv_null
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_velocity
+from redres.tunables import Tunable
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
 __all__ = ["GWLNResolver", "chan_dubey_gradient", "transformation"]
@@ -143,6 +144,8 @@ class GWLNResolver(RedundancyResolver):
     constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
                                   ConstraintKind.POSITION))
     description = "General weighted least norm (Xiang, Zhong, Wei 2010): first-order WLN on virtual joints"
+    tunables = (Tunable("kp", 1.0, 100.0, "log"), Tunable("damping", 1e-8, 0.1, "log"),
+                Tunable("damping_threshold", 1e-8, 0.1, "log"))
 
     def __init__(self, *, kp=15.0, damping: float = 1e-6, damping_threshold: float = 1e-6,
                  grad_tol: float = 1e-9, distance_floor: float = 1e-9, one_sided_range: float | None = None,

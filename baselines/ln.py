@@ -21,6 +21,7 @@ from redres.constraints import ConstraintKind
 from redres.numerics.linalg import damped_least_norm
 from redres.priority import nested_least_norm, stack_rows
 from redres.resolver import Command, RedundancyResolver, StepInput, clik_acceleration
+from redres.tunables import CLIK_GAINS
 from redres.validation import check_gain, gain_vector
 
 __all__ = ["LNResolver"]
@@ -33,6 +34,7 @@ class LNResolver(RedundancyResolver):
     order = 2
     constraint_kinds = frozenset(ConstraintKind.builtin())  # the general form (34) whole, so every built-in kind
     description = "Least norm: second-order pseudoinverse CLIK, constraints ignored (reference)"
+    tunables = CLIK_GAINS
     enforces_constraints = False
     task_stacks = "priority"
 

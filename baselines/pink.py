@@ -118,6 +118,7 @@ from redres.tasks import (
     RelativePositionTask,
     TaskStack,
 )
+from redres.tunables import Tunable
 from redres.validation import choice, positive_number
 
 from .pink_limits import PositionTypeLimit, position_type_rows
@@ -173,6 +174,7 @@ class PinkResolver(RedundancyResolver):
     constraint_kinds = frozenset((ConstraintKind.JOINT_POSITION, ConstraintKind.JOINT_VELOCITY,
                                   ConstraintKind.POSITION, ConstraintKind.JOINT_ACCELERATION))
     description = "Pink: QP differential IK (pink.solve_ik) with configuration, velocity and position-type limits"
+    tunables = (Tunable("kp", 1.0, 100.0, "log"), Tunable("config_limit_gain", 0.05, 1.0))
     constraint_tolerance = 1e-2  # ProxQP's default tolerance on the one-step displacement, per dt
     task_stacks = "weights"
 

@@ -90,6 +90,7 @@ from redres.command_bounds import CommandBounds
 from redres.constraints import ConstraintKind
 from redres.numerics.lapack import eigmin_sym, solve
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
+from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
 __all__ = ["SNSResolver", "SNSResult", "sns_solve", "acceleration_bounds", "task_scaling"]
@@ -231,6 +232,7 @@ class SNSResolver(RedundancyResolver):
                                   ConstraintKind.JOINT_VIABILITY, ConstraintKind.JOINT_ACCELERATION,
                                   ConstraintKind.JOINT_JERK))
     description = "Saturation in the null space (Flacco et al. 2015), acceleration level, task scaling"
+    tunables = (*CLIK_GAINS, Tunable("max_acceleration", 1.0, 100.0, "log"), Tunable("null_damping", 0.0, 20.0))
 
     def __init__(self, *, kp=15.0, kd=7.0, max_acceleration: float = 10.0, null_damping: float = 0.0,
                  rank_tol: float = 1e-10, tol: float = 1e-9):

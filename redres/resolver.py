@@ -33,6 +33,7 @@ from .errors import (
 )
 from .kinematics import Robot
 from .tasks import Task, TaskStack
+from .tunables import Tunable
 
 __all__ = [
     "Problem",
@@ -143,6 +144,9 @@ class RedundancyResolver(ABC):
     #: kind is listed, so a block of any other kind (a new one included) is
     #: refused by name at :meth:`reset`. Default: the four built-in kinds.
     constraint_kinds: ClassVar[frozenset[ConstraintKind]] = frozenset(ConstraintKind.builtin())
+    #: The constructor parameters an optimizer may change (``redres tune``), with their
+    #: ranges (:class:`~redres.tunables.Tunable`); each names a keyword parameter.
+    tunables: ClassVar[tuple[Tunable, ...]] = ()
 
     problem: Problem
 

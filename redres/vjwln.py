@@ -120,6 +120,7 @@ Choices where the paper is silent (documented in reports/REPRODUCTION.md):
 from __future__ import annotations
 
 from math import isfinite
+from typing import ClassVar
 
 import numpy as np
 
@@ -130,6 +131,7 @@ from .numerics.kernels import heading_weights, realized_rate
 from .numerics.kernels import projection_weights as _projection_weights
 from .resolver import Command, Problem, RedundancyResolver, StepInput, clik_acceleration
 from .tc_inverse import ExactProjector, ExactRows, TcInverse, Weighted
+from .tunables import CLIK_GAINS, Tunable
 from .validation import check_gain, choice, flag, fraction, gain_vector, positive_number
 
 __all__ = ["VirtualJointWLNResolver", "virtual_weights", "projection_weights"]
@@ -173,6 +175,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
     # the general form (34) whole (every built-in kind and viability); the limits on the command by projection
     constraint_kinds = frozenset((*ConstraintKind.builtin(), ConstraintKind.JOINT_VIABILITY, *ConstraintKind.command()))
     description = "Proposed: second-order virtual-joint weighted least norm (Proietti Pagnotta et al.)"
+    tunables: ClassVar[tuple[Tunable, ...]] = (*CLIK_GAINS, Tunable("alpha", 0.01, 1.0, "log"),
+                                               Tunable("step_fraction", 0.05, 0.95))
 
     def __init__(
         self,

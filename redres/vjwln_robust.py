@@ -41,6 +41,7 @@ import numpy as np
 
 from .numerics.kernels import binding_and_residual
 from .resolver import Command, StepInput
+from .tunables import CLIK_GAINS, Tunable
 from .validation import positive_number
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 
@@ -58,6 +59,8 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
 
     name = "vjwln-robust"
     description = "vjwln with problem-scaled damping and a discrete-time step guard (beyond the paper)"
+    tunables = (*CLIK_GAINS, Tunable("alpha", 0.01, 1.0, "log"), Tunable("damping_ratio", 1e-4, 1.0, "log"),
+                Tunable("step_fraction", 0.05, 0.95))
 
     def __init__(
         self,

@@ -90,6 +90,7 @@ from redres.constraints import ConstraintKind
 from redres.priority import stack_rows
 from redres.qp import DEFAULT_SOLVER, check_solver
 from redres.resolver import Command, Problem, RedundancyResolver, StepInput
+from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, choice, gain_vector, positive_number
 
 from . import kernels
@@ -114,6 +115,7 @@ class HQPResolver(RedundancyResolver):
     # the general form (34) whole, so every built-in kind and viability; the limits on the command as a level
     constraint_kinds = frozenset((*ConstraintKind.builtin(), ConstraintKind.JOINT_VIABILITY, *ConstraintKind.command()))
     description = "Hierarchical QP with inequality tasks (Kanoun et al. 2011, [23]); task-first or constraints-first"
+    tunables = (*CLIK_GAINS, Tunable("rho2", 1e-4, 1.0, "log"))
     task_stacks = "priority"
 
     def __init__(
