@@ -3,7 +3,7 @@
     redres campaign [--family F ...] [--robot R ...] [--seeds N | --seed-range A:B]
                     [--method M ...] [--add SPEC ...] [--plant NAME[:JSON] ...] [--duration S] [--workers K]
                     [--scheduler ADDRESS] [--out DIR] [--fresh] [--save-runs] [--run-format F] [--replay-worst K]
-                    [--tolerance TOL] [--fragile-seeds K] [--recompute-stale]
+                    [--tolerance TOL] [--fragile-seeds K] [--recompute-stale] [--params FILE]
     redres campaign --report-only --out DIR
 
 Every argument (and the output directory) is checked before Dask starts; a
@@ -85,6 +85,10 @@ def register(subparsers) -> None:
     p.add_argument("--fragile-seeds", type=int, default=FRAGILE_SEEDS, metavar="K",
                    help="re-run each run whose verdict could flip from K starts perturbed by 1e-9 rad and "
                         f"mark it fragile when they disagree (default: {FRAGILE_SEEDS}; 0: no check)")
+    p.add_argument("--params", metavar="FILE",
+                   help="a params.json of `redres tune`: also run each method it tunes as M@tuned with its tuned "
+                        "parameters (the methods default to the file's); the seeds must be held out from its "
+                        "training seeds; the report compares default and tuned seed by seed")
     p.add_argument("--recompute-stale", action="store_true",
                    help="recompute the rows of DIR that another code version computed")
     p.add_argument("--report-only", action="store_true",
@@ -127,7 +131,7 @@ def handler(args: argparse.Namespace) -> int:
             fresh=args.fresh, save_runs=args.save_runs, run_format=args.run_format, batch_size=args.batch_size,
             progress=not args.no_progress, command=command, replay_worst=args.replay_worst,
             plants=args.plant, tolerance=args.tolerance, fragile_seeds=args.fragile_seeds,
-            recompute_stale=args.recompute_stale)
+            recompute_stale=args.recompute_stale, params=args.params)
     except RedresError as exc:
         print(f"redres campaign: error: {exc}", file=sys.stderr)
         return 2

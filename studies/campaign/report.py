@@ -50,6 +50,7 @@ from .stats import (
     summarize,
     unsolved_scenarios,
 )
+from .tuned_report import tuned_section
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
@@ -300,7 +301,7 @@ def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
 
 
 def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, replays=(), out=None,
-                 plant_lines=(), current_code=None) -> str:
+                 plant_lines=(), current_code=None, tuned_lines=()) -> str:
     tolerance = TolerancePolicy.from_json(settings.get("tolerance"))
     from .deploy_report import deploy_lines
 
@@ -344,6 +345,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
         if len(sub):
             lines += [f"### {family} / {robot}", "", md(pair_matrix(sub, order)), ""]
     lines += deploy_lines(runs, summary, paired, order)
+    lines += list(tuned_lines)
     lines += ["## Scenarios no method solved", "",
               f"{len(unsolved)} scenario(s), listed in `unsolved.csv` (not held against any method "
               "in the 'solvable' columns).", ""]
@@ -413,6 +415,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     plants = [p for p in known_plants if p in present] + sorted(present - set(known_plants))
     comparison, ranking = plant_comparison(runs, plants, order), plant_ranking(runs, plants, order)
     lines = plant_lines(plants, comparison, ranking)
+    tuned_lines, tuned_tables = tuned_section(out, runs)  # default vs tuned, before the plant labels
     if len(plants) > 1:  # each (method, plant) its own row in everything below
         runs = runs.assign(method=runs["method"] + " @ " + runs["plant_label"])
         order = [f"{m} @ {p}" for p in plants for m in order]
@@ -428,6 +431,8 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     if len(plants) > 1:
         paths["plants.csv"] = out / "plants.csv"
         tables.append(("plants.csv", comparison))
+    paths.update({name: out / name for name in tuned_tables})
+    tables += list(tuned_tables.items())
     for name, frame in tables:
         with atomic_path(paths[name]) as tmp:
             frame.to_csv(tmp, index=False, float_format=CSV_FORMAT)
@@ -453,7 +458,8 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
                     label=ratio, floor=1e-6, mark=1.0)
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
-                                                  replays, out, lines, current_code=code_hash()))
+                                                  replays, out, lines, current_code=code_hash(),
+                                                  tuned_lines=tuned_lines))
     from .deploy_report import deployability_table, deployability_text
     from .headline import write_headline
 

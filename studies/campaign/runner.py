@@ -52,8 +52,10 @@ from .families import Family, get_family
 from .methods import resolve_methods
 from .plants import DEFAULT_PLANT, PlantSpec, resolve_plants
 from .replays import write_replays
+from .seeds import MAX_RUNS, check_plan_size, parse_seeds
 from .setup import check_setup
 from .store import CampaignStore, save_unwritten
+from .tuned import copy_tuning, read_params, tuned_campaign
 from .worker import CampaignContext, error_row, run_batch
 
 __all__ = ["CampaignResult", "run_campaign", "plan_runs", "parse_seeds", "default_batch_size",
@@ -73,8 +75,6 @@ CONSOLIDATE_EVERY = 120.0
 #: ClusterError instead of waiting for ever (a killed worker's nanny restarts it
 #: within seconds; a cluster whose workers all died, or were all retired, never does).
 NO_WORKER_GRACE = 120.0
-#: The most runs (family × robot × seed × method) one invocation plans; more is refused up front.
-MAX_RUNS = 1_000_000
 #: The most local worker processes a campaign starts (more would exhaust the machine; use --scheduler).
 MAX_WORKERS = 1024
 #: Seconds to wait for a ``--scheduler`` to answer before giving up (nothing is written meanwhile).
@@ -99,43 +99,6 @@ class CampaignResult:
     summary: pd.DataFrame | None = None
     paths: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
-
-
-def _check_plan_size(n_runs: int, what: str) -> None:
-    if n_runs > MAX_RUNS:
-        raise InputError(f"{what} asks for {n_runs} runs; one invocation plans at most {MAX_RUNS:,} "
-                         "(split the seeds into several --seed-range invocations into the same --out)")
-
-
-def parse_seeds(seeds) -> list[int]:
-    """``N`` → seeds 0 … N−1; ``"A:B"`` → A … B−1; an iterable → those seeds (sorted, unique)."""
-    if isinstance(seeds, str):
-        head, sep, tail = seeds.partition(":")
-        try:
-            a, b = int(head), int(tail)
-        except ValueError:
-            raise InputError(f"a seed range must be A:B with integers 0 ≤ A < B, got {seeds!r}") from None
-        if not sep or a < 0 or b <= a:
-            raise InputError(f"a seed range must be A:B with integers 0 ≤ A < B, got {seeds!r}")
-        _check_plan_size(b - a, f"--seed-range {seeds}")
-        return list(range(a, b))
-    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
-        if seeds < 1:
-            raise InputError(f"the number of seeds must be ≥ 1, got {seeds}")
-        _check_plan_size(int(seeds), f"--seeds {seeds}")
-        return list(range(int(seeds)))
-    if isinstance(seeds, range):
-        _check_plan_size(len(seeds), f"seeds {seeds}")
-    try:
-        values = list(seeds)
-    except TypeError:
-        raise InputError(f"seeds must be a count, 'A:B' or integers, got {seeds!r}") from None
-    for s in values:
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
-            raise InputError(f"every seed must be an integer ≥ 0, got {s!r}")
-    if not values:
-        raise InputError("at least one seed is needed")
-    return sorted({int(s) for s in values})
 
 
 def _family_robots(families: list[Family], robots: Sequence[str] | None) -> list[tuple[Family, str]]:
@@ -296,6 +259,7 @@ def run_campaign(
     tolerance=None,
     fragile_seeds: int = FRAGILE_SEEDS,
     recompute_stale: bool = False,
+    params: str | os.PathLike | None = None,
 ) -> CampaignResult:
     """Run (or complete) a campaign into ``out``.
 
@@ -337,6 +301,9 @@ def run_campaign(
         (:mod:`redres.fragility`); 0 checks none.
     recompute_stale : recompute the rows of the directory that another code computed (their
         ``code_hash`` differs from this code's, or was not recorded).
+    params : a ``params.json`` of ``redres tune``: every method it tunes also runs as ``M@tuned``
+        with its tuned parameters of each family (:mod:`.tuned`; the methods default to the
+        file's); refused when a seed is among its training seeds.
 
     Returns
     -------
@@ -355,7 +322,13 @@ def run_campaign(
         raise InputError(f"a family is given twice: {[f.name for f in fams]}")
     pairs = _family_robots(fams, robots)
     seed_list = parse_seeds(seeds)
+    tuning = read_params(params) if params is not None else None
+    if tuning is not None and methods is None:
+        methods = [m for m in tuning.get("methods", sorted(tuning["params"])) if m in tuning["params"]]
     specs = resolve_methods(methods, add)
+    family_params: dict[str, dict[str, dict]] = {}
+    if tuning is not None:
+        specs, family_params = tuned_campaign(tuning, str(params), specs, seed_list, [f.name for f in fams])
     run_format = check_format(run_format)
     plant_specs = resolve_plants(plants)
     if duration is not None:
@@ -379,7 +352,7 @@ def run_campaign(
     policy = parse_tolerance(tolerance)
     provenance = session_record()
 
-    _check_plan_size(len(pairs) * len(seed_list) * len(specs),
+    check_plan_size(len(pairs) * len(seed_list) * len(specs),
                      f"{len(pairs)} (family, robot) pairs × {len(seed_list)} seeds × {len(specs)} methods")
     if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
         raise InputError(f"the campaign directory (--out) must be a non-empty path, got {out!r}")
@@ -387,7 +360,9 @@ def run_campaign(
 
     settings = {
         "duration": duration,
-        "methods": {s.method: {"resolver": s.resolver, "params": s.params} for s in specs},
+        "methods": {s.method: {"resolver": s.resolver, "params": s.params,
+                               **({"tuned": family_params[s.method]} if s.method in family_params else {})}
+                    for s in specs},
         "families": {f.name: {"description": f.description, "robots": list(f.robots), "ranges": dict(f.ranges)}
                      for f in fams},
         "method_order": [s.method for s in specs],
@@ -402,17 +377,21 @@ def run_campaign(
                     given_client=given_client, save_runs=save_runs, batch_size=batch_size, progress=progress,
                     report=report, command=command, replay_worst=replay_worst, run_format=run_format,
                     plant_specs=plant_specs, policy=policy, fragile_seeds=fragile_seeds,
-                    recompute_stale=recompute_stale, provenance=provenance)
+                    recompute_stale=recompute_stale, provenance=provenance, family_params=family_params,
+                    params_path=params)
 
 
 def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fams, duration, workers, scheduler,
          client, given_client: bool, save_runs: bool, batch_size, progress: bool, report: bool, command,
          replay_worst: int, run_format: str, policy, fragile_seeds: int, recompute_stale: bool,
-         provenance: dict, plant_specs: Sequence[PlantSpec] = (DEFAULT_PLANT,)) -> CampaignResult:
+         provenance: dict, plant_specs: Sequence[PlantSpec] = (DEFAULT_PLANT,), family_params=None,
+         params_path=None) -> CampaignResult:
     """:func:`run_campaign` once every argument is checked (and a ``scheduler`` answered)."""
     store = CampaignStore(out)
     store.open(store_settings, fresh=fresh)
     try:
+        if params_path is not None:  # the tune's parameters and trials, for the report
+            copy_tuning(params_path, store.out / "tuning")
         plan = plan_runs(pairs, seed_list, [s.method for s in specs], plant_specs)
         stale = store.drop_stale(provenance["code_hash"], set(plan)) if recompute_stale else 0
         done = store.done_keys()
@@ -433,6 +412,7 @@ def _run(out, *, store_settings: dict, fresh: bool, pairs, seed_list, specs, fam
             tolerance=policy,
             fragile_seeds=fragile_seeds,
             code_hash=provenance["code_hash"],
+            family_params=family_params or {},
         )
         if todo:
             try:

@@ -40,7 +40,8 @@ from redres.errors import InputError
 
 __all__ = ["NOT_JUDGED", "Z95", "wilson_interval", "outcome", "summarize", "paired_comparison", "unsolved_scenarios",
            "mcnemar_exact", "plant_comparison", "plant_ranking", "SCENARIO", "GROUP", "success_at",
-           "success_by_tolerance", "fragile_runs", "code_versions", "column_agreement", "judged", "deployed"]
+           "success_by_tolerance", "fragile_runs", "code_versions", "column_agreement", "judged", "deployed",
+           "variant_comparison"]
 
 #: Two-sided 95 % standard-normal quantile.
 Z95 = 1.959963984540054
@@ -399,3 +400,31 @@ def plant_ranking(runs: pd.DataFrame, plant_order: list[str], method_order=None)
     depth = max((len(c) for c in columns.values()), default=0)
     return pd.DataFrame({"rank": range(1, depth + 1),
                          **{p: c + [""] * (depth - len(c)) for p, c in columns.items()}})
+
+
+def variant_comparison(runs: pd.DataFrame, variants: dict[str, str], by=GROUP) -> pd.DataFrame:
+    """Each method A against its variant B (``variants``: {A: B}, e.g. ``sns`` and ``sns@tuned``), seed by seed.
+
+    Per ``by`` group (default (family, robot)) and pair, on the seeds both ran and accepted: the
+    paired cells of :func:`paired_comparison` (``a_only``, ``b_only``, ``both``, ``neither``,
+    ``mcnemar_p``, ``iae_median_a``/``_b`` over the seeds both succeeded on) and each side's
+    success rate on those seeds with its Wilson interval (``success_a``, ``ci_a_low``, ...).
+    """
+    if runs.empty:
+        return pd.DataFrame()
+    frame = runs.assign(outcome=outcome(runs))
+    rows = []
+    for keys, group in frame.groupby(list(by), sort=True):
+        by_method = {m: g.set_index("seed") for m, g in group.groupby("method")}
+        for a, b in variants.items():
+            if a not in by_method or b not in by_method:
+                continue
+            _, cells = _paired_cells(by_method[a], by_method[b])
+            n = cells["n_pairs"]
+            sides = {}
+            for side, k in (("a", cells["a_only"] + cells["both"]), ("b", cells["b_only"] + cells["both"])):
+                low, high = wilson_interval(k, n)
+                sides.update({f"success_{side}": k / n if n else math.nan, f"ci_{side}_low": low,
+                              f"ci_{side}_high": high})
+            rows.append({**dict(zip(by, keys, strict=True)), "method_a": a, "method_b": b, **cells, **sides})
+    return pd.DataFrame(rows)

@@ -171,9 +171,9 @@ class CampaignStore:
         for path in self.parts.glob("*.parquet"):
             path.unlink()
         for name in ("runs.parquet", "campaign.json", "summary.csv", "summary.md", "summary.tex",
-                     "paired.csv", "unsolved.csv", "CAMPAIGN.md"):
+                     "paired.csv", "unsolved.csv", "tuned.csv", "sensitivity.csv", "CAMPAIGN.md"):
             (self.out / name).unlink(missing_ok=True)
-        for name in ("runs", "figures"):
+        for name in ("runs", "figures", "tuning"):
             shutil.rmtree(self.out / name, ignore_errors=True)
 
     def _read_settings(self) -> dict:

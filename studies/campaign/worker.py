@@ -19,7 +19,7 @@ import json
 import time
 import traceback
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,8 @@ class CampaignContext:
     ``tolerance``: the success policy of the verdicts; ``fragile_seeds``: perturbed re-runs of a run whose verdict
     could flip (:mod:`redres.fragility`; 0: none); ``code_hash``: the code
     computing the rows (:func:`redres_studies.provenance.code_hash`), written in each.
+    ``family_params``: ``{method: {family: parameters}}`` replacing a method's parameters in the
+    runs of that family (the tuned variants of :mod:`.tuned`).
     """
 
     families: dict[str, Family]
@@ -65,6 +67,13 @@ class CampaignContext:
     tolerance: TolerancePolicy = SUCCESS_TOLERANCE
     fragile_seeds: int = FRAGILE_SEEDS
     code_hash: str = ""
+    family_params: dict[str, dict[str, dict]] = field(default_factory=dict)
+
+    def spec(self, method: str, family: str) -> MethodSpec:
+        """The method ``method`` as it runs in ``family`` (its parameters for that family, if any)."""
+        spec = self.methods[method]
+        params = self.family_params.get(method, {}).get(family)
+        return spec if params is None else replace(spec, params=params)
 
 
 def run_log_path(root: str | Path, key: tuple, format: str = "parquet") -> Path:
@@ -79,7 +88,7 @@ def run_log_path(root: str | Path, key: tuple, format: str = "parquet") -> Path:
 
 def _base(key: tuple, ctx: CampaignContext) -> dict:
     family, robot, seed, method, plant, plant_params = key
-    spec = ctx.methods[method]
+    spec = ctx.spec(method, family)
     return {"family": family, "robot": robot, "seed": int(seed), "method": method, "plant": plant,
             "plant_params": plant_params, "resolver": spec.resolver,
             "params": json.dumps(spec.params, sort_keys=True),
@@ -109,7 +118,7 @@ def error_row(key: tuple, ctx: CampaignContext, message: str) -> dict:
 
 def _row(key: tuple, ctx: CampaignContext) -> dict:
     family, robot, seed, method, plant, plant_params = key
-    spec = ctx.methods[method]
+    spec = ctx.spec(method, family)
     row, log = _base(key, ctx), None
     params: dict = {}
     start = time.perf_counter()
@@ -157,7 +166,7 @@ def _fragility(key: tuple, ctx: CampaignContext, log, status: str) -> dict:
             inst.duration = ctx.duration
         return inst
 
-    check = check_fragile(build, ctx.methods[method], log, status, ctx.tolerance, seeds=ctx.fragile_seeds,
+    check = check_fragile(build, ctx.spec(method, family), log, status, ctx.tolerance, seeds=ctx.fragile_seeds,
                           plant=lambda: build_plant(plant, plant_params, seed))
     return {"fragile": check.fragile, "fragile_reasons": " ".join(check.reasons),
             "fragile_verdicts": " ".join(check.verdicts)}
@@ -172,7 +181,7 @@ def rerun_log(key: tuple, ctx: CampaignContext):
     inst, _ = ctx.families[family].build(seed, robot)
     if ctx.duration is not None:
         inst.duration = ctx.duration
-    log, _, _ = run_method(lambda: inst, ctx.methods[method], build_plant(plant, plant_params, seed))
+    log, _, _ = run_method(lambda: inst, ctx.spec(method, family), build_plant(plant, plant_params, seed))
     return log
 
 
