@@ -368,7 +368,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               f"Simulated time: {'each scenario its own duration' if duration is None else f'{duration} s'}.",
               "", "## Methods", "",
               md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
-                                if m in order or any(o.startswith(f"{m} @ ") for o in order)])), "",
+                                if m in order or any(o.startswith(f"{m} @ ") for o in order)]).fillna("")), "",
               "## Machine and versions", "", "This report was rendered on: " + _hardware(), "",
               ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions (each computing call, "
               "in order; campaign.json has each one's versions, CPU, BLAS and command line):", ""]

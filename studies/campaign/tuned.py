@@ -30,12 +30,14 @@ from redres.resolver import get_resolver_class
 from redres.study import MethodSpec
 from redres.tunables import check_values
 
-__all__ = ["PARAMS_FILE", "TRIALS_FILE", "TUNED", "tuned_id", "params_document", "read_params",
+__all__ = ["PARAMS_FILE", "TRIALS_FILE", "TUNE_FILE", "TUNED", "tuned_id", "params_document", "read_params",
            "check_held_out", "tuned_methods", "tuned_campaign", "copy_tuning"]
 
 PARAMS_FILE = "params.json"
 #: Every trial of a tune, one row each (``redres_studies.tune``); the report's sensitivity table reads it.
 TRIALS_FILE = "trials.parquet"
+#: A tune's settings and the provenance of its sessions (commands, code, machine).
+TUNE_FILE = "tune.json"
 #: The suffix of a method's tuned variant.
 TUNED = "@tuned"
 
@@ -145,10 +147,11 @@ def tuned_campaign(doc: dict, path: str | os.PathLike, specs: list[MethodSpec], 
 
 
 def copy_tuning(path: str | os.PathLike, folder: Path) -> None:
-    """Copy ``path`` (a params.json) and the trials beside it into ``folder`` (the campaign's own copy,
-    which its report reads)."""
+    """Copy ``path`` (a params.json) and the trials and tune.json beside it into ``folder`` (the
+    campaign's own copy, which its report reads)."""
     folder.mkdir(parents=True, exist_ok=True)
     source = Path(path)
     shutil.copyfile(source, folder / PARAMS_FILE)
-    if (source.parent / TRIALS_FILE).exists():
-        shutil.copyfile(source.parent / TRIALS_FILE, folder / TRIALS_FILE)
+    for name in (TRIALS_FILE, TUNE_FILE):
+        if (source.parent / name).exists():
+            shutil.copyfile(source.parent / name, folder / name)

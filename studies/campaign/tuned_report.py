@@ -20,7 +20,7 @@ import pandas as pd
 
 from .cells import fmt, md, rate_cell
 from .stats import variant_comparison
-from .tuned import PARAMS_FILE, TRIALS_FILE, TUNED
+from .tuned import PARAMS_FILE, TRIALS_FILE, TUNE_FILE, TUNED
 
 __all__ = ["TUNING_DIR", "tuned_section", "sensitivity"]
 
@@ -53,7 +53,7 @@ def _budget_lines(doc: dict, trials: pd.DataFrame) -> list[str]:
             + ("Every method got the same number of trials." if same else
                "The methods did NOT get the same number of trials: "
                + ", ".join(f"{m} {n}" for m, n in counts.items()) + "."),
-            "", f"Objective (minimized): {doc.get('objective', '')}", ""]
+            "", f"Objective: {doc.get('objective', '')}", ""]
 
 
 def tuned_section(out: Path, runs: pd.DataFrame) -> tuple[list[str], dict[str, pd.DataFrame]]:
@@ -75,6 +75,12 @@ def tuned_section(out: Path, runs: pd.DataFrame) -> tuple[list[str], dict[str, p
              "seeds both succeeded on. Rows in `tuned.csv`.", ""]
     if doc:
         lines += _budget_lines(doc, trials)
+    if (folder / TUNE_FILE).exists():  # the commands of the tune's sessions, each once
+        sessions = json.loads((folder / TUNE_FILE).read_text(encoding="utf-8")).get("sessions", [])
+        commands = list(dict.fromkeys(s["command"] for s in sessions if s.get("command")))
+        if commands:
+            lines += ["Tuned with (resumable; `tuning/` holds its params.json, trials and tune.json):", "",
+                      *(f"    {c}" for c in commands), ""]
     if len(table):
         shown = pd.DataFrame({
             **{c: table[c] for c in by if c != "plant_label" or table[c].nunique() > 1},

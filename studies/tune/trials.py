@@ -26,7 +26,7 @@ from redres.atomic import atomic_path, write_text
 from redres.errors import InputError
 
 from ..campaign.store import check_writable
-from ..campaign.tuned import PARAMS_FILE, TRIALS_FILE
+from ..campaign.tuned import PARAMS_FILE, TRIALS_FILE, TUNE_FILE
 
 __all__ = ["TRIAL_COLUMNS", "TuneStore"]
 
@@ -41,7 +41,7 @@ class TuneStore:
         self.out = Path(out)
         self.trials_path = self.out / TRIALS_FILE
         self.params_path = self.out / PARAMS_FILE
-        self.tune_path = self.out / "tune.json"
+        self.tune_path = self.out / TUNE_FILE
         self.record: dict = {}
 
     def open(self, settings: dict, session: dict, *, fresh: bool = False) -> None:
