@@ -3,8 +3,9 @@
 :func:`run_tune` is the Python API of ``redres tune``. For every (method,
 family) there is one Optuna study, minimizing :data:`~.objective.OBJECTIVE`,
 with its own ``TPESampler(seed=sampler_seed)`` (Optuna's defaults otherwise:
-the first 10 trials are drawn at random). Every method gets the same budget,
-``trials`` trials, asked ``batch`` at a time:
+the first 10 trials are drawn at random; two methods sharing a tunable's name
+and range draw the same first values, common random numbers). Every method
+gets the same budget, ``trials`` trials, asked ``batch`` at a time:
 
 1. each study asks the next ``batch`` trials (their values drawn in each
    tunable's declared range, on its scale);
@@ -12,7 +13,8 @@ the first 10 trials are drawn at random). Every method gets the same budget,
    on every training seed: one campaign of runs through the campaign's
    runner and workers (:func:`redres_studies.campaign.run_campaign`, on the
    Dask client of the tune: local processes, or ``scheduler``), all the
-   trials of a family's batch in one campaign;
+   trials of a family's batch in one campaign (without the fragility re-runs,
+   which mark a verdict but never change it);
 3. the trials are told back in trial order.
 
 Since the asks and tells follow that fixed order and a run's rows do not
