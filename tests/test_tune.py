@@ -44,6 +44,12 @@ def test_two_tunes_with_the_same_arguments_write_the_same_parameter_file(tuned, 
     assert tuned.trials.groupby("method")["trial"].nunique().tolist() == [3, 3]  # the same budget each
 
 
+def test_the_parameter_file_does_not_depend_on_the_number_of_workers(tuned, tmp_path):
+    with dask_client(workers=2) as two:  # the module's client has one
+        again = run_tune(tmp_path / "w2", client=two, **TUNE)
+    assert (again.out / "params.json").read_bytes() == (tuned.out / "params.json").read_bytes()
+
+
 def test_the_best_trial_is_the_smallest_objective(tuned):
     doc = tuned.params
     for (method, family), g in tuned.trials.groupby(["method", "family"]):
