@@ -159,3 +159,12 @@ def test_tuned_values_outside_their_ranges_are_refused(tuned, tmp_path):
     bad.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="not tunables"):
         run_campaign(tmp_path / "c", seeds="10:12", params=bad)
+
+
+def test_the_command_refuses_bad_input_with_status_2(tmp_path, capsys):
+    from redres.cli import main
+
+    assert main(["tune", "--trials", "0", "--out", str(tmp_path / "t")]) == 2
+    assert "trials must be an integer ≥ 1, got 0" in capsys.readouterr().err
+    assert main(["tune", "--workers", "1", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "t")]) == 2
+    assert not (tmp_path / "t").exists()
