@@ -168,3 +168,14 @@ def test_the_command_refuses_bad_input_with_status_2(tmp_path, capsys):
     assert "trials must be an integer ≥ 1, got 0" in capsys.readouterr().err
     assert main(["tune", "--workers", "1", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "t")]) == 2
     assert not (tmp_path / "t").exists()
+
+
+def test_a_directory_another_tune_writes_into_is_refused(tmp_path):
+    import os
+
+    out = tmp_path / "t"
+    out.mkdir()
+    (out / ".tune.lock").write_text(str(os.getppid()))  # a live process other than this one
+    with pytest.raises(InputError, match=rf"another tune \(process {os.getppid()}\)"):
+        run_tune(out, **TUNE)
+    assert not (out / "trials.parquet").exists()

@@ -32,7 +32,7 @@ from redres.errors import InputError, RedresError, StoreError
 from redres.tolerance import TolerancePolicy
 
 __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "CampaignStore", "order_columns",
-           "registered_names", "merge_settings", "check_settings", "check_writable", "save_unwritten"]
+           "registered_names", "merge_settings", "check_settings", "check_writable", "save_unwritten", "pid_alive"]
 
 KEY = ("family", "robot", "seed", "method", "plant", "plant_params")
 #: Columns that differ between identical runs (wall-clock measurements).
@@ -85,7 +85,8 @@ def _file_stamp(path: Path) -> tuple[int, int, int] | None:
     return st.st_ino, st.st_mtime_ns, st.st_size
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user's counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -158,7 +159,7 @@ class CampaignStore:
                     pid = int(self.lock_path.read_text().strip() or 0)
                 except (OSError, ValueError):
                     pid = 0
-                if pid and pid != os.getpid() and _pid_alive(pid):
+                if pid and pid != os.getpid() and pid_alive(pid):
                     raise InputError(f"another campaign (process {pid}) is writing into {str(self.out)!r}") from None
                 self.lock_path.unlink(missing_ok=True)  # left by a killed campaign
                 continue

@@ -10,12 +10,15 @@ Layout of ``DIR``:
   interrupted batch resumes run by run;
 - ``params.json``: the result (:func:`redres_studies.campaign.tuned.params_document`);
 - ``tune.json``: the settings a resumed tune must share, and each session's
-  provenance (code, machine, command line, times, Optuna's version).
+  provenance (code, machine, command line, times, Optuna's version);
+- ``.tune.lock``: the process id of the tune writing into ``DIR``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -25,7 +28,7 @@ import pandas as pd
 from redres.atomic import atomic_path, write_text
 from redres.errors import InputError
 
-from ..campaign.store import check_writable
+from ..campaign.store import check_writable, pid_alive
 from ..campaign.tuned import PARAMS_FILE, TRIALS_FILE, TUNE_FILE
 
 __all__ = ["TRIAL_COLUMNS", "TuneStore"]
@@ -42,6 +45,7 @@ class TuneStore:
         self.trials_path = self.out / TRIALS_FILE
         self.params_path = self.out / PARAMS_FILE
         self.tune_path = self.out / TUNE_FILE
+        self.lock_path = self.out / ".tune.lock"
         self.record: dict = {}
 
     def open(self, settings: dict, session: dict, *, fresh: bool = False) -> None:
@@ -56,6 +60,29 @@ class TuneStore:
         except OSError as exc:
             raise InputError(f"cannot create the tune directory {str(self.out)!r}: {exc}") from exc
         check_writable(self.out)
+        self._lock()
+        try:
+            self._open(settings, session, fresh)
+        except BaseException:
+            self.close()
+            raise
+
+    def _lock(self) -> None:
+        try:
+            pid = int(self.lock_path.read_text().strip() or 0)
+        except (OSError, ValueError):
+            pid = 0
+        if pid and pid != os.getpid() and pid_alive(pid):
+            raise InputError(f"another tune (process {pid}) is writing into {str(self.out)!r}")
+        write_text(self.lock_path, str(os.getpid()))
+
+    def close(self) -> None:
+        """Release the lock (idempotent)."""
+        with contextlib.suppress(OSError):
+            if self.lock_path.read_text().strip() == str(os.getpid()):
+                self.lock_path.unlink()
+
+    def _open(self, settings: dict, session: dict, fresh: bool) -> None:
         if fresh:
             for path in (self.trials_path, self.params_path, self.tune_path):
                 path.unlink(missing_ok=True)

@@ -199,13 +199,14 @@ def run_tune(out: str | Path, *, families: Sequence[str] = ("case1",), robots: S
                     computed += len(todo)
                     replayed += len(asked) - len(todo)
                     store.write_trials(pd.DataFrame(list(rows.values())))
+            frame = store.trials()
+            frame = frame[frame["trial"] < trials]
+            doc = _document(frame, specs, fams, settings, tunables, trials)
+            store.write_params(params_document(doc))
             status = "completed"
         finally:
             store.end_session({"status": status, "computed": computed, "replayed": replayed})
-    frame = store.trials()
-    frame = frame[frame["trial"] < trials]
-    doc = _document(frame, specs, fams, settings, tunables, trials)
-    store.write_params(params_document(doc))
+            store.close()
     return TuneResult(Path(out), frame.reset_index(drop=True), doc, computed, replayed)
 
 
