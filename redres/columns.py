@@ -122,6 +122,8 @@ _add("step_time_us", "µs", "wall-clock time of the resolver call", "log")
 _add("q_measured*", "rad", "joint position the controller measured (a plant such as sensed; absent under exact)",
      "log")
 _add("dq_measured*", "rad/s", "joint velocity the controller measured (a plant such as sensed)", "log")
+_add("tau_applied*", "N·m", "joint torque the plant applied over the period (dynamic, mujoco; before friction)",
+     "log")
 
 # ---- per-run results: study tables and campaigns
 _add("study", "", "study name", "study")

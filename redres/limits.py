@@ -11,8 +11,8 @@ where the limit is not known. ``sources`` says where each kind came from:
 - the user: :class:`LimitProfile` with their own numbers (any other robot).
 
 Inertias (for torques) come from the URDF through Pinocchio; the paper's DH
-arms carry placeholder inertias and no profile, so a study that needs limits
-for them must state its own.
+arms carry Baxter's inertias and effort limits (:mod:`redres.inertial`) but
+no profile, so a study that needs limits for them must state its own.
 
 A robot carries its profile as ``robot.limits`` (None when it has none):
 :func:`redres.robots.load_urdf` attaches :func:`urdf_profile`,

@@ -8,6 +8,9 @@ benchmark (timing and profiling observers) and the campaigns. One run of
    kinematics, task, trajectory, constraints, checks) at the plant's true
    state (q_k, q̇_k), then the observers' ``on_sample(k, s)``; the last
    sample (k = N) stops here;
+   (under a plant whose true robot differs from the controller's model,
+   ``model-error``, this evaluation uses the true robot's model: the task
+   error, the margins and every verdict are the true robot's);
 2. under a plant whose measurement is not the true state (``sensed``), the
    evaluation again at the measured state ``plant.measure(k, q_k, q̇_k)``, then the
    observers' ``on_measure``: the resolver sees only the measured state,
@@ -147,6 +150,8 @@ def drive(controller: OnlineController, plant: Plant, q0: np.ndarray, dq0: np.nd
     dq.setflags(write=False)
     plant.reset(controller.robot, q, dq, dt, controller.resolver.order, controller.integrator, controller.bounds)
     apply = plant.stepper()
+    swap = plant.model_swap()
+    to_true, to_nominal = swap if swap is not None else (_nothing, _nothing)
     samplers, steppers = _hooks(observers, "on_sample"), _hooks(observers, "on_step")
     measurers = _hooks(observers, "on_measure")
     controller.start(q, dq)
@@ -161,10 +166,12 @@ def drive(controller: OnlineController, plant: Plant, q0: np.ndarray, dq0: np.nd
         for k in range(steps + 1):
             t = k * dt
             stage = "controller"
+            to_true()  # the verdicts on the true robot (a plant with a model error)
             s = sample(k, t, q, dq)
             stage = "observer"
             for hook in samplers:
                 hook(k, s)
+            to_nominal()
             if not exact:  # the resolver sees the measured state; the observers get both
                 stage = "plant"
                 qm, dqm = measure(k, q, dq)
@@ -204,5 +211,10 @@ def drive(controller: OnlineController, plant: Plant, q0: np.ndarray, dq0: np.nd
         error = exc
         raise
     finally:
+        to_nominal()
         for o in observers:
             o.on_end(k, error)
+
+
+def _nothing() -> None:
+    """The model swap of a plant whose true robot is the controller's model."""

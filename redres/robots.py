@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, UnknownRobotError
+from .inertial import BAXTER_EFFORT, baxter_inertias
 from .kinematics import Robot
 from .limits import DATASHEETS, urdf_profile, with_datasheet
 from .validation import real_number
@@ -90,11 +91,16 @@ def build_dh_chain(
     *,
     prefix: str = "",
     tool_frame: str = "tool",
+    inertias: Sequence[pin.Inertia] | None = None,
+    effort: Sequence[float] | None = None,
 ) -> int:
     """Append a serial chain of revolute DH joints to ``model`` (in place).
 
     Joint ``i`` rotates about the z axis of DH frame ``i-1``; the tool frame
     is the origin of the last DH frame. Returns the tool frame's id.
+    ``inertias`` (one per joint, in its frame; default a placeholder 1 kg
+    link, for kinematics only) and ``effort`` (the joints' torque limits
+    [N·m], Pinocchio's ``effortLimit``; default none) give the chain its dynamics.
     """
     if isinstance(joints, (str, bytes)) or not hasattr(joints, "__len__"):
         raise InputError(f"a DH chain needs a sequence of DHJoint rows, got {joints!r}")
@@ -107,12 +113,14 @@ def build_dh_chain(
             real_number(getattr(joint, field_name), f"DH row {i}: {field_name}")
     placement = pin.SE3.Identity() if base is None else base
     parent = 0
-    inertia = pin.Inertia(1.0, np.zeros(3), np.eye(3) * 1e-2)  # kinematics only
+    placeholder = pin.Inertia(1.0, np.zeros(3), np.eye(3) * 1e-2)  # kinematics only
     for i, joint in enumerate(joints):
         name = f"{prefix}joint{i + 1}"
         offset = pin.SE3(pin.utils.rotate("z", joint.offset), np.zeros(3))
         parent = model.addJoint(parent, pin.JointModelRZ(), placement * offset, name)
-        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+        if effort is not None:
+            model.effortLimit[model.joints[parent].idx_v] = effort[i]
+        model.appendBodyToJoint(parent, placeholder if inertias is None else inertias[i], pin.SE3.Identity())
         placement = _dh_link(joint)
     return model.addFrame(
         pin.Frame(f"{prefix}{tool_frame}", parent, 0, placement, pin.FrameType.OP_FRAME)
@@ -170,13 +178,15 @@ def _check_dh(joints, base, name) -> tuple[Sequence[DHJoint], pin.SE3 | None]:
 def paper_arm(side: str = "left") -> Robot:
     """The paper's 7-DOF arm (Table 1) on its Baxter mount; tool frame ``tool``.
 
-    ``side="left"`` is the +y arm used in Case I.
+    ``side="left"`` is the +y arm used in Case I. Its links carry Baxter's
+    inertias and its joints Baxter's effort limits (:mod:`redres.inertial`);
+    it has no limit profile (``limits`` None).
     """
     if side not in BAXTER_MOUNTS:
         raise InputError(f"side must be one of {sorted(BAXTER_MOUNTS)}, got {side!r}")
     model = pin.Model()
     model.name = f"paper_arm_{side}"
-    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS[side])
+    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS[side], inertias=baxter_inertias(), effort=BAXTER_EFFORT)
     robot = Robot(model)
     robot.source = {"builder": "paper_arm", "side": side}
     return robot
@@ -189,8 +199,9 @@ def paper_dual_arm() -> Robot:
     """
     model = pin.Model()
     model.name = "paper_dual_arm"
-    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS["left"], prefix="A_")
-    build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS["right"], prefix="B_")
+    for prefix, side in (("A_", "left"), ("B_", "right")):
+        build_dh_chain(model, PAPER_DH, BAXTER_MOUNTS[side], prefix=prefix, inertias=baxter_inertias(),
+                       effort=BAXTER_EFFORT)
     robot = Robot(model)
     robot.source = {"builder": "paper_dual_arm"}
     return robot

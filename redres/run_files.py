@@ -82,7 +82,8 @@ def log_frame(log: _Log, *, timing: bool = True) -> pd.DataFrame:
     cols: dict[str, np.ndarray] = {"t": log.t}
     measured = getattr(log, "q_measured", np.zeros((0, 0))), getattr(log, "dq_measured", np.zeros((0, 0)))
     for name, arr in (("q", log.q), ("dq", log.dq), ("xd", log.x_d), ("x", log.x), ("ddq", log.ddq),
-                      ("q_measured", measured[0]), ("dq_measured", measured[1])):
+                      ("q_measured", measured[0]), ("dq_measured", measured[1]),
+                      *getattr(log, "plant_outputs", {}).items()):
         for j in range(arr.shape[1]):
             cols[f"{name}{j + 1}"] = arr[:, j]
     for j, cname in enumerate(log.constraint_names):

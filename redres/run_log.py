@@ -65,6 +65,9 @@ class SimulationLog:
     #: measure the true state, e.g. ``sensed``); empty (0, 0) when it saw the true state
     q_measured: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     dq_measured: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: the plant's own per-period outputs (:attr:`redres.plants.Plant.outputs`), each (N + 1, n):
+    #: row k for the period from sample k (NaN at the last); e.g. ``dynamic``'s ``tau_applied``
+    plant_outputs: dict[str, np.ndarray] = field(default_factory=dict)
 
     def csv_header(self, columns) -> str:
         """The header of the run's CSV (see :func:`redres.run_files.csv_header`)."""

@@ -161,7 +161,8 @@ def simulate(
     plant : a :class:`~redres.plants.Plant`, or ``NAME[:JSON]`` (:func:`redres.plants.parse_plant`);
         default ``exact``. The log's q, q̇, x, e and margins are the plant's true
         state; under a plant that does not measure it exactly, ``q_measured``
-        and ``dq_measured`` hold what the controller saw.
+        and ``dq_measured`` hold what the controller saw; a plant's own outputs
+        (``dynamic``'s applied torque) are in ``plant_outputs``.
 
     Returns
     -------
@@ -228,6 +229,9 @@ def simulate(
     )
     if not plant.exact_sensing:
         log.q_measured, log.dq_measured = np.full((N, n), np.nan), np.full((N, n), np.nan)
+    plant.check_robot(robot)
+    log.plant_outputs = {name: np.full((N, n), np.nan) for name in plant.outputs}
+    plant.record(log.plant_outputs)
     try:
         drive(controller, plant, q, dq, steps, observers=(_Logger(log, constraints, resolver, dt), *observers))
     except PluginError:
@@ -245,6 +249,7 @@ def simulate(
         cause = exc.__cause__
         log.status, log.failed_step, log.failed_time = "failed", exc.step, exc.t
         log.error = f"{type(cause).__name__}: {cause}" if cause is not None else str(exc)
+    log.settings["plant_params"] = plant.get_params()  # with what the plant drew (model-error)
     return log
 
 
@@ -255,3 +260,4 @@ def _truncate(log: SimulationLog, k: int) -> None:
     if log.q_measured.size:
         log.q_measured, log.dq_measured = log.q_measured[: k + 1], log.dq_measured[: k + 1]
     log.diagnostics = {key: arr[: k + 1] for key, arr in log.diagnostics.items()}
+    log.plant_outputs = {key: arr[: k + 1] for key, arr in log.plant_outputs.items()}

@@ -8,7 +8,13 @@ is a :class:`Plant` subclass), plus those registered at run time with
 
 - ``exact`` (:class:`ExactPlant`, the default): today's perfect robot;
 - ``sensed`` (:class:`SensedPlant`): noise and quantization on the measured
-  state, a delay of whole periods on the command.
+  state, a delay of whole periods on the command;
+- ``model-error`` (:class:`ModelErrorPlant`): the true robot's joint
+  placements perturbed (a calibration error), the verdicts on the true robot;
+- ``dynamic`` (:class:`DynamicPlant`): rigid-body dynamics (Pinocchio's ABA)
+  under a computed-torque joint controller, saturated torques, friction;
+- ``mujoco`` (:class:`~redres.plants.mujoco.MujocoPlant`, the optional extra
+  ``redres[mujoco]``): the same joint controller on the robot in MuJoCo.
 
 Each plant has defaults (a name alone runs) and takes parameters as
 ``NAME:JSON`` (:func:`parse_plant`), e.g. ``sensed:{"noise_q": 1e-4, "delay": 1}``.
@@ -23,10 +29,12 @@ from typing import Any
 
 from ..errors import InputError
 from .base import Plant
+from .dynamic import DynamicPlant
 from .exact import ExactPlant
+from .model_error import ModelErrorPlant
 from .sensed import SensedPlant
 
-__all__ = ["PLANT_GROUP", "Plant", "ExactPlant", "SensedPlant", "available_plants", "get_plant_class",
+__all__ = ["PLANT_GROUP", "Plant", "ExactPlant", "SensedPlant", "ModelErrorPlant", "DynamicPlant", "available_plants", "get_plant_class",
            "make_plant", "parse_plant", "register_plant"]
 
 #: Entry-point group of the plants.

@@ -39,6 +39,8 @@ class Plant:
     defaults: ClassVar[dict[str, Any]] = {}
     #: measure() is always the true state itself: the loop evaluates each sample once
     exact_sensing: ClassVar[bool] = False
+    #: per-period outputs the plant logs (name → what it is), each (n,) per sample; filled by :meth:`record`
+    outputs: ClassVar[dict[str, str]] = {}
 
     def get_params(self) -> dict[str, Any]:
         """The parameters (JSON-compatible), defaults included."""
@@ -47,6 +49,25 @@ class Plant:
     def params_json(self) -> str:
         """:meth:`get_params` as JSON with sorted keys (the campaign's ``plant_params``)."""
         return json.dumps(self.get_params(), sort_keys=True)
+
+    def check_robot(self, robot: Robot) -> None:
+        """Refuse a robot this plant cannot move, before any run (InputError naming the robot); default: none."""
+
+    def record(self, outputs: dict[str, np.ndarray]) -> None:
+        """Where to write :attr:`outputs`: one (N + 1, n) array per name, row k for the period from sample k.
+
+        Called before :meth:`reset` by a caller that logs them (the default keeps nothing).
+        """
+
+    def model_swap(self) -> tuple[Callable[[], None], Callable[[], None]] | None:
+        """``(to_true, to_nominal)`` when the true robot's kinematics differ from the controller's model.
+
+        Called after :meth:`reset`. The loop evaluates each sample's verdicts
+        (``on_sample``) after ``to_true()`` and the controller's sample after
+        ``to_nominal()``, and restores the nominal model when the run ends.
+        None (the default): the controller's model is the robot's.
+        """
+        return None
 
     def reset(self, robot: Robot, q0: np.ndarray, dq0: np.ndarray, dt: float, order: int, integrator: str,
               bounds: DivergenceBounds) -> None:
