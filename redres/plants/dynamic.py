@@ -15,13 +15,18 @@ and no feed-forward acceleration (q̈_cmd = 0 below). The torque is
 
 (one ``pin.rnea``: M a + h is RNEA at acceleration a), computed once per
 period at its start and held (``torque_hold``, a joint controller at the
-control rate) or recomputed at every sub-step, then clipped at ± the
-robot's torque limits (``saturate``). The plant moves under it with viscous
+control rate) or recomputed wherever the integrator evaluates the dynamics
+(every RK4 stage: perfect computed torque), then clipped at ± the robot's
+torque limits (``saturate``). The plant moves under it with viscous
 friction −b q̇ (``friction``, unknown to the controller):
 
     q̈ = ABA(q, q̇, τ − b q̇)   (``pin.aba``, the URDF's inertias),
 
-q̈ held over each sub-step: q ← q ⊕ (h q̇ + ½ h² q̈), q̇ ← q̇ + h q̈.
+integrated over each sub-step by the classical Runge–Kutta method (RK4),
+as MuJoCo's RK4 integrator does. With perfect computed torque and no
+saturation or friction the closed loop is q̈ = q̈_cmd + K_d ė + K_p e with
+e = 0 at the start: q follows the reference, a polynomial in time that
+RK4 integrates exactly (the ``exact`` plant up to round-off).
 The controller measures the true state.
 
 Torque limits: the robot's limit profile's (``robot.limits.torque``), and
@@ -33,7 +38,7 @@ singular mass matrix), or with a joint without a torque limit while
 
 Logged per period (:attr:`DynamicPlant.outputs`): ``tau_applied`` (n,)
 [N·m], the torque applied before friction (held: that torque; recomputed:
-its mean over the sub-steps).
+its mean over the period's evaluations).
 """
 
 from __future__ import annotations
@@ -91,7 +96,7 @@ class DynamicPlant(Plant):
     kp : K_p [1/s²], one number or one per joint, ≥ 0 (default 400: with
         ``kd`` 40, a critically damped error of natural frequency 20 rad/s).
     kd : K_d [1/s], as ``kp`` (default 40).
-    substeps : sub-steps per control period, an integer ≥ 1 (default 10).
+    substeps : sub-steps per control period, an integer ≥ 1 (default 2: RK4 at 0.5 ms for a 1 kHz loop).
     friction : viscous friction b [N·m·s/rad], one number or one per joint,
         ≥ 0 (default 0.1, the order of a light arm's identified joint friction).
     saturate : clip the torque at the robot's limits (default true).
@@ -102,11 +107,11 @@ class DynamicPlant(Plant):
     name = "dynamic"
     description = ("rigid-body dynamics (Pinocchio ABA) under a computed-torque joint controller, torques "
                    "saturated at the robot's limits, viscous friction, sub-steps")
-    defaults = {"kp": 400.0, "kd": 40.0, "substeps": 10, "friction": 0.1, "saturate": True, "torque_hold": True}
+    defaults = {"kp": 400.0, "kd": 40.0, "substeps": 2, "friction": 0.1, "saturate": True, "torque_hold": True}
     exact_sensing = True
     outputs = {"tau_applied": "the joint torque the plant applied [N·m] (before friction)"}
 
-    def __init__(self, kp=400.0, kd=40.0, substeps=10, friction=0.1, saturate=True, torque_hold=True):
+    def __init__(self, kp=400.0, kd=40.0, substeps=2, friction=0.1, saturate=True, torque_hold=True):
         self.kp = nonnegative(self.name, "kp", kp)
         self.kd = nonnegative(self.name, "kd", kd)
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
@@ -161,7 +166,10 @@ class DynamicPlant(Plant):
         return self._advance
 
     def _physics(self, robot: Robot, q0: np.ndarray, dq0: np.ndarray, h: float, friction: np.ndarray) -> Callable:
-        """``substep(q, q̇, τ) → (q, q̇)``: one sub-step of h [s] of the robot under τ (n,), fresh arrays."""
+        """``substep(q, q̇, s, force) → (q, q̇)``: one sub-step of h [s] from time s into the period, fresh arrays.
+
+        ``force(q, q̇, s)`` is the joint torque (n,) at that state and time.
+        """
         return aba_substep(robot, h, friction)
 
     def _make_advance(self, robot: Robot, q0: np.ndarray, dq0: np.ndarray, dt: float, order: int,
@@ -169,51 +177,58 @@ class DynamicPlant(Plant):
         model, data = robot.model, robot.model.createData()  # its own data: the robot's is the controller's
         n, flat, names = robot.n, robot.nq == robot.n, robot.joint_names
         kp, kd, b = (self._per_joint(key, n) for key in ("kp", "kd", "friction"))
-        substep = self._physics(robot, q0, dq0, dt / self.substeps, b)
-        limit = torque_limits(robot) if self.saturate else None
-        hold, log, second = self.torque_hold, self._log, order == 2
         N = self.substeps
         h = dt / N
-        s = h * np.arange(N + 1)  # the sub-steps' times in the period; s[N] = dt
+        substep = self._physics(robot, q0, dq0, h, b)
+        limit = torque_limits(robot) if self.saturate else None
+        hold, log, second = self.torque_hold, self._log, order == 2
         vmax, dmax = bounds.max_velocity, bounds.max_displacement
         ref = [q0.copy(), dq0.copy()]  # (q_ref, q̇_ref) at the period's start
+        command = [np.zeros(n)]  # the period's command u
         travel = np.zeros(n)  # q ⊖ q0 summed in the tangent space (nq ≠ nv)
+        applied = [np.zeros(n), 0]  # the torques' sum over the period, their count (the logged mean)
         rnea, integrate, difference, clip = pin.rnea, pin.integrate, pin.difference, np.clip
         zero = np.zeros(n)
 
+        def torque(q: np.ndarray, v: np.ndarray, s: float) -> np.ndarray:
+            """τ = RNEA(q, q̇, q̈_cmd + K_d (q̇_ref(s) − q̇) + K_p (q_ref(s) ⊖ q)), saturated (module docstring)."""
+            (q_r, v_r), u = ref, command[0]
+            if second:
+                step_r, vel_r, ff = s * v_r + (0.5 * s * s) * u, v_r + s * u, u
+            else:
+                step_r, vel_r, ff = s * u, u, zero
+            e = (q_r + step_r - q) if flat else difference(model, q, integrate(model, q_r, step_r))
+            tau = rnea(model, data, q, v, ff + kd * (vel_r - v) + kp * e)
+            if limit is not None:
+                tau = clip(tau, -limit, limit)
+            applied[0] += tau
+            applied[1] += 1
+            return tau
+
         def advance(k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            q_r, v_r = ref
-            ff = u if second else zero
-            v_cmd = u if not second else None
+            command[0] = u
+            applied[0][:], applied[1] = 0.0, 0
+            if hold:
+                held = torque(q, dq, 0.0)
+
+                def force(q: np.ndarray, v: np.ndarray, s: float) -> np.ndarray:
+                    return held
+            else:
+                force = torque
             v = dq
-            total = np.zeros(n) if (log is not None and not hold) else None
-            tau = zero
             for i in range(N):
-                if i == 0 or not hold:
-                    si = s[i]
-                    if second:
-                        step_r, vel_r = si * v_r + (0.5 * si * si) * u, v_r + si * u
-                    else:
-                        step_r, vel_r = si * v_cmd, v_cmd
-                    e = (q_r + step_r - q) if flat else difference(model, q, integrate(model, q_r, step_r))
-                    tau = rnea(model, data, q, v, ff + kd * (vel_r - v) + kp * e)
-                    if limit is not None:
-                        tau = clip(tau, -limit, limit)
-                    if total is not None:
-                        total += tau
-                if not flat:
-                    q_before = q
-                q, v = substep(q, v, tau)
+                q_before = q
+                q, v = substep(q, v, i * h, force)
                 if not flat:
                     travel += difference(model, q_before, q)
             if log is not None:
-                log[k] = tau if total is None else total / N
-            if second:  # the reference's end of period
-                ref[0] = q_r + (dt * v_r + 0.5 * dt * dt * u) if flat else integrate(model, q_r, dt * v_r + 0.5 * dt * dt * u)
-                ref[1] = v_r + dt * u
+                log[k] = applied[0] / applied[1]
+            q_r, v_r = ref
+            if second:  # the reference at the period's end
+                step = dt * v_r + (0.5 * dt * dt) * u
+                ref[0], ref[1] = (q_r + step if flat else integrate(model, q_r, step)), v_r + dt * u
             else:
-                ref[0] = q_r + dt * v_cmd if flat else integrate(model, q_r, dt * v_cmd)
-                ref[1] = v_cmd.copy()
+                ref[0], ref[1] = (q_r + dt * u if flat else integrate(model, q_r, dt * u)), u.copy()
             if not (v.dot(v) <= vmax * vmax):
                 check_state(k, t, v, vmax, "q̇", "rad/s", "max_velocity", names)
             d = q - q0 if flat else travel
@@ -227,15 +242,26 @@ class DynamicPlant(Plant):
 
 
 def aba_substep(robot: Robot, h: float, friction: np.ndarray) -> Callable:
-    """``substep(q, q̇, τ) → (q, q̇)``: q̈ = ABA(q, q̇, τ − b q̇) held over h [s] (module docstring), fresh arrays."""
+    """``substep(q, q̇, s, force) → (q, q̇)``: one classical Runge–Kutta (RK4) step of h [s] from time s of
+
+    q̈ = ABA(q, q̇, force(q, q̇, s) − b q̇), the force and the friction evaluated at every stage. Fresh arrays.
+    """
     model = robot.model
     data = model.createData()
-    aba, integrate, flat = pin.aba, pin.integrate, robot.nq == robot.n
-    half_h2 = 0.5 * h * h
+    aba, flat = pin.aba, robot.nq == robot.n
+    h2, h6 = 0.5 * h, h / 6.0
 
-    def substep(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a = aba(model, data, q, v, tau - friction * v)
-        step = h * v + half_h2 * a
-        return (q + step if flat else integrate(model, q, step)), v + h * a
+    def plus(q: np.ndarray, step: np.ndarray) -> np.ndarray:
+        return q + step if flat else pin.integrate(model, q, step)
+
+    def substep(q: np.ndarray, v: np.ndarray, s: float, force: Callable) -> tuple[np.ndarray, np.ndarray]:
+        a1 = aba(model, data, q, v, force(q, v, s) - friction * v)
+        q2, v2 = plus(q, h2 * v), v + h2 * a1
+        a2 = aba(model, data, q2, v2, force(q2, v2, s + h2) - friction * v2)
+        q3, v3 = plus(q, h2 * v2), v + h2 * a2
+        a3 = aba(model, data, q3, v3, force(q3, v3, s + h2) - friction * v3)
+        q4, v4 = plus(q, h * v3), v + h * a3
+        a4 = aba(model, data, q4, v4, force(q4, v4, s + h) - friction * v4)
+        return plus(q, h6 * (v + 2.0 * (v2 + v3) + v4)), v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
 
     return substep

@@ -15,6 +15,8 @@ dt / substeps) under the torque of :class:`~redres.plants.dynamic.DynamicPlant`'
 computed-torque law (Pinocchio's RNEA on the controller's model, from the
 state MuJoCo reports), applied as generalized forces (``qfrc_applied``) and
 saturated the same way; ``qpos`` / ``qvel`` are read back after every step.
+Without ``torque_hold`` the torque is recomputed at every MuJoCo step (held
+over its RK4 stages).
 """
 
 from __future__ import annotations
@@ -90,7 +92,8 @@ def mujoco_model(robot: Robot, timestep: float, friction: np.ndarray):
         raise InputError(f"plant 'mujoco': MuJoCo's joints of {robot.name!r} are {names}, the robot's "
                          f"{robot.joint_names}")
     joints = [names.index(name) for name in robot.joint_names]
-    if any(model.jnt_type[j] not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE) for j in joints):
+    moving = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    if any(int(model.jnt_type[j]) not in moving for j in joints):
         raise InputError(f"plant 'mujoco': robot {robot.name!r} has a joint MuJoCo reads as neither a hinge nor a "
                          "slide (a continuous joint?); only revolute and prismatic joints are supported")
     qpos, qvel = model.jnt_qposadr[joints], model.jnt_dofadr[joints]
@@ -107,9 +110,10 @@ def mujoco_model(robot: Robot, timestep: float, friction: np.ndarray):
 
 
 def mujoco_substep(robot: Robot, q0: np.ndarray, dq0: np.ndarray, h: float, friction: np.ndarray) -> Callable:
-    """``substep(q, q̇, τ) → (q, q̇)``: one MuJoCo step of h [s] under τ (n,) from MuJoCo's state (started at q0, q̇0).
+    """``substep(q, q̇, s, force) → (q, q̇)``: one MuJoCo step of h [s] under ``force(q, q̇, s)`` (n,) held over it.
 
-    MuJoCo holds the state: ``q`` and ``q̇`` are the ones it returned last (the loop passes them back).
+    MuJoCo holds the state (started at q0, q̇0): ``q`` and ``q̇`` are the ones it returned last (the loop
+    passes them back); they are read from ``qpos`` / ``qvel`` after every step.
     """
     mujoco = _mujoco()
     model, qpos, qvel = mujoco_model(robot, h, friction)
@@ -118,8 +122,8 @@ def mujoco_substep(robot: Robot, q0: np.ndarray, dq0: np.ndarray, h: float, fric
     mujoco.mj_forward(model, data)
     step, applied = mujoco.mj_step, data.qfrc_applied
 
-    def substep(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        applied[qvel] = tau
+    def substep(q: np.ndarray, v: np.ndarray, s: float, force: Callable) -> tuple[np.ndarray, np.ndarray]:
+        applied[qvel] = force(q, v, s)
         step(model, data)
         return data.qpos[qpos], data.qvel[qvel]  # fancy indexing: fresh arrays
 
@@ -136,7 +140,7 @@ class MujocoPlant(DynamicPlant):
     description = ("the dynamic plant's computed-torque joint controller on the robot's URDF simulated by MuJoCo "
                    f"(RK4; optional: {_INSTALL})")
 
-    def __init__(self, kp=400.0, kd=40.0, substeps=10, friction=0.1, saturate=True, torque_hold=True):
+    def __init__(self, kp=400.0, kd=40.0, substeps=2, friction=0.1, saturate=True, torque_hold=True):
         _mujoco()  # refused here, before any run, when the extra is missing
         super().__init__(kp=kp, kd=kd, substeps=substeps, friction=friction, saturate=saturate,
                          torque_hold=torque_hold)
