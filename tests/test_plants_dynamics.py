@@ -8,11 +8,11 @@ import pytest
 
 from redres.errors import InputError
 from redres.inertial import BAXTER_EFFORT, BAXTER_LINKS
+from redres.kinematics import Robot
 from redres.plants import DynamicPlant, ModelErrorPlant, available_plants, make_plant, parse_plant
 from redres.plants.dynamic import aba_substep, torque_limits
 from redres.resolver import make_resolver
 from redres.robots import PAPER_DH, build_dh_chain, build_dh_robot, paper_arm
-from redres.kinematics import Robot
 from redres.simulate import simulate
 from redres_studies import paper
 from redres_studies.campaign.families import get_family

@@ -34,7 +34,8 @@ from .exact import ExactPlant
 from .model_error import ModelErrorPlant
 from .sensed import SensedPlant
 
-__all__ = ["PLANT_GROUP", "Plant", "ExactPlant", "SensedPlant", "ModelErrorPlant", "DynamicPlant", "available_plants", "get_plant_class",
+__all__ = ["PLANT_GROUP", "Plant", "ExactPlant", "SensedPlant", "ModelErrorPlant", "DynamicPlant",
+           "available_plants", "get_plant_class",
            "make_plant", "parse_plant", "register_plant"]
 
 #: Entry-point group of the plants.

@@ -186,7 +186,7 @@ class DynamicPlant(Plant):
         ref = [q0.copy(), dq0.copy()]  # (q_ref, q̇_ref) at the period's start
         command = [np.zeros(n)]  # the period's command u
         travel = np.zeros(n)  # q ⊖ q0 summed in the tangent space (nq ≠ nv)
-        applied = [np.zeros(n), 0]  # the torques' sum over the period, their count (the logged mean)
+        applied, count = np.zeros(n), [0]  # the torques' sum over the period, their count (the logged mean)
         rnea, integrate, difference, clip = pin.rnea, pin.integrate, pin.difference, np.clip
         zero = np.zeros(n)
 
@@ -201,13 +201,13 @@ class DynamicPlant(Plant):
             tau = rnea(model, data, q, v, ff + kd * (vel_r - v) + kp * e)
             if limit is not None:
                 tau = clip(tau, -limit, limit)
-            applied[0] += tau
-            applied[1] += 1
+            np.add(applied, tau, out=applied)
+            count[0] += 1
             return tau
 
         def advance(k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             command[0] = u
-            applied[0][:], applied[1] = 0.0, 0
+            applied[:], count[0] = 0.0, 0
             if hold:
                 held = torque(q, dq, 0.0)
 
@@ -220,9 +220,9 @@ class DynamicPlant(Plant):
                 q_before = q
                 q, v = substep(q, v, i * h, force)
                 if not flat:
-                    travel += difference(model, q_before, q)
+                    np.add(travel, difference(model, q_before, q), out=travel)
             if log is not None:
-                log[k] = applied[0] / applied[1]
+                log[k] = applied / count[0]
             q_r, v_r = ref
             if second:  # the reference at the period's end
                 step = dt * v_r + (0.5 * dt * dt) * u
@@ -242,9 +242,9 @@ class DynamicPlant(Plant):
 
 
 def aba_substep(robot: Robot, h: float, friction: np.ndarray) -> Callable:
-    """``substep(q, q̇, s, force) → (q, q̇)``: one classical Runge–Kutta (RK4) step of h [s] from time s of
+    """``substep(q, q̇, s, force) → (q, q̇)``: one classical Runge–Kutta (RK4) step of h [s] from time s.
 
-    q̈ = ABA(q, q̇, force(q, q̇, s) − b q̇), the force and the friction evaluated at every stage. Fresh arrays.
+    Of q̈ = ABA(q, q̇, force(q, q̇, s) − b q̇), the force and the friction evaluated at every stage. Fresh arrays.
     """
     model = robot.model
     data = model.createData()

@@ -31,8 +31,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..bounds import DivergenceBounds
-from ..kinematics import Robot
 from ..errors import InputError
+from ..kinematics import Robot
 from .base import Plant, nonnegative, nonnegative_int
 from .exact import ExactPlant
 from .integration import DoubleIntegrator
