@@ -231,3 +231,29 @@ def test_mujoco_refuses_a_robot_without_a_urdf():
     pytest.importorskip("mujoco", reason='MuJoCo is the optional extra: pip install "redres[mujoco]"')
     with pytest.raises(InputError, match="not built from a URDF"):
         make_plant("mujoco").check_robot(paper_arm())
+
+
+def test_a_campaign_refuses_a_robot_without_inertias_for_dynamic_before_any_run(tmp_path, monkeypatch, capsys):
+    import redres.family
+    from redres import Family, FramePositionTask, JointPositionLimits, QuinticCircle
+    from redres.cli import main
+    from redres.study import ScenarioInstance
+
+    def draw(rng, robot):
+        model = pin.Model()
+        model.name = "massless_arm"
+        build_dh_chain(model, PAPER_DH, inertias=[pin.Inertia.Zero()] * 7)
+        arm = Robot(model)
+        q0 = np.array(paper.Q0_CASE_I)
+        task = FramePositionTask(arm, "tool")
+        circle = QuinticCircle.through(task.value(q0), 0.01, duration=0.1)
+        return ScenarioInstance(arm, task, circle, [JointPositionLimits(-3.0, 3.0)], q0)
+
+    family = Family("massless", draw, "a DH arm without inertias", ("massless-arm",))
+    monkeypatch.setitem(redres.family._registered, "massless", family)
+    out = tmp_path / "c"
+    args = ["campaign", "--family", "massless", "--seeds", "1", "--method", "ln", "--workers", "1",
+            "--no-progress", "--out", str(out)]
+    assert main([*args, "--plant", "dynamic"]) == 2
+    assert "'massless_arm' has no inertias" in capsys.readouterr().err
+    assert not (out / "runs.parquet").exists()

@@ -53,7 +53,7 @@ from ..errors import InputError
 from ..kinematics import Robot
 from .base import Plant, nonnegative
 
-__all__ = ["DynamicPlant", "torque_limits", "check_dynamics"]
+__all__ = ["DynamicPlant", "torque_limits", "check_dynamics", "aba_substep"]
 
 #: Pinocchio's effortLimit at or above this is "no limit" (a model built in code gets the largest double).
 _NO_EFFORT = 1e300

@@ -16,7 +16,8 @@ from typing import Any
 from redres.errors import InputError
 from redres.plants import Plant, get_plant_class, make_plant, parse_plant
 
-__all__ = ["PlantSpec", "DEFAULT_PLANT", "resolve_plants", "plant_label", "build_plant"]
+__all__ = ["PlantSpec", "DEFAULT_PLANT", "resolve_plants", "plant_label", "build_plant", "check_plants",
+           "SENSED_REALISTIC", "PLANTS_CAMPAIGN", "plants_campaign_args"]
 
 
 @dataclass(frozen=True)
@@ -71,3 +72,39 @@ def build_plant(name: str, params: str, seed: int) -> Plant:
     if "seed" in get_plant_class(name).defaults and "seed" not in given:
         given["seed"] = int(seed)
     return make_plant(name, **given)
+
+
+def check_plants(pairs, seed: int, specs) -> None:
+    """Refuse (InputError naming the robot) a plant that cannot move a (family, robot) pair's robot, before any run.
+
+    Each pair's scenario for ``seed`` is built once (a family that fails to build is left to its rows).
+    """
+    for spec in specs:
+        plant = build_plant(spec.name, spec.params, seed)
+        for family, robot in pairs:
+            try:
+                inst, _ = family.build(seed, robot)
+            except Exception:  # a family's bug: every row will say so
+                continue
+            try:
+                plant.check_robot(inst.robot)
+            except InputError as exc:
+                raise InputError(f"plant {spec.label!r} cannot run {family.name} / {robot}: {exc} "
+                                 "(nothing was computed)") from None
+
+
+#: ``sensed`` as a real arm's joint sensing: σ 1e-4 rad on q (encoder and elasticity noise, about 0.006°),
+#: σ 1e-3 rad/s on q̇ (a filtered velocity estimate) and one period of delay on the command.
+SENSED_REALISTIC = 'sensed:{"delay": 1, "noise_dq": 0.001, "noise_q": 0.0001}'
+
+#: The committed campaign across plants, ``reports/campaign-plants/``: Case I and the Panda under the
+#: perfect robot, realistic sensing and rigid-body dynamics (the ``dynamic`` plant's defaults), every
+#: method that accepts each family, 25 seeds. Run it with ``redres campaign`` and these arguments
+#: (:func:`plants_campaign_args`).
+PLANTS_CAMPAIGN = ("--family", "case1", "urdf", "--robot", "panda", "--plant", "exact", SENSED_REALISTIC,
+                   "dynamic")
+
+
+def plants_campaign_args(out: str = "reports/campaign-plants", seeds: int = 25) -> list[str]:
+    """The ``redres campaign`` arguments of :data:`PLANTS_CAMPAIGN` into ``out`` with ``seeds`` seeds."""
+    return [*PLANTS_CAMPAIGN, "--seeds", str(seeds), "--out", out]

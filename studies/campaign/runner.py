@@ -50,7 +50,7 @@ from ..provenance import session_record
 from .client import check_address, dask_client, default_workers
 from .families import Family, get_family
 from .methods import resolve_methods
-from .plants import DEFAULT_PLANT, PlantSpec, resolve_plants
+from .plants import DEFAULT_PLANT, PlantSpec, check_plants, resolve_plants
 from .replays import write_replays
 from .seeds import MAX_RUNS, check_plan_size, parse_seeds
 from .setup import check_setup
@@ -357,6 +357,7 @@ def run_campaign(
     if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
         raise InputError(f"the campaign directory (--out) must be a non-empty path, got {out!r}")
     check_setup(pairs[0], seed_list[0], specs, duration)
+    check_plants(pairs, seed_list[0], plant_specs)
 
     settings = {
         "duration": duration,
