@@ -128,8 +128,8 @@ class JointJerkLimits(CommandConstraint):
 class JointTorqueLimits(CommandConstraint):
     """``|τ_j| ≤ τ_max,j`` [N·m] with τ = M(q) q̈ + h(q, q̇), the robot's rigid-body dynamics.
 
-    The robot must carry inertias (a URDF's; the paper's DH arms have
-    placeholders): :meth:`bind` refuses a model whose links are all massless.
+    The robot must carry inertias (a URDF's; the paper's DH arms carry
+    Baxter's, :mod:`redres.inertial`): :meth:`bind` refuses a model whose links are all massless.
     """
 
     kind = ConstraintKind.JOINT_TORQUE
