@@ -257,3 +257,13 @@ def test_a_campaign_refuses_a_robot_without_inertias_for_dynamic_before_any_run(
     assert main([*args, "--plant", "dynamic"]) == 2
     assert "'massless_arm' has no inertias" in capsys.readouterr().err
     assert not (out / "runs.parquet").exists()
+
+
+def test_the_readme_states_the_plants_campaign_command():
+    import shlex
+    from pathlib import Path
+
+    from redres_studies.campaign.plants import plants_campaign_args
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert shlex.join(["redres", "campaign", *plants_campaign_args()]) in readme
