@@ -160,7 +160,7 @@ def _write_replays(result: StudyResult, out) -> list:
     from redres.replay import replay_log
 
     name = result.study.name
-    return [replay_log(result.logs[m], out / "figures" / f"{name}_{m}.html", title=f"{name}: {m}")
+    return [replay_log(result.logs[m], out / "figures" / f"{name}_{m}.html", title=f"{name} · {m} · the paper's scenario")
             for m in REPLAY_METHODS if m in result.logs]
 
 

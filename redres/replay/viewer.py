@@ -5,10 +5,12 @@
 at each joint, green far from its position limits, yellow within
 :data:`LIMIT_BAND` of the range, red at a limit), a triad at each tool frame,
 the reference path (blue), the traced tool path (orange), the target point
-and the sphere obstacles, then one Meshcat animation over the decimated
-samples (time slider and play controls in Meshcat's "Animations" panel) and
-exports ``meshcat.Visualizer.static_html()``: the three.js viewer bundle and
-every object inline, nothing fetched but ``data:`` URLs. The animation's
+and the constraints' drawings (keep-in spheres green, keep-out balls and
+obstacles red, planes), then one Meshcat animation over the decimated
+samples, and exports ``meshcat.Visualizer.static_html()``: the three.js
+viewer bundle and every object inline, nothing fetched but ``data:`` URLs.
+:mod:`redres.replay.overlay` then frames the camera on the run and adds the
+title, the legend and the timeline (play, slider, verdict, worst moment). The animation's
 tracks are float32 arrays (positions to ~1e-7 m) rather than per-key maps,
 which keeps a 10 s, 14-joint replay near 1 MB.
 
@@ -21,8 +23,8 @@ type="application/json">`` (row indices into the log, t [s], q [rad]).
 from __future__ import annotations
 
 import contextlib
+import html as html_lib
 import io
-import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -32,6 +34,8 @@ import pinocchio as pin
 
 from ..atomic import write_text
 from ..errors import InputError
+from .geometry import LINK_RADIUS
+from .overlay import finish_page, framing, worst_moment
 
 __all__ = ["write_replay", "frame_rows", "limit_colours", "FPS", "LIMIT_BAND"]
 
@@ -39,7 +43,6 @@ __all__ = ["write_replay", "frame_rows", "limit_colours", "FPS", "LIMIT_BAND"]
 FPS = 25.0
 #: A joint turns from green to red over the last 10 % of its range before a limit.
 LIMIT_BAND = 0.10
-_JSON_ID = "redres-replay"
 
 
 def frame_rows(t: np.ndarray, fps: float = FPS) -> np.ndarray:
@@ -135,6 +138,18 @@ def _placements(model, vmodel, q: np.ndarray, tool_ids: list[int]):
     return geoms, joints, tools
 
 
+def _extents(vmodel, geoms: np.ndarray) -> np.ndarray:
+    """The corners (G·K·8, 3) of every visual object's bounding box at every sample [m, world]."""
+    corners = []
+    for g, obj in enumerate(vmodel.geometryObjects):
+        obj.geometry.computeLocalAABB()
+        box = obj.geometry.aabb_local
+        lo, hi = np.asarray(box.min_, float), np.asarray(box.max_, float)
+        local = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners.append(np.einsum("kij,cj->kci", geoms[g], local)[..., :3].reshape(-1, 3))
+    return np.vstack(corners) if corners else np.zeros((0, 3))
+
+
 def _targets(task: dict, tool_ids, tools: np.ndarray, x_d: np.ndarray) -> np.ndarray | None:
     """World position (K, 3) of the task's reference: x_d itself, or tool A's frame applied to it."""
     if x_d.shape[1] != 3:
@@ -151,7 +166,8 @@ def _line(points: np.ndarray, colour: int):
     return g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T), g.LineBasicMaterial(color=colour))
 
 
-def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: str) -> str:
+def _scene_html(model, vmodel, record: dict, frame, rows, t, q, configs, x_d, title: str,
+                verdict: str | None) -> str:
     import meshcat.geometry as g
     from meshcat.animation import Animation, AnimationClip
     from pinocchio.visualize import MeshcatVisualizer
@@ -168,6 +184,7 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: st
     colours = limit_colours(q, np.nan_to_num(lower, nan=-np.inf), np.nan_to_num(upper, nan=np.inf))
     times = t[rows] - t[rows][0]
     scale = 0.8 * max(0.5, float(np.ptp(joints.reshape(-1, 3), axis=0).max()) if joints.size else 1.0)
+    joint_radius = max(0.05 * scale, 1.8 * LINK_RADIUS)  # wider than the links: the colour shows
     with _meshcat() as vis:
         viz = MeshcatVisualizer(model, pin.GeometryModel(), vmodel)
         viz.initViewer(viewer=vis)
@@ -181,7 +198,7 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: st
                 _add_transforms(animation, vis, path, times, geoms[obj_index])
         for j in range(1, model.njoints):
             path = f"robot/joints/{model.names[j]}"
-            vis[path].set_object(g.Sphere(0.03 * scale), g.MeshPhongMaterial(color=0x22BB22))
+            vis[path].set_object(g.Sphere(joint_radius), g.MeshPhongMaterial(color=0x22BB22))
             node = vis[path]["<object>"]
             animation.clips[node.path] = AnimationClip(tracks={
                 "material.color": _track("material.color", "color", times, colours[:, model.idx_vs[j]])}, fps=1)
@@ -198,10 +215,11 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: st
             animation.clips[vis["paths/target"].path] = AnimationClip(tracks={
                 "position": _track("position", "vector3", times, target)}, fps=1)
         for i, obstacle in enumerate(record.get("obstacles") or []):
-            if obstacle.get("type") == "sphere":
+            if obstacle.get("type") == "sphere":  # a workspace sphere to stay in: green; a keep-out ball: red
                 path = f"obstacles/sphere{i}"
-                vis[path].set_object(g.Sphere(float(obstacle["radius"])),
-                                     g.MeshPhongMaterial(color=0xAA00FF, opacity=0.3, transparent=True))
+                inside = obstacle.get("side") == "in"
+                vis[path].set_object(g.Sphere(float(obstacle["radius"])), g.MeshPhongMaterial(
+                    color=0x22AA55 if inside else 0xDD2222, opacity=0.15 if inside else 0.35, transparent=True))
                 vis[path].set_transform(pin.SE3(np.eye(3), np.asarray(obstacle["center"], float)).homogeneous)
             elif obstacle.get("type") == "plane":  # a thin square through `point`, normal to `normal`
                 path = f"obstacles/plane{i}"
@@ -210,25 +228,23 @@ def _scene_html(model, vmodel, record: dict, rows, t, q, configs, x_d, title: st
                 vis[path].set_object(g.Box([2 * scale, 2 * scale, 0.002]),
                                      g.MeshPhongMaterial(color=0xAA00FF, opacity=0.2, transparent=True))
                 vis[path].set_transform(pin.SE3(rotation, np.asarray(obstacle["point"], float)).homogeneous)
-        vis.set_animation(animation, play=True, repetitions=1)
+        vis.set_animation(animation, play=False, repetitions=1)
         html = vis.static_html()
-    payload = {"format": "redres-replay/1", "title": title, "rows": rows.tolist(),
-               "t": t[rows].tolist(), "q": q.tolist(), "tools": tool_names, "run": record}
-    legend = (f'<div style="position:absolute;left:8px;top:8px;font:13px sans-serif;color:#fff;'
-              f'background:rgba(0,0,0,.45);padding:6px 9px;border-radius:4px;pointer-events:none">'
-              f'<b>{_escape(title)}</b><br>joints: green → red within {LIMIT_BAND:.0%} of a limit · '
+    # framed on the robot over the run (joints, links' centres, tools) and the reference path
+    shown = [joints.reshape(-1, 3), _extents(vmodel, geoms), tools[:, :, :3, 3].reshape(-1, 3)]
+    payload = {"format": "redres-replay/2", "title": title, "rows": rows.tolist(),
+               "t": t[rows].tolist(), "q": q.tolist(), "tools": tool_names, "run": record,
+               "camera": framing(np.vstack(shown + ([target] if target is not None else []))),
+               "worst": worst_moment(frame, rows), "verdict": verdict}
+    legend = (f'<b>{html_lib.escape(title)}</b><br>joints: green → red within {LIMIT_BAND:.0%} of a limit · '
               f'<span style="color:#6f9cff">reference</span> · <span style="color:#ff8c00">tool path</span>'
-              f'<br>time slider: Open Controls → Animations</div>')
-    data = json.dumps(payload, separators=(",", ":")).replace("</", "<\\/")
-    extra = f'{legend}<script type="application/json" id="{_JSON_ID}">{data}</script>'
-    return html.replace("</body>", extra + "</body>", 1)
+              + (' · <span style="color:#ff6060">keep-out</span> / <span style="color:#60d090">keep-in</span> '
+                 'spheres' if record.get("obstacles") else ""))
+    return finish_page(html, payload, title, legend, verdict)
 
 
-def _escape(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-
-
-def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = "", fps: float = FPS) -> Path:
+def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = "", fps: float = FPS,
+                 verdict: str | None = None) -> Path:
     """Write the replay of one run log as a self-contained HTML file.
 
     Parameters
@@ -238,7 +254,8 @@ def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = ""
     record : the run's record (:func:`redres.replay.record.run_record`).
     robot : the run's :class:`~redres.kinematics.Robot` (``n`` must match the log).
     out : the HTML file (written atomically).
-    title : shown in the page; fps : replayed samples per second of run time.
+    title : the page's title ("study · method · seed"); fps : replayed samples per second of run time.
+    verdict : the run's verdict shown on the timeline (e.g. "success", "violation"), or None.
 
     Returns
     -------
@@ -270,5 +287,5 @@ def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = ""
         raise InputError("the run log has non-finite joint values at the replayed samples")
     # the log holds one position per joint (a continuous joint's angle); Pinocchio wants configurations
     configs = q if robot.vector_space else np.array([robot.configuration(row) for row in q])
-    html = _scene_html(model, vmodel, record, rows, t, q, configs, x_d, title or Path(out).stem)
+    html = _scene_html(model, vmodel, record, frame, rows, t, q, configs, x_d, title or Path(out).stem, verdict)
     return write_text(out, html)

@@ -7,8 +7,9 @@ tolerance), ``fragile.csv``, ``figures/success_rate.png``,
 ``figures/iae.png``, ``figures/max_violation.png``, ``CAMPAIGN.md``, and where
 the runs carry a deployable verdict (their robot has a limit profile)
 ``figures/<ratio>.png`` for each ratio of :data:`redres.deployability.RATIOS` and
-``deployability.md`` (which methods' motions the robot accepts, quoted by the README), and
-``headline.md`` (its claims with their scope: :mod:`.headline`, quoted by the README).
+``deployability.md`` (which methods' motions the robot accepts, quoted by the README),
+``headline.md`` (its claims with their scope: :mod:`.headline`, quoted by the README), and
+``index.html``, the results page (:mod:`.page`).
 
 A campaign under several plants (``--plant``) reports each (method, plant)
 as its own row, ``METHOD @ PLANT``, and adds ``plants.csv`` (each method's
@@ -37,6 +38,8 @@ from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
 from .cells import fmt, md, pair_matrix, rate_cell
+from .page import replay_links, write_page
+from .replays import worst_runs
 from .report_sections import code_lines, fragile_lines, plant_labels, plant_lines, session_line, tolerance_lines
 from .stats import (
     NOT_JUDGED,
@@ -276,23 +279,14 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def worst_runs(runs: pd.DataFrame, k: int) -> pd.DataFrame:
-    """Each method's ``k`` worst runs that made a log: largest max. violation, then largest IAE."""
-    ran = runs[runs["n_steps"].fillna(0) > 0].copy()
-    ran["_v"] = ran["max_violation"].fillna(-np.inf)
-    ran["_i"] = ran["iae"].fillna(-np.inf)
-    ran = ran.sort_values(["method", "_v", "_i", "family", "robot", "seed"],
-                          ascending=[True, False, False, True, True, True], kind="mergesort")
-    return ran.groupby("method", sort=False).head(k).drop(columns=["_v", "_i"])
-
-
 def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
     if not replays:
         return []
     lines = ["## Worst runs, replayed", "",
              "Each method's worst runs (largest max. violation, then largest IAE), re-run in-process "
-             "and written as self-contained 3D replays (open offline in a browser; time slider under "
-             "Open Controls → Animations; joints turn red near a limit).", ""]
+             "and written as self-contained 3D replays (open offline in a browser; play button, time slider, "
+             "verdict and worst moment along the bottom; joints turn red near a limit). The results page "
+             "`index.html` links them from its table of runs.", ""]
     for rec, path in replays:
         lines.append(f"- `{rec['method']}`: {rec['family']} / {rec['robot']} / seed {rec['seed']} "
                      f"(max. violation {fmt(rec['max_violation'])}, IAE {fmt(rec['iae'])}): "
@@ -408,6 +402,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     tolerance = TolerancePolicy.from_json(settings.get("tolerance"))
     resolvers = {m: spec.get("resolver", m) for m, spec in settings.get("methods", {}).items()}
     runs = plant_labels(runs)
+    links = replay_links(out, runs)  # before a method is labelled per plant: the replays' paths need it
     known = settings.get("method_order", [])
     order = [m for m in known if m in set(runs["method"])] + sorted(set(runs["method"]) - set(known))
     known_plants = settings.get("plant_order", [])
@@ -457,6 +452,8 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
                     profiled, ratio, order, figdir / f"{ratio}.png", successes_only=False,
                     label=ratio, floor=1e-6, mark=1.0)
     paths.update({f"figure: {k}": v for k, v in figures.items()})
+    paths["index.html"] = write_page(out, runs, summary, paired, by_tolerance, order, tolerance, links,
+                                     TOLERANCE_SWEEP)
     write_text(paths["CAMPAIGN.md"], _campaign_md(runs, summary, paired, unsolved, settings, order, figures,
                                                   replays, out, lines, current_code=code_hash(),
                                                   tuned_lines=tuned_lines))
