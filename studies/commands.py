@@ -16,6 +16,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 
 from redres.cli import RawEpilogFormatter, output_directory
 from redres.errors import InputError, RedresError, UnknownMethodError, UnknownStudyError
@@ -41,9 +42,24 @@ def _load_resolver(name: str) -> None:
         pass
 
 
+#: ``reproduce``'s progress bar while its runs go (:func:`redres_studies.progress.progress_bar`), else None.
+_BAR: Any = None
+
+
 def _progress(msg: str) -> None:
+    """A progress line on stderr (above the bar while there is one)."""
     check_interrupt()
-    print(msg, file=sys.stderr, flush=True)
+    if _BAR is not None:
+        _BAR.write(msg, file=sys.stderr)
+    else:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _finished(msg: str) -> None:
+    """One run finished (a line per method from :func:`redres.study.run_studies`): its line, one step of the bar."""
+    _progress(msg)
+    if _BAR is not None:
+        _BAR.update(1)
 
 
 def _studies() -> dict[str, Study]:
@@ -160,8 +176,8 @@ def _write_replays(result: StudyResult, out) -> list:
     from redres.replay import replay_log
 
     name = result.study.name
-    return [replay_log(result.logs[m], out / "figures" / f"{name}_{m}.html", title=f"{name} · {m} · the paper's scenario")
-            for m in REPLAY_METHODS if m in result.logs]
+    return [replay_log(result.logs[m], out / "figures" / f"{name}_{m}.html",
+                       title=f"{name} · {m} · the paper's scenario") for m in REPLAY_METHODS if m in result.logs]
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -205,9 +221,27 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace, planned: list, write: Callable, report: bool, out, start: float) -> int:
+    """Run the planned studies behind a progress bar (runs done, time left), the way ``redres campaign`` does."""
+    global _BAR
+    from .paper import reproduction
+    from .progress import progress_bar
+
+    sensitivity = reproduction.SENSITIVITY_RUNS if report and args.workers > 1 else ()
+    runs = sum(len(study.methods) if methods is None else len(methods) for study, methods in planned)
+    _BAR = progress_bar(runs + len(sensitivity), "reproduce", enabled=not args.no_progress)
+    try:
+        return _reproduce_runs(args, planned, write, report, out, start, sensitivity)
+    finally:
+        _BAR.close()
+        _BAR = None
+
+
+def _reproduce_runs(args: argparse.Namespace, planned: list, write: Callable, report: bool, out, start: float,
+                    sensitivity) -> int:
     from redres.study import run_studies
 
     from .paper import reproduction
+    from .paper.page import write_paper_page
 
     if args.workers > 1:
         # every method of every study runs on a local Dask cluster (the campaigns'
@@ -217,19 +251,25 @@ def _reproduce(args: argparse.Namespace, planned: list, write: Callable, report:
         from .campaign.client import dask_client
 
         with dask_client(workers=args.workers) as client:
-            studies = run_studies(planned, progress=_progress, executor=client, plant=args.plant)
+            studies = run_studies(planned, progress=_finished, executor=client, plant=args.plant)
             sens_futures = {key: client.submit(reproduction.sensitivity_run, key, pure=False)
-                            for key in (reproduction.SENSITIVITY_RUNS if report else ())}
+                            for key in sensitivity}
             results = [write(r) for r in studies]
-            sens = {key: wait_result(f) for key, f in sens_futures.items()}
+            sens = {}
+            for key, f in sens_futures.items():
+                sens[key] = wait_result(f)
+                _BAR.update(1)
     else:
-        results = [write(r) for r in run_studies(planned, progress=_progress, plant=args.plant)]
+        results = [write(r) for r in run_studies(planned, progress=_finished, plant=args.plant)]
         sens = None
     if report:
         _progress("writing the reproduction report...")
         path = reproduction.write_reproduction_report(results, out, sens)
         write_stamp(out, "reproduction", [path])
         _progress(f"wrote {path}")
+    page = write_paper_page(out)  # every study's table in out, this run's or an earlier one's
+    write_stamp(out, "index", [page])
+    _progress(f"wrote {page} (the studies' results page)")
     _progress(f"done in {time.perf_counter() - start:.1f} s")
     return 0
 
@@ -259,6 +299,7 @@ def register_reproduce(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--add", action="append", metavar="[ID=]RESOLVER[:JSON]",
                    help="also run a registered resolver (e.g. a plugin) on the same scenarios, "
                         "e.g. --add mymethod or --add 'slow=vjwln:{\"alpha\": 0.5}' (repeatable)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (the lines per run stay)")
     p.add_argument("--no-replays", action="store_true",
                    help="skip the 3D replays (figures/<table>_ln.html, _vjwln.html)")
     p.add_argument("--plant", metavar="NAME[:JSON]",

@@ -27,7 +27,7 @@ __all__ = ["Page", "table_data"]
 _STYLE = """
 body{font:14px/1.4 system-ui,sans-serif;margin:0 auto;max-width:1300px;padding:0 16px 40px;color:#222}
 h1{font-size:22px}h2{font-size:18px;margin-top:32px;border-bottom:1px solid #ccc}h3{font-size:15px}
-.figs{display:flex;flex-wrap:wrap;gap:8px}.fig{flex:1 1 600px;min-width:420px}
+.figs{display:grid;grid-template-columns:repeat(auto-fill,minmax(560px,1fr));gap:8px}.fig{min-width:0}
 table.runs{border-collapse:collapse;font-size:12px;width:100%}
 table.runs th{cursor:pointer;background:#eee;position:sticky;top:0;text-align:left;padding:3px 6px}
 table.runs td{padding:2px 6px;border-top:1px solid #eee}

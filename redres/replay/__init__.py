@@ -18,13 +18,16 @@ from pathlib import Path
 from ..errors import InputError
 from .record import BUILT_IN_ROBOTS, read_record, record_path, robot_from_source, run_record, write_record
 
-__all__ = ["replay_log", "replay_run", "log_verdict", "replay_csv", "run_record", "write_record", "read_record", "record_path",
-           "robot_from_source", "BUILT_IN_ROBOTS"]
+__all__ = ["replay_log", "replay_run", "log_verdict", "replay_csv", "run_record", "write_record", "read_record",
+           "record_path", "robot_from_source", "BUILT_IN_ROBOTS"]
 
 
 def log_verdict(log) -> str:
-    """A log's verdict as the replay shows it: "success" (completed, every constraint kept within the
-    success tolerance), "violation" (completed, a constraint beyond it), or the status ("failed", "diverged")."""
+    """A log's verdict as the replay shows it.
+
+    "success" (completed, every constraint kept within the success tolerance),
+    "violation" (completed, a constraint beyond it), or the status ("failed", "diverged").
+    """
     from ..metrics import violated_rows
 
     if log.status != "completed":

@@ -71,8 +71,10 @@ def framing(points: np.ndarray, fov_deg: float = FOV_DEG, fill: float = FILL) ->
 
 
 def worst_moment(frame, rows: np.ndarray) -> dict | None:
-    """The replayed sample where the run was worst: its smallest constraint margin, or without
-    constraints its largest task error ‖x_d − x‖; None when the log has neither.
+    """The replayed sample where the run was worst; None when the log has neither margins nor a task.
+
+    The sample of the smallest constraint margin, or without constraints of
+    the largest task error ‖x_d − x‖.
 
     Returns ``{"index": i (into rows), "t": [s], "what": text}``.
     """

@@ -100,7 +100,7 @@ def tolerance_figure(by_tolerance: pd.DataFrame, tolerances, title: str, used: f
     fig.add_vline(x=used, line_dash="dash", line_color="#444")
     fig.update_xaxes(type="log", title="success tolerance (every unit)")
     fig.update_yaxes(range=[-0.03, 1.03], title="success rate")
-    return _layout(fig, title, 8)
+    return _layout(fig, title, 12).update_layout(legend={"orientation": "v", "x": 1.02, "y": 1})
 
 
 def distribution_figure(runs: pd.DataFrame, column: str, order: list[str], title: str, label: str,
@@ -157,7 +157,7 @@ def write_page(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, paired: pd.
         methods = [m for m in order if m in set(sub["method"])]
         where = f"{family} / {robot}"
         page.heading(where)
-        in_group = lambda frame: frame[(frame["family"] == family) & (frame["robot"] == robot)]
+        in_group = lambda frame, f=family, r=robot: frame[(frame["family"] == f) & (frame["robot"] == r)]
         accepted = sub[~result.loc[sub.index].isin(NOT_JUDGED)]
         page.figures([
             rate_figure(in_group(summary), methods, f"{where}: success and deployable rates"),

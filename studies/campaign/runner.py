@@ -30,7 +30,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import sys
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -163,7 +162,8 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
              batch_size: int, progress: bool, interrupt: DeferredInterrupt) -> dict:
     """Compute ``todo`` on ``client``; every finished batch becomes a part file at once."""
     from distributed import KilledWorker, as_completed
-    from tqdm import tqdm
+
+    from ..progress import progress_bar
 
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
     pending: dict = {}
@@ -178,8 +178,7 @@ def _execute(client, todo: list[tuple], ctx: CampaignContext, store: CampaignSto
     ac = as_completed([submit(b, 0) for b in batches], loop=client.loop)
     compute, failures, violating, last_fold = 0.0, 0, 0, time.monotonic()
     spans: dict[str, list] = {}  # worker → [first start, last end, busy seconds]
-    bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, smoothing=0.1,
-               desc="campaign")
+    bar = progress_bar(len(todo), "campaign", enabled=progress)
     try:
         for fut in _finished(ac, client, NO_WORKER_GRACE, interrupt):
             batch, attempt = pending.pop(fut)
