@@ -335,3 +335,52 @@ def test_kinova_replay_rebuilds_configurations_from_the_logged_angles(tmp_path):
     rows = np.array(_payload(text)["rows"])
     _, position = _track(_commands(text), "tools/j2s6s200_end_effector", ".position")
     np.testing.assert_allclose(position, np.array(x)[rows], atol=1e-6)
+
+
+def test_framing_keeps_every_point_in_view_and_fills_it():
+    """Projected by an independent pinhole camera (looking at the target, z up), the points lie within
+    FILL of the half-height (and of the half-width at aspect 1.25), and touch that bound on one side."""
+    from redres.replay.overlay import FILL, FOV_DEG, framing
+
+    rng = np.random.default_rng(3)
+    for scale, shift in [([0.5, 0.3, 0.4], [0.4, 0.0, 0.3]), ([0.1, 1.0, 0.05], [0.0, -2.0, 1.0]),
+                         ([0.2, 0.2, 1.5], [1.0, 1.0, 0.0])]:
+        points = rng.normal(size=(300, 3)) * scale + shift
+        camera = framing(points)
+        eye, target = np.array(camera["position"]), np.array(camera["target"])
+        forward = (target - eye) / np.linalg.norm(target - eye)
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        depth = (points - eye) @ forward
+        tan = np.tan(np.radians(camera["fov"]) / 2)
+        vertical, horizontal = np.abs((points - eye) @ up) / depth / tan, np.abs((points - eye) @ right) / depth / tan
+        assert camera["fov"] == FOV_DEG and (depth > 0).all()
+        assert vertical.max() <= FILL + 1e-9 and horizontal.max() <= 1.25 * FILL + 1e-9
+        assert max(vertical.max() / FILL, horizontal.max() / (1.25 * FILL)) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_worst_moment_is_the_smallest_margin_or_the_largest_error():
+    from redres.replay.overlay import worst_moment
+
+    t = np.linspace(0, 1, 11)
+    frame = pd.DataFrame({"t": t, "x1": t * 0, "xd1": np.sin(3 * t), "margin:a": 1 - t, "margin:b": 0.5 + 0 * t})
+    rows = np.arange(11)
+    worst = worst_moment(frame, rows)
+    assert worst["index"] == 10 and worst["t"] == 1.0 and "(a)" in worst["what"]
+    worst = worst_moment(frame.drop(columns=["margin:a", "margin:b"]), rows)
+    assert worst["index"] == int(np.argmax(np.abs(np.sin(3 * t))))
+    assert worst_moment(frame[["t"]], rows) is None
+
+
+def test_the_page_runs_the_animation_last_titled_with_its_timeline(table3):
+    _, html = table3
+    text = html.read_text(encoding="utf-8")
+    types = [c["type"] for c in _commands(text)]
+    assert types[-1] == "set_animation" and types.count("set_animation") == 1  # after every object it animates
+    assert "<title>table3 · vjwln</title>" in text  # replay_run's default: study · method
+    for element in ('id="redres-play"', 'id="redres-slider"', 'id="redres-worst"', "redres-noui"):
+        assert element in text
+    data = _payload(text)
+    assert data["worst"]["what"].startswith("smallest margin") and data["verdict"] is None
+    assert {"position", "target", "fov"} <= set(data["camera"])

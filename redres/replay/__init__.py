@@ -85,7 +85,7 @@ def replay_run(log_path: str | Path, out: str | Path | None = None, *, robot=Non
         if len(record["limits"]["lower"]) != robot.n:
             record["limits"] = run_record(robot)["limits"]
     out = log_path.with_suffix(".html") if out is None else Path(out)
-    return write_replay(run.frame, record, robot, out, title=title or f"{log_path.parent.name}/{log_path.stem}")
+    return write_replay(run.frame, record, robot, out, title=title or f"{log_path.parent.name} · {log_path.stem}")
 
 
 #: The earlier name of :func:`replay_run` (it reads Parquet logs too).
