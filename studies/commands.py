@@ -176,8 +176,11 @@ def _write_replays(result: StudyResult, out) -> list:
     from redres.replay import replay_log
 
     name = result.study.name
+    verdicts = {rec["method"]: "success" if rec["satisfied"] else "violation" if rec["status"] == "completed"
+                else rec["status"] for rec in result.table.to_dict("records")}
     return [replay_log(result.logs[m], out / "figures" / f"{name}_{m}.html",
-                       title=f"{name} · {m} · the paper's scenario") for m in REPLAY_METHODS if m in result.logs]
+                       title=f"{name} · {m} · the paper's scenario", verdict=verdicts.get(m))
+            for m in REPLAY_METHODS if m in result.logs]
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -228,7 +231,8 @@ def _reproduce(args: argparse.Namespace, planned: list, write: Callable, report:
 
     sensitivity = reproduction.SENSITIVITY_RUNS if report and args.workers > 1 else ()
     runs = sum(len(study.methods) if methods is None else len(methods) for study, methods in planned)
-    _BAR = progress_bar(runs + len(sensitivity), "reproduce", enabled=not args.no_progress)
+    # on a terminal only: a log or a pipe gets the lines per run alone (as before the bar)
+    _BAR = progress_bar(runs + len(sensitivity), "reproduce", enabled=None if not args.no_progress else False)
     try:
         return _reproduce_runs(args, planned, write, report, out, start, sensitivity)
     finally:

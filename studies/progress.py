@@ -12,11 +12,14 @@ import sys
 __all__ = ["progress_bar"]
 
 
-def progress_bar(total: int, desc: str, *, enabled: bool = True, unit: str = "run"):
-    """A tqdm bar on stderr of ``total`` units labelled ``desc`` (a no-op bar when not ``enabled``).
+def progress_bar(total: int, desc: str, *, enabled: bool | None = True, unit: str = "run"):
+    """A tqdm bar on stderr of ``total`` units labelled ``desc``.
 
-    ``bar.update(k)`` counts finished units; ``bar.write(text)`` prints a line above the bar.
+    ``enabled``: True shows it, False makes it a no-op, None shows it only
+    when stderr is a terminal. ``bar.update(k)`` counts finished units;
+    ``bar.write(text)`` prints a line above the bar.
     """
     from tqdm import tqdm
 
-    return tqdm(total=total, unit=unit, disable=not enabled, file=sys.stderr, smoothing=0.1, desc=desc)
+    disable = None if enabled is None else not enabled
+    return tqdm(total=total, unit=unit, disable=disable, file=sys.stderr, smoothing=0.1, desc=desc)

@@ -18,28 +18,15 @@ from pathlib import Path
 from ..errors import InputError
 from .record import BUILT_IN_ROBOTS, read_record, record_path, robot_from_source, run_record, write_record
 
-__all__ = ["replay_log", "replay_run", "log_verdict", "replay_csv", "run_record", "write_record", "read_record",
+__all__ = ["replay_log", "replay_run", "replay_csv", "run_record", "write_record", "read_record",
            "record_path", "robot_from_source", "BUILT_IN_ROBOTS"]
-
-
-def log_verdict(log) -> str:
-    """A log's verdict as the replay shows it.
-
-    "success" (completed, every constraint kept within the success tolerance),
-    "violation" (completed, a constraint beyond it), or the status ("failed", "diverged").
-    """
-    from ..metrics import violated_rows
-
-    if log.status != "completed":
-        return str(log.status)
-    return "violation" if violated_rows(log) else "success"
 
 
 def replay_log(log, out: str | Path, *, robot=None, title: str = "", verdict: str | None = None) -> Path:
     """Write the replay of a :class:`~redres.simulate.SimulationLog` to ``out`` (HTML).
 
     The robot is rebuilt from the log's record (``log.run``) unless given;
-    ``verdict`` (default: :func:`log_verdict`) is shown on the timeline.
+    ``verdict`` (e.g. "success", "violation") is shown on the timeline.
 
     Raises
     ------
@@ -55,8 +42,7 @@ def replay_log(log, out: str | Path, *, robot=None, title: str = "", verdict: st
         robot = robot_from_source(record["robot"]["source"])
     elif not record:
         record = run_record(robot)
-    return write_replay(log.to_frame(timing=False), record, robot, out, title=title,
-                        verdict=log_verdict(log) if verdict is None else verdict)
+    return write_replay(log.to_frame(timing=False), record, robot, out, title=title, verdict=verdict)
 
 
 def replay_run(log_path: str | Path, out: str | Path | None = None, *, robot=None, title: str = "") -> Path:
