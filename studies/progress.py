@@ -17,7 +17,7 @@ def progress_bar(total: int, desc: str, *, enabled: bool | None = True, unit: st
 
     ``enabled``: True shows it, False makes it a no-op, None shows it only
     when stderr is a terminal. ``bar.update(k)`` counts finished units;
-    ``bar.write(text)`` prints a line above the bar.
+    ``bar.write(text, file=sys.stderr)`` prints a line above the bar.
     """
     from tqdm import tqdm
 

@@ -12,7 +12,7 @@ from redres_studies.progress import progress_bar
 def test_the_bar_counts_runs_and_estimates_the_time_left(capsys):
     bar = progress_bar(4, "campaign")
     bar.update(1)
-    bar.write("a line above the bar")
+    bar.write("a line above the bar", file=sys.stderr)
     bar.update(3)
     bar.close()
     err = capsys.readouterr().err
