@@ -114,8 +114,11 @@ def test_a_replay_written_by_the_campaign_loads_cleanly(campaign, chrome):
     assert title.startswith("case1/") and " · seed " in title
 
 
-def test_the_replay_frames_the_robot_without_binding_warnings(replay, chrome):
-    opened = open_page(chrome, replay, fragment="noui", ready=REPLAY_READY)
+@pytest.mark.parametrize("which", ["committed", "fresh"])
+def test_the_replay_frames_the_robot_without_binding_warnings(which, replay, chrome):
+    """reports/figures/table3_vjwln.html#noui as committed, and as this code writes it."""
+    path = ROOT / "reports" / "figures" / "table3_vjwln.html" if which == "committed" else replay
+    opened = open_page(chrome, path, fragment="noui", ready=REPLAY_READY)
     opened.check()
     assert not [text for _, text in opened.console if "PropertyBinding" in text]
     assert opened.page.title() == "table3 · vjwln · the paper's scenario"
