@@ -49,14 +49,14 @@ def campaign(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def replay(tmp_path_factory):
-    """The committed paper replay (reports/figures/table3_vjwln.html) rebuilt from a fresh run."""
-    from redres.replay import replay_log
+    """The committed paper replay (reports/figures/table3_vjwln.html) rebuilt from a fresh run, as
+    `redres reproduce` writes it."""
     from redres.study import run_study
+    from redres_studies.commands import _write_replays
     from redres_studies.paper import STUDIES
 
-    out = tmp_path_factory.mktemp("replay") / "table3_vjwln.html"
-    return replay_log(run_study(STUDIES["table3"], ["vjwln"]).logs["vjwln"], out,
-                      title="table3 · vjwln · the paper's scenario")
+    (path,) = _write_replays(run_study(STUDIES["table3"], ["vjwln"]), tmp_path_factory.mktemp("replay"))
+    return path
 
 
 def test_the_campaign_writes_a_results_page_that_loads_cleanly(campaign, chrome):
