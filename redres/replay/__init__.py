@@ -18,14 +18,15 @@ from pathlib import Path
 from ..errors import InputError
 from .record import BUILT_IN_ROBOTS, read_record, record_path, robot_from_source, run_record, write_record
 
-__all__ = ["replay_log", "replay_run", "replay_csv", "run_record", "write_record", "read_record", "record_path",
-           "robot_from_source", "BUILT_IN_ROBOTS"]
+__all__ = ["replay_log", "replay_run", "replay_csv", "run_record", "write_record", "read_record",
+           "record_path", "robot_from_source", "BUILT_IN_ROBOTS"]
 
 
-def replay_log(log, out: str | Path, *, robot=None, title: str = "") -> Path:
+def replay_log(log, out: str | Path, *, robot=None, title: str = "", verdict: str | None = None) -> Path:
     """Write the replay of a :class:`~redres.simulate.SimulationLog` to ``out`` (HTML).
 
-    The robot is rebuilt from the log's record (``log.run``) unless given.
+    The robot is rebuilt from the log's record (``log.run``) unless given;
+    ``verdict`` (e.g. "success", "violation") is shown on the timeline.
 
     Raises
     ------
@@ -41,7 +42,7 @@ def replay_log(log, out: str | Path, *, robot=None, title: str = "") -> Path:
         robot = robot_from_source(record["robot"]["source"])
     elif not record:
         record = run_record(robot)
-    return write_replay(log.to_frame(timing=False), record, robot, out, title=title)
+    return write_replay(log.to_frame(timing=False), record, robot, out, title=title, verdict=verdict)
 
 
 def replay_run(log_path: str | Path, out: str | Path | None = None, *, robot=None, title: str = "") -> Path:
@@ -70,7 +71,7 @@ def replay_run(log_path: str | Path, out: str | Path | None = None, *, robot=Non
         if len(record["limits"]["lower"]) != robot.n:
             record["limits"] = run_record(robot)["limits"]
     out = log_path.with_suffix(".html") if out is None else Path(out)
-    return write_replay(run.frame, record, robot, out, title=title or f"{log_path.parent.name}/{log_path.stem}")
+    return write_replay(run.frame, record, robot, out, title=title or f"{log_path.parent.name} · {log_path.stem}")
 
 
 #: The earlier name of :func:`replay_run` (it reads Parquet logs too).
