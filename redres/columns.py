@@ -221,6 +221,8 @@ _add("velocity_index", "1", "value of the null-space objective's velocity term",
 _add("n_set_aside", "", "number of constraint rows set aside", "diagnostic")
 _add("step_scale", "1", "vjwln's guard factor per row (final weight over the weight of (43))", "diagnostic")
 _add("n_outside", "", "vjwln: rows outside their threshold band", "diagnostic")
+_add("damping_spared", "", "vjwln-robust: 1 where σ_min < ε but the undamped step kept every row, so no damping",
+     "diagnostic")
 _add("task_residual", "task/s²", "vjwln-robust: ‖J q̈ − (the CLIK's task acceleration)‖", "diagnostic")
 _add("null_accel_norm", "rad/s²", "GPM: ‖q̈₀‖ before projection", "diagnostic")
 _add("repulsive_index", "1", "GPM: value of the repulsive objective", "diagnostic")

@@ -26,11 +26,36 @@ directions the free rows cannot reach (the damped least-squares compromise)
 and ν stays bounded (‖ν‖ ≤ ‖J_v‖ ‖b‖ / λ²), so Theorem 1's argument holds
 again with a finite η and the guard rarely has to freeze a row.
 
+*Damping only where it is needed* (``gated``, default True). σ < ε alone
+does not mean a row is in danger: with few degrees of redundancy (a 6-joint
+arm on a 3-D task) or an arm near a kinematic singularity σ sits below ε
+with every weight near 1, and on runs where plain vjwln keeps every
+constraint the damping then costs tracking for nothing (reports/ROBUSTNESS.md,
+section 6: up to 100× vjwln's IAE). So each solve of (40) first takes
+vjwln's own step (λ = ε = :data:`PAPER_DAMPING`, the paper's round-off
+guard). It stands when σ ≥ ε (where (13) gives λ = 0 as well), or when it
+
+- keeps every row within one step: no ``v + (dt/γ) v̇`` leaves
+  ``[lower, upper]`` (the step guard's gate), and
+- keeps ν within the discrete form of Theorem 1's bound η, with the
+  guard's share: ``|ν_i| ≤ γ πα/(2 dt)`` (γ = ``step_fraction``;
+  :func:`discrete_rate_bound`). Past it a row can use more than its share
+  within one step whatever its weight, and the command grows toward the
+  10³ rad/s² that Remark 4's damping is there to prevent.
+
+Otherwise the step is solved again with the damping (13) above. So the
+damping is exactly Remark 4's wherever the undamped step would drive a row
+out or let ν run away, and zero where that step is safe; it applies in each
+of the guard's passes too. ``gated=False`` damps whenever σ < ε (the form
+before).
+
 Diagnostics (besides vjwln's ``weights``, ``step_scale``,
 ``guard_passes``, ``sigma_min``, ``damping``): ``binding`` (r,), 1 for each
 row whose weight is below 0.1 (it holds the motion back), and
 ``task_residual`` = ‖J q̈ − (ẍ_d − J̇q̇ + K_D ė + K_P e)‖, the part of the CLIK
-reference the step gives up (0 while the task is tracked exactly).
+reference the step gives up (0 while the task is tracked exactly), and
+``damping_spared``: 1 on a step whose command came from an undamped solve
+with σ < ε (the gating left the damping out), else 0.
 :func:`redres_studies.robustness.task_events` turns them into events that
 name the binding rows and σ_min.
 """
@@ -40,12 +65,28 @@ from __future__ import annotations
 import numpy as np
 
 from .numerics.kernels import binding_and_residual
+from .numerics.kernels import realized_rate
 from .resolver import Command, StepInput
+from .tc_inverse import TcInverse
 from .tunables import CLIK_GAINS, Tunable
-from .validation import positive_number
+from .validation import flag, positive_number
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 
-__all__ = ["RobustVirtualJointWLNResolver"]
+__all__ = ["RobustVirtualJointWLNResolver", "PAPER_DAMPING", "discrete_rate_bound"]
+
+#: λ = ε of the undamped attempt: the paper's "λ = 1e-6" (vjwln's default), a guard against round-off only.
+PAPER_DAMPING = 1e-6
+
+
+def discrete_rate_bound(alpha: float, dt: float) -> float:
+    """πα/(2 dt): the largest |ν_i| for which one step of (43) cannot cross a threshold.
+
+    With v̇_i = w_i ν_i and w_i = (2/π) arctan(d/α) ≤ (2/π) d/α, one step moves the
+    row by at most dt (2/π)(d/α)|ν_i|, which is below its distance d exactly when
+    |ν_i| < πα/(2 dt) (157 in the row's units/s for α = 0.1, dt = 1 ms). Theorem 1
+    needs ν bounded; its discrete counterpart needs it bounded by this.
+    """
+    return float(np.pi * alpha / (2.0 * dt))
 
 
 class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
@@ -54,7 +95,9 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
     Keyword-only parameters: ``kp``, ``kd``, ``alpha``, ``wp_regularization``,
     ``grad_tol``, ``inverse``, ``step_fraction`` as in
     :class:`~redres.vjwln.VirtualJointWLNResolver`; ``damping_ratio`` > 0
-    (default 1e-2): ε and λ_max² of (13) relative to tr(J Jᵀ)/m.
+    (default 1e-2): ε and λ_max² of (13) relative to tr(J Jᵀ)/m; ``gated``
+    (default True): the damping only where the undamped step would not keep
+    every row (module docstring).
     """
 
     name = "vjwln-robust"
@@ -73,10 +116,12 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
         grad_tol: float = 1e-9,
         inverse: str = "auto",
         step_fraction: float = 0.5,
+        gated: bool = True,
     ):
         super().__init__(kp=kp, kd=kd, alpha=alpha, wp_regularization=wp_regularization,
                          grad_tol=grad_tol, inverse=inverse, step_guard=True, step_fraction=step_fraction)
         self.damping_ratio = positive_number(damping_ratio, "vjwln-robust: damping_ratio")
+        self.gated = flag(gated, "vjwln-robust: gated")
 
     def step(self, s: StepInput) -> Command:
         """The step of vjwln, with ε and λ_max scaled to the task at the first step."""
@@ -84,11 +129,38 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
             scale = float(np.einsum("ij,ij->", s.J, s.J)) / s.J.shape[0]
             self._eps = self.damping_ratio * max(scale, np.finfo(float).tiny)
             self._damping_max = float(np.sqrt(self._eps))
+            self._nu_bound = self.step_fraction * discrete_rate_bound(self.alpha, self.problem.dt)
+        self._spared = 0.0
         command = super().step(s)
         diag = command.diagnostics
+        diag["damping_spared"] = self._spared
         weights = diag["weights"]
         binding = np.empty(weights.shape[0])  # a fresh array per step, as every diagnostic
         diag["task_residual"] = binding_and_residual(weights, BINDING_WEIGHT, s.J, command.value, self._reference,
                                                      binding)
         diag["binding"] = binding
         return command
+
+    def _wln(self, s: StepInput, tc: TcInverse, k_all, reference, w):
+        """The WLN (40) with the damping (13) only where the undamped step would not keep every row.
+
+        vjwln's step first (λ = ε = :data:`PAPER_DAMPING`); it stands when σ ≥ ε
+        (then (13) gives λ = 0 too), or when it is finite and no row's
+        ``v + (dt/γ) v̇`` leaves ``[lower, upper]``. Otherwise the step with
+        this run's ε and λ_max (Remark 4); the same when some ``|ν_i|`` passes
+        γ · :func:`discrete_rate_bound`. Returns (q̈, ν (r,), diagnostics) as vjwln's.
+        """
+        if not self.gated:
+            return super()._wln(s, tc, k_all, reference, w)
+        try:
+            ddq, nu, dv, sigma, lam2 = tc.solve(s.J, w, k_all, reference, PAPER_DAMPING, PAPER_DAMPING)
+        except np.linalg.LinAlgError:  # exactly singular: the damped step decides
+            return super()._wln(s, tc, k_all, reference, w)
+        self._spared = 0.0  # the final command's solve decides the diagnostic
+        if sigma < self._eps:
+            cs = s.constraints
+            if (not np.isfinite(ddq).all() or (nu.size and np.abs(nu).max() > self._nu_bound)
+                    or realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)[1]):
+                return super()._wln(s, tc, k_all, reference, w)
+            self._spared = 1.0
+        return ddq, nu, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv}

@@ -9,6 +9,9 @@ this module. Ranges in :attr:`redres.Family.ranges`, printed in CAMPAIGN.md:
   position with a random radius, plane orientation and direction (a uniformly
   random orthonormal pair u, w) and duration;
 - ``case1-vel``: the same draws with the velocity limits (49) added;
+- ``case1-fast``: ``case1`` with faster circles: one turn in U(4, 8) s, radius
+  U(0.05, 0.25) m, random planes (the same arm, limits and start draws; its
+  own seeds, not paired with ``case1``'s);
 - ``case1-pose``: the draws of ``case1`` with a full-pose task
   (:class:`~redres.tasks.FramePoseTask`, m = 6): the tool's start orientation
   held while its position draws the circle;
@@ -39,22 +42,25 @@ from redres.tasks import FramePositionTask, RelativePositionTask
 from .campaign.families import START_MARGIN, _circle, _held_pose, random_plane
 from .paper import DQ_MAX, DQ_MIN, Q_MAX, Q_MIN
 
-__all__ = ["CASE1", "CASE1_VELOCITY", "CASE1_POSE", "DUAL_ARM", "CASE1_RADIUS", "CASE1_DURATION",
-           "DUAL_RADIUS", "DUAL_SPHERE", "DUAL_DURATION"]
+__all__ = ["CASE1", "CASE1_VELOCITY", "CASE1_POSE", "CASE1_FAST", "DUAL_ARM", "CASE1_RADIUS", "CASE1_DURATION",
+           "FAST_RADIUS", "FAST_DURATION", "DUAL_RADIUS", "DUAL_SPHERE", "DUAL_DURATION"]
 
 
 # --- case1 / case1-vel -------------------------------------------------------
 
 CASE1_RADIUS = (0.05, 0.30)  # [m]
 CASE1_DURATION = (5.0, 10.0)  # [s]
+FAST_RADIUS = (0.05, 0.25)  # [m] case1-fast
+FAST_DURATION = (4.0, 8.0)  # [s] case1-fast: one turn
 
 
-def _case1(velocity: bool, pose: bool = False) -> Callable:
+def _case1(velocity: bool, pose: bool = False, radii: tuple[float, float] = CASE1_RADIUS,
+           durations: tuple[float, float] = CASE1_DURATION) -> Callable:
     def draw(rng: np.random.Generator, robot: str):
         arm = paper_arm("left")
         q0 = rng.uniform(Q_MIN + START_MARGIN, Q_MAX - START_MARGIN)
-        radius = rng.uniform(*CASE1_RADIUS)
-        duration = rng.uniform(*CASE1_DURATION)
+        radius = rng.uniform(*radii)
+        duration = rng.uniform(*durations)
         u, w = random_plane(rng)
         constraints: list[Constraint] = [JointPositionLimits(Q_MIN, Q_MAX, gain=1.0)]
         if velocity:
@@ -86,6 +92,12 @@ CASE1_POSE = Family("case1-pose", _case1(False, pose=True),
                        "case1 with a full-pose task: the tool's start orientation held while its position draws "
                        "the circle (the same draws per seed); m = 6, one degree of redundancy",
                        ("paper-arm",), {**_CASE1_RANGES, "task": "FramePoseTask, orientation held at the start's"})
+
+CASE1_FAST = Family("case1-fast", _case1(False, radii=FAST_RADIUS, durations=FAST_DURATION),
+                    "case1 with faster circles: one turn in 4-8 s, radius 0.05-0.25 m, random planes",
+                    ("paper-arm",),
+                    {**_CASE1_RANGES, "radius": f"U{FAST_RADIUS} m",
+                     "duration": f"U{FAST_DURATION} s (quintic timing, one turn)"})
 
 
 # --- dual-arm ----------------------------------------------------------------

@@ -34,6 +34,7 @@ import numpy as np
 from redres.simulate import SimulationLog
 from redres.tolerance import SUCCESS_TOLERANCE
 from redres.vjwln import BINDING_WEIGHT
+from redres.vjwln_robust import discrete_rate_bound
 
 __all__ = [
     "RunClass",
@@ -132,17 +133,6 @@ def classify_run(log: SimulationLog, threshold: float) -> RunClass:
     healthy_crossing = k_cross is not None and not (k_low is not None and k_low <= k_cross)
     return RunClass(verdict, log.status, k_violation, k_virtual, k_low, sigma_before, min_sigma,
                     names, low_rows, max_violation, healthy_crossing)
-
-
-def discrete_rate_bound(alpha: float, dt: float) -> float:
-    """πα/(2 dt): the largest |ν_i| for which one step of (43) cannot cross a threshold.
-
-    With v̇_i = w_i ν_i and w_i = (2/π) arctan(d/α) ≤ (2/π) d/α, one step moves the
-    row by at most dt (2/π)(d/α)|ν_i|, which is below its distance d exactly when
-    |ν_i| < πα/(2 dt) (157 in the row's units/s for α = 0.1, dt = 1 ms). Theorem 1
-    needs ν bounded; its discrete counterpart needs it bounded by this.
-    """
-    return float(np.pi * alpha / (2.0 * dt))
 
 
 def direction_mismatch(log: SimulationLog, row: str, window: tuple[int, int] | None = None) -> dict:
