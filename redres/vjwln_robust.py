@@ -64,8 +64,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .numerics.kernels import binding_and_residual
-from .numerics.kernels import realized_rate
+from .numerics.kernels import binding_and_residual, realized_rate
 from .resolver import Command, StepInput
 from .tc_inverse import TcInverse
 from .tunables import CLIK_GAINS, Tunable

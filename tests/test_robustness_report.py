@@ -95,7 +95,8 @@ def test_report_written_from_fake_campaigns(tmp_path):
     runs = _campaign()
     main_dir = _fake_dir(tmp_path / "main", runs[runs["family"] == "case1"].assign(robot="paper-arm"))
     other = _fake_dir(tmp_path / "robust", runs)
-    path = write_robustness_report([main_dir, other], tmp_path / "out", reruns=1, reproducers=False)
+    path = write_robustness_report([main_dir, other], tmp_path / "out", reruns=1, reproducers=False,
+                                   tracking_seeds=0)
     text = path.read_text(encoding="utf-8")
     assert path == tmp_path / "out" / "ROBUSTNESS.md"
     for heading in ("## 1.", "## 2.", "## 5."):

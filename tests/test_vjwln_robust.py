@@ -9,6 +9,7 @@ from redres.simulate import simulate
 from redres.tasks import FramePositionTask
 from redres.testing import check_resolver
 from redres.trajectories import QuinticCircle
+from redres.vjwln import VirtualJointWLNResolver
 from redres.vjwln_robust import RobustVirtualJointWLNResolver
 from redres_studies import paper
 from redres_studies.robustness import reproducer_case1, reproducer_dual_arm, task_events
@@ -97,3 +98,69 @@ def test_dual_arm_r_above_n_keeps_the_sphere_and_the_boxes():
     metrics = run_metrics(log)
     assert log.status == "completed" and metrics["satisfied"], metrics["violated"]
     assert metrics["iae"] < 1e-3
+
+
+class _Checked(RobustVirtualJointWLNResolver):
+    """The gated damping, each solve checked against its plain form: vjwln's undamped step, or Remark 4's."""
+
+    def reset(self, problem):
+        super().reset(problem)
+        self.spared = self.damped = 0
+
+    def _wln(self, s, tc, k_all, reference, w):
+        ddq, nu, diag = super()._wln(s, tc, k_all, reference, w)
+        # the plain forms: the paper's step (λ = ε = 1e-6) and the damping (13) whenever σ < ε
+        und, und_nu, _dv, sigma, _lam = tc.solve(s.J, w, k_all, reference, 1e-6, 1e-6)
+        rem, _nu, rem_diag = VirtualJointWLNResolver._wln(self, s, tc, k_all, reference, w)
+        cs = s.constraints
+        after = cs.v + (self.problem.dt / self.step_fraction) * (cs.A @ und + k_all)
+        safe = (np.isfinite(und).all() and np.all((after >= cs.lower) & (after <= cs.upper))
+                and np.max(np.abs(und_nu), initial=0.0) <= self.step_fraction * np.pi * self.alpha
+                / (2 * self.problem.dt))
+        if sigma >= self._eps:
+            assert rem_diag["damping"] == 0.0
+            np.testing.assert_array_equal(ddq, und)
+        elif safe:
+            self.spared += 1
+            np.testing.assert_array_equal(ddq, und)
+            assert diag["damping"] == _lam and self._spared == 1.0
+        else:
+            self.damped += 1
+            np.testing.assert_array_equal(ddq, rem)
+            assert diag["damping"] == rem_diag["damping"] > 0.0 and self._spared == 0.0
+        return ddq, nu, diag
+
+
+def test_the_damping_is_remark_4s_where_the_undamped_step_is_unsafe_and_zero_where_it_is_safe():
+    inst = reproducer_case1()
+    inst.duration = 4.5  # past the loss of rank at about 3.6 s: both branches are taken
+    checked = _Checked()
+    log = simulate(inst.robot, inst.task, inst.trajectory, checked, inst.q0, constraints=inst.constraints,
+                   duration=inst.duration)
+    assert log.status == "completed" and checked.spared > 10 and checked.damped > 10
+    spared = log.diagnostics["damping_spared"][:-1]
+    assert set(np.unique(spared)) == {0.0, 1.0}
+    assert np.all(log.diagnostics["damping"][:-1][spared == 1.0] <= 1e-12)  # at most the paper's round-off guard
+
+
+def test_where_vjwln_needs_no_help_the_gated_scheme_is_vjwln():
+    """case1-fast seed 6: vjwln keeps every limit with σ_min below ε; the ungated damping cost 1000× its IAE."""
+    from redres_studies.campaign.families import get_family
+
+    inst, _ = get_family("case1-fast").build(6)
+    inst.duration = 4.0
+    robust = make_resolver("vjwln-robust")
+    plain, ungated = _run(inst, "vjwln"), _run(inst, "vjwln-robust", gated=False)
+    gated = simulate(inst.robot, inst.task, inst.trajectory, robust, inst.q0, constraints=inst.constraints,
+                     duration=inst.duration)
+    assert np.nanmin(plain.diagnostics["sigma_min"]) < robust._eps  # the ungated damping's zone is entered
+    assert run_metrics(plain)["satisfied"] and run_metrics(gated)["satisfied"]
+    np.testing.assert_array_equal(gated.q, plain.q)
+    assert np.nanmax(gated.diagnostics["damping_spared"]) == 1.0
+    assert run_metrics(ungated)["iae"] > 10 * run_metrics(plain)["iae"]
+
+
+def test_gated_is_validated():
+    assert make_resolver("vjwln-robust", gated=False).get_params()["gated"] is False
+    with pytest.raises(InputError, match="gated must be True or False"):
+        make_resolver("vjwln-robust", gated=1)

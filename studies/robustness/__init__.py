@@ -5,6 +5,7 @@
 - :mod:`.runs`: the in-process runs behind the report;
 - :mod:`.tables`: the campaign tables (outcome counts, targets, costs);
 - :mod:`.figures`: the figures of typical failures;
+- :mod:`.tracking`: vjwln-robust against vjwln where vjwln keeps every constraint (section 6);
 - :mod:`.report`: ``ROBUSTNESS.md`` and the ``redres robustness`` command.
 """
 

@@ -8,9 +8,10 @@ failures, the r > n direction analysis and the figures from runs made in this
 process (:mod:`.robustness_runs`, :mod:`.robustness_figures`). The prose only
 explains; it states no number the code does not compute.
 
-``redres robustness [--campaign DIR ...] [--out DIR] [--reruns N]``: the first
-campaign is the main one (its ``vjwln`` rows and its scenarios are rerun), the
-others are counted beside it.
+``redres robustness [--campaign DIR ...] [--out DIR] [--reruns N]
+[--tracking-seeds N]``: the first campaign is the main one (its ``vjwln`` rows
+and its scenarios are rerun), the others are counted beside it; section 6
+(the damping's gating, :mod:`.tracking`) runs its own seeds.
 """
 
 from __future__ import annotations
@@ -31,16 +32,20 @@ from redres.tolerance import SUCCESS_TOLERANCE
 from redres.vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 from redres.vjwln_robust import RobustVirtualJointWLNResolver
 
+from ..paper_families import FAST_DURATION, FAST_RADIUS
 from . import analysis as rb
 from . import runs as rr
+from . import tracking as rt
 from .figures import plot_reproducer
 from .tables import cost_table, load_campaign, outcome_counts, target_table
 
-__all__ = ["write_robustness_report", "register", "DEFAULT_CAMPAIGNS", "MAX_RERUNS"]
+__all__ = ["write_robustness_report", "register", "DEFAULT_CAMPAIGNS", "MAX_RERUNS", "TRACKING_SEEDS"]
 
 DEFAULT_CAMPAIGNS = ("reports/campaign", "reports/campaign-robust")
 #: At most this many scenarios of the main campaign are rerun with the old vjwln.
 MAX_RERUNS = 40
+#: Seeds per family of section 6's tracking comparison (seeds 0 … N − 1).
+TRACKING_SEEDS = 20
 
 
 def _md(frame: pd.DataFrame) -> str:
@@ -63,7 +68,7 @@ def _defaults() -> dict:
     v, r = VirtualJointWLNResolver(), RobustVirtualJointWLNResolver()
     return {"alpha": v.alpha, "damping": v.damping, "step_fraction": v.step_fraction,
             "wp_reg": v.wp_regularization, "ratio": r.damping_ratio, "dt": 1e-3,
-            "bound": rb.discrete_rate_bound(v.alpha, 1e-3)}
+            "bound": rb.discrete_rate_bound(v.alpha, 1e-3), "gated": r.gated}
 
 
 # --- sections ------------------------------------------------------------------
@@ -225,7 +230,9 @@ def _fixes_section(campaigns: dict[str, pd.DataFrame]) -> list[str]:
         "damping (13) whose threshold is scaled to the task, ε = λ_max² = `damping_ratio` · tr(J Jᵀ)/m (J at "
         f"the first step). While σ_min ≥ ε it is `vjwln`; below it ν stays bounded, so the command stays "
         "physical and the tracking gives way instead (section 4's last column). The threshold is unit-free. "
-        f"The paper's `vjwln` keeps λ = ε = {d['damping']:g}, which only guards against round-off.",
+        f"The paper's `vjwln` keeps λ = ε = {d['damping']:g}, which only guards against round-off. With "
+        f"`gated={d['gated']}` (the default) the damping acts only where `vjwln`'s undamped step would drive a "
+        "row out or let ν run away (section 6).",
         "4. **Diagnostics**: a `SolverError` names the rows that bind (w < "
         f"{BINDING_WEIGHT:g}) and σ_min; the run log carries per-row `weights` (1 − w: suppression), "
         "`step_scale` (the guard's factor) and `guard_passes`; `vjwln-robust` adds `binding` and "
@@ -237,11 +244,55 @@ def _fixes_section(campaigns: dict[str, pd.DataFrame]) -> list[str]:
         "Tables 3–5 of the paper with the default `vjwln`: see reports/REPRODUCTION.md.", ""]
 
 
+def _tracking_section(runs: pd.DataFrame, cost: dict | None) -> list[str]:
+    d = _defaults()
+    nu_cap = d["step_fraction"] * d["bound"]
+    families = ", ".join(f"`{f}`" + (f" ({r})" if r else "") for f, r in (*rt.TRACKING_FAMILIES,
+                                                                        *rt.KEEPING_FAMILIES))
+    seeds = int(runs["seed"].nunique()) if len(runs) else 0
+    out = ["## 6. The damping only where it is needed", "",
+           f"Runs made in this process on the seeds 0–{seeds - 1} of {families} (rebuilt from family and "
+           f"seed; `case1-fast`: `case1` with one turn in {FAST_DURATION[0]:g}–{FAST_DURATION[1]:g} s and a "
+           f"radius of {FAST_RADIUS[0]:g}–{FAST_RADIUS[1]:g} m). Three variants: "
+           "`vjwln`; `vjwln-robust, ungated` (`gated=False`: the damping (13) whenever σ_min < ε, the form of "
+           "section 5 before this change); `vjwln-robust` (the default, gated). The step guard and the realized "
+           "direction are the same in all three, so where `vjwln` keeps every constraint the only mechanism "
+           "that can differ is the damping.", "",
+           "Gating. Each solve of (40) first takes `vjwln`'s undamped step (λ = ε = "
+           f"{d['damping']:g}). When σ_min ≥ ε, (13) gives λ = 0 too and the step stands. When σ_min < ε it "
+           "stands only if it keeps every row within one step (no v + (dt/γ) v̇ outside [lower, upper]: the "
+           f"step guard's gate) and every |ν_i| ≤ γ πα/(2 dt) = {nu_cap:.4g} (γ = {d['step_fraction']:g}, "
+           "section 2's bound with the guard's share: past it a row may use more than its share of the room "
+           "in one step whatever its weight, and ν grows like ‖b‖/σ_min toward the commands of section 4). "
+           "Otherwise the step is solved again with Remark 4's damping. So the damping equals (13) wherever "
+           "the undamped step is unsafe and vanishes wherever it is safe.", ""]
+    if runs.empty:
+        return out + ["(no runs)", ""]
+    table = rt.tracking_table(runs)
+    out += [f"IAE ratio = (IAE + {rt.IAE_FLOOR:g} m·s) / (`vjwln`'s IAE + {rt.IAE_FLOOR:g} m·s) over the seeds "
+            "where `vjwln` kept every constraint (below the floor both track); targets: median ≤ "
+            f"{rt.RATIO_TARGETS[0.5]:g}, 90th percentile ≤ {rt.RATIO_TARGETS[0.9]:g}. *seeds it damped*: of "
+            "those seeds, how many had at least one damped step; *seeds the gating spared*: on how many "
+            "the gating left the damping out on some step with σ_min < ε.", "",
+            _md(table), ""]
+    keep = rt.keeping_table(runs)
+    out += ["Constraint-keeping of every run (kept: completed with every margin ≥ −its success tolerance), "
+            "the share of damped steps (median over the runs) and the largest joint acceleration commanded:",
+            "", _md(keep), ""]
+    if cost is not None:
+        verdict = "met" if cost["ratio"] <= rt.COST_TARGET else "NOT met"
+        out += [f"Per-step cost on Table 4's scenario (`redres bench`'s replay timer, both in this process, "
+                f"interleaved, the median of the repeats): `vjwln` {cost['vjwln']:.3g} µs, `vjwln-robust` "
+                f"{cost['vjwln-robust']:.3g} µs, ratio {cost['ratio']:.3g} (target ≤ {rt.COST_TARGET:g}: "
+                f"{verdict}).", ""]
+    return out
+
+
 # --- the report ----------------------------------------------------------------
 
 
 def write_robustness_report(campaign_dirs, out, *, reruns: int = MAX_RERUNS, reproducers: bool = True,
-                            progress=None) -> Path:
+                            tracking_seeds: int = TRACKING_SEEDS, progress=None) -> Path:
     """Write ``out/ROBUSTNESS.md`` and ``out/figures/robustness_*.png``.
 
     Parameters
@@ -251,6 +302,7 @@ def write_robustness_report(campaign_dirs, out, *, reruns: int = MAX_RERUNS, rep
     out : the output directory (created when missing).
     reruns : at most this many scenarios of the main campaign are rerun (0: none).
     reproducers : run the three reproducers (sections 3 and 4).
+    tracking_seeds : seeds per family of section 6 (0: the section and its step timing are left out).
     progress : callable(str) for progress messages, or None.
 
     Returns
@@ -260,13 +312,15 @@ def write_robustness_report(campaign_dirs, out, *, reruns: int = MAX_RERUNS, rep
     Raises
     ------
     InputError
-        No campaign, a directory that is not a campaign, a negative ``reruns``.
+        No campaign, a directory that is not a campaign, a negative ``reruns`` or ``tracking_seeds``.
     """
     dirs = [campaign_dirs] if isinstance(campaign_dirs, (str, Path)) else list(campaign_dirs)
     if not dirs:
         raise InputError("write_robustness_report needs at least one campaign directory")
     if isinstance(reruns, bool) or not isinstance(reruns, int) or reruns < 0:
         raise InputError(f"--reruns must be an integer ≥ 0, got {reruns!r}")
+    if isinstance(tracking_seeds, bool) or not isinstance(tracking_seeds, int) or tracking_seeds < 0:
+        raise InputError(f"--tracking-seeds must be an integer ≥ 0, got {tracking_seeds!r}")
     campaigns = {str(d): load_campaign(d) for d in dirs}
     out = Path(out)
     say = progress or (lambda _msg: None)
@@ -292,6 +346,9 @@ def write_robustness_report(campaign_dirs, out, *, reruns: int = MAX_RERUNS, rep
         sections += _direction_section(found)
         sections += _figures_section(runs, out)
     sections += _fixes_section(campaigns)
+    if tracking_seeds:
+        tracked = rt.tracking_runs(tracking_seeds, progress=say)
+        sections += _tracking_section(tracked, rt.step_cost(progress=say))
     path = write_text(out / "ROBUSTNESS.md", "\n".join(sections))
     from ..freshness import write_stamp
 
@@ -307,8 +364,10 @@ def _handler(args: argparse.Namespace) -> int:
         load_campaign(path)
     if args.reruns < 0:
         raise InputError(f"--reruns must be at least 0, got {args.reruns}")
+    if args.tracking_seeds < 0:
+        raise InputError(f"--tracking-seeds must be at least 0, got {args.tracking_seeds}")
     out = output_directory(args.out)
-    path = write_robustness_report(args.campaign, out, reruns=args.reruns,
+    path = write_robustness_report(args.campaign, out, reruns=args.reruns, tracking_seeds=args.tracking_seeds,
                                    progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(f"wrote {path}", file=sys.stderr)
     return 0
@@ -324,4 +383,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="reports", help="output directory (default: reports/)")
     p.add_argument("--reruns", type=int, default=MAX_RERUNS,
                    help=f"scenarios of the main campaign rerun with the old vjwln (default {MAX_RERUNS})")
+    p.add_argument("--tracking-seeds", type=int, default=TRACKING_SEEDS,
+                   help=f"seeds per family of section 6, vjwln-robust's tracking against vjwln "
+                        f"(default {TRACKING_SEEDS}; 0 leaves the section out)")
     p.set_defaults(func=_handler)

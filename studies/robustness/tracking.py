@@ -102,6 +102,11 @@ def tracking_runs(seeds: int, progress: Callable[[str], None] | None = None) -> 
     return pd.DataFrame(rows)
 
 
+def _safe_seeds(runs: pd.DataFrame) -> set[int]:
+    """The seeds of ``runs`` (one family and robot) on which vjwln kept every constraint."""
+    return set(runs.loc[(runs["method"] == "vjwln") & runs["kept"], "seed"])
+
+
 def _ratio(runs: pd.DataFrame, label: str) -> pd.Series:
     """(IAE of ``label`` + floor) / (vjwln's + floor) per seed where vjwln kept every constraint."""
     key = ["family", "robot", "seed"]
@@ -118,6 +123,12 @@ def tracking_table(runs: pd.DataFrame) -> pd.DataFrame:
             continue
         row: dict = {"family": family, "robot": robot, "seeds": int(g["seed"].nunique()),
                      "vjwln kept": int((g["method"].eq("vjwln") & g["kept"]).sum())}
+        safe = _safe_seeds(g)
+        for label, key, what in (("vjwln-robust, ungated", "damped", "seeds it damped"),
+                                 ("vjwln-robust", "damped", "seeds it damped"),
+                                 ("vjwln-robust", "spared", "seeds the gating spared")):
+            mine = g[(g["method"] == label) & g["seed"].isin(safe)]
+            row[f"{label}: {what}"] = int((mine[key] > 0).sum())
         for label in VARIANTS:
             if label == "vjwln":
                 continue
