@@ -27,27 +27,31 @@ and ν stays bounded (‖ν‖ ≤ ‖J_v‖ ‖b‖ / λ²), so Theorem 1's arg
 again with a finite η and the guard rarely has to freeze a row.
 
 *Damping only where it is needed* (``gated``, default True). σ < ε alone
-does not mean a row is in danger: with few degrees of redundancy (a 6-joint
-arm on a 3-D task) or an arm near a kinematic singularity σ sits below ε
-with every weight near 1, and on runs where plain vjwln keeps every
+does not mean the step is in danger: with few degrees of redundancy (a
+6-joint arm on a 3-D task) or an arm near a kinematic singularity σ sits
+below ε with every weight near 1, and on runs where plain vjwln keeps every
 constraint the damping then costs tracking for nothing (reports/ROBUSTNESS.md,
-section 6: up to 100× vjwln's IAE). So each solve of (40) first takes
-vjwln's own step (λ = ε = :data:`PAPER_DAMPING`, the paper's round-off
-guard). It stands when σ ≥ ε (where (13) gives λ = 0 as well), or when it
+section 6: up to 100× vjwln's IAE). What Remark 4's damping is there for is
+the solution "growing unbounded". So each solve of (40) first takes vjwln's
+own step (λ = ε = :data:`PAPER_DAMPING`, the paper's round-off guard), which
+stands when σ ≥ ε (where (13) gives λ = 0 as well), or when it is finite and
+every row's realized rate stays under the cap
 
-- keeps every row within one step: no ``v + (dt/γ) v̇`` leaves
-  ``[lower, upper]`` (the step guard's gate), and
-- keeps ν within the discrete form of Theorem 1's bound η, with the
-  guard's share: ``|ν_i| ≤ γ πα/(2 dt)`` (γ = ``step_fraction``;
-  :func:`discrete_rate_bound`). Past it a row can use more than its share
-  within one step whatever its weight, and the command grows toward the
-  10³ rad/s² that Remark 4's damping is there to prevent.
+    |v̇_i| = |A_i q̈ + k_i| ≤ ρ = γ πα/(2 dt)     (γ = ``step_fraction``)
 
-Otherwise the step is solved again with the damping (13) above. So the
-damping is exactly Remark 4's wherever the undamped step would drive a row
-out or let ν run away, and zero where that step is safe; it applies in each
-of the guard's passes too. ``gated=False`` damps whenever σ < ε (the form
-before).
+the bound πα/(2 dt) of :func:`discrete_rate_bound` (157 for α = 0.1,
+dt = 1 ms) times the guard's share γ (ρ = 78.5): at that rate one step moves a
+row by γ πα/2, more than its share of the room of any row within πα/2 of
+its threshold, the band where (43) suppresses it. Past ρ the undamped
+step is the runaway (ν ∝ ‖b‖/σ_min, commands of 10³ rad/s²); the step is then
+solved again with the damping (13) above, and the damping stays engaged
+(hysteresis) until σ ≥ ε or the undamped rates fall below
+``RELEASE_FRACTION`` ρ: switching it on and off at every step makes the
+weights read alternating directions and the tracking worse than either form.
+Keeping the rows within one step is left to the step guard, as in vjwln:
+damping whenever the undamped step trips the guard costs the tracking where
+the guard alone keeps every row. Inside the guard's passes the same rule
+applies. ``gated=False`` damps whenever σ < ε (the form before).
 
 Diagnostics (besides vjwln's ``weights``, ``step_scale``,
 ``guard_passes``, ``sigma_min``, ``damping``): ``binding`` (r,), 1 for each
@@ -64,14 +68,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .numerics.kernels import binding_and_residual, realized_rate
+from .numerics.kernels import binding_and_residual
 from .resolver import Command, StepInput
 from .tc_inverse import TcInverse
 from .tunables import CLIK_GAINS, Tunable
 from .validation import flag, positive_number
 from .vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
 
-__all__ = ["RobustVirtualJointWLNResolver", "PAPER_DAMPING", "discrete_rate_bound"]
+__all__ = ["RobustVirtualJointWLNResolver", "PAPER_DAMPING", "RELEASE_FRACTION", "discrete_rate_bound"]
+
+#: The gated damping, once engaged, lets go when the undamped rates are below this fraction of the cap.
+RELEASE_FRACTION = 0.5
 
 #: λ = ε of the undamped attempt: the paper's "λ = 1e-6" (vjwln's default), a guard against round-off only.
 PAPER_DAMPING = 1e-6
@@ -95,8 +102,9 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
     ``grad_tol``, ``inverse``, ``step_fraction`` as in
     :class:`~redres.vjwln.VirtualJointWLNResolver`; ``damping_ratio`` > 0
     (default 1e-2): ε and λ_max² of (13) relative to tr(J Jᵀ)/m; ``gated``
-    (default True): the damping only where the undamped step would not keep
-    every row (module docstring).
+    (default True): the damping only while the undamped step's rates run away
+    (module docstring); ``rate_cap`` [row units/s, e.g. rad/s² for a velocity
+    row]: the cap on them (default None: γ πα/(2 dt), 78.5 for the defaults).
     """
 
     name = "vjwln-robust"
@@ -116,11 +124,15 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
         inverse: str = "auto",
         step_fraction: float = 0.5,
         gated: bool = True,
+        rate_cap: float | None = None,
     ):
         super().__init__(kp=kp, kd=kd, alpha=alpha, wp_regularization=wp_regularization,
                          grad_tol=grad_tol, inverse=inverse, step_guard=True, step_fraction=step_fraction)
         self.damping_ratio = positive_number(damping_ratio, "vjwln-robust: damping_ratio")
         self.gated = flag(gated, "vjwln-robust: gated")
+        if rate_cap is not None:
+            positive_number(rate_cap, "vjwln-robust: rate_cap")
+        self.rate_cap = rate_cap
 
     def step(self, s: StepInput) -> Command:
         """The step of vjwln, with ε and λ_max scaled to the task at the first step."""
@@ -128,7 +140,9 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
             scale = float(np.einsum("ij,ij->", s.J, s.J)) / s.J.shape[0]
             self._eps = self.damping_ratio * max(scale, np.finfo(float).tiny)
             self._damping_max = float(np.sqrt(self._eps))
-            self._nu_bound = self.step_fraction * discrete_rate_bound(self.alpha, self.problem.dt)
+            self._engaged = False  # the gated damping's state (hysteresis)
+            self._rate_cap = self.rate_cap if self.rate_cap is not None else \
+                self.step_fraction * discrete_rate_bound(self.alpha, self.problem.dt)
         self._spared = 0.0
         command = super().step(s)
         diag = command.diagnostics
@@ -141,25 +155,30 @@ class RobustVirtualJointWLNResolver(VirtualJointWLNResolver):
         return command
 
     def _wln(self, s: StepInput, tc: TcInverse, k_all, reference, w):
-        """The WLN (40) with the damping (13) only where the undamped step would not keep every row.
+        """The WLN (40) with the damping (13) only while the undamped step's rates run away.
 
         vjwln's step first (λ = ε = :data:`PAPER_DAMPING`); it stands when σ ≥ ε
-        (then (13) gives λ = 0 too), or when it is finite and no row's
-        ``v + (dt/γ) v̇`` leaves ``[lower, upper]``. Otherwise the step with
-        this run's ε and λ_max (Remark 4); the same when some ``|ν_i|`` passes
-        γ · :func:`discrete_rate_bound`. Returns (q̈, ν (r,), diagnostics) as vjwln's.
+        (then (13) gives λ = 0 too), or when it is finite and every realized
+        rate |v̇_i| = |A_i q̈ + k_i| is at most the cap ρ (``RELEASE_FRACTION`` ρ
+        while the damping is engaged: the hysteresis). Otherwise (and with no
+        constraint row to read) the step with this run's ε and λ_max (Remark 4),
+        and the damping stays engaged.
+        Returns (q̈, ν (r,), diagnostics) as vjwln's.
         """
         if not self.gated:
             return super()._wln(s, tc, k_all, reference, w)
         try:
             ddq, nu, dv, sigma, lam2 = tc.solve(s.J, w, k_all, reference, PAPER_DAMPING, PAPER_DAMPING)
         except np.linalg.LinAlgError:  # exactly singular: the damped step decides
-            return super()._wln(s, tc, k_all, reference, w)
+            ddq, sigma = np.full(s.J.shape[1], np.nan), 0.0
         self._spared = 0.0  # the final command's solve decides the diagnostic
-        if sigma < self._eps:
-            cs = s.constraints
-            if (not np.isfinite(ddq).all() or (nu.size and np.abs(nu).max() > self._nu_bound)
-                    or realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)[1]):
-                return super()._wln(s, tc, k_all, reference, w)
-            self._spared = 1.0
+        if sigma >= self._eps:
+            self._engaged = False
+            return ddq, nu, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv}
+        cs = s.constraints
+        cap = self._rate_cap * (RELEASE_FRACTION if self._engaged else 1.0)
+        if not cs.size or not np.isfinite(ddq).all() or np.abs(cs.A @ ddq + k_all).max() > cap:
+            self._engaged = True
+            return super()._wln(s, tc, k_all, reference, w)
+        self._engaged, self._spared = False, 1.0
         return ddq, nu, {"sigma_min": sigma, "damping": lam2, "dv_virtual": dv}

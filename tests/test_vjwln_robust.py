@@ -101,37 +101,38 @@ def test_dual_arm_r_above_n_keeps_the_sphere_and_the_boxes():
 
 
 class _Checked(RobustVirtualJointWLNResolver):
-    """The gated damping, each solve checked against its plain form: vjwln's undamped step, or Remark 4's."""
+    """The gated damping, each solve checked against its plain forms: vjwln's undamped step, or Remark 4's."""
 
     def reset(self, problem):
         super().reset(problem)
         self.spared = self.damped = 0
+        self.on = False  # the hysteresis, replayed here
 
     def _wln(self, s, tc, k_all, reference, w):
         ddq, nu, diag = super()._wln(s, tc, k_all, reference, w)
         # the plain forms: the paper's step (λ = ε = 1e-6) and the damping (13) whenever σ < ε
-        und, und_nu, _dv, sigma, _lam = tc.solve(s.J, w, k_all, reference, 1e-6, 1e-6)
+        und, _nu, _dv, sigma, lam = tc.solve(s.J, w, k_all, reference, 1e-6, 1e-6)
         rem, _nu, rem_diag = VirtualJointWLNResolver._wln(self, s, tc, k_all, reference, w)
-        cs = s.constraints
-        after = cs.v + (self.problem.dt / self.step_fraction) * (cs.A @ und + k_all)
-        safe = (np.isfinite(und).all() and np.all((after >= cs.lower) & (after <= cs.upper))
-                and np.max(np.abs(und_nu), initial=0.0) <= self.step_fraction * np.pi * self.alpha
-                / (2 * self.problem.dt))
+        cap = 0.5 * np.pi * 0.1 / (2 * 1e-3) * (0.5 if self.on else 1.0)  # γ πα/(2 dt), halved while engaged
+        rate = np.abs(s.constraints.A @ und + k_all).max()
         if sigma >= self._eps:
             assert rem_diag["damping"] == 0.0
             np.testing.assert_array_equal(ddq, und)
-        elif safe:
+            self.on = False
+        elif rate <= cap:
             self.spared += 1
             np.testing.assert_array_equal(ddq, und)
-            assert diag["damping"] == _lam and self._spared == 1.0
+            assert diag["damping"] == lam and self._spared == 1.0
+            self.on = False
         else:
             self.damped += 1
             np.testing.assert_array_equal(ddq, rem)
             assert diag["damping"] == rem_diag["damping"] > 0.0 and self._spared == 0.0
+            self.on = True
         return ddq, nu, diag
 
 
-def test_the_damping_is_remark_4s_where_the_undamped_step_is_unsafe_and_zero_where_it_is_safe():
+def test_the_damping_is_remark_4s_while_the_undamped_rates_run_away_and_zero_otherwise():
     inst = reproducer_case1()
     inst.duration = 4.5  # past the loss of rank at about 3.6 s: both branches are taken
     checked = _Checked()
@@ -141,6 +142,7 @@ def test_the_damping_is_remark_4s_where_the_undamped_step_is_unsafe_and_zero_whe
     spared = log.diagnostics["damping_spared"][:-1]
     assert set(np.unique(spared)) == {0.0, 1.0}
     assert np.all(log.diagnostics["damping"][:-1][spared == 1.0] <= 1e-12)  # at most the paper's round-off guard
+    assert np.nanmax(np.abs(log.ddq)) < 100.0  # [rad/s²]: the cap holds the command (vjwln's reaches ~2e3)
 
 
 def test_where_vjwln_needs_no_help_the_gated_scheme_is_vjwln():
@@ -160,7 +162,11 @@ def test_where_vjwln_needs_no_help_the_gated_scheme_is_vjwln():
     assert run_metrics(ungated)["iae"] > 10 * run_metrics(plain)["iae"]
 
 
-def test_gated_is_validated():
+def test_gated_and_rate_cap_are_validated():
     assert make_resolver("vjwln-robust", gated=False).get_params()["gated"] is False
+    assert make_resolver("vjwln-robust", rate_cap=10.0).get_params()["rate_cap"] == 10.0
     with pytest.raises(InputError, match="gated must be True or False"):
         make_resolver("vjwln-robust", gated=1)
+    for bad in (0.0, -1.0, float("inf"), "1"):
+        with pytest.raises(InputError, match="rate_cap must be a positive finite number"):
+            make_resolver("vjwln-robust", rate_cap=bad)

@@ -30,7 +30,7 @@ from redres.cli import output_directory
 from redres.errors import InputError
 from redres.tolerance import SUCCESS_TOLERANCE
 from redres.vjwln import BINDING_WEIGHT, VirtualJointWLNResolver
-from redres.vjwln_robust import RobustVirtualJointWLNResolver
+from redres.vjwln_robust import RELEASE_FRACTION, RobustVirtualJointWLNResolver
 
 from ..paper_families import FAST_DURATION, FAST_RADIUS
 from . import analysis as rb
@@ -231,8 +231,8 @@ def _fixes_section(campaigns: dict[str, pd.DataFrame]) -> list[str]:
         f"the first step). While σ_min ≥ ε it is `vjwln`; below it ν stays bounded, so the command stays "
         "physical and the tracking gives way instead (section 4's last column). The threshold is unit-free. "
         f"The paper's `vjwln` keeps λ = ε = {d['damping']:g}, which only guards against round-off. With "
-        f"`gated={d['gated']}` (the default) the damping acts only where `vjwln`'s undamped step would drive a "
-        "row out or let ν run away (section 6).",
+        f"`gated={d['gated']}` (the default) the damping acts only while `vjwln`'s undamped step would drive a "
+        "row past the rate cap ρ (section 6).",
         "4. **Diagnostics**: a `SolverError` names the rows that bind (w < "
         f"{BINDING_WEIGHT:g}) and σ_min; the run log carries per-row `weights` (1 − w: suppression), "
         "`step_scale` (the guard's factor) and `guard_passes`; `vjwln-robust` adds `binding` and "
@@ -260,12 +260,15 @@ def _tracking_section(runs: pd.DataFrame, cost: dict | None) -> list[str]:
            "that can differ is the damping.", "",
            "Gating. Each solve of (40) first takes `vjwln`'s undamped step (λ = ε = "
            f"{d['damping']:g}). When σ_min ≥ ε, (13) gives λ = 0 too and the step stands. When σ_min < ε it "
-           "stands only if it keeps every row within one step (no v + (dt/γ) v̇ outside [lower, upper]: the "
-           f"step guard's gate) and every |ν_i| ≤ γ πα/(2 dt) = {nu_cap:.4g} (γ = {d['step_fraction']:g}, "
-           "section 2's bound with the guard's share: past it a row may use more than its share of the room "
-           "in one step whatever its weight, and ν grows like ‖b‖/σ_min toward the commands of section 4). "
-           "Otherwise the step is solved again with Remark 4's damping. So the damping equals (13) wherever "
-           "the undamped step is unsafe and vanishes wherever it is safe.", ""]
+           "stands while every realized rate |v̇_i| = |A_i q̈ + k_i| is at most ρ = γ πα/(2 dt) = "
+           f"{nu_cap:.4g} (γ = {d['step_fraction']:g}: section 2's bound times the guard's share; at ρ one step "
+           "moves a row by γ πα/2, more than its share of the room of any row within πα/2 of its threshold). "
+           "Past ρ the undamped step is the runaway Remark 4 speaks of (ν grows like ‖b‖/σ_min, toward the "
+           "commands of section 4), and the step is solved again with the damping (13); the damping then stays "
+           f"engaged until σ_min ≥ ε or the undamped rates fall below {RELEASE_FRACTION:g} ρ (hysteresis). "
+           "Keeping each row within one step stays the step guard's job, as in `vjwln`. So the damping equals "
+           "(13) while the undamped rates run away and vanishes elsewhere; `gated=False` is the form before.",
+           ""]
     if runs.empty:
         return out + ["(no runs)", ""]
     table = rt.tracking_table(runs)

@@ -4,7 +4,7 @@ Runs made in this process (never read from a store), each scenario rebuilt from
 its family and seed (:mod:`redres_studies.campaign.families`):
 
 - :func:`tracking_runs`: ``vjwln``, ``vjwln-robust`` (the damping gated: only
-  where the undamped step would drive a row out or let ν run away) and
+  while the undamped step's rates run past the cap ρ) and
   ``vjwln-robust`` with ``gated=False`` (the damping whenever σ_min < ε, the
   form before) on the seeds ``0 … seeds − 1`` of each family of
   :data:`TRACKING_FAMILIES` and :data:`KEEPING_FAMILIES`; per run its outcome,
