@@ -33,7 +33,7 @@ from redres_studies.paper import DQ_MAX, Q_MAX, Q_MIN
 # --- families ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name,robot", [("case1", None), ("case1-vel", None), ("dual-arm", None),
+@pytest.mark.parametrize("name,robot", [("case1", None), ("case1-vel", None), ("case1-fast", None), ("dual-arm", None),
                                         ("urdf", "panda"), ("urdf", "xarm7")])
 def test_families_are_deterministic_and_seed_dependent(name, robot):
     family = fam.get_family(name)
@@ -70,6 +70,19 @@ def test_case1_draws_lie_in_their_documented_ranges():
         # the circle starts at the start's tool position
         np.testing.assert_allclose(inst.trajectory(0.0)[0], inst.task.value(inst.q0), atol=1e-12)
         assert [c.family for c in inst.constraints] == ["position"]
+
+
+def test_case1_fast_draws_lie_in_their_documented_ranges():
+    family = fam.get_family("case1-fast")
+    for seed in range(30):
+        inst, p = family.build(seed)
+        assert np.all(inst.q0 >= Q_MIN + fam.START_MARGIN) and np.all(inst.q0 <= Q_MAX - fam.START_MARGIN)
+        assert paper_families.FAST_RADIUS[0] <= p["radius"] <= paper_families.FAST_RADIUS[1] == 0.25
+        assert paper_families.FAST_DURATION == (4.0, 8.0)
+        assert paper_families.FAST_DURATION[0] <= p["duration"] <= paper_families.FAST_DURATION[1]
+        np.testing.assert_allclose(inst.trajectory(0.0)[0], inst.task.value(inst.q0), atol=1e-12)
+        assert [c.family for c in inst.constraints] == ["position"]
+    assert "4-8 s" in family.description and family.ranges["duration"].startswith("U(4.0, 8.0)")
 
 
 def test_case1_vel_shares_the_draws_and_adds_the_velocity_limits():

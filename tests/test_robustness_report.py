@@ -137,6 +137,8 @@ def test_command_validates_before_any_work(tmp_path, capsys):
     assert not out.exists()  # nothing created before the arguments were checked
     assert main(["robustness", "--campaign", str(good), "--out", str(out), "--reruns", "-1"]) == 2
     assert not out.exists()
+    assert main(["robustness", "--campaign", str(good), "--out", str(out), "--tracking-seeds", "-1"]) == 2
+    assert "tracking-seeds" in capsys.readouterr().err and not out.exists()
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main(["robustness", "--campaign", str(good), "--out", str(blocker)]) == 2
@@ -152,3 +154,44 @@ def test_reproducer_figure_from_short_runs(tmp_path):
         assert runs[method].status == "completed" and runs[method].threshold > 0
     path = plot_reproducer(runs, tmp_path / "figures" / "robustness_x.png", "short")
     assert path.stat().st_size > 1000
+
+
+def _tracked(family, robot, method, iaes, kept=True, status="completed"):
+    return [{"family": family, "robot": robot, "seed": s, "method": method, "status": status, "kept": kept,
+             "iae": v, "damped": 0.1 if method != "vjwln" else 0.0, "spared": 0.2 if method == "vjwln-robust" else 0,
+             "guarded": 0.0, "max_ddq": 5.0} for s, v in enumerate(iaes)]
+
+
+def test_tracking_table_ratios_over_the_seeds_vjwln_kept_and_the_verdicts():
+    from redres_studies.robustness import tracking as rt
+
+    floor = rt.IAE_FLOOR
+    base = [1e-5] * 10
+    rows = _tracked("case1", "paper-arm", "vjwln", base[:9]) + \
+        [{**_tracked("case1", "paper-arm", "vjwln", [1.0])[0], "seed": 9, "kept": False}]
+    # robust: 1× on 8 seeds, 2× (in ratio) on one, 100× on the seed vjwln lost (left out of the ratios)
+    robust = [1e-5] * 8 + [2 * (1e-5 + floor) - floor, 100.0]
+    rows += _tracked("case1", "paper-arm", "vjwln-robust", robust)
+    rows += _tracked("case1", "paper-arm", "vjwln-robust, ungated", [50 * (1e-5 + floor) - floor] * 10)
+    table = rt.tracking_table(pd.DataFrame(rows))
+    row = table.iloc[0]
+    assert (row["seeds"], row["vjwln kept"]) == (10, 9)
+    assert row["vjwln-robust: ratio median"] == pytest.approx(1.0)
+    assert row["vjwln-robust: worst ratio"] == pytest.approx(2.0)
+    assert row["vjwln-robust: ratio p90"] == pytest.approx(np.quantile([1] * 8 + [2], 0.9))
+    assert row["verdict"] == "met"
+    assert row["vjwln-robust, ungated: ratio median"] == pytest.approx(50.0)
+    assert row["vjwln-robust: seeds the gating spared"] == 9
+    worse = pd.DataFrame(rows).assign(iae=lambda f: np.where(f["method"] == "vjwln-robust", 1e-2, f["iae"]))
+    assert rt.tracking_table(worse).iloc[0]["verdict"] == "NOT met"
+
+
+def test_keeping_table_counts_every_run():
+    from redres_studies.robustness import tracking as rt
+
+    rows = _tracked("dual-arm", "paper-dual-arm", "vjwln-robust", [1e-3] * 3) + \
+        _tracked("dual-arm", "paper-dual-arm", "vjwln-robust", [1e-3], kept=False, status="diverged")
+    table = rt.keeping_table(pd.DataFrame(rows))
+    row = table.iloc[0]
+    assert (row["runs"], row["kept"], row["diverged"], row["required"]) == (4, 3, 1, "≥ 97%")
+    assert row["rate [95 % CI]"].startswith("75.0%")
