@@ -13,7 +13,7 @@ The family type, its registry and the entry-point group ``redres.families``
 are the core's (:mod:`redres.family`, re-exported here); this module holds the
 helpers families share (:func:`random_plane`, the start margin) and the
 families of robots outside the paper. The paper's families (``case1``,
-``case1-vel``, ``case1-pose``, ``dual-arm``, ``case1-obstacles``) live on the
+``case1-vel``, ``case1-fast``, ``case1-pose``, ``dual-arm``, ``case1-obstacles``) live on the
 paper's side (:mod:`redres_studies.paper_families`) and register through the
 same group. Families here (ranges in :attr:`Family.ranges`, printed in CAMPAIGN.md):
 
