@@ -279,8 +279,11 @@ def _tracking_section(runs: pd.DataFrame, cost: dict | None) -> list[str]:
             "the gating left the damping out on some step with σ_min < ε.", "",
             _md(table), ""]
     keep = rt.keeping_table(runs)
-    out += ["Constraint-keeping of every run (kept: completed with every margin ≥ −its success tolerance), "
-            "the share of damped steps (median over the runs) and the largest joint acceleration commanded:",
+    out += ["Constraint-keeping of every run (kept: completed with every margin ≥ −its success tolerance; "
+            "the rate over all seeds, whatever `vjwln` did), the share of the steps with λ > 0 (median over the "
+            "runs; for `vjwln` the paper's round-off guard, σ_min < its ε) and the largest joint acceleration "
+            "commanded (the cap ρ bounds the gated rates, not the accelerations, which the damping alone "
+            "keeps lower):",
             "", _md(keep), ""]
     if cost is not None:
         verdict = "met" if cost["ratio"] <= rt.COST_TARGET else "NOT met"

@@ -116,19 +116,14 @@ def _ratio(runs: pd.DataFrame, label: str) -> pd.Series:
 
 
 def tracking_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per family and robot: the IAE ratios to vjwln over the seeds vjwln kept, and the verdicts."""
+    """Per family and robot: the IAE ratios to vjwln over the seeds vjwln kept, the verdicts, the mechanisms."""
     out = []
+    tracked = {(f, r or get_family(f).robots[0]) for f, r in TRACKING_FAMILIES}
     for (family, robot), g in runs.groupby(["family", "robot"], sort=False):
-        if (family, robot) not in {(f, r or get_family(f).robots[0]) for f, r in TRACKING_FAMILIES}:
+        if (family, robot) not in tracked:
             continue
         row: dict = {"family": family, "robot": robot, "seeds": int(g["seed"].nunique()),
                      "vjwln kept": int((g["method"].eq("vjwln") & g["kept"]).sum())}
-        safe = _safe_seeds(g)
-        for label, key, what in (("vjwln-robust, ungated", "damped", "seeds it damped"),
-                                 ("vjwln-robust", "damped", "seeds it damped"),
-                                 ("vjwln-robust", "spared", "seeds the gating spared")):
-            mine = g[(g["method"] == label) & g["seed"].isin(safe)]
-            row[f"{label}: {what}"] = int((mine[key] > 0).sum())
         for label in VARIANTS:
             if label == "vjwln":
                 continue
@@ -139,22 +134,31 @@ def tracking_table(runs: pd.DataFrame) -> pd.DataFrame:
             if label == "vjwln-robust":
                 met = all(q[p] <= t for p, t in RATIO_TARGETS.items())
                 row["verdict"] = "no data" if not len(ratio) else ("met" if met else "NOT met")
+        safe = _safe_seeds(g)
+        for label, key, what in (("vjwln-robust, ungated", "damped", "seeds it damped"),
+                                 ("vjwln-robust", "damped", "seeds it damped"),
+                                 ("vjwln-robust", "spared", "seeds the gating spared")):
+            mine = g[(g["method"] == label) & g["seed"].isin(safe)]
+            row[f"{label}: {what}"] = int((mine[key] > 0).sum())
         out.append(row)
     return pd.DataFrame(out)
 
 
 def keeping_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per family and variant: kept / runs with the 95 % Wilson interval, diverged, and the issue's target."""
+    """Per family, robot and variant: kept / runs (95 % Wilson interval), diverged, the issue's target, the damping.
+
+    ``vjwln``'s λ > 0 is the paper's round-off guard (σ_min < 1e-6), the others' the damping (13) they use.
+    """
     out = []
-    for (family, method), g in runs.groupby(["family", "method"], sort=False):
+    for (family, robot, method), g in runs.groupby(["family", "robot", "method"], sort=False):
         kept, n = int(g["kept"].sum()), len(g)
         lo, hi = wilson_interval(kept, n)
         target = TARGETS.get(family)
-        row = {"family": family, "method": method, "runs": n, "kept": kept, "rate [95 % CI]":
+        row = {"family": family, "robot": robot, "method": method, "runs": n, "kept": kept, "rate [95 % CI]":
                f"{kept / n:.1%} [{lo:.1%}, {hi:.1%}]", "diverged": int((g["status"] == "diverged").sum()),
                "failed": int(g["status"].isin(["failed", "error"]).sum()),
                "required": "—" if target is None else f"≥ {target:.0%}",
-               "damped steps (median)": float(g["damped"].median()),
+               "steps with λ > 0 (median share)": float(g["damped"].median()),
                "largest |q̈| [rad/s²]": float(g["max_ddq"].max())}
         out.append(row)
     return pd.DataFrame(out)
