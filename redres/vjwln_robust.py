@@ -30,8 +30,8 @@ again with a finite η and the guard rarely has to freeze a row.
 does not mean the step is in danger: with few degrees of redundancy (a
 6-joint arm on a 3-D task) or an arm near a kinematic singularity σ sits
 below ε with every weight near 1, and on runs where plain vjwln keeps every
-constraint the damping then costs tracking for nothing (reports/ROBUSTNESS.md,
-section 6: up to 100× vjwln's IAE). What Remark 4's damping is there for is
+constraint the damping then costs tracking for nothing (orders of magnitude
+of IAE on some seeds: reports/ROBUSTNESS.md, section 6). What Remark 4's damping is there for is
 the solution "growing unbounded". So each solve of (40) first takes vjwln's
 own step (λ = ε = :data:`PAPER_DAMPING`, the paper's round-off guard), which
 stands when σ ≥ ε (where (13) gives λ = 0 as well), or when it is finite and
