@@ -195,3 +195,39 @@ def test_pinks_side_by_side_probe_runs_in_an_installation_and_feeds_its_target(m
     assert table.loc["Pink's step on Table 4 / at abc, side by side (median of rounds)", ""] == "met"  # 1.02
     fastest = table.loc["Pink's step on Table 4 / at abc, side by side (fastest block of all rounds)"]
     assert fastest["measured"] == "1.12" and fastest[""] == "NOT met"
+
+
+def test_third_rung_targets_read_the_loops_against_pinks_step_and_case3_against_table4():
+    """Loops against Pink's *step*; hqp constraints-first's spread; Table 5's and Case III's loops against Table 4's."""
+    from redres_studies.bench.targets import targets
+
+    def row(method, scenario, step, loop, p95=None):
+        return {"method": method, "scenario": scenario, "status": "completed", "us_per_step_median": step,
+                "us_per_step_p95": step if p95 is None else p95, "loop_us_median": loop}
+
+    rows = pd.DataFrame([
+        row("pink", "table4", 100.0, 300.0),
+        row("vjwln", "table4", 15.0, 19.0), row("ln", "table4", 5.0, 13.0),
+        row("hqp-constraints-first", "table4", 39.0, 100.0, p95=79.0),
+        row("sns", "table4", 21.0, 50.0), row("gpm", "table4", 19.0, 50.0),
+        row("vjwln", "case3", 20.0, 28.0), row("ln", "case3", 6.0, 20.0), row("ln", "table5", 6.0, 19.0),
+    ])
+    table = targets(rows, None).set_index("target")[""]
+    assert table["vjwln closed loop on Table 4 / Pink's step"] == "met"  # 0.19 (its loop / Pink's loop: 0.063)
+    assert table["ln closed loop on Table 4 / Pink's step"] == "NOT met"  # 0.13
+    assert table["vjwln step on Table 4 / Pink's (third rung)"] == "met"
+    assert table["hqp constraints-first step on Table 4 / Pink's (third rung)"] == "met"
+    assert table["hqp constraints-first step on Table 4: p95 / median"] == "NOT met"  # 2.03
+    assert table["sns step on Table 4 / Pink's"] == "NOT met" and table["gpm step on Table 4 / Pink's"] == "met"
+    assert table["vjwln closed loop on Case III (a distance row) / on Table 4"] == "met"  # 1.47
+    assert table["ln closed loop on Case III (a distance row) / on Table 4"] == "NOT met"  # 1.54
+    assert table["ln closed loop on Table 5 (dual arm) / on Table 4"] == "met"  # 1.46
+    assert table["vjwln closed loop on Table 5 / on Table 4"] == "—"  # not measured
+
+
+def test_case3_is_a_bench_scenario_with_its_distance_row():
+    from redres.constraints import ConstraintSet, DistanceConstraint
+
+    inst = SCENARIOS["case3"].build()
+    assert any(isinstance(c, DistanceConstraint) for c in inst.constraints)
+    assert ConstraintSet(inst.constraints).bind(inst.robot).size == 8  # the box (48) and one distance row

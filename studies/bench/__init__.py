@@ -41,7 +41,10 @@ Scenarios (``SCENARIOS``):
 - ``table3``: Case I, 7 DOF, position box (r = 7); ``table4``: plus the velocity
   box (r = 14); ``table4-acc``: plus a joint acceleration box (a limit on the
   command, which each method enforces its own way or refuses); ``table5``:
-  Case II, dual arm (n = 14), one sphere row (r = 1).
+  Case II, dual arm (n = 14), one sphere row (r = 1); ``case3``: Case III
+  (Case I with a ball on the elbow's path: the position box (48) and one
+  distance row over the four link capsules against the ball, r = 8; coal's
+  distances evaluated every step).
 - ``dof-7``, ``dof-14``, ``dof-28``: the Table-1 DH rows repeated 1, 2, 4 times
   on the +y Baxter mount, start = Table 2's Case I vector repeated, a 0.05 m
   quintic circle in 10 s, position box (48) repeated (r = n).

@@ -16,6 +16,7 @@ from redres.tasks import FramePositionTask
 from redres.trajectories import QuinticCircle
 
 from .. import paper
+from ..paper.case3 import case_three
 
 __all__ = ["BenchScenario", "SCENARIOS", "REFERENCE", "VARIANTS", "dh_chain", "coupling_matrix",
            "case_one_coupled", "case_one_acceleration", "TABLE4_ACC_LIMIT"]
@@ -99,6 +100,8 @@ SCENARIOS: dict[str, BenchScenario] = {
                       "(a limit on the command)", case_one_acceleration),
         BenchScenario("table5", "Case II, dual arm, 14 DOF, relative task, one sphere row, r = 1",
                       paper.case_two),
+        BenchScenario("case3", "Case III, Case I with a ball: position box (48) and one distance row "
+                      "(four link capsules against the ball, Proposition 1), r = 8", case_three),
         BenchScenario("dof-7", "Table-1 chain x1 (7 DOF), 0.05 m circle, position box, r = 7",
                       lambda: dh_chain(1), ("dof",)),
         BenchScenario("dof-14", "Table-1 chain x2 (14 DOF), 0.05 m circle, position box, r = 14",

@@ -50,6 +50,22 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
            median("vjwln", "table4-acc") / vjwln4, 1.5)
     target("vjwln closed loop on Table 5 / on Table 4",
            median("vjwln", "table5", "loop_us_median") / median("vjwln", "table4", "loop_us_median"), 1.5)
+    # the third rung: the loops against Pink's *step* (Pink's loop shares our loop's overhead)
+    target("vjwln closed loop on Table 4 / Pink's step", median("vjwln", "table4", "loop_us_median") / pink4, 0.20)
+    target("ln closed loop on Table 4 / Pink's step", median("ln", "table4", "loop_us_median") / pink4, 0.12)
+    target("vjwln step on Table 4 / Pink's (third rung)", vjwln4 / pink4, 0.15)
+    hqp_cf = median("hqp-constraints-first", "table4")
+    target("hqp constraints-first step on Table 4 / Pink's (third rung)", hqp_cf / pink4, 0.40)
+    target("hqp constraints-first step on Table 4: p95 / median",
+           median("hqp-constraints-first", "table4", "us_per_step_p95") / hqp_cf, 2)
+    for method in ("sns", "gpm"):
+        target(f"{method} step on Table 4 / Pink's", median(method, "table4") / pink4, 0.20)
+    for method in ("vjwln", "ln"):
+        loop4 = median(method, "table4", "loop_us_median")
+        for scenario, what in (("table5", "Table 5 (dual arm)"), ("case3", "Case III (a distance row)")):
+            if (method, scenario) != ("vjwln", "table5"):  # that one is the second rung's row above
+                target(f"{method} closed loop on {what} / on Table 4",
+                       median(method, scenario, "loop_us_median") / loop4, 1.5)
     target("OnlineController.step on Table 4 (vjwln), per call, each call's fastest of the repeats: p99 / median",
            median("vjwln", "table4", "call_best_us_p99") / median("vjwln", "table4", "call_best_us_median"), 3)
     target("OnlineController.step on Table 4 (vjwln), per call, one run (this machine's load included): "
