@@ -12,7 +12,7 @@ def test_quick_bench_writes_files_and_columns(tmp_path):
                        profile=True, progress=lambda msg: None)
     csv = tmp_path / "bench.csv"
     md = tmp_path / "bench.md"
-    assert csv.is_file() and md.is_file()
+    assert csv.is_file() and md.is_file() and (tmp_path / "bench-summary.md").is_file()
     assert (tmp_path / "figures" / "bench_dof.png").stat().st_size > 0
     assert (tmp_path / "figures" / "bench_constraints.png").stat().st_size > 0
     df = pd.read_csv(csv)
@@ -231,3 +231,31 @@ def test_case3_is_a_bench_scenario_with_its_distance_row():
     inst = SCENARIOS["case3"].build()
     assert any(isinstance(c, DistanceConstraint) for c in inst.constraints)
     assert ConstraintSet(inst.constraints).bind(inst.robot).size == 8  # the box (48) and one distance row
+
+
+def test_the_summary_is_rendered_from_the_tables_and_again_from_the_stored_files(tmp_path):
+    """bench-summary.md: the ratios of the run's rows; written with its extras, rendered again from them alone."""
+    from redres_studies.bench.summary import render_summary, write_summary
+
+    rows = pd.DataFrame([
+        {"method": "pink", "scenario": "table4", "status": "completed", "us_per_step_median": 200.0,
+         "us_per_step_p95": 210.0, "loop_us_median": 250.0},
+        {"method": "vjwln", "scenario": "table4", "status": "completed", "us_per_step_median": 22.0,
+         "us_per_step_p95": 23.0, "loop_us_median": 50.0},
+        {"method": "vjwln", "scenario": "case3", "status": "completed", "us_per_step_median": 30.0,
+         "us_per_step_p95": 31.0, "loop_us_median": 65.0},
+    ])
+    rows.to_csv(tmp_path / "bench.csv", index=False)
+    throughput = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01},
+                               {"workers": 2, "speedup": 1.8, "overhead": 0.02}])
+    paths = write_summary(tmp_path, rows, {"throughput": throughput, "distance": None})
+    assert [p.name for p in paths] == ["bench-summary.md", "bench-throughput.csv"]
+    text = paths[0].read_text(encoding="utf-8")
+    assert "`vjwln`: step 0.11×, closed loop 0.25× (0.20× Pink's loop)" in text
+    assert "Case III's distance row 1.30× (`vjwln`), not measured (`ln`)" in text
+    assert "two Dask workers: 1.80× faster" in text and "`ln`: step not measured" in text
+    assert "met" in text.splitlines()[-1]
+    paths[0].unlink()
+    assert render_summary(tmp_path).read_text(encoding="utf-8") == text
+    write_summary(tmp_path, rows, {})  # a run that did not measure the throughput drops the stale table
+    assert not (tmp_path / "bench-throughput.csv").exists()

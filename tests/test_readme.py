@@ -32,9 +32,29 @@ def test_the_architecture_section_names_every_core_module_and_every_kind_of_chan
         assert change in section
 
 
-def test_the_readme_quotes_the_deployability_campaign_unedited():
-    text = README.read_text(encoding="utf-8")
-    name = "reports/campaign-deploy/deployability.md"
-    quoted = re.search(rf"<!-- begin {name} -->\n(.*?)<!-- end {name} -->", text, flags=re.S)
-    assert quoted is not None
-    assert quoted.group(1).strip() == (README.parent / name).read_text(encoding="utf-8").strip()
+def test_the_readme_quotes_every_quoted_report_unedited():
+    """Every ``<!-- begin PATH -->`` … ``<!-- end PATH -->`` block holds the file PATH as it is."""
+    from redres_studies.quotes import quoted_blocks
+
+    blocks = quoted_blocks(README.read_text(encoding="utf-8"))
+    assert {"reports/campaign-deploy/deployability.md", "reports/bench-summary.md"} <= set(blocks)
+    for name, quoted in blocks.items():
+        assert quoted.strip() == (README.parent / name).read_text(encoding="utf-8").strip(), name
+
+
+def test_refresh_copies_each_quoted_file_into_its_block(tmp_path):
+    from redres.errors import InputError
+    from redres_studies.quotes import quoted_blocks, refresh
+
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "a.md").write_text("new A\n", encoding="utf-8")
+    (tmp_path / "r" / "b.md").write_text("B\n", encoding="utf-8")
+    readme = tmp_path / "README.md"
+    readme.write_text("x\n<!-- begin r/a.md -->\nold A\n<!-- end r/a.md -->\ny\n"
+                      "<!-- begin r/b.md -->\nB\n<!-- end r/b.md -->\n", encoding="utf-8")
+    assert refresh(readme) == ["r/a.md"]
+    assert quoted_blocks(readme.read_text(encoding="utf-8")) == {"r/a.md": "new A\n", "r/b.md": "B\n"}
+    assert readme.read_text(encoding="utf-8").startswith("x\n") and refresh(readme) == []
+    readme.write_text("<!-- begin r/none.md -->\n<!-- end r/none.md -->\n", encoding="utf-8")
+    with pytest.raises(InputError, match="none.md"):
+        refresh(readme)

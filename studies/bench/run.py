@@ -19,6 +19,7 @@ from .figures import plots
 from .profile import profile_vjwln
 from .report import write_report
 from .scenarios import REFERENCE, SCENARIOS, VARIANTS
+from .summary import write_summary
 from .timing import BenchSettings, time_resolver
 from .versus import baseline_commit, pink_versus, reproduce_versus
 
@@ -49,7 +50,9 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
               versus: str | Path | None = None, progress: Callable[[str], None] | None = None) -> dict:
     """Benchmark every resolver on ``scenarios`` (default all of :data:`SCENARIOS`).
 
-    Writes ``out/bench.csv``, ``out/bench.md``, ``out/figures/bench_dof.png``
+    Writes ``out/bench.csv``, ``out/bench.md``, ``out/bench-summary.md`` (the README's quote, with
+    the optional tables it reads as ``out/bench-*.csv``, :mod:`~redres_studies.bench.summary`),
+    ``out/figures/bench_dof.png``
     and ``out/figures/bench_constraints.png``; returns their paths and the
     rows as a DataFrame (key ``table``). ``quick`` uses fewer repetitions and
     skips the whole-study timing; the study timing runs only with the full
@@ -137,9 +140,11 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
             progress(f"vjwln profile failed: {exc}")
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
                            throughput, side_by_side, baseline, pink, distance)
-    progress(f"wrote {csv_path}, {md_path}, {', '.join(str(p) for p in figures.values())}")
+    summary = write_summary(out, df, {"throughput": throughput, "distance": distance, "versus": side_by_side,
+                                      "pink": pink}, baseline)
+    progress(f"wrote {csv_path}, {md_path}, {summary[0]}, {', '.join(str(p) for p in figures.values())}")
     from ..freshness import write_stamp
 
     figure_paths = list(figures.values()) if isinstance(figures, dict) else list(figures)
-    stamp = write_stamp(out, "bench", [csv_path, md_path, *figure_paths])
-    return {"csv": csv_path, "md": md_path, "figures": figures, "table": df, "stamp": stamp}
+    stamp = write_stamp(out, "bench", [csv_path, md_path, *summary, *figure_paths])
+    return {"csv": csv_path, "md": md_path, "summary": summary[0], "figures": figures, "table": df, "stamp": stamp}
