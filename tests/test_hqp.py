@@ -544,3 +544,67 @@ def test_closed_forms_replace_back_end_calls_on_inequality_levels(monkeypatch):
             solve_hierarchy(levels, n, rho2=RHO2, closed_form=closed_form)
         counts[closed_form] = calls["with"]
     assert 0 < counts[True] <= counts[False] - 5, counts  # (the set is built to hold active rows)
+
+
+def test_a_qp_solved_from_its_active_set_is_the_back_ends_answer_and_a_wrong_guess_is_refused():
+    """redres_baselines.hqp.warm: the KKT solve of the true active set equals the back-end's optimum; a guess
+    missing an active row (a row violated) or holding an inactive one (λ < 0) returns None."""
+    from redres.qp import solve_qp
+    from redres_baselines.hqp.warm import active_rows, solve_from_guess
+
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(40):
+        nz, m, p = 6, 8, 1
+        M = rng.standard_normal((nz, nz))
+        P, q = M.T @ M + 0.1 * np.eye(nz), rng.standard_normal(nz)
+        z0 = rng.standard_normal(nz)  # feasible: the QP has an optimum
+        G, A = rng.standard_normal((m, nz)), rng.standard_normal((p, nz))
+        h, b = G @ z0 + rng.uniform(0.0, 0.5, m), A @ z0
+        ref = solve_qp(P, q, G, h, A, b, solver="quadprog")
+        W = active_rows(ref, G, h, 1e-6)
+        warm = solve_from_guess(P, q, G, h, A, b, W)
+        assert warm is not None and np.max(np.abs(warm.x - ref.x)) <= 1e-7
+        assert np.allclose(warm.z, ref.z, atol=1e-7) and np.allclose(warm.y, ref.y, atol=1e-7)
+        if W.size:
+            assert solve_from_guess(P, q, G, h, A, b, W[1:]) is None  # an active row left out: it is violated
+            checked += 1
+        inactive = np.setdiff1d(np.arange(m), W)
+        if inactive.size:  # an inactive row forced onto its bound: a negative multiplier, or a violated row
+            guess = np.sort(np.append(W, inactive[0]))
+            forced = solve_from_guess(P, q, G, h, A, b, guess)
+            assert forced is None or np.max(np.abs(forced.x - ref.x)) <= 1e-7  # (a row on its bound by chance)
+    assert checked >= 10
+
+
+def _hqp_commands(monkeypatch, warm: bool, priority: str) -> tuple[np.ndarray, int]:
+    """The commands of an hqp run on Table 4's scenario with or without the warm start, and its back-end QPs."""
+    import redres_baselines.hqp.cascade as cascade
+    from redres_studies import paper
+
+    calls = []
+    real = cascade.solve_qp
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(cascade, "solve_qp", counted)
+    if not warm:
+        monkeypatch.setattr(cascade.warm_start, "solve_from_guess", lambda *args: None)
+    inst = paper.case_one(True)
+    log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("hqp", priority=priority), inst.q0,
+                   constraints=inst.constraints, dt=inst.dt, duration=6.0)
+    monkeypatch.undo()
+    assert log.status == "completed"
+    return log.ddq[:-1], len(calls)  # (the last sample has no command)
+
+
+@pytest.mark.parametrize("priority", ["constraints-first", "task-first"])
+def test_the_warm_started_cascade_gives_the_back_ends_commands_in_closed_loop(monkeypatch, priority):
+    """Table 4's run (constraints active from about 4 s): every command as with the back-end at every QP,
+    to the back-end's tolerance, and most back-end QPs avoided."""
+    warm, warm_calls = _hqp_commands(monkeypatch, True, priority)
+    plain, plain_calls = _hqp_commands(monkeypatch, False, priority)
+    assert np.max(np.abs(warm - plain)) <= 1e-6 * (1.0 + np.max(np.abs(plain)))
+    assert plain_calls > 500 and warm_calls < plain_calls / 20, (warm_calls, plain_calls)

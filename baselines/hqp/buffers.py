@@ -102,3 +102,12 @@ class CascadeBuffers:
                   np.zeros((m, n)))
         self._put(key, arrays, None)
         return arrays
+
+    def guess(self, k: int, shape: tuple[int, int, int]) -> np.ndarray | None:
+        """The active rows of level k's last back-end QP of this ``shape`` (nz, G rows, Aeq rows), or None."""
+        entry = self._store.get(("active", k, shape))
+        return None if entry is None else entry[1]
+
+    def remember(self, k: int, shape: tuple[int, int, int], rows: np.ndarray) -> None:
+        """Keep ``rows`` (indices into G) as level k's guess for its next QP of this ``shape``."""
+        self._put(("active", k, shape), rows, None)

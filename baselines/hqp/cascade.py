@@ -92,6 +92,7 @@ from redres.qp import DEFAULT_SOLVER, check_solver, solve_qp
 from redres.validation import positive_number
 
 from . import kernels
+from . import warm as warm_start
 from .buffers import CascadeBuffers
 from .levels import Level, check_finite_levels, level_slack
 
@@ -182,7 +183,10 @@ def solve_hierarchy_detailed(
 
     ``workspace``: a :class:`~redres_baselines.hqp.buffers.CascadeBuffers`
     kept by a caller that solves the same cascade every step (the QPs' arrays
-    are then reused; same numbers).
+    are then reused; same numbers). With ``closed_form`` it also keeps each
+    level's active rows from its last back-end QP: a QP whose previous active
+    set is still optimal (its KKT conditions checked) is solved from it
+    exactly without the back-end (:mod:`redres_baselines.hqp.warm`).
 
     Returns a :class:`HierarchySolution`: x (n,), per level w_k(x) at the
     returned x (:func:`level_slack`, which equals each level's optimal slack
@@ -200,6 +204,7 @@ def solve_hierarchy_detailed(
     if check_finite:
         check_finite_levels(levels)  # the data change every step: NaN must not reach a back-end
     settings = settings or {}
+    warm = closed_form and workspace is not None  # a guess needs a previous call's workspace
     ws = CascadeBuffers() if workspace is None else workspace
     closed = closed_form and rho2 > 0
     N: np.ndarray | None = None  # orthonormal rows spanning the kept equalities folded so far
@@ -291,7 +296,16 @@ def solve_hierarchy_detailed(
                     Aeq[:, :n] = N
                 else:
                     Aeq = N
-            sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
+            sol = None
+            if warm:  # the previous step's active rows, when they are still optimal (redres_baselines.hqp.warm)
+                shape = (nz, 0 if G is None else G.shape[0], 0 if Aeq is None else Aeq.shape[0])
+                guess = ws.guess(k, shape)
+                if guess is not None:
+                    sol = warm_start.solve_from_guess(P, qv, G, h, Aeq, beq, guess)
+            if sol is None:
+                sol = solve_qp(P, qv, G, h, Aeq, beq, solver=solver, check_finite=False, **settings)
+                if warm:
+                    ws.remember(k, shape, warm_start.active_rows(sol, G, h, active_tol))
             if sol.z is not None:  # the duals of the latest back-end QP (read once, below)
                 last_duals = (sol.z, offsets[k], level if nw else None, fix_owner)
             x = sol.x[:n]
