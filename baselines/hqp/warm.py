@@ -39,9 +39,9 @@ def active_rows(sol: QPSolution, G: np.ndarray | None, h: np.ndarray | None, tol
     """The guess a back-end's answer ``sol`` gives: indices of the rows of G whose dual exceeds
     ``tol·(1 + max z)`` (the cascade's activity rule) or that hold with equality (within
     :data:`PRIMAL_TOL`): a row on its bound with a dual at the back-end's round-off is active too."""
-    if G is None or G.shape[0] == 0:
+    if G is None or h is None or G.shape[0] == 0:
         return np.zeros(0, dtype=np.intp)
-    on_bound = G.dot(sol.x) >= h - PRIMAL_TOL * (1.0 + np.abs(h))  # type: ignore[operator]
+    on_bound = G.dot(sol.x) >= h - PRIMAL_TOL * (1.0 + np.abs(h))
     z = sol.z
     if z is not None and z.size:
         on_bound |= z > tol * (1.0 + z.max())
@@ -57,8 +57,9 @@ def solve_from_guess(P: np.ndarray, q: np.ndarray, G: np.ndarray | None, h: np.n
     off W, and ``y`` (p,).
     """
     nz = q.size
-    m = 0 if G is None else G.shape[0]
-    p = 0 if A is None else A.shape[0]
+    G, h = (np.zeros((0, nz)), np.zeros(0)) if G is None or h is None else (G, h)
+    A, b = (np.zeros((0, nz)), np.zeros(0)) if A is None or b is None else (A, b)
+    m, p = G.shape[0], A.shape[0]
     k = W.size
     size = nz + k + p
     K = np.zeros((size, size))
@@ -66,13 +67,13 @@ def solve_from_guess(P: np.ndarray, q: np.ndarray, G: np.ndarray | None, h: np.n
     rhs = np.empty(size)
     np.negative(q, out=rhs[:nz])
     if k:
-        GW = G[W]  # type: ignore[index]
+        GW = G[W]
         K[nz:nz + k, :nz] = GW
         K[:nz, nz:nz + k] = GW.T
-        rhs[nz:nz + k] = h[W]  # type: ignore[index]
+        rhs[nz:nz + k] = h[W]
     if p:
         K[nz + k:, :nz] = A
-        K[:nz, nz + k:] = A.T  # type: ignore[union-attr]
+        K[:nz, nz + k:] = A.T
         rhs[nz + k:] = b
     try:
         sol = lapack.solve(K, rhs)
@@ -85,7 +86,7 @@ def solve_from_guess(P: np.ndarray, q: np.ndarray, G: np.ndarray | None, h: np.n
     if k and not lam.min() >= -DUAL_TOL * (1.0 + np.abs(lam).max()):  # a row on its bound with λ ≈ 0 may stay
         return None
     if m:
-        if not np.all(G.dot(z) <= h + PRIMAL_TOL * (1.0 + np.abs(h))):  # type: ignore[union-attr, operator]
+        if not np.all(G.dot(z) <= h + PRIMAL_TOL * (1.0 + np.abs(h))):
             return None
     duals = np.zeros(m)
     duals[W] = lam
