@@ -92,6 +92,8 @@ from redres.resolver import Command, Problem, RedundancyResolver, StepInput, cli
 from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
+from .gpm_kernels import null_acceleration_into
+
 __all__ = ["GPMResolver", "joint_limit_index", "shaped_velocity_bounds"]
 
 
@@ -187,6 +189,7 @@ class GPMResolver(RedundancyResolver):
                     f"needs finite bounds with lower < upper"
                 )
         self._iq = np.flatnonzero(has_q)
+        self._ddq0 = np.zeros(has_q.size)  # q̈₀, filled by the compiled form of null_acceleration each step
         self._iv = np.flatnonzero(has_v)
         self._qlo, self._qhi = qlo[self._iq], qhi[self._iq]
         self._vlo, self._vhi = vlo[self._iv], vhi[self._iv]
@@ -239,7 +242,11 @@ class GPMResolver(RedundancyResolver):
 
     def step(self, s: StepInput) -> Command:
         J = s.J
-        ddq0, H, Hv = self.null_acceleration(s.q if self._positions is None else self._positions(s.q), s.dq)
+        ddq0 = self._ddq0  # null_acceleration, compiled (redres_baselines.gpm_kernels)
+        H, Hv = null_acceleration_into(s.q if self._positions is None else self._positions(s.q), s.dq, self._iq,
+                                       self._qlo, self._qhi, self._iv, self._vlo, self._vhi, self._vqlo, self._vqhi,
+                                       self.null_damping, self.gain, self.velocity_gain, self.horizon,
+                                       self.max_acceleration, self.distance_floor, ddq0)
         extra = {}
         if self._prows.size:
             push, extra["repulsive_index"] = self.repulsive_acceleration(s)

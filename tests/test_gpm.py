@@ -196,3 +196,49 @@ def test_one_sided_limits_are_refused():
 def test_bad_parameters(kwargs, text):
     with pytest.raises(InputError, match=text):
         GPMResolver(**kwargs)
+
+
+def test_the_compiled_null_acceleration_is_the_plain_form_and_the_closed_loop_unchanged(monkeypatch):
+    """gpm's step uses redres_baselines.gpm_kernels: q̈₀, H and H_v as the numpy form of null_acceleration
+    (states inside, near and beyond the bounds), and Table 4's run gives the same commands through either."""
+    from redres_baselines import gpm as gpm_module
+    from redres_studies import paper
+
+    inst = paper.case_one(True)
+    robot = inst.robot
+    resolver = make_resolver("gpm")
+    from redres.constraints import ConstraintSet
+
+    resolver.reset(Problem(robot, inst.task, ConstraintSet(inst.constraints).bind(robot), inst.dt))
+    rng = np.random.default_rng(5)
+    for scale in (0.2, 1.0, 1.3):
+        for _ in range(20):
+            q = rng.uniform(QMIN, QMAX) * scale
+            dq = rng.uniform(DQMIN, DQMAX) * scale
+            ddq0, H, Hv = resolver.null_acceleration(q, dq)
+            out = np.empty(7)
+            H2, Hv2 = gpm_module.null_acceleration_into(
+                q, dq, resolver._iq, resolver._qlo, resolver._qhi, resolver._iv, resolver._vlo, resolver._vhi,
+                resolver._vqlo, resolver._vqhi, resolver.null_damping, resolver.gain, resolver.velocity_gain,
+                resolver.horizon, resolver.max_acceleration, resolver.distance_floor, out)
+            np.testing.assert_allclose(out, ddq0, rtol=1e-13, atol=1e-13)
+            assert H2 == pytest.approx(H, rel=1e-13) and Hv2 == pytest.approx(Hv, rel=1e-13)
+
+    def run():
+        log = simulate(robot, inst.task, inst.trajectory, make_resolver("gpm"), inst.q0,
+                       constraints=inst.constraints, dt=inst.dt, duration=6.0)
+        assert log.status == "completed"
+        return log.ddq[:-1]
+
+    fast = run()
+
+    def plain(q, dq, iq, qlo, qhi, iv, vlo, vhi, vqlo, vqhi, kn, kg, kv, T, a, floor, out):
+        r = GPMResolver(null_damping=kn, gain=kg, velocity_gain=kv, horizon=T, max_acceleration=a,
+                        distance_floor=floor)
+        r._iq, r._qlo, r._qhi, r._iv, r._vlo, r._vhi, r._vqlo, r._vqhi = iq, qlo, qhi, iv, vlo, vhi, vqlo, vqhi
+        ddq0, H, Hv = r.null_acceleration(q, dq)
+        out[:] = ddq0
+        return H, Hv
+
+    monkeypatch.setattr(gpm_module, "null_acceleration_into", plain)
+    np.testing.assert_array_equal(fast, run())  # the same operations in the same order: the same numbers
