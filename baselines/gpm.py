@@ -92,7 +92,7 @@ from redres.resolver import Command, Problem, RedundancyResolver, StepInput, cli
 from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
-from .gpm_kernels import null_acceleration_into
+from .kernels import null_acceleration_into
 
 __all__ = ["GPMResolver", "joint_limit_index", "shaped_velocity_bounds"]
 
@@ -242,7 +242,7 @@ class GPMResolver(RedundancyResolver):
 
     def step(self, s: StepInput) -> Command:
         J = s.J
-        ddq0 = self._ddq0  # null_acceleration, compiled (redres_baselines.gpm_kernels)
+        ddq0 = self._ddq0  # null_acceleration, compiled (redres_baselines.kernels)
         H, Hv = null_acceleration_into(s.q if self._positions is None else self._positions(s.q), s.dq, self._iq,
                                        self._qlo, self._qhi, self._iv, self._vlo, self._vhi, self._vqlo, self._vqhi,
                                        self.null_damping, self.gain, self.velocity_gain, self.horizon,

@@ -93,6 +93,8 @@ from redres.resolver import Command, Problem, RedundancyResolver, StepInput, cli
 from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
+from .kernels import acceleration_bounds_into, inside_box
+
 __all__ = ["SNSResolver", "SNSResult", "sns_solve", "acceleration_bounds", "task_scaling"]
 
 
@@ -169,7 +171,7 @@ def sns_solve(J: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
         c = uN + P[:, 1]  # saturated rows of (J W)⁺ are zero: they keep u_N
         u = a + c
         s_last = (a, c, sigma)
-        if (u >= lower - tol).all() and (u <= upper + tol).all():
+        if inside_box(u, lower, upper, tol):  # lower − tol ≤ u ≤ upper + tol
             return SNSResult(u, 1.0, ~free, it, True, sigma)
         s, j = task_scaling(a, c, lower, upper, free)
         if s >= 0.0 and (best is None or s > best[0]):
@@ -262,8 +264,10 @@ class SNSResolver(RedundancyResolver):
             lower, upper, conflict = self._command.box(s.q, s.dq)
         else:
             q = s.q if self._positions is None else self._positions(s.q)
-            lower, upper, conflict = acceleration_bounds(
-                q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt, self.max_acceleration)
+            n = s.dq.size  # acceleration_bounds, compiled (fresh arrays: the diagnostics keep them)
+            lower, upper, conflict = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
+            acceleration_bounds_into(q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt,
+                                     self.max_acceleration, lower, upper, conflict)
         full = clik_acceleration(s, self._kp, self._kd)  # ẍ_r − J̇q̇
         ref = full + s.Jdot_dq  # ẍ_r: the part that is scaled
         ddq0 = -self.null_damping * s.dq if self.null_damping else None

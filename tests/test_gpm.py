@@ -199,7 +199,7 @@ def test_bad_parameters(kwargs, text):
 
 
 def test_the_compiled_null_acceleration_is_the_plain_form_and_the_closed_loop_unchanged(monkeypatch):
-    """gpm's step uses redres_baselines.gpm_kernels: q̈₀, H and H_v as the numpy form of null_acceleration
+    """gpm's step uses redres_baselines.kernels: q̈₀, H and H_v as the numpy form of null_acceleration
     (states inside, near and beyond the bounds), and Table 4's run gives the same commands through either."""
     from redres_baselines import gpm as gpm_module
     from redres_studies import paper

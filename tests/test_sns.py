@@ -166,3 +166,46 @@ def test_sphere_is_refused():
 def test_bad_parameters(kwargs, text):
     with pytest.raises(InputError, match=text):
         SNSResolver(**kwargs)
+
+
+def test_the_compiled_box_is_the_plain_form_and_the_closed_loop_unchanged(monkeypatch):
+    """sns's step uses redres_baselines.kernels: the box (conflicts, ±inf limits, states beyond the limits
+    included) bit for bit as acceleration_bounds, and Table 4's run gives the same commands through either."""
+    from redres_baselines import kernels
+    from redres_baselines import sns as sns_module
+    from redres_studies import paper
+
+    rng = np.random.default_rng(11)
+    q_min, q_max = np.array([-1.0, -2.0, -np.inf, -1.5, -1.0]), np.array([1.0, 2.0, np.inf, 1.5, np.inf])
+    dq_min, dq_max = np.full(5, -0.8), np.array([0.8, 0.8, 0.8, np.inf, 0.8])
+    for _ in range(200):
+        q, dq = rng.uniform(-2.5, 2.5, 5), rng.uniform(-1.5, 1.5, 5)
+        dt, A = float(rng.choice([1e-3, 1e-2])), float(rng.choice([10.0, np.inf, 0.5]))
+        ref = acceleration_bounds(q, dq, q_min, q_max, dq_min, dq_max, dt, A)
+        out = np.empty(5), np.empty(5), np.empty(5, dtype=bool)
+        kernels.acceleration_bounds_into(q, dq, q_min, q_max, dq_min, dq_max, dt, A, *out)
+        for got, want in zip(out, ref, strict=True):
+            np.testing.assert_array_equal(got, want)
+        tol = 1e-9
+        u = rng.uniform(-2, 2, 5)
+        assert kernels.inside_box(u, ref[0], ref[1], tol) == bool((u >= ref[0] - tol).all() and
+                                                                  (u <= ref[1] + tol).all())
+    assert not kernels.inside_box(np.array([np.nan]), np.array([-1.0]), np.array([1.0]), 0.0)
+
+    inst = paper.case_one(True)
+
+    def run():
+        log = simulate(inst.robot, inst.task, inst.trajectory, make_resolver("sns"), inst.q0,
+                       constraints=inst.constraints, dt=inst.dt, duration=6.0)
+        assert log.status == "completed"
+        return log.ddq[:-1]
+
+    fast = run()
+
+    def plain_box(q, dq, q_min, q_max, dq_min, dq_max, dt, A, lower, upper, conflict):
+        lower[:], upper[:], conflict[:] = acceleration_bounds(q, dq, q_min, q_max, dq_min, dq_max, dt, A)
+
+    monkeypatch.setattr(sns_module, "acceleration_bounds_into", plain_box)
+    monkeypatch.setattr(sns_module, "inside_box",
+                        lambda u, lo, hi, tol: bool((u >= lo - tol).all() and (u <= hi + tol).all()))
+    np.testing.assert_array_equal(fast, run())  # the same operations in the same order: the same numbers
