@@ -260,14 +260,16 @@ class SNSResolver(RedundancyResolver):
         self._command = CommandBounds.of(problem.constraints, robot, problem.dt)
 
     def step(self, s: StepInput) -> Command:
+        conflict: int | np.ndarray  # joints in conflict: a count (the command's box) or a mask
         if self._command is not None:  # the datasheet's limits (module docstring)
             lower, upper, conflict = self._command.box(s.q, s.dq)
         else:
             q = s.q if self._positions is None else self._positions(s.q)
             n = s.dq.size  # acceleration_bounds, compiled (fresh arrays: the diagnostics keep them)
-            lower, upper, conflict = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
+            lower, upper, mask = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
             acceleration_bounds_into(q, s.dq, self._qlo, self._qhi, self._vlo, self._vhi, self._dt,
-                                     self.max_acceleration, lower, upper, conflict)
+                                     self.max_acceleration, lower, upper, mask)
+            conflict = mask
         full = clik_acceleration(s, self._kp, self._kd)  # ẍ_r − J̇q̇
         ref = full + s.Jdot_dq  # ẍ_r: the part that is scaled
         ddq0 = -self.null_damping * s.dq if self.null_damping else None
