@@ -41,8 +41,9 @@ def refresh(readme: str | Path) -> list[str]:
         source = readme.parent / m["path"]
         if not source.is_file():
             raise InputError(f"{readme} quotes {m['path']!r}, which is not a file under {readme.parent}")
-        body = source.read_text(encoding="utf-8").strip() + "\n"
-        if body.strip() != m["body"].strip():
+        body = source.read_text(encoding="utf-8")
+        body += "" if body.endswith("\n") else "\n"
+        if body != m["body"]:
             changed.append(m["path"])
         return f"<!-- begin {m['path']} -->\n{body}<!-- end {m['path']} -->"
 

@@ -32,16 +32,6 @@ def test_the_architecture_section_names_every_core_module_and_every_kind_of_chan
         assert change in section
 
 
-def test_the_readme_quotes_every_quoted_report_unedited():
-    """Every ``<!-- begin PATH -->`` … ``<!-- end PATH -->`` block holds the file PATH as it is."""
-    from redres_studies.quotes import quoted_blocks
-
-    blocks = quoted_blocks(README.read_text(encoding="utf-8"))
-    assert {"reports/campaign-deploy/deployability.md", "reports/bench-summary.md"} <= set(blocks)
-    for name, quoted in blocks.items():
-        assert quoted.strip() == (README.parent / name).read_text(encoding="utf-8").strip(), name
-
-
 def test_refresh_copies_each_quoted_file_into_its_block(tmp_path):
     from redres.errors import InputError
     from redres_studies.quotes import quoted_blocks, refresh

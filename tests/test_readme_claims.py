@@ -20,7 +20,7 @@ def _quotes() -> list[tuple[str, str]]:
 
 def test_the_readme_quotes_generated_files():
     assert {"reports/campaign/headline.md", "reports/campaign-robust/headline.md",
-            "reports/campaign-deploy/deployability.md"} <= {name for name, _ in _quotes()}
+            "reports/campaign-deploy/deployability.md", "reports/bench-summary.md"} <= {name for name, _ in _quotes()}
 
 
 @pytest.mark.parametrize("name, body", _quotes(), ids=[name for name, _ in _quotes()])
