@@ -513,3 +513,18 @@ def test_a_wait_on_a_future_raises_a_noted_interrupt():
     done = concurrent.futures.Future()
     done.set_result(3)
     assert wait_result(done) == 3  # outside a block: future.result()
+
+
+def test_the_throughput_line_divides_the_stored_steps_by_the_runs_and_the_sessions_times():
+    import pandas as pd
+
+    from redres_studies.campaign.report_sections import throughput_line
+
+    runs = pd.DataFrame({"n_steps": [1000, 3000], "run_s": [0.5, 1.5], "us_per_step_median": [100.0, 100.0]})
+    sessions = [{"computed": 2, "wall_s": 1.0, "workers": 2}, {"computed": 0, "wall_s": 9.0, "workers": 1}]
+    line = throughput_line(runs, sessions)
+    assert "2000 simulated steps per second per worker inside the runs (20% of their time in the resolvers' " \
+           "steps); 2000 over the computing sessions'" in line  # 4000 steps in 2 s of runs and 1 s × 2 workers
+    unrecorded = throughput_line(runs, [{"computed": 2, "wall_s": "?"}])
+    assert "inside the runs" in unrecorded and "sessions" not in unrecorded
+    assert "not recorded" in throughput_line(runs.drop(columns="run_s"), sessions)

@@ -37,7 +37,15 @@ from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
 from .cells import fmt, md, pair_matrix, rate_cell
-from .report_sections import code_lines, fragile_lines, plant_labels, plant_lines, session_line, tolerance_lines
+from .report_sections import (
+    code_lines,
+    fragile_lines,
+    plant_labels,
+    plant_lines,
+    session_line,
+    throughput_line,
+    tolerance_lines,
+)
 from .stats import (
     NOT_JUDGED,
     fragile_runs,
@@ -372,7 +380,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "## Machine and versions", "", "This report was rendered on: " + _hardware(), "",
               ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions (each computing call, "
               "in order; campaign.json has each one's versions, CPU, BLAS and command line):", ""]
-    lines += [session_line(s) for s in sessions] + [""]
+    lines += [session_line(s) for s in sessions] + ["", throughput_line(runs, sessions), ""]
     return "\n".join(lines)
 
 

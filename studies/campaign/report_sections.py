@@ -7,6 +7,7 @@ comparison of the methods between plants.
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from redres.fragility import MARGIN_MULTIPLE, PERTURBATION, SIGMA_FRAGILE
@@ -16,7 +17,8 @@ from .cells import md
 from .plants import plant_label
 from .stats import code_versions, fragile_runs, success_by_tolerance
 
-__all__ = ["code_lines", "tolerance_lines", "fragile_lines", "session_line", "plant_labels", "plant_lines"]
+__all__ = ["code_lines", "tolerance_lines", "fragile_lines", "session_line", "throughput_line", "plant_labels",
+           "plant_lines"]
 
 
 def code_lines(runs: pd.DataFrame, sessions: list[dict], current: str | None) -> list[str]:
@@ -80,6 +82,39 @@ def session_line(s: dict) -> str:
     return (f"- {status}{s.get('scheduler', '?')} ({s.get('workers', '?')} workers): {s.get('computed', 0)} runs "
             f"computed, {s.get('skipped', '?')} already there, {s.get('wall_s', '?')} s"
             + (f", code `{code}`" if code else "") + cpu)
+
+
+def throughput_line(runs: pd.DataFrame, sessions: list[dict]) -> str:
+    """Simulated steps per second per worker: in the runs themselves, and over the sessions' wall time.
+
+    In the runs: Σ ``n_steps`` / Σ ``run_s`` (the closed loop with its set-up and
+    logging, not the fragility re-runs), with the share of that time the
+    resolvers' steps take (Σ ``n_steps`` × ``us_per_step_median``). Over the sessions: Σ ``n_steps`` / Σ
+    (``wall_s`` × ``workers``) of the sessions that computed runs, when every
+    one of them recorded both; the gap between the two is what a campaign
+    spends outside the runs it stores (fragility re-runs, verdicts, run
+    logs, scheduling, store writes, start-up).
+    """
+    if "run_s" not in runs or "n_steps" not in runs:
+        return "Throughput: not recorded (rows from before runs carried `run_s`)."
+    timed = runs[np.isfinite(runs["run_s"].astype(float)) & (runs["run_s"] > 0)]
+    steps = float(timed["n_steps"].sum())
+    if not (len(timed) and steps):
+        return "Throughput: no timed run."
+    run_s = float(timed["run_s"].sum())
+    text = f"Throughput: {steps / run_s:.0f} simulated steps per second per worker inside the runs"
+    if "us_per_step_median" in timed:  # the resolvers' own steps, of the run's time
+        stepping = (timed["n_steps"] * timed["us_per_step_median"].astype(float)).sum() * 1e-6
+        if np.isfinite(stepping):
+            text += f" ({stepping / run_s:.0%} of their time in the resolvers' steps)"
+    computing = [s for s in sessions if s.get("computed", 1)]
+    worker_s = [float(s["wall_s"]) * float(s["workers"]) for s in computing
+                if isinstance(s.get("wall_s"), (int, float)) and isinstance(s.get("workers"), (int, float))]
+    if computing and len(worker_s) == len(computing) and sum(worker_s) > 0:
+        total = float(runs["n_steps"].sum())
+        text += (f"; {total / sum(worker_s):.0f} over the computing sessions' wall time × workers (the rest: "
+                 "fragility re-runs, verdicts, run logs, scheduling, store writes, start-up)")
+    return text + "."
 
 
 def plant_labels(runs: pd.DataFrame) -> pd.DataFrame:
