@@ -12,7 +12,7 @@ def test_quick_bench_writes_files_and_columns(tmp_path):
                        profile=True, progress=lambda msg: None)
     csv = tmp_path / "bench.csv"
     md = tmp_path / "bench.md"
-    assert csv.is_file() and md.is_file()
+    assert csv.is_file() and md.is_file() and (tmp_path / "bench-summary.md").is_file()
     assert (tmp_path / "figures" / "bench_dof.png").stat().st_size > 0
     assert (tmp_path / "figures" / "bench_constraints.png").stat().st_size > 0
     df = pd.read_csv(csv)
@@ -195,3 +195,67 @@ def test_pinks_side_by_side_probe_runs_in_an_installation_and_feeds_its_target(m
     assert table.loc["Pink's step on Table 4 / at abc, side by side (median of rounds)", ""] == "met"  # 1.02
     fastest = table.loc["Pink's step on Table 4 / at abc, side by side (fastest block of all rounds)"]
     assert fastest["measured"] == "1.12" and fastest[""] == "NOT met"
+
+
+def test_third_rung_targets_read_the_loops_against_pinks_step_and_case3_against_table4():
+    """Loops against Pink's *step*; hqp constraints-first's spread; Table 5's and Case III's loops against Table 4's."""
+    from redres_studies.bench.targets import targets
+
+    def row(method, scenario, step, loop, p95=None):
+        return {"method": method, "scenario": scenario, "status": "completed", "us_per_step_median": step,
+                "us_per_step_p95": step if p95 is None else p95, "loop_us_median": loop}
+
+    rows = pd.DataFrame([
+        row("pink", "table4", 100.0, 300.0),
+        row("vjwln", "table4", 15.0, 19.0), row("ln", "table4", 5.0, 13.0),
+        row("hqp-constraints-first", "table4", 39.0, 100.0, p95=79.0),
+        row("sns", "table4", 21.0, 50.0), row("gpm", "table4", 19.0, 50.0),
+        row("vjwln", "case3", 20.0, 28.0), row("ln", "case3", 6.0, 20.0), row("ln", "table5", 6.0, 19.0),
+    ])
+    table = targets(rows, None).set_index("target")[""]
+    assert table["vjwln closed loop on Table 4 / Pink's step"] == "met"  # 0.19 (its loop / Pink's loop: 0.063)
+    assert table["ln closed loop on Table 4 / Pink's step"] == "NOT met"  # 0.13
+    assert table["vjwln step on Table 4 / Pink's (third rung)"] == "met"
+    assert table["hqp constraints-first step on Table 4 / Pink's (third rung)"] == "met"
+    assert table["hqp constraints-first step on Table 4: p95 / median"] == "NOT met"  # 2.03
+    assert table["sns step on Table 4 / Pink's"] == "NOT met" and table["gpm step on Table 4 / Pink's"] == "met"
+    assert table["vjwln closed loop on Case III (a distance row) / on Table 4"] == "met"  # 1.47
+    assert table["ln closed loop on Case III (a distance row) / on Table 4"] == "NOT met"  # 1.54
+    assert table["ln closed loop on Table 5 (dual arm) / on Table 4"] == "met"  # 1.46
+    assert table["vjwln closed loop on Table 5 / on Table 4"] == "—"  # not measured
+
+
+def test_case3_is_a_bench_scenario_with_its_distance_row():
+    from redres.constraints import ConstraintSet, DistanceConstraint
+
+    inst = SCENARIOS["case3"].build()
+    assert any(isinstance(c, DistanceConstraint) for c in inst.constraints)
+    assert ConstraintSet(inst.constraints).bind(inst.robot).size == 8  # the box (48) and one distance row
+
+
+def test_the_summary_is_rendered_from_the_tables_and_again_from_the_stored_files(tmp_path):
+    """bench-summary.md: the ratios of the run's rows; written with its extras, rendered again from them alone."""
+    from redres_studies.bench.summary import render_summary, write_summary
+
+    rows = pd.DataFrame([
+        {"method": "pink", "scenario": "table4", "status": "completed", "us_per_step_median": 200.0,
+         "us_per_step_p95": 210.0, "loop_us_median": 250.0},
+        {"method": "vjwln", "scenario": "table4", "status": "completed", "us_per_step_median": 22.0,
+         "us_per_step_p95": 23.0, "loop_us_median": 50.0},
+        {"method": "vjwln", "scenario": "case3", "status": "completed", "us_per_step_median": 30.0,
+         "us_per_step_p95": 31.0, "loop_us_median": 65.0},
+    ])
+    rows.to_csv(tmp_path / "bench.csv", index=False)
+    throughput = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01},
+                               {"workers": 2, "speedup": 1.8, "overhead": 0.02}])
+    paths = write_summary(tmp_path, rows, {"throughput": throughput, "distance": None})
+    assert [p.name for p in paths] == ["bench-summary.md", "bench-throughput.csv"]
+    text = paths[0].read_text(encoding="utf-8")
+    assert "`vjwln`: step 0.11×, closed loop 0.25× (0.20× Pink's loop)" in text
+    assert "Case III's distance row 1.30× (`vjwln`), not measured (`ln`)" in text
+    assert "two Dask workers: 1.80× faster" in text and "`ln`: step not measured" in text
+    assert "met" in text.splitlines()[-1]
+    paths[0].unlink()
+    assert render_summary(tmp_path).read_text(encoding="utf-8") == text
+    write_summary(tmp_path, rows, {})  # a run that did not measure the throughput drops the stale table
+    assert not (tmp_path / "bench-throughput.csv").exists()
