@@ -395,8 +395,9 @@ def test_cascade_with_reused_arrays_equals_the_cascade_from_scratch(seed):
                 solve_hierarchy_detailed(levels, n, workspace=buffers)
             continue
         fast = solve_hierarchy_detailed(levels, n, workspace=buffers)
-        # same QPs; ProxQP itself varies at round-off between identical calls
-        np.testing.assert_allclose(fast.x, plain.x, rtol=0, atol=1e-9)
+        # same QPs; from the second call on, a level whose previous active set is still optimal is solved
+        # exactly from its KKT system (hqp.warm), the plain cascade by ProxQP to its tolerance (~1e-8 relative)
+        np.testing.assert_allclose(fast.x, plain.x, rtol=1e-7, atol=1e-9)
         for a, b in zip(fast.active, plain.active, strict=True):
             np.testing.assert_array_equal(a, b)
 

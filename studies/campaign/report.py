@@ -37,18 +37,11 @@ from redres.resolver import get_resolver_class
 from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
+from . import report_sections as sections
 from .cells import fmt, md, pair_matrix, rate_cell
 from .page import replay_links, write_page
 from .replays import worst_runs
-from .report_sections import (
-    code_lines,
-    fragile_lines,
-    plant_labels,
-    plant_lines,
-    session_line,
-    throughput_line,
-    tolerance_lines,
-)
+from .report_sections import plant_labels
 from .stats import (
     NOT_JUDGED,
     fragile_runs,
@@ -326,7 +319,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
     resolvers = {m: spec.get("resolver", m) for m, spec in settings.get("methods", {}).items()}
     lines += [f"{len(runs)} runs: {runs.groupby(['family', 'robot', 'seed']).ngroups} scenarios × "
               f"{runs['method'].nunique()} methods.", "", *plant_lines]
-    lines += code_lines(runs, sessions, current_code)
+    lines += sections.code_lines(runs, sessions, current_code)
     lines += ["## Outcomes per method", "", counts.rename_axis("method").reset_index().to_markdown(index=False), "",
               "## Summary", "",
               f"Success = completed with every constraint kept (margin ≥ −tol, success tolerance "
@@ -337,8 +330,8 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "that could not be evaluated). `fragile`: runs whose verdict a 1e-9 rad change of the start "
               "flips; `declared tol.`: the method's own declared constraint tolerance, shown beside its "
               "verdict, never used for it.", "", md(display_table(summary, resolvers)), ""]
-    lines += tolerance_lines(runs, order, tolerance)
-    lines += fragile_lines(runs)
+    lines += sections.tolerance_lines(runs, order, tolerance)
+    lines += sections.fragile_lines(runs)
     lines += ["## Paired comparison (same seeds)", "",
               "Cell (A, B): seeds on which A succeeded and B did not. Counts, McNemar p-values and "
               "the IAE of both on the seeds both succeeded are in `paired.csv`.", ""]
@@ -374,7 +367,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "## Machine and versions", "", "This report was rendered on: " + _hardware(), "",
               ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions (each computing call, "
               "in order; campaign.json has each one's versions, CPU, BLAS and command line):", ""]
-    lines += [session_line(s) for s in sessions] + ["", throughput_line(runs, sessions), ""]
+    lines += [sections.session_line(s) for s in sessions] + ["", sections.throughput_line(runs, sessions), ""]
     return "\n".join(lines)
 
 
@@ -417,7 +410,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     present = set(runs["plant_label"])
     plants = [p for p in known_plants if p in present] + sorted(present - set(known_plants))
     comparison, ranking = plant_comparison(runs, plants, order), plant_ranking(runs, plants, order)
-    lines = plant_lines(plants, comparison, ranking)
+    lines = sections.plant_lines(plants, comparison, ranking)
     tuned_lines, tuned_tables = tuned_section(out, runs)  # default vs tuned, before the plant labels
     if len(plants) > 1:  # each (method, plant) its own row in everything below
         runs = runs.assign(method=runs["method"] + " @ " + runs["plant_label"])
