@@ -11,6 +11,14 @@ Every report writer (``redres reproduce``, ``campaign``, ``robustness``,
   (a campaign's rows may be older than its report, which is re-rendered
   from them).
 
+Rows are stale when a source that computes rows changed since their
+commit. The sources of :data:`RENDER_ONLY` only render reports from stored
+rows (tables, pages, headlines, quotes, these stamps): no function of theirs
+runs while a worker computes a row (``tests/test_freshness.py`` traces a
+batch of every family and method to check it), so a change to one of them
+leaves the rows fresh and the report stale until it is re-rendered
+(``redres campaign --report-only``).
+
 :func:`check_freshness` compares a directory's stamps with the sources as
 they are now: a report is *stale* when a stamped source changed or vanished,
 or when its rows come from a commit whose sources differ from the current
@@ -35,13 +43,22 @@ from redres.errors import InputError
 
 from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
 
-__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "loaded_sources", "write_stamp", "Freshness", "check_freshness",
-           "stale_stamps", "register"]
+__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "RENDER_ONLY", "loaded_sources", "write_stamp", "Freshness",
+           "check_freshness", "stale_stamps", "register"]
 
 STAMP_SUFFIX = ".stamp.json"
 #: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
 #: in the stamps that write them, but only these are reported as unstamped).
 REPORT_SUFFIXES = (".md", ".csv", ".tex", ".parquet")
+
+
+#: Checkout paths of the sources that only render reports from stored rows (module docstring).
+RENDER_ONLY = frozenset({
+    "studies/freshness.py", "studies/pages.py", "studies/quotes.py",
+    "studies/campaign/cells.py", "studies/campaign/deploy_report.py", "studies/campaign/headline.py",
+    "studies/campaign/page.py", "studies/campaign/report.py", "studies/campaign/report_sections.py",
+    "studies/campaign/tuned_report.py",
+})
 
 
 def loaded_sources() -> list[str]:
@@ -117,13 +134,16 @@ def _rows_stale(code: str, root: Path | None, current_sources: str) -> str | Non
     commit = code.removesuffix("+changes")
     if commit.startswith("redres ") or root is None:
         return f"{code} (not a commit: cannot be compared)"
-    diff = subprocess.run(["git", "-C", str(root), "diff", "--quiet", commit, "--", *SOURCE_PACKAGES.values()],
+    diff = subprocess.run(["git", "-C", str(root), "diff", "--name-only", commit, "--", *SOURCE_PACKAGES.values()],
                           capture_output=True, text=True, timeout=30)
-    if diff.returncode == 0 and not code.endswith("+changes"):
-        return None
-    if diff.returncode > 1:
+    if diff.returncode != 0:
         return f"{code} (unknown to this checkout)"
-    return f"{code} (sources changed since)" if diff.returncode == 1 else f"{code} (uncommitted changes)"
+    changed = [f for f in diff.stdout.splitlines() if f and f not in RENDER_ONLY]
+    if code.endswith("+changes"):
+        return f"{code} (uncommitted changes)"
+    if not changed:
+        return None
+    return f"{code} (sources changed since: {', '.join(changed[:3])}{' …' if len(changed) > 3 else ''})"
 
 
 def check_freshness(reports: str | Path, root: str | Path | None = None) -> tuple[list[Freshness], list[str]]:

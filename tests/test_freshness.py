@@ -76,3 +76,64 @@ def test_stamps_default_to_the_loaded_sources_and_refuse_unknown_ones(tmp_path):
         write_stamp(tmp_path, "bad", [], sources=["redres/nothing.py"])
     with pytest.raises(InputError, match="not a directory"):
         check_freshness(tmp_path / "missing")
+
+
+def test_a_change_to_a_render_only_source_leaves_the_rows_fresh(copy):
+    from redres_studies.freshness import RENDER_ONLY
+
+    root, commit = copy
+    reports = root / "reports"
+    write_stamp(reports, "demo", ["table.md"], sources=["studies/campaign/page.py"], root=root, rows_code=[commit])
+    _touch(root / "studies" / "campaign" / "page.py")
+    (results,), _ = check_freshness(reports, root)
+    assert "studies/campaign/page.py" in RENDER_ONLY
+    assert results.rows == [] and results.changed == ["studies/campaign/page.py"]  # re-render, no re-run
+    _touch(root / "studies" / "campaign" / "worker.py")
+    (results,), _ = check_freshness(reports, root)
+    assert results.rows and "studies/campaign/worker.py" in results.rows[0]
+
+
+TRACE_BATCH = r"""
+import json, sys
+from pathlib import Path
+from redres.resolver import get_resolver_class
+from redres_studies.campaign.families import get_family
+from redres_studies.campaign.methods import catalogue
+from redres_studies.campaign.worker import CampaignContext, run_batch
+from redres_studies.provenance import source_files
+
+families = [get_family(name) for name in sys.argv[1].split()]
+specs = catalogue()
+ctx = CampaignContext(families={f.name: f for f in families}, methods=specs,
+                      classes={s.resolver: get_resolver_class(s.resolver) for s in specs.values()},
+                      duration=0.05, fragile_seeds=1)
+keys = [(f.name, f.robots[0], 0, m, "exact", "{}") for f in families for m in specs]
+by_file = {str(path.resolve()): key for key, path in source_files().items()}
+ran = set()
+
+def profile(frame, event, arg):
+    if event == "call":
+        name = by_file.get(frame.f_code.co_filename)
+        if name:
+            ran.add(name)
+
+sys.setprofile(profile)
+rows = run_batch(keys, ctx)["rows"]
+sys.setprofile(None)
+print(json.dumps({"rows": len(rows), "statuses": sorted({r["status"] for r in rows}), "ran": sorted(ran)}))
+"""
+
+
+def test_no_render_only_source_runs_while_a_worker_computes_rows():
+    """Every family of the committed campaigns and every method: the functions that ran, traced."""
+    from redres_studies.campaign.methods import catalogue
+    from redres_studies.freshness import RENDER_ONLY
+
+    families = "case1 case1-fast case1-vel dual-arm urdf urdf-deploy"
+    done = subprocess.run([sys.executable, "-c", TRACE_BATCH, families], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["rows"] == 6 * len(catalogue()) and report["statuses"] != ["error"], report
+    assert "redres/simulate.py" in report["ran"] or "redres/loop.py" in report["ran"], report["ran"]
+    assert set(report["ran"]) & RENDER_ONLY == set()

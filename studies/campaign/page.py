@@ -139,6 +139,13 @@ def pair_figure(paired: pd.DataFrame, order: list[str], title: str):
     return _layout(fig, title, len(present))
 
 
+def _in_group(frame: pd.DataFrame, family: str, robot: str) -> pd.DataFrame:
+    """The rows of a report table for one (family, robot); an empty table (no columns) stays empty."""
+    if frame.empty or "family" not in frame:
+        return frame.iloc[0:0]
+    return frame[(frame["family"] == family) & (frame["robot"] == robot)]
+
+
 def write_page(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, paired: pd.DataFrame,
                by_tolerance: pd.DataFrame, order: list[str], tolerance: TolerancePolicy, links: list[str | None],
                tolerances) -> Path:
@@ -157,17 +164,18 @@ def write_page(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, paired: pd.
         methods = [m for m in order if m in set(sub["method"])]
         where = f"{family} / {robot}"
         page.heading(where)
-        in_group = lambda frame, f=family, r=robot: frame[(frame["family"] == f) & (frame["robot"] == r)]
         accepted = sub[~result.loc[sub.index].isin(NOT_JUDGED)]
+        pairs = _in_group(paired, family, robot)  # none with a single method
         page.figures([
-            rate_figure(in_group(summary), methods, f"{where}: success and deployable rates"),
-            tolerance_figure(in_group(by_tolerance), tolerances, f"{where}: success rate against the tolerance",
-                             tolerance.default),
+            rate_figure(_in_group(summary, family, robot), methods, f"{where}: success and deployable rates"),
+            tolerance_figure(_in_group(by_tolerance, family, robot), tolerances,
+                             f"{where}: success rate against the tolerance", tolerance.default),
             distribution_figure(sub[result.loc[sub.index].eq("success")], "iae", methods,
                                 f"{where}: IAE of the successful runs", "IAE [m·s]"),
             distribution_figure(accepted, "max_violation", methods, f"{where}: max. violation of the accepted runs",
                                 "max. violation", mark=tolerance.default),
-            pair_figure(in_group(paired), methods, f"{where}: paired comparison (A kept, B lost; seeds)"),
+            *([pair_figure(pairs, methods, f"{where}: paired comparison (A kept, B lost; seeds)")]
+              if len(pairs) else []),
         ])
     page.heading("Every run")
     page.text("Filter by family, robot, method and outcome; click a heading to sort. A lost or fragile run links "
