@@ -3,7 +3,8 @@
 Every number a reader quotes from a campaign comes from here, never typed:
 
 - the scope: the code that computed the rows, the success tolerance, and per
-  family its robots and seeds (the ranges are in CAMPAIGN.md);
+  family its robots, seeds and the ranges its scenarios are drawn from (a
+  claim holds on those ranges, not beyond them);
 - per method, the runs completed with every constraint kept over the runs it
   accepted, pooled over the families, and the families it did not accept;
 - for each pair of :data:`HEADLINE_PAIRS` present, the paired comparison per
@@ -24,7 +25,8 @@ from redres.atomic import write_text
 from .cells import fmt, md
 from .stats import NOT_JUDGED, mcnemar_exact, outcome
 
-__all__ = ["HEADLINE_PAIRS", "scope_line", "kept_table", "paired_iae", "headline_text", "write_headline"]
+__all__ = ["HEADLINE_PAIRS", "scope_line", "family_lines", "kept_table", "paired_iae", "headline_text",
+           "write_headline"]
 
 #: The comparisons a headline reports, (A, B), when both methods are in the campaign.
 HEADLINE_PAIRS = (("vjwln-robust", "sns"),)
@@ -46,6 +48,18 @@ def scope_line(runs: pd.DataFrame, codes: list[str], tolerance: str) -> str:
     code = f"code {', '.join(codes)}" if codes else "code not recorded in its rows (older than provenance)"
     return (f"Computed by {code}; success tolerance {tolerance}; {len(runs)} runs on "
             + "; ".join(parts) + ".")
+
+
+def family_lines(runs: pd.DataFrame, families: dict) -> list[str]:
+    """One bullet per family of ``runs``: its description and ranges (``families``: campaign.json's
+    ``{name: {"description", "ranges"}}``); a family the settings do not describe says so."""
+    lines = []
+    for family in sorted(runs["family"].unique()):
+        info = families.get(family) or {}
+        ranges = "; ".join(f"{key}: {text}" for key, text in info.get("ranges", {}).items())
+        about = " — ".join(part for part in (info.get("description", ""), ranges) if part)
+        lines.append(f"- `{family}` — {about or 'ranges not recorded in campaign.json'}.")
+    return lines
 
 
 def kept_table(runs: pd.DataFrame, order: list[str]) -> pd.DataFrame:
@@ -87,9 +101,15 @@ def paired_iae(runs: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str) -> str:
-    """The whole ``headline.md`` (generated; quoted unedited by the README)."""
-    lines = [scope_line(runs, codes, tolerance), "", md(kept_table(runs, order)), ""]
+def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str,
+                  families: dict | None = None) -> str:
+    """The whole ``headline.md`` (generated; quoted unedited by the README); ``families`` as in
+    :func:`family_lines` (None: no ranges listed)."""
+    lines = [scope_line(runs, codes, tolerance), ""]
+    if families is not None:
+        lines += ["Scenarios drawn from (the claims below hold on these ranges):", "",
+                  *family_lines(runs, families), ""]
+    lines += [md(kept_table(runs, order)), ""]
     for a, b in HEADLINE_PAIRS:
         if {a, b} <= set(runs["method"]):
             lines += [f"`{a}` against `{b}`, seed by seed where both succeeded (IAE in m·s; sign test on the "
@@ -97,8 +117,9 @@ def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolera
     return "\n".join(lines)
 
 
-def write_headline(out: Path, runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str) -> Path:
+def write_headline(out: Path, runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str,
+                   families: dict | None = None) -> Path:
     """Write ``out/headline.md``; returns its path."""
     path = Path(out) / "headline.md"
-    write_text(path, headline_text(runs, order, codes, tolerance))
+    write_text(path, headline_text(runs, order, codes, tolerance, families))
     return path

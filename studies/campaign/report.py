@@ -463,7 +463,8 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
 
     codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
                                and s.get("code")))
-    paths["headline.md"] = write_headline(out, runs, order, codes, tolerance.describe())  # the README quotes it
+    paths["headline.md"] = write_headline(out, runs, order, codes, tolerance.describe(),  # the README quotes it
+                                          settings.get("families", {}))
     deploy = deployability_table(runs, summary, order)
     if not deploy.empty:  # the README quotes it
         paths["deployability.md"] = out / "deployability.md"
