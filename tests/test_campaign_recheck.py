@@ -63,9 +63,9 @@ def _committed_runs(campaign: Path) -> tuple[pd.DataFrame, dict]:
 @pytest.mark.parametrize("campaign", _fresh_campaigns(), ids=lambda p: p.name)
 def test_the_first_seeds_of_a_committed_campaign_give_its_verdicts(campaign, tmp_path):
     runs, settings = _committed_runs(campaign)
-    if settings.get("plants") or settings.get("params") or "plant" in runs and runs["plant"].nunique() > 1:
-        pytest.skip(f"{campaign.name}: campaigns across plants or with tuned parameters are re-run by their "
-                    "own commands")
+    if set(settings.get("plant_order", ["exact"])) != {"exact"} or runs["method"].str.contains("@").any():
+        pytest.skip(f"{campaign.name}: a campaign across plants or with tuned parameters is re-run by its own "
+                    "command")
     seeds = sorted(runs["seed"].unique())[:SEEDS_PER_FAMILY]
     robots = sorted(set(runs["robot"]) - {"paper-arm", "paper-dual-arm"}) or None
     methods = [m for m in settings["method_order"] if m in set(runs["method"])]
