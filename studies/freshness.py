@@ -84,6 +84,7 @@ def write_stamp(out: str | Path, kind: str, files: Iterable[str | Path], *, sour
                 root: str | Path | None = None, rows_code: Iterable[str] = ()) -> Path:
     """Write ``out/<kind>.stamp.json`` for the report ``files`` (see the module docstring).
 
+    ``files``: absolute paths, or relative to the working directory, or else to ``out``;
     ``sources``: checkout paths of the computing sources (default :func:`loaded_sources`);
     ``root``: the checkout to hash them in (default: the installed packages);
     ``rows_code``: code identities of the sessions that computed the report's rows.
@@ -95,11 +96,12 @@ def write_stamp(out: str | Path, kind: str, files: Iterable[str | Path], *, sour
     if missing:
         raise InputError(f"stamp of {kind!r}: no source file {missing[0]!r} (sources are under "
                          f"{', '.join(f'{d}/' for d in SOURCE_PACKAGES.values())})")
-    listed = []
+    listed, base = [], out.resolve()
     for f in files:
-        path = Path(f)
-        path = path if path.is_absolute() else out / path
-        listed.append(path.resolve().relative_to(out.resolve()).as_posix())
+        path = Path(f).resolve()  # absolute, or relative to the working directory (as the writers pass them) ...
+        if not path.is_relative_to(base):
+            path = (out / f).resolve()  # ... else relative to ``out``
+        listed.append(path.relative_to(base).as_posix())
     stamp = {"kind": kind, "code": source_commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
              "files": sorted(set(listed)), "sources": {s: file_hash(available[s]) for s in chosen},
              "rows_code": list(dict.fromkeys(rows_code))}

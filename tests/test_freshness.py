@@ -137,3 +137,16 @@ def test_no_render_only_source_runs_while_a_worker_computes_rows():
     assert report["rows"] == 6 * len(catalogue()) and report["statuses"] != ["error"], report
     assert "redres/simulate.py" in report["ran"] or "redres/loop.py" in report["ran"], report["ran"]
     assert set(report["ran"]) & RENDER_ONLY == set()
+
+
+def test_a_stamp_lists_its_files_relative_to_itself_however_the_writer_names_them(tmp_path, monkeypatch):
+    reports = tmp_path / "reports"
+    (reports / "figures").mkdir(parents=True)
+    for name in ("table.md", "figures/plot.png", "other.csv"):
+        (reports / name).write_text("x\n")
+    monkeypatch.chdir(tmp_path)
+    stamp = write_stamp(Path("reports"), "demo", [Path("reports") / "table.md", reports / "figures" / "plot.png",
+                                                  "other.csv"], sources=SOURCES, root=ROOT)
+    assert json.loads(stamp.read_text())["files"] == ["figures/plot.png", "other.csv", "table.md"]
+    (result,), unstamped = check_freshness(Path("reports"), ROOT)
+    assert unstamped == [] and result.files == ["figures/plot.png", "other.csv", "table.md"]
