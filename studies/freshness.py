@@ -177,7 +177,8 @@ def check_freshness(reports: str | Path, root: str | Path | None = None) -> tupl
         covered.update(files)
         results.append(Freshness(path, stamp.get("kind", "?"), files, changed, rows))
     unstamped = sorted(p.relative_to(reports).as_posix() for p in reports.rglob("*")
-                       if p.is_file() and p.suffix in REPORT_SUFFIXES and "runs" not in p.relative_to(reports).parts
+                       if p.is_file() and p.suffix in REPORT_SUFFIXES
+                       and not {"runs", "parts"} & set(p.relative_to(reports).parts)  # run logs, a store's parts
                        and p.relative_to(reports).as_posix() not in covered)
     return results, unstamped
 
@@ -192,6 +193,8 @@ def _handler(args: argparse.Namespace) -> int:
     if args.list_stale:
         for path in stale_stamps(args.reports, args.root):
             print(f"- `{path}`")
+        for f in check_freshness(args.reports, args.root)[1]:
+            print(f"- `{(Path(args.reports) / f).as_posix()}` (no stamp covers it)")
         return 0
     results, unstamped = check_freshness(args.reports, args.root)
     for r in results:
@@ -223,5 +226,6 @@ def register(subparsers) -> None:
                    help="the checkout whose sources to compare (default: the installed redres)")
     p.add_argument("--check", action="store_true", help="exit 1 if any report is stale or unstamped")
     p.add_argument("--list-stale", action="store_true",
-                   help="print only the stale stamps, one Markdown item each (the README's list of stale reports)")
+                   help="print only the stale stamps and the unstamped report files, one Markdown item each "
+                        "(the README's list of stale reports)")
     p.set_defaults(func=_handler)

@@ -29,7 +29,7 @@ def test_every_quoted_block_equals_its_file(name, body):
 
 
 def test_the_stale_list_is_what_freshness_finds():
-    from redres_studies.freshness import stale_stamps
+    from redres_studies.freshness import check_freshness, stale_stamps
 
     text = README.read_text(encoding="utf-8")
     block = re.search(r"<!-- begin stale reports -->\n(.*?)<!-- end stale reports -->", text, flags=re.S)
@@ -38,3 +38,6 @@ def test_the_stale_list_is_what_freshness_finds():
     found = sorted(stale_stamps(ROOT / "reports", ROOT))
     found = [Path(p).relative_to(ROOT).as_posix() if Path(p).is_absolute() else p for p in found]
     assert listed == sorted(found), "README's list of stale reports differs from `redres freshness --list-stale`"
+    listed_unstamped = sorted(re.findall(r"`reports/([^`]+)` \(no stamp covers it\)", block.group(1)))
+    assert listed_unstamped == sorted(check_freshness(ROOT / "reports", ROOT)[1]), \
+        "README's list of unstamped reports differs from `redres freshness --list-stale`"
