@@ -46,5 +46,5 @@ def test_the_scope_names_every_family_with_its_ranges():
     assert family_lines(_runs(), {}) == ["- `case1` — ranges not recorded in campaign.json."]
     text = headline_text(_runs(), ["A", "B", "C"], ["abc123"], "1e-09", families)
     assert text.startswith("Computed by code abc123; success tolerance 1e-09; 30 runs on `case1` "
-                           "(paper-arm; seeds 0–9).")
+                           "(paper-arm; 10 seeds: 0–9).")
     assert "radius: U(0.05, 0.3) m" in text

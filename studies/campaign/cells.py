@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["fmt", "rate_cell", "md", "pair_matrix"]
+__all__ = ["fmt", "rate_cell", "md", "pair_matrix", "seed_ranges"]
 
 
 def fmt(value, digits: int = 2) -> str:
@@ -34,3 +34,16 @@ def pair_matrix(paired: pd.DataFrame, order: list[str]) -> pd.DataFrame:
     for m in present:
         cells.loc[m, m] = "·"
     return cells.rename_axis("A \\ B").reset_index()
+
+
+def seed_ranges(seeds) -> str:
+    """Seeds as compact ranges: [0, 1, 2, 5, 7, 8] → "0–2, 5, 7–8"."""
+    values = sorted({int(s) for s in seeds})
+    parts, start = [], None
+    for i, s in enumerate(values):
+        if start is None:
+            start = s
+        if i + 1 == len(values) or values[i + 1] != s + 1:
+            parts.append(f"{start}" if start == s else f"{start}–{s}")
+            start = None
+    return ", ".join(parts)

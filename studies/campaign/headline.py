@@ -22,7 +22,7 @@ import pandas as pd
 
 from redres.atomic import write_text
 
-from .cells import fmt, md
+from .cells import fmt, md, seed_ranges
 from .stats import NOT_JUDGED, mcnemar_exact, outcome
 
 __all__ = ["HEADLINE_PAIRS", "scope_line", "family_lines", "kept_table", "paired_iae", "headline_text",
@@ -32,19 +32,13 @@ __all__ = ["HEADLINE_PAIRS", "scope_line", "family_lines", "kept_table", "paired
 HEADLINE_PAIRS = (("vjwln-robust", "sns"),)
 
 
-def _seed_ranges(seeds: pd.Series) -> str:
-    values = sorted(int(s) for s in seeds.unique())
-    if values == list(range(values[0], values[-1] + 1)):
-        return f"{values[0]}–{values[-1]}" if len(values) > 1 else str(values[0])
-    return ", ".join(map(str, values))
-
-
 def scope_line(runs: pd.DataFrame, codes: list[str], tolerance: str) -> str:
     """One line: the rows' code, the success tolerance, and each family's robots and seeds."""
     parts = []
     for family, group in runs.groupby("family", sort=True):
         robots = ", ".join(sorted(group["robot"].astype(str).unique()))
-        parts.append(f"`{family}` ({robots}; seeds {_seed_ranges(group['seed'])})")
+        seeds = group["seed"].unique()
+        parts.append(f"`{family}` ({robots}; {len(seeds)} seeds: {seed_ranges(seeds)})")
     code = f"code {', '.join(codes)}" if codes else "code not recorded in its rows (older than provenance)"
     return (f"Computed by {code}; success tolerance {tolerance}; {len(runs)} runs on "
             + "; ".join(parts) + ".")

@@ -38,7 +38,7 @@ from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
 from . import report_sections as sections
-from .cells import fmt, md, pair_matrix, rate_cell
+from .cells import fmt, md, pair_matrix, rate_cell, seed_ranges
 from .page import replay_links, write_page
 from .replays import worst_runs
 from .report_sections import plant_labels
@@ -61,19 +61,6 @@ __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges"
            "CSV_FORMAT", "worst_runs", "plant_labels", "declared_tolerance"]
 
 CSV_FORMAT = "%.6g"
-
-
-def seed_ranges(seeds) -> str:
-    """Seeds as compact ranges: [0, 1, 2, 5, 7, 8] → "0–2, 5, 7–8"."""
-    values = sorted({int(s) for s in seeds})
-    parts, start = [], None
-    for i, s in enumerate(values):
-        if start is None:
-            start = s
-        if i + 1 == len(values) or values[i + 1] != s + 1:
-            parts.append(f"{start}" if start == s else f"{start}–{s}")
-            start = None
-    return ", ".join(parts)
 
 
 def declared_tolerance(resolver: str) -> str:
