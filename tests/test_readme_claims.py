@@ -28,6 +28,15 @@ def test_every_quoted_block_equals_its_file(name, body):
     assert body == (ROOT / name).read_text(encoding="utf-8"), f"README's quote of {name} differs from the file"
 
 
+def _shallow() -> bool:
+    """True in a shallow clone (CI may check out one commit only)."""
+    import subprocess
+
+    done = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--is-shallow-repository"], capture_output=True,
+                          text=True)
+    return done.stdout.strip() == "true"
+
+
 def test_the_stale_list_is_what_freshness_finds():
     from redres_studies.freshness import check_freshness, stale_stamps
 
@@ -37,6 +46,12 @@ def test_the_stale_list_is_what_freshness_finds():
     listed = sorted(re.findall(r"`([^`]+\.stamp\.json)`", block.group(1)))
     found = sorted(stale_stamps(ROOT / "reports", ROOT))
     found = [Path(p).relative_to(ROOT).as_posix() if Path(p).is_absolute() else p for p in found]
+    if _shallow():  # rows from a commit this clone lacks cannot be judged here: those stamps count as listed
+        results, _ = check_freshness(ROOT / "reports", ROOT)
+        undecidable = {(ROOT / "reports" / r.stamp.relative_to(ROOT / "reports")).relative_to(ROOT).as_posix()
+                       for r in results if not r.changed and r.rows
+                       and all(why.endswith("(unknown to this checkout)") for why in r.rows)}
+        found = sorted(set(found) - undecidable | (set(listed) & undecidable))
     assert listed == sorted(found), "README's list of stale reports differs from `redres freshness --list-stale`"
     listed_unstamped = sorted(re.findall(r"`reports/([^`]+)` \(no stamp covers it\)", block.group(1)))
     assert listed_unstamped == sorted(check_freshness(ROOT / "reports", ROOT)[1]), \
