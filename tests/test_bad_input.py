@@ -442,7 +442,7 @@ def test_after_the_warm_up_the_readme_api_example_compiles_nothing(capsys):
     capsys.readouterr()
     assert compiled_signatures() == before  # no kernel compiled, or loaded, by the first API call
     quick = readme.split("## Quick start", 1)[1].split("\n## ", 1)[0]
-    assert "redres warm-up" in quick and "about 25 s" in quick
+    assert "redres warm-up" in quick and "prints its time" in quick  # the README types no duration
 
 
 def test_no_nan_or_inf_crosses_the_campaign_arguments():
