@@ -44,7 +44,7 @@ from redres.errors import InputError
 from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
 
 __all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "RENDER_ONLY", "loaded_sources", "write_stamp", "Freshness",
-           "check_freshness", "stale_stamps", "register"]
+           "check_freshness", "stale_stamps", "rows_current", "register"]
 
 STAMP_SUFFIX = ".stamp.json"
 #: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
@@ -148,6 +148,24 @@ def _rows_stale(code: str, root: Path | None, current_sources: str) -> str | Non
     return f"{code} (sources changed since: {', '.join(changed[:3])}{' …' if len(changed) > 3 else ''})"
 
 
+def _guess_checkout() -> Path | None:
+    """The checkout the installed redres runs from, or None (an installed copy)."""
+    import redres
+
+    guess = Path(redres.__file__).resolve().parents[1]
+    return guess if (guess / ".git").exists() else None
+
+
+def rows_current(code: str, root: str | Path | None = None) -> bool:
+    """Whether rows computed by ``code`` (a row's ``code_hash``) are what the current sources compute.
+
+    True when the sources that compute rows are the same, though the commit may differ (only sources of
+    :data:`RENDER_ONLY` changed since); ``root``: the checkout (default: the installed redres's, if any).
+    """
+    checkout = Path(root) if root is not None else _guess_checkout()
+    return _rows_stale(code, checkout, sources_hash(root)) is None
+
+
 def check_freshness(reports: str | Path, root: str | Path | None = None) -> tuple[list[Freshness], list[str]]:
     """Every stamp under ``reports`` against the sources now (at ``root``, a checkout, or installed).
 
@@ -156,12 +174,7 @@ def check_freshness(reports: str | Path, root: str | Path | None = None) -> tupl
     reports = Path(reports)
     if not reports.is_dir():
         raise InputError(f"--reports {str(reports)!r} is not a directory")
-    checkout = Path(root) if root is not None else None
-    if checkout is None:
-        import redres
-
-        guess = Path(redres.__file__).resolve().parents[1]
-        checkout = guess if (guess / ".git").exists() else None
+    checkout = Path(root) if root is not None else _guess_checkout()
     sources_now = source_files(root)
     current = sources_hash(root)
     results, covered = [], set()

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from redres.errors import InputError
-from redres_studies.freshness import check_freshness, loaded_sources, write_stamp
+from redres_studies.freshness import check_freshness, loaded_sources, rows_current, write_stamp
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ["redres/metrics.py", "studies/campaign/stats.py"]
@@ -92,6 +92,33 @@ def test_a_change_to_a_render_only_source_leaves_the_rows_fresh(copy):
     (results,), _ = check_freshness(reports, root)
     assert results.rows and "studies/campaign/worker.py" in results.rows[0]
 
+
+
+def test_rows_of_another_commit_are_current_when_only_render_only_sources_changed(copy):
+    root, commit = copy
+    assert rows_current(commit, root)
+    _touch(root / "studies" / "campaign" / "report_sections.py")  # renders reports only
+    assert rows_current(commit, root)
+    _touch(root / "redres" / "loop.py")  # computes rows
+    assert not rows_current(commit, root)
+    assert not rows_current("0" * 40, root) and not rows_current("", root)  # unknown, unrecorded
+
+
+def test_the_code_section_tells_rows_of_the_same_computation_from_stale_ones(monkeypatch):
+    import pandas as pd
+
+    from redres_studies.campaign import report_sections
+
+    runs = pd.DataFrame({"code_hash": ["c1"] * 3 + ["c2"] * 2 + ["now"]})
+    monkeypatch.setattr(report_sections, "rows_current", lambda code: code == "c1")
+    text = "\n".join(report_sections.code_lines(runs, [], "now"))
+    assert "3 of 6 rows come from `c1`, whose sources that compute rows are this code's" in text
+    assert "2 of 6 rows come from other (or unrecorded) code" in text
+    monkeypatch.setattr(report_sections, "rows_current", lambda code: True)
+    text = "\n".join(report_sections.code_lines(runs, [], "now"))
+    assert "5 of 6 rows come from `c1`, `c2`" in text and "--recompute-stale" not in text
+    text = "\n".join(report_sections.code_lines(runs[runs.code_hash == "now"], [], "now"))
+    assert "every row comes from it." in text
 
 TRACE_BATCH = r"""
 import json, sys

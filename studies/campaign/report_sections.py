@@ -13,6 +13,7 @@ import pandas as pd
 from redres.fragility import MARGIN_MULTIPLE, PERTURBATION, SIGMA_FRAGILE
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
+from ..freshness import rows_current
 from .cells import md
 from .plants import plant_label
 from .stats import code_versions, fragile_runs, success_by_tolerance
@@ -38,11 +39,16 @@ def code_lines(runs: pd.DataFrame, sessions: list[dict], current: str | None) ->
         lines += [f"The rows come from {len(counts)} code versions (rows per `code_hash`):", "",
                   *(f"- `{c}`: {n}" for c, n in counts.items())]
     if current is not None:
-        stale = int(counts.drop(current, errors="ignore").sum())
-        lines += ["", f"This report was rendered by code `{current}`: " + (
-            "every row comes from it." if stale == 0 else
-            f"{stale} of {len(runs)} rows come from other (or unrecorded) code; `redres campaign ... "
-            "--recompute-stale` recomputes them.")]
+        other = counts.drop(current, errors="ignore")
+        same = [c for c in other.index if c != "not recorded" and rows_current(c)]
+        stale, alike = int(other.drop(same).sum()), int(other[same].sum())
+        said = ["every row comes from it" if other.empty else
+                f"{alike} of {len(runs)} rows come from {', '.join(f'`{c}`' for c in same)}, whose sources that "
+                "compute rows are this code's (only sources that render reports changed since)" if alike else ""]
+        if stale:
+            said.append(f"{stale} of {len(runs)} rows come from other (or unrecorded) code; `redres campaign ... "
+                        "--recompute-stale` recomputes them")
+        lines += ["", f"This report was rendered by code `{current}`: " + "; ".join(s for s in said if s) + "."]
     return lines + [""]
 
 
