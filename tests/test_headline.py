@@ -48,3 +48,38 @@ def test_the_scope_names_every_family_with_its_ranges():
     assert text.startswith("Computed by code abc123; success tolerance 1e-09; 30 runs on `case1` "
                            "(paper-arm; 10 seeds: 0–9).")
     assert "radius: U(0.05, 0.3) m" in text
+
+
+def _plant_runs() -> pd.DataFrame:
+    """10 seeds of case1 under `exact` and `sensed`: A keeps every run under both; B keeps every run under
+    exact and loses seeds 0–1 under sensed. IAE: A lower on every seed under exact (p = 0.002), but under
+    sensed A is lower only on seeds 2–5 and B on 6–9 (no significant difference)."""
+    rows = []
+    for plant in ("exact", "sensed"):
+        for seed in range(10):
+            a_lower = plant == "exact" or seed < 6
+            rows.append({"family": "case1", "robot": "paper-arm", "seed": seed, "method": "vjwln-robust",
+                         "plant_label": plant, "status": "completed", "satisfied": True,
+                         "iae": 1e-3 if a_lower else 3e-3})
+            rows.append({"family": "case1", "robot": "paper-arm", "seed": seed, "method": "sns",
+                         "plant_label": plant, "status": "completed", "satisfied": plant == "exact" or seed > 1,
+                         "iae": 2e-3})
+    return pd.DataFrame(rows)
+
+
+def test_the_conclusions_of_the_reference_plant_are_checked_under_the_others():
+    from redres_studies.campaign.plant_headline import kept_by_plant, surviving_claims
+
+    runs, plants, order = _plant_runs(), ["exact", "sensed"], ["vjwln-robust", "sns"]
+    kept = kept_by_plant(runs, plants, order).set_index("method")
+    assert kept.loc["`sns`", "kept / accepted, exact"] == "10 / 10"
+    assert kept.loc["`sns`", "kept / accepted, sensed"] == "8 / 10"
+    claims = surviving_claims(runs, plants, order, (("vjwln-robust", "sns"),)).set_index("conclusion under exact")
+    assert claims.loc["`vjwln-robust` keeps every run it accepts", "sensed"] == "holds (10 / 10)"
+    assert claims.loc["`sns` keeps every run it accepts", "sensed"] == "does not hold: 2 of 10 lost"
+    iae = claims.loc["`vjwln-robust` has a lower IAE than `sns` on most seeds, case1 / paper-arm"]
+    p_exact, p_sensed = binomtest(0, 10, 0.5).pvalue, binomtest(4, 8, 0.5).pvalue  # sensed: seeds 2–9 paired
+    assert iae["exact"] == f"holds (10–0 seeds, p {p_exact:.2g})"
+    assert iae["sensed"] == f"does not hold (4–4 seeds, p {p_sensed:.2g})"
+    text = headline_text(runs, order, ["abc"], "1e-09", None, plants)
+    assert "kept / accepted, sensed" in text and "does not hold: 2 of 10 lost" in text

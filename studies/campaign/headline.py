@@ -96,13 +96,24 @@ def paired_iae(runs: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
 
 
 def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str,
-                  families: dict | None = None) -> str:
+                  families: dict | None = None, plants: list[str] | None = None) -> str:
     """The whole ``headline.md`` (generated; quoted unedited by the README); ``families`` as in
-    :func:`family_lines` (None: no ranges listed)."""
+    :func:`family_lines` (None: no ranges listed); ``plants``: the plants of a campaign under
+    several, the first the reference (``runs`` then have a ``plant_label`` column and methods unlabelled):
+    the kept counts per plant and which of the reference's conclusions survive (:mod:`.plant_headline`)."""
     lines = [scope_line(runs, codes, tolerance), ""]
     if families is not None:
         lines += ["Scenarios drawn from (the claims below hold on these ranges):", "",
                   *family_lines(runs, families), ""]
+    if plants is not None and len(plants) > 1:
+        from .plant_headline import SIGNIFICANT, kept_by_plant, surviving_claims
+
+        return "\n".join(lines + [
+            "Per method and plant (families pooled; median IAE of the kept runs, m·s):", "",
+            md(kept_by_plant(runs, plants, order)), "",
+            f"The conclusions under `{plants[0]}` checked on the same seeds under every other plant (the "
+            f"lower IAE: more seeds won, sign test p < {SIGNIFICANT:g}, ties left out):", "",
+            md(surviving_claims(runs, plants, order, HEADLINE_PAIRS)), ""])
     lines += [md(kept_table(runs, order)), ""]
     for a, b in HEADLINE_PAIRS:
         if {a, b} <= set(runs["method"]):
@@ -112,8 +123,8 @@ def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolera
 
 
 def write_headline(out: Path, runs: pd.DataFrame, order: list[str], codes: list[str], tolerance: str,
-                   families: dict | None = None) -> Path:
-    """Write ``out/headline.md``; returns its path."""
+                   families: dict | None = None, plants: list[str] | None = None) -> Path:
+    """Write ``out/headline.md`` (arguments of :func:`headline_text`); returns its path."""
     path = Path(out) / "headline.md"
-    write_text(path, headline_text(runs, order, codes, tolerance, families))
+    write_text(path, headline_text(runs, order, codes, tolerance, families, plants))
     return path

@@ -402,6 +402,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     comparison, ranking = plant_comparison(runs, plants, order), plant_ranking(runs, plants, order)
     lines = sections.plant_lines(plants, comparison, ranking)
     tuned_lines, tuned_tables = tuned_section(out, runs)  # default vs tuned, before the plant labels
+    by_plant, method_order = runs, order  # the headline compares plants method by method
     if len(plants) > 1:  # each (method, plant) its own row in everything below
         runs = runs.assign(method=runs["method"] + " @ " + runs["plant_label"])
         order = [f"{m} @ {p}" for p in plants for m in order]
@@ -453,8 +454,9 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
 
     codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
                                and s.get("code")))
-    paths["headline.md"] = write_headline(out, runs, order, codes, tolerance.describe(),  # the README quotes it
-                                          settings.get("families", {}))
+    paths["headline.md"] = write_headline(  # the README quotes it
+        out, *((by_plant, method_order) if len(plants) > 1 else (runs, order)), codes, tolerance.describe(),
+        settings.get("families", {}), plants)
     deploy = deployability_table(runs, summary, order)
     if not deploy.empty:  # the README quotes it
         paths["deployability.md"] = out / "deployability.md"
