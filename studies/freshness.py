@@ -57,7 +57,7 @@ RENDER_ONLY = frozenset({
     "studies/freshness.py", "studies/pages.py", "studies/quotes.py",
     "studies/campaign/cells.py", "studies/campaign/deploy_report.py", "studies/campaign/headline.py",
     "studies/campaign/page.py", "studies/campaign/plant_headline.py", "studies/campaign/report.py",
-    "studies/campaign/report_sections.py", "studies/campaign/tuned_report.py",
+    "studies/campaign/report_sections.py", "studies/campaign/tuned_headline.py", "studies/campaign/tuned_report.py",
 })
 
 

@@ -83,3 +83,32 @@ def test_the_conclusions_of_the_reference_plant_are_checked_under_the_others():
     assert iae["sensed"] == f"does not hold (4–4 seeds, p {p_sensed:.2g})"
     text = headline_text(runs, order, ["abc"], "1e-09", None, plants)
     assert "kept / accepted, sensed" in text and "does not hold: 2 of 10 lost" in text
+
+
+def _tuned_runs(b_tuned_iae: float) -> pd.DataFrame:
+    """10 seeds of one family: A keeps 10, B 8 with its defaults; tuned, both keep 10, B@tuned with IAE
+    ``b_tuned_iae`` against A@tuned's 2e-3 (below it, B@tuned ranks first)."""
+    rows = []
+    for seed in range(10):
+        for method, kept, iae in (("A", True, 1e-3), ("B", seed < 8, 1e-3), ("A@tuned", True, 2e-3),
+                                  ("B@tuned", True, b_tuned_iae)):
+            rows.append({"family": "case1", "robot": "paper-arm", "seed": seed, "method": method,
+                         "status": "completed", "satisfied": kept, "iae": iae})
+    return pd.DataFrame(rows)
+
+
+def test_a_tuned_campaign_says_whether_the_ranking_of_the_defaults_survives():
+    from scipy.stats import kendalltau
+
+    from redres_studies.campaign.tuned_headline import ranking_by_side, ranking_lines
+
+    order = ["A", "B", "A@tuned", "B@tuned"]
+    table, tau = ranking_by_side(_tuned_runs(1e-3), order)
+    assert table["default"].tolist() == ["A 10/10", "B 8/10"] and table["tuned"].tolist() == ["B 10/10", "A 10/10"]
+    assert tau == kendalltau([0, 1], [1, 0]).statistic == -1.0
+    text = "\n".join(ranking_lines(_tuned_runs(1e-3), order))
+    assert "does not survive tuning unchanged" in text and "the first method changes" in text
+    assert "`A` 1 → 2, `B` 2 → 1" in text
+    text = "\n".join(ranking_lines(_tuned_runs(3e-3), order))
+    assert "The ranking of the defaults survives tuning" in text and "`case1` 1" in text
+    assert "survives tuning" in headline_text(_tuned_runs(3e-3), order, ["abc"], "1e-09")

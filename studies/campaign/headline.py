@@ -24,6 +24,7 @@ from redres.atomic import write_text
 
 from .cells import fmt, md, seed_ranges
 from .stats import NOT_JUDGED, mcnemar_exact, outcome
+from .tuned import TUNED
 
 __all__ = ["HEADLINE_PAIRS", "scope_line", "family_lines", "kept_table", "paired_iae", "headline_text",
            "write_headline"]
@@ -115,7 +116,11 @@ def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolera
             f"lower IAE: more seeds won, sign test p < {SIGNIFICANT:g}, ties left out):", "",
             md(surviving_claims(runs, plants, order, HEADLINE_PAIRS)), ""])
     lines += [md(kept_table(runs, order)), ""]
-    for a, b in HEADLINE_PAIRS:
+    if runs["method"].astype(str).str.endswith(TUNED).any():  # a tuned campaign: does the ranking survive?
+        from .tuned_headline import ranking_lines
+
+        lines += ranking_lines(runs, order)
+    for a, b in [*HEADLINE_PAIRS, *((a + TUNED, b + TUNED) for a, b in HEADLINE_PAIRS)]:
         if {a, b} <= set(runs["method"]):
             lines += [f"`{a}` against `{b}`, seed by seed where both succeeded (IAE in m·s; sign test on the "
                       "wins, ties left out):", "", md(paired_iae(runs, a, b)), ""]
