@@ -24,7 +24,8 @@ they are now: a report is *stale* when a stamped source changed or vanished,
 or when its rows come from a commit whose sources differ from the current
 ones (``git diff`` in a checkout), and *unstamped* when no stamp covers it.
 ``redres freshness`` prints that list (``--check``: exit 1 if any report is
-stale or unstamped).
+stale or unstamped). Run logs, a campaign store's parts and a tune's store
+(:data:`TUNE_STORE_MARK`) are data, not reports: they need no stamp.
 """
 
 from __future__ import annotations
@@ -43,13 +44,19 @@ from redres.errors import InputError
 
 from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
 
-__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "RENDER_ONLY", "loaded_sources", "write_stamp", "Freshness",
-           "check_freshness", "stale_stamps", "rows_current", "register"]
+__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "TUNE_STORE_MARK", "RENDER_ONLY", "loaded_sources", "write_stamp",
+           "Freshness", "check_freshness", "stale_stamps", "rows_current", "register"]
 
 STAMP_SUFFIX = ".stamp.json"
 #: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
 #: in the stamps that write them, but only these are reported as unstamped).
 REPORT_SUFFIXES = (".md", ".csv", ".tex", ".parquet")
+
+
+#: The file that, beside a ``runs/`` folder of trial runs, marks a directory as a tune's store (``redres tune
+#: --out``): its trials and parameters are not a report of their own; a tuned campaign copies them into its
+#: ``tuning/`` and stamps the copy.
+TUNE_STORE_MARK = "tune.json"
 
 
 #: Checkout paths of the sources that only render reports from stored rows (module docstring).
@@ -189,9 +196,11 @@ def check_freshness(reports: str | Path, root: str | Path | None = None) -> tupl
         files = [(path.parent / f).relative_to(reports).as_posix() for f in stamp.get("files", [])]
         covered.update(files)
         results.append(Freshness(path, stamp.get("kind", "?"), files, changed, rows))
+    tunes = {p.parent for p in reports.rglob(TUNE_STORE_MARK) if (p.parent / "runs").is_dir()}  # a tune's store
     unstamped = sorted(p.relative_to(reports).as_posix() for p in reports.rglob("*")
                        if p.is_file() and p.suffix in REPORT_SUFFIXES
                        and not {"runs", "parts"} & set(p.relative_to(reports).parts)  # run logs, a store's parts
+                       and not tunes & set(p.parents)
                        and p.relative_to(reports).as_posix() not in covered)
     return results, unstamped
 

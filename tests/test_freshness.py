@@ -177,3 +177,15 @@ def test_a_stamp_lists_its_files_relative_to_itself_however_the_writer_names_the
     assert json.loads(stamp.read_text())["files"] == ["figures/plot.png", "other.csv", "table.md"]
     (result,), unstamped = check_freshness(Path("reports"), ROOT)
     assert unstamped == [] and result.files == ["figures/plot.png", "other.csv", "table.md"]
+
+
+def test_a_tunes_store_is_not_a_report_but_a_lone_table_is(tmp_path):
+    reports = tmp_path / "reports"
+    (reports / "tune" / "runs").mkdir(parents=True)
+    for name in ("tune.json", "params.json", "trials.parquet"):
+        (reports / "tune" / name).write_text("x")
+    (reports / "other").mkdir()
+    (reports / "other" / "tune.json").write_text("x")  # no trial runs beside it: not a tune's store
+    (reports / "other" / "trials.parquet").write_text("x")
+    _, unstamped = check_freshness(reports)
+    assert unstamped == ["other/trials.parquet"]

@@ -54,7 +54,7 @@ from .stats import (
     summarize,
     unsolved_scenarios,
 )
-from .tuned_report import tuned_section
+from .tuned_report import TUNING_DIR, tuned_section
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
            "display_table", "summary_latex", "plot_success", "plot_distribution",
@@ -463,6 +463,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
         write_text(paths["deployability.md"], deployability_text(deploy, ", ".join(codes) or None))
     rows_code = [s.get("code_hash") or s.get("code") or "" for s in settings.get("sessions", [])
                  if s.get("computed", 1)]
-    paths["stamp"] = write_stamp(out, "campaign", [*paths.values(), out / "runs.parquet", out / "campaign.json"],
-                                 rows_code=rows_code)
+    tuning = sorted((out / TUNING_DIR).glob("*")) if (out / TUNING_DIR).is_dir() else []  # the tune it ran with
+    paths["stamp"] = write_stamp(out, "campaign", [*paths.values(), out / "runs.parquet", out / "campaign.json",
+                                                   *tuning], rows_code=rows_code)
     return summary, paths
