@@ -60,10 +60,10 @@ def _plant_runs() -> pd.DataFrame:
             a_lower = plant == "exact" or seed < 6
             rows.append({"family": "case1", "robot": "paper-arm", "seed": seed, "method": "vjwln-robust",
                          "plant_label": plant, "status": "completed", "satisfied": True,
-                         "iae": 1e-3 if a_lower else 3e-3})
+                         "iae": 1e-3 if a_lower else 3e-3, "max_violation": -1.0})
             rows.append({"family": "case1", "robot": "paper-arm", "seed": seed, "method": "sns",
                          "plant_label": plant, "status": "completed", "satisfied": plant == "exact" or seed > 1,
-                         "iae": 2e-3})
+                         "iae": 2e-3, "max_violation": 1e-5 * (seed + 1) if plant == "sensed" and seed <= 1 else -1.0})
     return pd.DataFrame(rows)
 
 
@@ -74,6 +74,8 @@ def test_the_conclusions_of_the_reference_plant_are_checked_under_the_others():
     kept = kept_by_plant(runs, plants, order).set_index("method")
     assert kept.loc["`sns`", "kept / accepted, exact"] == "10 / 10"
     assert kept.loc["`sns`", "kept / accepted, sensed"] == "8 / 10"
+    assert kept.loc["`sns`", "violated by (median), sensed"] == "1.5e-05"  # seeds 0 and 1: 1e-5, 2e-5
+    assert kept.loc["`sns`", "violated by (median), exact"] == "—"
     claims = surviving_claims(runs, plants, order, (("vjwln-robust", "sns"),)).set_index("conclusion under exact")
     assert claims.loc["`vjwln-robust` keeps every run it accepts", "sensed"] == "holds (10 / 10)"
     assert claims.loc["`sns` keeps every run it accepts", "sensed"] == "does not hold: 2 of 10 lost"

@@ -110,7 +110,9 @@ def headline_text(runs: pd.DataFrame, order: list[str], codes: list[str], tolera
         from .plant_headline import SIGNIFICANT, kept_by_plant, surviving_claims
 
         return "\n".join(lines + [
-            "Per method and plant (families pooled; median IAE of the kept runs, m·s):", "",
+            "Per method and plant (families pooled): runs kept, the median IAE of the kept runs (m·s) and "
+            "the median max. violation of the completed runs that violated a limit (the unit of the worst row):",
+            "",
             md(kept_by_plant(runs, plants, order)), "",
             f"The conclusions under `{plants[0]}` checked on the same seeds under every other plant (the "
             f"lower IAE: more seeds won, sign test p < {SIGNIFICANT:g}, ties left out):", "",

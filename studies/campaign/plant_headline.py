@@ -40,8 +40,10 @@ def _kept(runs: pd.DataFrame) -> tuple[int, int]:
 
 
 def kept_by_plant(runs: pd.DataFrame, plants: list[str], order: list[str]) -> pd.DataFrame:
-    """Per method (rows, in ``order``): ``kept / accepted`` and the median IAE of its kept runs [m·s]
-    under each plant (``runs`` with a ``plant_label`` column; families pooled)."""
+    """Per method (rows, in ``order``) under each plant: ``kept / accepted``, the median IAE of its kept
+    runs [m·s] and the median max. violation of its completed runs that violated (in the unit of the
+    worst row: rad, rad/s, m, N·m), which tells a lost run's overshoot of a hair from a real excursion
+    (``runs`` with a ``plant_label`` column; families pooled)."""
     rows = []
     for method in order:
         mine = runs[runs["method"] == method]
@@ -51,9 +53,12 @@ def kept_by_plant(runs: pd.DataFrame, plants: list[str], order: list[str]) -> pd
         for plant in plants:
             under = mine[mine["plant_label"] == plant]
             kept, accepted = _kept(under)
-            iae = under.loc[outcome(under).eq("success"), "iae"].astype(float)
+            result = outcome(under)
+            iae = under.loc[result.eq("success"), "iae"].astype(float)
+            worst = under.loc[result.eq("violation"), "max_violation"].astype(float)
             row[f"kept / accepted, {plant}"] = f"{kept} / {accepted}"
             row[f"median IAE, {plant}"] = fmt(float(iae.median()) if len(iae) else float("nan"))
+            row[f"violated by (median), {plant}"] = fmt(float(worst.median()) if len(worst) else float("nan"))
         rows.append(row)
     return pd.DataFrame(rows)
 
