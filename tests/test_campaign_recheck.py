@@ -5,7 +5,9 @@ For every committed campaign whose stamp ``redres freshness`` finds fresh (a sta
 in the README, with the code it comes from), the first :data:`SEEDS_PER_FAMILY` seeds of each of its
 (family, robot) pairs are run again, every method of the campaign, on this machine. Each re-run must
 give the committed verdict (runs the campaign marked fragile excepted: their verdict hangs on round-off)
-and an IAE within :data:`IAE_RTOL` of the committed one.
+and an IAE within :data:`IAE_RTOL` of the committed one. A campaign across plants re-runs its seeds under
+each of its plants (the plant and its parameters from the rows); a tuned campaign, its methods and their
+tuned variants from its own copy of the tune (``tuning/params.json``).
 """
 
 from __future__ import annotations
@@ -36,12 +38,15 @@ def _fresh_campaigns() -> list[Path]:
 
 
 def disagreements(committed: pd.DataFrame, rerun: pd.DataFrame) -> list[str]:
-    """Runs of ``rerun`` whose verdict or IAE differ from ``committed``'s (same KEY), one line each."""
+    """Runs of ``rerun`` whose verdict or IAE differ from ``committed``'s (same KEY, and the same plant
+    when the rows name one), one line each."""
+    key = KEY + [c for c in ("plant", "plant_params") if c in committed and c in rerun]
     both = committed.assign(outcome=outcome(committed)).merge(
-        rerun.assign(outcome=outcome(rerun)), on=KEY, how="right", suffixes=("_committed", "_rerun"))
+        rerun.assign(outcome=outcome(rerun)), on=key, how="right", suffixes=("_committed", "_rerun"))
     lines = []
     for _, row in both.iterrows():
-        where = f"{row['family']}/{row['robot']} seed {row['seed']} {row['method']}"
+        where = f"{row['family']}/{row['robot']} seed {row['seed']} {row['method']}" + (
+            f" under {row['plant']}" if "plant" in key and row["plant"] != "exact" else "")
         if pd.isna(row["outcome_committed"]):
             lines.append(f"{where}: not in the committed rows")
             continue
@@ -63,14 +68,17 @@ def _committed_runs(campaign: Path) -> tuple[pd.DataFrame, dict]:
 @pytest.mark.parametrize("campaign", _fresh_campaigns(), ids=lambda p: p.name)
 def test_the_first_seeds_of_a_committed_campaign_give_its_verdicts(campaign, tmp_path):
     runs, settings = _committed_runs(campaign)
-    if set(settings.get("plant_order", ["exact"])) != {"exact"} or runs["method"].str.contains("@").any():
-        pytest.skip(f"{campaign.name}: a campaign across plants or with tuned parameters is re-run by its own "
-                    "command")
     seeds = sorted(runs["seed"].unique())[:SEEDS_PER_FAMILY]
     robots = sorted(set(runs["robot"]) - {"paper-arm", "paper-dual-arm"}) or None
-    methods = [m for m in settings["method_order"] if m in set(runs["method"])]
+    tune = campaign / "tuning" / "params.json"
+    params = tune if runs["method"].str.endswith("@tuned").any() else None
+    methods = [m for m in settings["method_order"] if m in set(runs["method"]) and not m.endswith("@tuned")]
+    plants = None
+    if "plant" in runs:
+        pairs = runs[["plant", "plant_params"]].drop_duplicates().itertuples(index=False)
+        plants = [p if params_text in ("", "{}") else f"{p}:{params_text}" for p, params_text in pairs]
     rerun = run_campaign(tmp_path / campaign.name, families=sorted(runs["family"].unique()), robots=robots,
-                         seeds=seeds, methods=methods, workers=2, report=False).runs
+                         seeds=seeds, methods=methods, workers=2, report=False, plants=plants, params=params).runs
     committed = runs[runs["seed"].isin(seeds)]
     assert len(rerun) == len(committed), "the re-run planned other runs than the committed campaign holds"
     assert not disagreements(committed, rerun), "\n".join(disagreements(committed, rerun))
