@@ -13,7 +13,8 @@ Every report writer (``redres reproduce``, ``campaign``, ``robustness``,
 
 Rows are stale when a source that computes rows changed since their
 commit. The sources of :data:`RENDER_ONLY` only render reports from stored
-rows (tables, pages, headlines, quotes, these stamps): no function of theirs
+rows (tables, pages, headlines, quotes, these stamps) or replays from run
+logs (:mod:`redres.replay`): no function of theirs
 runs while a worker computes a row (``tests/test_freshness.py`` traces a
 batch of every family and method to check it), so a change to one of them
 leaves the rows fresh and the report stale until it is re-rendered
@@ -65,6 +66,9 @@ RENDER_ONLY = frozenset({
     "studies/campaign/cells.py", "studies/campaign/deploy_report.py", "studies/campaign/headline.py",
     "studies/campaign/page.py", "studies/campaign/plant_headline.py", "studies/campaign/report.py",
     "studies/campaign/report_sections.py", "studies/campaign/tuned_headline.py", "studies/campaign/tuned_report.py",
+    # the 3D replays, drawn from run logs (no worker imports redres.replay)
+    "redres/replay/__init__.py", "redres/replay/command.py", "redres/replay/geometry.py",
+    "redres/replay/overlay.py", "redres/replay/record.py", "redres/replay/viewer.py", "redres/replay/witness.py",
 })
 
 

@@ -145,3 +145,17 @@ def test_the_timeline_is_visible_and_the_slider_moves_the_robot(replay, chrome):
     p.wait_for_timeout(500)
     assert p.inner_text("#redres-play") in ("pause", "play")
     opened.check()
+
+
+def test_the_committed_replay_draws_the_distance_rows_witness_points(chrome):
+    """reports/figures/case3-dual_vjwln.html: the segment between the two arms' nearest points is drawn."""
+    opened = open_page(chrome, ROOT / "reports" / "figures" / "case3-dual_vjwln.html", fragment="noui",
+                       ready=REPLAY_READY)
+    opened.check()
+    assert "nearest points" in opened.page.inner_html("#redres-legend")
+    shown = opened.screenshot().astype(int)
+    opened.page.evaluate("""() => { viewer.scene_tree.find(["meshcat", "witness"]).object.visible = false;
+                                    viewer.set_dirty(); }""")
+    opened.page.wait_for_timeout(300)
+    hidden = opened.screenshot().astype(int)
+    assert (np.abs(shown - hidden).max(axis=2) > 40).sum() > 50, "no witness points to be seen"

@@ -384,3 +384,62 @@ def test_the_page_runs_the_animation_last_titled_with_its_timeline(table3):
     data = _payload(text)
     assert data["worst"]["what"].startswith("smallest margin") and data["verdict"] is None
     assert {"position", "target", "fov"} <= set(data["camera"])
+
+
+@pytest.fixture(scope="module")
+def case3(tmp_path_factory):
+    """Case III's vjwln run (a ball on the elbow's path, one distance row), written and replayed."""
+    from redres.report import write_study
+    from redres.study import run_study
+    from redres_studies.paper.case3 import STUDIES
+
+    out = tmp_path_factory.mktemp("case3")
+    write_study(run_study(STUDIES["case3"], ["vjwln"]), out)
+    log = out / "runs" / "case3" / "vjwln.parquet"
+    return log, replay_run(log, out / "vjwln.html")
+
+
+def test_the_distance_rows_witness_points_are_the_nearest_points_of_the_logged_distance(case3):
+    log, html = case3
+    text = html.read_text()
+    payload = _payload(text)
+    assert payload["witness"] == {"distance[arm-ball]": "drawn"}
+    commands = _commands(text)
+    times, p1 = _track(commands, "witness/distance_arm-ball_/row0_p1", ".position")
+    _, p2 = _track(commands, "witness/distance_arm-ball_/row0_p2", ".position")
+    _, shown = _track(commands, "witness/distance_arm-ball_/row0_p1", ".scale")
+    record = payload["run"]
+    (block,) = [c for c in record["constraints"] if c["type"] == "DistanceConstraint"]
+    (ball,) = [o for o in record["obstacles"] if o["name"] == "ball"]
+    frame = read_run_log(log).frame
+    margin = frame["margin:distance[arm-ball][0]"].to_numpy()[payload["rows"]]
+    active = shown[:, 0] > 0.5
+    assert active.any()  # the ball is within the activation distance (on this path, at every sample)
+    # |p2 − p1| is the logged distance (margin + d_safe), and p2 lies on the ball's surface (float32 tracks)
+    np.testing.assert_allclose(np.linalg.norm(p2 - p1, axis=1)[active], (margin + block["d_safe"])[active],
+                               atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(p2[active] - np.asarray(ball["center"]), axis=1), ball["radius"],
+                               atol=1e-5)
+    np.testing.assert_allclose(margin[~active], block["activation"] - block["d_safe"])  # inactive: none here
+
+
+def test_a_geometry_the_record_cannot_rebuild_draws_no_witness_points(case3):
+    from redres.replay.witness import witness_points
+
+    log, _ = case3
+    run = read_run_log(log)
+    robot = robot_from_source(run.record["robot"]["source"])
+    rows = frame_rows(run.frame["t"].to_numpy())
+    configs = run.frame[[f"q{i + 1}" for i in range(robot.n)]].to_numpy()[rows]
+    drawn, said = witness_points(robot, run.record, run.frame, rows, configs)
+    assert len(drawn) == 1 and said == {"distance[arm-ball]": "drawn"}
+    moved = json.loads(json.dumps(run.record))
+    for o in moved["obstacles"]:
+        o["center"][2] += 1e-3  # the ball 1 mm from where the run had it
+    drawn, said = witness_points(robot, moved, run.frame, rows, configs)
+    assert drawn == [] and "differs from the logged margin" in said["distance[arm-ball]"]
+    for c in moved["constraints"]:
+        if c["type"] == "DistanceConstraint":
+            c["pairs"][0][0] = "a_mesh"
+    _, said = witness_points(robot, moved, run.frame, rows, configs)
+    assert "['a_mesh'] are not link capsules or balls" in said["distance[arm-ball]"]

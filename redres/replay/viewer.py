@@ -4,9 +4,10 @@
 ``pinocchio.visualize.MeshcatVisualizer``, adds the joint markers (a sphere
 at each joint, green far from its position limits, yellow within
 :data:`LIMIT_BAND` of the range, red at a limit), a triad at each tool frame,
-the reference path (blue), the traced tool path (orange), the target point
-and the constraints' drawings (keep-in spheres green, keep-out balls and
-obstacles red, planes), then one Meshcat animation over the decimated
+the reference path (blue), the traced tool path (orange), the target point,
+the constraints' drawings (keep-in spheres green, keep-out balls and
+obstacles red, planes) and the witness points of the distance rows
+(magenta; :mod:`redres.replay.witness`), then one Meshcat animation over the decimated
 samples, and exports ``meshcat.Visualizer.static_html()``: the three.js
 viewer bundle and every object inline, nothing fetched but ``data:`` URLs.
 :mod:`redres.replay.overlay` then frames the camera on the run and adds the
@@ -166,8 +167,43 @@ def _line(points: np.ndarray, colour: int):
     return g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T), g.LineBasicMaterial(color=colour))
 
 
+def _witness_clips(vis, animation, witnesses, times: np.ndarray, radius: float) -> None:
+    """Per distance row: a magenta dot at each witness point of its pair, and the segment between them.
+
+    The segment is a unit segment along z, placed and stretched per sample; all three shrink away
+    while the row is inactive.
+    """
+    import re
+
+    import meshcat.geometry as g
+    from meshcat.animation import AnimationClip
+
+    for w in witnesses:
+        block = re.sub(r"[^A-Za-z0-9_-]+", "_", w.name)
+        for r in range(w.p1.shape[1]):
+            on = np.where(w.active[:, r], 1.0, 1e-3)  # (K,) three.js draws nothing visible at 1e-3
+            for end, points in (("p1", w.p1[:, r]), ("p2", w.p2[:, r])):
+                path = f"witness/{block}/row{r}_{end}"
+                vis[path].set_object(g.Sphere(radius), g.MeshPhongMaterial(color=0xFF00FF))
+                animation.clips[vis[path].path] = AnimationClip(tracks={
+                    "position": _track("position", "vector3", times, points),
+                    "scale": _track("scale", "vector3", times, np.repeat(on[:, None], 3, axis=1))}, fps=1)
+            gap = w.p2[:, r] - w.p1[:, r]
+            length = np.linalg.norm(gap, axis=1)
+            z = np.array([0.0, 0.0, 1.0])
+            turns = np.array([pin.Quaternion.FromTwoVectors(z, v if n > 1e-12 else z).coeffs()
+                              for v, n in zip(gap, length, strict=True)])
+            path = f"witness/{block}/row{r}_segment"
+            vis[path].set_object(_line(np.array([[0.0, 0.0, 0.0], z]), 0xFF00FF))
+            animation.clips[vis[path].path] = AnimationClip(tracks={
+                "position": _track("position", "vector3", times, w.p1[:, r]),
+                "quaternion": _track("quaternion", "quaternion", times, turns),
+                "scale": _track("scale", "vector3", times, np.column_stack([on, on, np.maximum(length, 1e-6) * on]))},
+                fps=1)
+
+
 def _scene_html(model, vmodel, record: dict, frame, rows, t, q, configs, x_d, title: str,
-                verdict: str | None) -> str:
+                verdict: str | None, witnesses=(), witness_said=None) -> str:
     import meshcat.geometry as g
     from meshcat.animation import Animation, AnimationClip
     from pinocchio.visualize import MeshcatVisualizer
@@ -228,6 +264,7 @@ def _scene_html(model, vmodel, record: dict, frame, rows, t, q, configs, x_d, ti
                 vis[path].set_object(g.Box([2 * scale, 2 * scale, 0.002]),
                                      g.MeshPhongMaterial(color=0xAA00FF, opacity=0.2, transparent=True))
                 vis[path].set_transform(pin.SE3(rotation, np.asarray(obstacle["point"], float)).homogeneous)
+        _witness_clips(vis, animation, witnesses, times, 0.016 * scale)
         vis.set_animation(animation, play=False, repetitions=1)
         html = vis.static_html()
     # framed on the robot over the run (joints, links' centres, tools) and the reference path
@@ -235,11 +272,12 @@ def _scene_html(model, vmodel, record: dict, frame, rows, t, q, configs, x_d, ti
     payload = {"format": "redres-replay/2", "title": title, "rows": rows.tolist(),
                "t": t[rows].tolist(), "q": q.tolist(), "tools": tool_names, "run": record,
                "camera": framing(np.vstack(shown + ([target] if target is not None else []))),
-               "worst": worst_moment(frame, rows), "verdict": verdict}
+               "worst": worst_moment(frame, rows), "verdict": verdict, "witness": witness_said or {}}
     legend = (f'<b>{html_lib.escape(title)}</b><br>joints: green → red within {LIMIT_BAND:.0%} of a limit · '
               f'<span style="color:#6f9cff">reference</span> · <span style="color:#ff8c00">tool path</span>'
               + (' · <span style="color:#ff6060">keep-out</span> / <span style="color:#60d090">keep-in</span> '
-                 'spheres' if record.get("obstacles") else ""))
+                 'spheres' if record.get("obstacles") else "")
+              + (' · <span style="color:#ff40ff">nearest points</span> of the distance rows' if witnesses else ""))
     return finish_page(html, payload, title, legend, verdict)
 
 
@@ -268,6 +306,7 @@ def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = ""
         the log's, or geometry that cannot be built.
     """
     from .geometry import scene_models
+    from .witness import witness_points
 
     columns = list(frame.columns)
     n = sum(1 for c in columns if c[:1] == "q" and c[1:].isdigit())
@@ -287,5 +326,7 @@ def write_replay(frame, record: dict, robot, out: str | Path, *, title: str = ""
         raise InputError("the run log has non-finite joint values at the replayed samples")
     # the log holds one position per joint (a continuous joint's angle); Pinocchio wants configurations
     configs = q if robot.vector_space else np.array([robot.configuration(row) for row in q])
-    html = _scene_html(model, vmodel, record, frame, rows, t, q, configs, x_d, title or Path(out).stem, verdict)
+    witnesses, said = witness_points(robot, record, frame, rows, configs)
+    html = _scene_html(model, vmodel, record, frame, rows, t, q, configs, x_d, title or Path(out).stem, verdict,
+                       witnesses, said)
     return write_text(out, html)
