@@ -278,3 +278,17 @@ def test_the_readmes_two_line_preamble_compiles_every_table(tmp_path):
     texts = [(REPORTS / name).read_text(encoding="ascii") for name in COMMITTED]
     assert named == set(ALLOWED) >= {p for text in texts for p in _declared(text)}
     compile_table("\n".join(texts), tmp_path, preamble="\n".join(lines))
+
+
+def test_a_campaign_across_plants_or_tuned_gets_one_float_per_variant_that_fits(tmp_path):
+    """`M @ PLANT` and `M@tuned` rows: one float per (plant or tuned, family), methods by their own ids."""
+    plant = "sensed(delay=1, noise_dq=0.001, noise_q=0.0001)"
+    labels = [f"hqp-constraints-first @ {p}" for p in ("exact", plant)] + ["hqp-constraints-first@tuned"]
+    rows = [{"family": "urdf", "robot": "panda", "seed": seed, "method": label, "status": "completed",
+             "satisfied": seed != 1, "iae": 1e-4 * (seed + 1), "max_violation": -1.0, "us_per_step_median": 50.0}
+            for label in labels for seed in range(4)]
+    text = summary_latex(summarize(pd.DataFrame(rows), labels))
+    assert text.count(r"\begin{table*}") == 3 and "(urdf, exact)" in text and "(urdf, tuned)" in text
+    assert r"\label{tab:campaign-urdf-sensed-delay-1-noise-dq-0-001-noise-q-0-0001}" in text
+    assert " @ " not in text and "@tuned" not in text and "hqp-constraints-first &" in text  # rows: plain ids
+    check_file(text, "campaign-variants/summary.tex", tmp_path)

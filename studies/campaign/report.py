@@ -22,6 +22,7 @@ come from, and whether they are this code's.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
@@ -54,6 +55,7 @@ from .stats import (
     summarize,
     unsolved_scenarios,
 )
+from .tuned import TUNED
 from .tuned_report import TUNING_DIR, tuned_section
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
@@ -144,11 +146,19 @@ def summary_latex(summary: pd.DataFrame, tolerance: TolerancePolicy | None = Non
     if table.empty:
         return latex_table(pd.DataFrame({"": ["no runs"]}, index=[""]), caption="Campaign summary",
                            label="tab:campaign", wide=True)
-    if len(table) <= LATEX_ROWS_PER_PAGE:
+    # a method under a plant (`M @ PLANT`) or tuned (`M@tuned`): one float per variant, methods by their own id,
+    # so that the labels fit the page's width
+    variant = table["method"].map(lambda m: m.split(" @ ", 1)[1] if " @ " in m else "tuned" if m.endswith(TUNED)
+                                  else "")
+    table = table.assign(method=table["method"].map(lambda m: m.split(" @ ", 1)[0].removesuffix(TUNED)))
+    if len(table) <= LATEX_ROWS_PER_PAGE and variant.nunique() == 1:
         return _summary_float(table, "tab:campaign", "", tolerance)
-    families = list(dict.fromkeys(table["family"]))
-    floats = [_summary_float(table[table["family"] == family], "tab:campaign" if i == 0 else f"tab:campaign-{family}",
-                             f" ({family})", tolerance) for i, family in enumerate(families)]
+    parts = [(v, family) for v in dict.fromkeys(variant) for family in dict.fromkeys(table.loc[variant == v, "family"])]
+    floats = [_summary_float(table[(variant == v) & (table["family"] == family)],
+                             "tab:campaign" if i == 0 else re.sub(r"[^A-Za-z0-9-]+", "-", "tab:campaign-" + "-".join(
+                                 x for x in (family, v) if x)).strip("-").replace("tab-campaign", "tab:campaign"),
+                             f" ({', '.join(x for x in (family, v) if x)})", tolerance)
+              for i, (v, family) in enumerate(parts)]
     # one header for the file: the packages any of its floats needs (a later family may use ∅ where the first does not)
     bodies = ["\n".join(f.splitlines()[1 + len(required_packages(f)):]) for f in floats]
     text = "\n".join(bodies)
