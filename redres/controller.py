@@ -37,6 +37,7 @@ from .bounds import DivergenceBounds, check_command
 from .constraints import ConstraintSet
 from .errors import DivergenceError, InputError, NonFiniteError, PluginError, RedresError, ShapeError
 from .kinematics import Robot
+from .numerics.loop_terms import pack_step_terms
 from .plants.integration import DoubleIntegrator
 from .resolver import Command, Problem, RedundancyResolver, StepInput
 from .tasks import Task
@@ -177,7 +178,7 @@ class OnlineController:
         n, m = self.robot.n, self.task.dim
         self.m1 = getattr(self.task, "primary_dim", m)
         self.task_error = getattr(self.task, "error", None) or _vector_error  # duck-typed: a vector task
-        terms = np.empty(m * (n + 7))
+        self.terms = terms = np.empty(m * (n + 7))
         self.filled = terms[:m * (n + 6)]  # J (m, n), then x, J̇q̇, x_d, ẋ_d, ẍ_d, e (m,) each; ė last
         views = [terms[:m * n].reshape(m, n)] + [terms[m * (n + i):m * (n + i + 1)] for i in range(7)]
         self.de_out = terms[m * (n + 6):]  # writable, for ė
@@ -275,11 +276,13 @@ class OnlineController:
         assert s is not None  # start() made it
         update, evaluate, trajectory, cs_evaluate, terms_finite = (robot.update, task.evaluate, self.trajectory,
                                                                    cs.evaluate, cs.terms_finite)
-        task_error, filled, e1, m, n = self.task_error, self.filled, self.e1_in, task.dim, robot.n
+        task_error, filled, e1, m, n, m1 = self.task_error, self.filled, self.e1_in, task.dim, robot.n, self.m1
         emax = self.bounds.max_task_error
         emax2 = emax * emax
-        J_in, dx_d_in, de_out = self.views[0], self.views[4], self.de_out
+        J_in, dx_d_in, de_out, terms = self.views[0], self.views[4], self.de_out, self.terms
         concatenate, subtract, isfinite, clock = np.concatenate, np.subtract, math.isfinite, time.perf_counter
+        vector_error = task_error is _vector_error or getattr(type(task), "error", None) is Task.error
+        packed = [True]  # the compiled packing (float64, C-contiguous terms), decided at k = 0
         resolver_step, who, names = self.resolver.step, self.who, robot.joint_names
         second = self.resolver.order == 2
         bound = self.bounds.max_acceleration if second else self.bounds.max_velocity
@@ -303,15 +306,26 @@ class OnlineController:
                         raise NonFiniteError(f"{what} at t = {t:.6g} s")
                 if k == 0:
                     _check_shapes(m, n, x, J, drift, x_d, dx_d, ddx_d)
-                stage = "task"
-                e = task_error(x, x_d)  # the task-defined error: x_d − x for a position
-                stage = "checks"
-                if k == 0:
-                    _check_shapes(m, n, e=e)
-                concatenate((J.ravel(), x, drift, x_d, dx_d, ddx_d, e), out=filled)
-                if not (e1.dot(e1) <= emax2) or not isfinite(filled.dot(filled)):
-                    _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
-                subtract(dx_d_in, J_in.dot(dq), out=de_out)  # ė = ẋ_d − J q̇ (.dot: cheaper than @ here)
+                    packed[0] = _packable(J, x, drift, x_d, dx_d, ddx_d)
+                if vector_error and packed[0]:  # e = x_d − x, ė = ẋ_d − J q̇ and the copies in one compiled pass
+                    ee1, total = pack_step_terms(J, x, drift, x_d, dx_d, ddx_d, x, dq, True, m1, terms)
+                    if not (ee1 <= emax2) or not isfinite(total):
+                        _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
+                else:
+                    stage = "task"
+                    e = task_error(x, x_d)  # the task-defined error: x_d − x for a position
+                    stage = "checks"
+                    if k == 0:
+                        _check_shapes(m, n, e=e)
+                        packed[0] = packed[0] and _packable(e)
+                    if packed[0]:
+                        ee1, total = pack_step_terms(J, x, drift, x_d, dx_d, ddx_d, e, dq, False, m1, terms)
+                    else:  # the same copies through numpy (terms of another dtype or layout)
+                        concatenate((J.ravel(), x, drift, x_d, dx_d, ddx_d, e), out=filled)
+                        subtract(dx_d_in, J_in.dot(dq), out=de_out)
+                        ee1, total = e1.dot(e1), filled.dot(filled)
+                    if not (ee1 <= emax2) or not isfinite(total):
+                        _check_task(k, t, dt, x, J, drift, x_d, dx_d, ddx_d, e1, emax)
             except BaseException:
                 controller.stage = stage
                 raise
@@ -332,6 +346,11 @@ class OnlineController:
             return c, wall
 
         return sample, command
+
+
+def _packable(*arrays: np.ndarray) -> bool:
+    """Whether :func:`~redres.numerics.loop_terms.pack_step_terms` takes these terms as they are (float64, C order)."""
+    return all(a.dtype == np.float64 and a.flags.c_contiguous for a in arrays)
 
 
 def _not_reset(*args):

@@ -86,7 +86,7 @@ class _Logger(LoopObserver):
         log, cs = self.log, self.cs
         q = s.q if self.positions is None else self.positions(s.q)  # one position per joint
         log.q[k], log.dq[k], log.x[k], log.x_d[k], log.e[k] = q, s.dq, s.x, s.x_d, s.e
-        log.margins[k] = cs.margins(s.q, s.dq, s.t)
+        cs.margins(s.q, s.dq, s.t, out=log.margins[k])
         log.c[k], log.tau[k] = cs.c, cs.tau
         self.dq = s.dq
 

@@ -43,6 +43,12 @@ SCREEN_RCOND = 1e-8
 _NONE = np.zeros(0, dtype=np.intp)  # no row set aside
 
 
+def _outputs(J: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fresh (q̈ (n,), ν (r,), v̇ (r,)) for a WLN kernel to write into (they leave the resolver)."""
+    empty = np.empty
+    return empty(J.shape[1]), empty(w.shape[0]), empty(w.shape[0])
+
+
 class TcInverse:
     """One form of T_c^#: :meth:`prepare` (its set-up from the rows A), then :meth:`solve` (the WLN (40)).
 
@@ -122,11 +128,13 @@ class ExactProjector(TcInverse):
         return self
 
     def _projector(self, J, w, k, reference, eps, damping_max):
-        return wln_exact(J, self._pinv, self._proj, w, k, reference, eps, damping_max)
+        ddq, nu, dv = _outputs(J, w)
+        return (ddq, nu, dv, *wln_exact(J, self._pinv, self._proj, w, k, reference, eps, damping_max, ddq, nu, dv))
 
     def _least_norm(self, J, w, k, reference, eps, damping_max):
         """Every row aside: J_v = J, the least norm of (40) (the per-step kernel with no rows)."""
-        return wln_exact_rows(J, *self._no_rows, w, k, reference, eps, damping_max)
+        ddq, nu, dv = _outputs(J, w)
+        return (ddq, nu, dv, *wln_exact_rows(J, *self._no_rows, w, k, reference, eps, damping_max, ddq, nu, dv))
 
 
 class ExactRows(TcInverse):
@@ -154,7 +162,8 @@ class ExactRows(TcInverse):
         return self._projector_form.prepare(A, names)
 
     def _kernel(self, J, w, k, reference, eps, damping_max):
-        return wln_exact_rows(J, self._A, self._pinv, w, k, reference, eps, damping_max)
+        ddq, nu, dv = _outputs(J, w)
+        return (ddq, nu, dv, *wln_exact_rows(J, self._A, self._pinv, w, k, reference, eps, damping_max, ddq, nu, dv))
 
 
 class Weighted(TcInverse):
@@ -179,4 +188,6 @@ class Weighted(TcInverse):
         return self
 
     def _kernel(self, J, w, k, reference, eps, damping_max):
-        return wln_weighted(J, self._T, w, k, self._n_free, reference, self._wp_regularization, eps, damping_max)
+        ddq, nu, dv = _outputs(J, w)
+        return (ddq, nu, dv, *wln_weighted(J, self._T, w, k, self._n_free, reference, self._wp_regularization, eps,
+                                           damping_max, ddq, nu, dv))

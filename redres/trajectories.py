@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
 from .errors import InputError, ShapeError
+from .numerics.loop_terms import quintic_circle_into
 from .validation import (
     MAX_ROWS,
     as_vector,
@@ -89,7 +89,7 @@ class QuinticCircle(Trajectory):
         self.radius, self.duration = radius, duration
         self.start_angle, self.turns = start_angle, turns
         self._sweep = 2 * np.pi * self.turns
-        self._axes = list(zip(self.center.tolist(), self.u.tolist(), self.w.tolist(), strict=True))
+        self._basis = np.array([self.center, self.u, self.w])  # (3, dim): the rows the kernel reads
 
     @classmethod
     def through(cls, start, radius: float, **kwargs) -> QuinticCircle:
@@ -106,27 +106,15 @@ class QuinticCircle(Trajectory):
         return cls(start - offset, radius, **kwargs)
 
     def __call__(self, t):
-        """``(x_d, ẋ_d, ẍ_d)`` (dim,) on the circle at ``t`` [s] (held at the end point after ``duration``)."""
-        s, ds, dds = quintic(t, self.duration)
-        sweep = self._sweep
-        theta = self.start_angle + sweep * s
-        dtheta, ddtheta = sweep * ds, sweep * dds
-        c, sn = math.cos(theta), math.sin(theta)
-        r = self.radius
-        # x = centre + r·radial; ẋ = r θ̇·tangent; ẍ = r (θ̈·tangent − θ̇²·radial), each
-        # a coefficient of u plus one of w: plain float arithmetic, one array for the three
-        x0, x1 = r * c, r * sn
-        v0, v1 = -r * dtheta * sn, r * dtheta * c
-        a0, a1 = -r * (ddtheta * sn + dtheta * dtheta * c), r * (ddtheta * c - dtheta * dtheta * sn)
-        axes = self._axes
-        if self.dim == 3:  # the same sums written out: one array from a tuple, three views of it
-            (c0, u0, w0), (c1, u1, w1), (c2, u2, w2) = axes
-            out = np.array(((x0 * u0 + x1 * w0) + c0, (x0 * u1 + x1 * w1) + c1, (x0 * u2 + x1 * w2) + c2,
-                            v0 * u0 + v1 * w0, v0 * u1 + v1 * w1, v0 * u2 + v1 * w2,
-                            a0 * u0 + a1 * w0, a0 * u1 + a1 * w1, a0 * u2 + a1 * w2))
-            return out[0:3], out[3:6], out[6:9]
-        out = np.array([(x0 * ui + x1 * wi) + ci for ci, ui, wi in axes] + [v0 * ui + v1 * wi for _, ui, wi in axes]
-                       + [a0 * ui + a1 * wi for _, ui, wi in axes]).reshape(3, -1)
+        """``(x_d, ẋ_d, ẍ_d)`` (dim,) on the circle at ``t`` [s] (held at the end point after ``duration``).
+
+        x_d = c + r (cos θ u + sin θ w), ẋ_d = r θ̇ (−sin θ u + cos θ w),
+        ẍ_d = r (θ̈ (−sin θ u + cos θ w) − θ̇² (cos θ u + sin θ w)), θ = start_angle + sweep·s(t)
+        with :func:`quintic`'s s; one compiled pass
+        (:func:`redres.numerics.loop_terms.quintic_circle_into`) into a fresh (3, dim) array.
+        """
+        out = np.empty((3, self.dim))
+        quintic_circle_into(float(t), self.duration, self.start_angle, self._sweep, self.radius, self._basis, out)
         return out[0], out[1], out[2]
 
     def describe(self):

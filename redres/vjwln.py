@@ -145,7 +145,9 @@ def virtual_weights(v, dv, lower, upper, alpha: float) -> np.ndarray:
     threshold the row heads for, 1 for a row at rest (dv = 0) or heading for
     an infinite threshold.
     """
-    return heading_weights(v, lower, upper, dv, dv, float(alpha), False)
+    w = np.empty(np.shape(v)[0])
+    heading_weights(v, lower, upper, dv, dv, float(alpha), False, w)
+    return w
 
 
 #: A row whose weight is below this binds (it is named in errors and diagnostics).
@@ -258,7 +260,8 @@ class VirtualJointWLNResolver(RedundancyResolver):
         ddq, nu, diag = self._wln(s, tc, k_all, reference, w43)  # (40), q̈ by (42) / (47)
         # the rate v̇ = A q̈ + k each row gets (37), and the guard's cheap gate: a row
         # can be over its share only if v + (dt/γ) v̇ leaves [lower, upper]
-        real, gate, outside = realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach)
+        real = np.empty(cs.size)
+        gate, outside = realized_rate(cs.A, ddq, k_all, cs.v, cs.lower, cs.upper, self._reach, real)
         w, passes = w43, 0
         if self.step_guard and gate:  # the discrete-time guard (module docstring, 6)
             ddq, nu, diag, w, real, passes = self._guard(s, tc, k_all, reference, w43, ddq, nu, diag, real)
@@ -295,7 +298,9 @@ class VirtualJointWLNResolver(RedundancyResolver):
         weight is the smaller of those read from ν and from the realized rate
         (the weight grows with the distance: that of the nearer heading threshold).
         """
-        return heading_weights(cs.v, cs.lower, cs.upper, self._nu_prev, self._real_prev, self.alpha, self._use_real)
+        w = np.empty(cs.size)
+        heading_weights(cs.v, cs.lower, cs.upper, self._nu_prev, self._real_prev, self.alpha, self._use_real, w)
+        return w
 
     def _guard(self, s, tc, k_all, reference, w, ddq, nu, diag, real):
         """Discrete-time form of (43): bound each row's move within one step.

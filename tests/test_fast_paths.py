@@ -447,9 +447,18 @@ def test_the_per_step_exact_path_equals_the_projector_form(seed):
         np.testing.assert_allclose(pinv, np.linalg.pinv(A), rtol=1e-10, atol=1e-12)
         p_ref, proj, ok = exact_inverse(A, 1e-8)
         assert ok
-        got, want = wln_exact_rows(J, A, pinv, w, k, ref, 1e-6, 1e-6), wln_exact(J, p_ref, proj, w, k, ref, 1e-6, 1e-6)
+        got, want = _into(wln_exact_rows, J, A, pinv, w, k, ref, 1e-6, 1e-6), \
+            _into(wln_exact, J, p_ref, proj, w, k, ref, 1e-6, 1e-6)
         for value, expected in zip(got, want, strict=True):
             np.testing.assert_allclose(value, expected, rtol=1e-10, atol=1e-12)
+
+
+def _into(kernel, J, *args):
+    """A WLN kernel's (q̈, ν, v̇, σ, λ²), its vectors written into arrays of NaN (every entry must be written)."""
+    w = args[2]
+    ddq, nu, dv = np.full(J.shape[1], np.nan), np.full(w.size, np.nan), np.full(w.size, np.nan)
+    sigma, lam2 = kernel(J, *args, ddq, nu, dv)
+    return ddq, nu, dv, sigma, lam2
 
 
 def _plain_exact_step(J, A, w, k, ref, eps, damping_max):
@@ -476,7 +485,7 @@ def test_wln_exact_rows_equals_the_equations_written_in_numpy(seed, eps):
         w, k, ref = rng.uniform(0.05, 1.0, r), rng.standard_normal(r), rng.standard_normal(3)
         pinv = np.empty((n, r))
         assert exact_pinv(A, 1e-18, 1e-8, pinv) == 0
-        got = wln_exact_rows(J, A, pinv, w, k, ref, eps, 0.3)
+        got = _into(wln_exact_rows, J, A, pinv, w, k, ref, eps, 0.3)
         want = _plain_exact_step(J, A, w, k, ref, eps, 0.3)
         assert (got[4] > 0.0) == (eps > 1.0)
         for value, expected in zip(got, want, strict=True):
@@ -538,3 +547,24 @@ def test_vjwln_with_every_row_set_aside_reuses_one_form_and_equals_a_fresh_resol
     reference = clik_acceleration(s, res._kp, res._kd)
     ddq = res._wln(s, first, s.constraints.kc + s.constraints.dtau, reference, np.ones(1))[0]
     np.testing.assert_allclose(ddq, np.linalg.pinv(s.J) @ reference, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_cholesky_solve_of_the_weighted_path_equals_lapack_and_falls_back_to_lu(seed):
+    """(45)'s Tᵀ W_p T X = Tᵀ W_p: Cholesky in loops against LAPACK, also with weights spanning 1e12."""
+    from redres.numerics.kernels import _spd_solve
+
+    rng = np.random.default_rng(seed)
+    T = rng.standard_normal((14, 7))
+    wp = rng.uniform(0.1, 2.0, 14)  # well conditioned: the same solution
+    G, B = (T.T * wp) @ T, T.T * wp
+    np.testing.assert_allclose(_spd_solve(G, B), np.linalg.solve(G, B), rtol=1e-11, atol=1e-13)
+    wp = 10.0 ** rng.uniform(-6, 12, 14)  # W_p as (46) makes it near a limit: backward stable as LAPACK's LU
+    G, B = (T.T * wp) @ T, T.T * wp
+    X, X_lu = _spd_solve(G, B), np.linalg.solve(G, B)
+    scale = np.finfo(float).eps * np.linalg.norm(G) * np.linalg.norm(X)
+    assert np.linalg.norm(G @ X - B) <= 10.0 * max(np.linalg.norm(G @ X_lu - B), scale)
+    indefinite = np.diag([1.0, -2.0, 3.0])  # not positive definite: LU's answer
+    np.testing.assert_array_equal(_spd_solve(indefinite, np.eye(3)), np.linalg.solve(indefinite, np.eye(3)))
+    with pytest.raises(np.linalg.LinAlgError):
+        _spd_solve(np.zeros((3, 3)), np.eye(3))

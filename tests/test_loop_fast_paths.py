@@ -6,9 +6,15 @@
 - the sphere (scalar arithmetic, written into the set's buffers) against (50)
   evaluated with numpy arrays;
 - :meth:`Robot.frame_acceleration` (read once per update) against Pinocchio;
-- :class:`QuinticCircle` (float arithmetic) against the matrix product over its axes;
-- :func:`run_loop`'s per-run buffer: read-only views whose values are the task's and
-  trajectory's of the sample.
+- :class:`QuinticCircle` (one compiled pass) against the matrix product over its axes;
+- :class:`FramePositionTask` (a live view, the Jacobian from the joints' world
+  Jacobians) against Pinocchio's frame Jacobian and classical acceleration;
+- :meth:`ConstraintSet.margins` (the joint boxes in one compiled pass) against
+  each block's own ``margin``;
+- :func:`run_loop`'s per-run buffer, filled by one compiled pass (numpy for
+  terms of another dtype or layout): read-only views whose values are the
+  task's and trajectory's of the sample;
+- the double integrator's compiled step against numpy's rounding.
 """
 
 from __future__ import annotations
@@ -17,7 +23,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from redres.constraints import Constraint, ConstraintSet, KeepOutSphere, SphereConstraint
+from redres.constraints import (
+    Constraint,
+    ConstraintSet,
+    JointPositionLimits,
+    JointVelocityLimits,
+    KeepOutSphere,
+    SphereConstraint,
+)
 from redres.constraints.base import ConstraintTerms
 from redres.kinematics import Robot
 from redres.loop import LoopObserver, run_loop
@@ -25,8 +38,9 @@ from redres.numerics.frame_maps import frame_views
 from redres.numerics.kernels import double_integrator_step
 from redres.resolver import Command, RedundancyResolver
 from redres.robots import paper_arm, paper_dual_arm
-from redres.tasks import FramePositionTask, RelativePositionTask
+from redres.tasks import FramePositionTask, RelativePositionTask, Task
 from redres.trajectories import QuinticCircle, quintic
+from redres_studies import paper
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 
@@ -234,9 +248,12 @@ class _Recorder(LoopObserver):
         x, J, drift = self.task.evaluate()
         x_d, dx_d, ddx_d = self.trajectory(s.t)
         for value, expected in ((s.x, x), (s.J, J), (s.Jdot_dq, drift), (s.x_d, x_d), (s.dx_d, dx_d),
-                                (s.ddx_d, ddx_d), (s.e, x_d - x), (s.de, dx_d - J @ s.dq)):
+                                (s.ddx_d, ddx_d), (s.e, x_d - x)):
             np.testing.assert_array_equal(value, expected)
             assert not value.flags.writeable
+        scale = np.abs(dx_d) + np.abs(J) @ np.abs(s.dq)  # the product summed in its own order
+        np.testing.assert_array_less(np.abs(s.de - (dx_d - J @ s.dq)), 1e-15 * scale + 1e-300)
+        assert not s.de.flags.writeable
         self.seen.append(s.x)
 
 
@@ -267,9 +284,121 @@ def test_the_compiled_double_integrator_step_rounds_as_numpy(half_dt2):
     rng = np.random.default_rng(11)
     for _ in range(200):
         q, dq, u, start = (rng.normal(0.0, 10.0 ** rng.integers(-3, 3), 14) for _ in range(4))
-        q_next, dq_next, vv, dd = double_integrator_step(q, dq, u, 1e-3, half_dt2, start)
+        q_next, dq_next = np.full(14, np.nan), np.full(14, np.nan)
+        vv, dd = double_integrator_step(q, dq, u, 1e-3, half_dt2, start, q_next, dq_next)
         np.testing.assert_array_equal(q_next, q + 1e-3 * dq + half_dt2 * u)
         np.testing.assert_array_equal(dq_next, dq + 1e-3 * u)
         np.testing.assert_allclose([vv, dd], [dq_next @ dq_next, (q_next - start) @ (q_next - start)], rtol=1e-13)
     nan = np.full(3, np.nan)
-    assert all(np.isnan(double_integrator_step(nan, nan, nan, 1e-3, half_dt2, nan)[2:]))
+    assert all(np.isnan(double_integrator_step(nan, nan, nan, 1e-3, half_dt2, nan, np.empty(3), np.empty(3))))
+
+
+@pytest.mark.parametrize("frame", ["A_tool", "A_mid", "B_tool"])
+def test_the_frame_position_task_is_pinocchios_frame_jacobian_and_acceleration(frame):
+    """Two arms (the other arm's columns are zero) and a frame part-way along a chain (a partial support)."""
+    robot = _dual_arm_with_a_mid_frame()
+    task = FramePositionTask(robot, frame)
+    fid = robot.frame_id(frame)
+    rng = np.random.default_rng(12)
+    for _ in range(20):
+        q, dq = rng.uniform(-2.0, 2.0, 14), rng.uniform(-2.0, 2.0, 14)
+        robot.update(q, dq)
+        x, J, drift = task.evaluate()
+        np.testing.assert_array_equal(x, robot.data.oMf[fid].translation)
+        expected = pin.getFrameJacobian(robot.model, robot.data, fid, LWA)[:3]
+        np.testing.assert_allclose(J, expected, rtol=0, atol=1e-14 * max(1.0, np.abs(expected).max()))
+        np.testing.assert_array_equal(drift, pin.getFrameClassicalAcceleration(robot.model, robot.data, fid,
+                                                                                LWA).linear)
+    moved = J.any(axis=0)
+    assert moved.sum() == {"A_tool": 7, "A_mid": 4, "B_tool": 7}[frame]
+    robot.data = robot.model.createData()  # a new data: the task reads it, not the old views
+    robot.update(q + 0.1, dq)
+    np.testing.assert_allclose(task.evaluate()[1], pin.getFrameJacobian(robot.model, robot.data, fid, LWA)[:3],
+                               rtol=0, atol=1e-13)
+
+
+class _OwnMargin(JointVelocityLimits):
+    """A velocity box whose margin is its own (halved): the set must ask it, not compute the box's."""
+
+    def margin(self, robot, q, dq, t):
+        return 0.5 * super().margin(robot, q, dq, t)
+
+
+@pytest.mark.parametrize("layout", ["boxes", "interleaved", "subsets", "own-margin"])
+def test_the_sets_margins_equal_each_blocks_own(layout):
+    robot = paper_arm()
+    blocks = {
+        "boxes": [JointPositionLimits(paper.Q_MIN, paper.Q_MAX, gain=2.0), JointVelocityLimits(-1.0, 1.0)],
+        "interleaved": [JointPositionLimits(paper.Q_MIN, paper.Q_MAX), SphereConstraint("tool", [0.6, 0.3, 0.4], 0.5),
+                        JointVelocityLimits(-1.0, [1.0, 2.0, 1.0, 1.0, 1.0, 0.5, 1.0])],
+        "subsets": [JointVelocityLimits(-1.0, 1.0, joints=[4, 1]), JointPositionLimits(
+            paper.Q_MIN[[0, 6]], paper.Q_MAX[[0, 6]], joints=[6, 0], gain=3.0)],
+        "own-margin": [JointPositionLimits(paper.Q_MIN, paper.Q_MAX), _OwnMargin(-1.0, 1.0)],
+    }[layout]
+    cs = ConstraintSet(blocks).bind(robot)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q = paper.Q0_CASE_I + rng.uniform(-2.0, 2.0, 7)  # some rows violated: negative margins
+        dq = rng.uniform(-1.5, 1.5, 7)
+        robot.update(q, dq)
+        expected = np.concatenate([b.margin(robot, q, dq, 0.3) for b in cs.blocks])
+        np.testing.assert_array_equal(cs.margins(q, dq, 0.3), expected)
+        out = np.full(cs.size, np.nan)
+        assert cs.margins(q, dq, 0.3, out=out) is out
+        np.testing.assert_array_equal(out, expected)
+    assert (expected < 0).any() and (expected > 0).any()
+    q[0] = np.nan  # a NaN state gives a NaN margin (np.minimum's rule), not a number
+    margins = cs.margins(q, dq, 0.3)
+    np.testing.assert_array_equal(np.isnan(margins), np.isnan(np.concatenate([b.margin(robot, q, dq, 0.3)
+                                                                                for b in cs.blocks])))
+    assert np.isnan(margins).any()
+
+
+class _Float32Position(Task):
+    """The tool's position task with every term as float32 (and J in Fortran order): the loop's numpy path."""
+
+    dim = 3
+
+    def __init__(self, robot):
+        super().__init__(robot)
+        self.inner = FramePositionTask(robot, "tool")
+
+    def evaluate(self):
+        x, J, drift = self.inner.evaluate()
+        return x.astype(np.float32), np.asfortranarray(J.astype(np.float32)), drift.astype(np.float32)
+
+
+@pytest.mark.parametrize("task_kind", ["float64", "float32"])
+def test_the_loops_compiled_packing_equals_numpy_and_other_dtypes_take_numpys_path(task_kind):
+    """The buffer the resolver reads: x, J, J̇q̇, x_d, ẋ_d, ẍ_d, e as given; ė = ẋ_d − J q̇ (rounding aside)."""
+    class Damped(RedundancyResolver):
+        name, order = "damped", 2
+
+        def reset(self, problem):
+            pass
+
+        def step(self, s):
+            return Command(-5.0 * s.dq + np.linalg.pinv(s.J) @ (s.ddx_d - s.Jdot_dq + 10.0 * s.e))
+
+    class Check(LoopObserver):
+        def __init__(self):
+            self.samples = 0
+
+        def on_sample(self, k, s):
+            x, J, drift = (np.asarray(a, dtype=float) for a in task.evaluate())
+            x_d, dx_d, ddx_d = trajectory(s.t)
+            for value, expected in ((s.x, x), (s.J, J), (s.Jdot_dq, drift), (s.x_d, x_d), (s.dx_d, dx_d),
+                                    (s.ddx_d, ddx_d), (s.e, x_d - x)):
+                np.testing.assert_array_equal(value, expected)
+            scale = np.abs(dx_d) + np.abs(J) @ np.abs(s.dq)
+            np.testing.assert_array_less(np.abs(s.de - (dx_d - J @ s.dq)), 1e-15 * scale + 1e-300)
+            self.samples += 1
+
+    robot = paper_arm()
+    task = FramePositionTask(robot, "tool") if task_kind == "float64" else _Float32Position(robot)
+    q0 = np.array([0.1, -0.5, 0.2, 1.2, 0.1, 0.6, 0.0])
+    trajectory = QuinticCircle.through(np.asarray(task.value(q0), dtype=float), 0.05, duration=0.05)
+    check = Check()
+    run_loop(robot, task, trajectory, Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 30,
+             observers=(check,))
+    assert check.samples == 31

@@ -11,9 +11,11 @@ import numpy as np
 
 from ..errors import InfeasibleStartError, InputError, ThresholdError
 from ..kinematics import Robot
+from ..numerics.loop_terms import joint_box_margins_into, joint_box_terms_into
 from ..validation import check_finite
 from .base import Constraint, ConstraintKind
 from .command import CommandConstraint
+from .joints import JointPositionLimits, JointVelocityLimits
 
 __all__ = ["JointBoxes", "PositionRows", "ConstraintSet"]
 
@@ -21,6 +23,10 @@ __all__ = ["JointBoxes", "PositionRows", "ConstraintSet"]
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+#: The margins the set computes itself for the plain joint boxes (a subclass overriding ``margin`` is asked).
+_BOX_MARGINS = (JointPositionLimits.margin, JointVelocityLimits.margin)
 
 
 def _writes_into(block: Constraint) -> bool:
@@ -141,6 +147,7 @@ class ConstraintSet:
         self.row_names = [name for b in self.blocks for name in b.row_names()]
         self.row_families = [b.family for b in self.blocks for _ in range(b.size)]
         self._plan_evaluation()
+        self._plan_margins()
         return self
 
     def _plan_evaluation(self) -> None:
@@ -188,16 +195,11 @@ class ConstraintSet:
         robot = cast(Robot, self.robot)
         rows = self._box_rows
         if rows is not None:  # every joint box at once (see _plan_evaluation)
-            if isinstance(rows, slice):
-                c, tau, dtau = self._box_views
-                dq.take(self._box_joints, out=c)
-                q.take(self._box_qjoints, out=tau)
+            if isinstance(rows, slice):  # c = q̇_s, τ = g q_s, τ̇ = g q̇_s in one compiled pass
+                joint_box_terms_into(q, dq, self._box_joints, self._box_qjoints, self._box_gain, *self._box_views)
             else:
-                c, tau = dq[self._box_joints], q[self._box_qjoints]
-                dtau = np.empty_like(c)
-            np.multiply(tau, self._box_gain, out=tau)
-            np.multiply(c, self._box_gain, out=dtau)
-            if not isinstance(rows, slice):
+                c, tau, dtau = (np.empty(rows.size) for _ in range(3))
+                joint_box_terms_into(q, dq, self._box_joints, self._box_qjoints, self._box_gain, c, tau, dtau)
                 self._c[rows], self._tau[rows], self._dtau[rows] = c, tau, dtau
         write_a = self._a_pending
         for block, s in self._generic:
@@ -237,12 +239,47 @@ class ConstraintSet:
     def _block_of(self, row: int) -> int:
         return next(i for i, s in enumerate(self.slices) if s.start <= row < s.stop)
 
-    def margins(self, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
-        """Signed distance to violation of every row (r,), in the user's units."""
+    def _plan_margins(self) -> None:
+        """Which rows :meth:`margins` computes itself: the plain joint boxes' (one kernel), the others by block."""
+        boxes = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True) if type(b).margin in _BOX_MARGINS]
+        self._margin_blocks = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
+                               if type(b).margin not in _BOX_MARGINS]
+        self._margin_boxes: tuple | None = None
+        if not boxes:
+            return
+        rows = np.concatenate([np.arange(s.start, s.stop) for _, s in boxes])
+        contiguous = bool(np.all(np.diff(rows) == 1))
+        self._margin_boxes = (
+            slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows,
+            np.concatenate([b.index for b, _ in boxes]), np.concatenate([b.q_index for b, _ in boxes]),
+            np.concatenate([np.full(b.size, b.kind is ConstraintKind.JOINT_POSITION) for b, _ in boxes]),
+            np.concatenate([b.bounds[0] for b, _ in boxes]).astype(float),
+            np.concatenate([b.bounds[1] for b, _ in boxes]).astype(float))
+
+    def margins(self, q: np.ndarray, dq: np.ndarray, t: float, out: np.ndarray | None = None) -> np.ndarray:
+        """Signed distance to violation of every row (r,), in the user's units (into ``out`` (r,) if given).
+
+        The plain joint boxes' rows, ``min(x − x_min, x_max − x)`` with x the
+        joint's position or velocity, in one compiled pass; every other block
+        through its own ``margin``.
+        """
         if not self.blocks:
-            return np.zeros(0)
+            return np.zeros(0) if out is None else out
+        if out is None:
+            out = np.empty(self.size)
+        boxes = self._margin_boxes
+        if boxes is not None:
+            rows, joints, q_entries, on_position, lower, upper = boxes
+            if isinstance(rows, slice):
+                joint_box_margins_into(q, dq, joints, q_entries, on_position, lower, upper, out[rows])
+            else:
+                values = np.empty(rows.size)
+                joint_box_margins_into(q, dq, joints, q_entries, on_position, lower, upper, values)
+                out[rows] = values
         robot = cast(Robot, self.robot)
-        return np.concatenate([b.margin(robot, q, dq, t) for b in self.blocks])
+        for block, s in self._margin_blocks:
+            out[s] = block.margin(robot, q, dq, t)
+        return out
 
     def check_start(self, q: np.ndarray, dq: np.ndarray, t: float) -> None:
         """Raise :class:`InfeasibleStartError` if the start violates a row.

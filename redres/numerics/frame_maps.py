@@ -31,7 +31,7 @@ from numba import njit
 
 from ..kinematics import Robot
 
-__all__ = ["FrameViews", "frame_views", "relative_position_into", "sphere_rates_into"]
+__all__ = ["FrameViews", "frame_views", "point_jacobian_into", "relative_position_into", "sphere_rates_into"]
 
 
 class FrameViews(NamedTuple):
@@ -53,6 +53,25 @@ def frame_views(robot: Robot, frame_id: int) -> FrameViews:
         joint = model.joints[j]
         support[joint.idx_v:joint.idx_v + joint.nv] = 1.0
     return FrameViews(placement.translation, placement.rotation, data.J, support, data)
+
+
+@njit(cache=True)
+def point_jacobian_into(p, jacobians, support, J):
+    """The world-aligned Jacobian J (3, n) of the point ``p`` (3,) of a moving body.
+
+    ``jacobians`` (6, n) ``⁰J``, ``support`` (n,) 1.0 on the joints that move
+    the body: column j is ``s_j (⁰J_lin,j + ⁰J_ang,j × p)`` (Pinocchio's
+    ``getFrameJacobian(..., LOCAL_WORLD_ALIGNED)[:3]`` of a frame at p).
+    """
+    p0, p1, p2 = p[0], p[1], p[2]
+    for j in range(support.shape[0]):
+        if support[j] == 0.0:
+            J[0, j] = J[1, j] = J[2, j] = 0.0
+            continue
+        o0, o1, o2 = jacobians[3, j], jacobians[4, j], jacobians[5, j]
+        J[0, j] = jacobians[0, j] + (o1 * p2 - o2 * p1)
+        J[1, j] = jacobians[1, j] + (o2 * p0 - o0 * p2)
+        J[2, j] = jacobians[2, j] + (o0 * p1 - o1 * p0)
 
 
 @njit(cache=True)

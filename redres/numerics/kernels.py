@@ -6,7 +6,10 @@ entries; through numpy each costs a call (about a µs), which made the step a
 chain of per-call overheads. These kernels do the same arithmetic, in the
 same order, in compiled loops and LAPACK calls (numba's ``np.linalg``). They
 hold no state and validate nothing: the resolvers build consistent inputs
-once per run and read their outputs. The formulas, the choices behind them
+once per run and read their outputs. The vectors a kernel produces are written
+into arrays its caller passes (fresh ones where the result leaves the
+resolver): an array created inside a kernel costs about a µs to hand back to
+Python, more than most kernels' arithmetic. The formulas, the choices behind them
 and the equation numbers are in :mod:`redres.vjwln`'s and
 :mod:`redres.numerics.linalg`'s docstrings; ``tests/test_fast_paths.py`` checks every
 kernel against the plain numpy form of the same equations.
@@ -43,8 +46,8 @@ def _heading_room(v: float, lower: float, upper: float, direction: float) -> flo
 
 
 @njit(cache=True)
-def heading_weights(v, lower, upper, nu, real, alpha, use_real):
-    """Diagonal of W⁻¹ (r,), eq. (43)–(44) for two-sided rows: ``(2/π) arctan(max(d, 0)/α)``.
+def heading_weights(v, lower, upper, nu, real, alpha, use_real, w):
+    """Diagonal of W⁻¹ written into ``w`` (r,), eq. (43)–(44) for two-sided rows: ``(2/π) arctan(max(d, 0)/α)``.
 
     ``v``, ``lower``, ``upper``: the rows' virtual joints and thresholds (r,);
     ``nu`` (r,): the previous step's ν, whose signs are the directions; with
@@ -52,14 +55,11 @@ def heading_weights(v, lower, upper, nu, real, alpha, use_real):
     read from ν and from ``real`` (r,), the previous realized rate. A row at
     rest (direction 0) heads for no threshold (weight 1).
     """
-    r = v.shape[0]
-    w = np.empty(r)
-    for i in range(r):
+    for i in range(v.shape[0]):
         d = _heading_room(v[i], lower[i], upper[i], nu[i])
         if use_real:
             d = min(d, _heading_room(v[i], lower[i], upper[i], real[i]))
         w[i] = _TWO_OVER_PI * atan(max(d, 0.0) / alpha)
-    return w
 
 
 @njit(cache=True)
@@ -83,19 +83,20 @@ def _damped_solve(gram, b, eps, damping_max):
 
 
 @njit(cache=True)
-def damped_least_norm(J, y, winv, threshold, damping_max):
-    """``(W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹ y, σ, λ²)`` with the variable damping (13) on σ = λ_min(J W⁻¹ Jᵀ).
+def damped_least_norm(J, y, winv, threshold, damping_max, out):
+    """``W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹ y`` into ``out`` (n,), with the variable damping (13) on σ = λ_min(J W⁻¹ Jᵀ).
 
     ``J`` (m, n), ``y`` (m,), ``winv`` (n,) the diagonal of W⁻¹ (ones: the
-    DLS / LN case), ``threshold`` ε and ``damping_max`` λ_max of (13).
+    DLS / LN case), ``threshold`` ε and ``damping_max`` λ_max of (13). Returns ``(σ, λ²)``.
     """
     JW = J * winv
     x, sigma, lam2 = _damped_solve(JW @ J.T, y, threshold, damping_max)
-    return JW.T @ x, sigma, lam2
+    out[:] = JW.T @ x
+    return sigma, lam2
 
 
 @njit(cache=True)
-def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
+def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max, ddq, nu, dv):
     """The WLN step (40)/(42) for r ≤ n through T_c⁻¹ = [A⁺, K_c], written without K_c.
 
     Parameters: ``J`` (m, n) task Jacobian; ``pinv`` = A⁺ (n, r); ``proj`` =
@@ -112,21 +113,22 @@ def wln_exact(J, pinv, proj, w, k, reference, eps, damping_max):
         y = (J_v W⁻¹ J_vᵀ + λ² I)⁻¹ b,   ν = (J A⁺)ᵀ y,   v̇ = w ν,
         q̈ = A⁺ (v̇ − k) + P Jᵀ y.
 
-    Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)``: ν and v̇ of the constraint rows.
+    Writes q̈ (n,), ν (r,) and v̇ (r,) (of the constraint rows) into ``ddq``,
+    ``nu``, ``dv``; returns ``(σ, λ²)``.
     """
     JA = J @ pinv
     JP = J @ proj
     gram = (JA * w) @ JA.T + JP @ J.T
     b = reference + JA @ k
     y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
-    nu = y @ JA
-    dv = w * nu
-    ddq = pinv @ (dv - k) + y @ JP
-    return ddq, nu, dv, sigma, lam2
+    nu[:] = y @ JA
+    dv[:] = w * nu
+    ddq[:] = pinv @ (dv - k) + y @ JP
+    return sigma, lam2
 
 
 @njit(cache=True)
-def wln_exact_rows(J, A, pinv, w, k, reference, eps, damping_max):
+def wln_exact_rows(J, A, pinv, w, k, reference, eps, damping_max, ddq, nu, dv):
     """:func:`wln_exact` without the projector: ``J P = J − (J A⁺) A`` (O(m r n), not O(m n²)).
 
     For rows A (r, n) that change every step (a task-space constraint), where
@@ -165,20 +167,20 @@ def wln_exact_rows(J, A, pinv, w, k, reference, eps, damping_max):
                 acc += JP[i, j] * J[h, j]
             gram[i, h] = gram[h, i] = acc
     y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
-    nu = np.zeros(r)  # (J A⁺)ᵀ y
-    for a in range(r):
+    for a in range(r):  # ν = (J A⁺)ᵀ y
+        acc = 0.0
         for i in range(m):
-            nu[a] += y[i] * JA[i, a]
-    dv = w * nu
-    ddq = np.empty(n)  # A⁺ (v̇ − k) + (J P)ᵀ y
-    for j in range(n):
+            acc += y[i] * JA[i, a]
+        nu[a] = acc
+        dv[a] = w[a] * acc
+    for j in range(n):  # q̈ = A⁺ (v̇ − k) + (J P)ᵀ y
         acc = 0.0
         for a in range(r):
             acc += pinv[j, a] * (dv[a] - k[a])
         for i in range(m):
             acc += y[i] * JP[i, j]
         ddq[j] = acc
-    return ddq, nu, dv, sigma, lam2
+    return sigma, lam2
 
 
 @njit(cache=True, inline="always")
@@ -198,7 +200,7 @@ def projection_weights(w):
 
 
 @njit(cache=True)
-def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_max):
+def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_max, ddq, nu, dv):
     """The WLN step (40) for r > n through the weighted left inverse (45)–(47).
 
     ``T`` = [A; K_cᵀ] (r + n_free, n): the constraint rows, then the completion
@@ -210,9 +212,11 @@ def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_
         ν = J_vᵀ (J_v W⁻¹ J_vᵀ + λ² I)⁻¹ (reference + J_v k),   v̇ = W⁻¹ ν,
         q̈ = T_c^# (v̇ − k)  (47).
 
-    Returns ``(q̈ (n,), ν (r,), v̇ (r,), σ, λ²)`` of the constraint rows.
+    Writes q̈ (n,), ν (r,) and v̇ (r,) (of the constraint rows) into ``ddq``,
+    ``nu``, ``dv``; returns ``(σ, λ²)``.
     """
     r = w.shape[0]
+    m, n = J.shape
     rows = r + n_free
     winv = np.ones(rows)
     kk = np.zeros(rows)
@@ -221,28 +225,104 @@ def wln_weighted(J, T, w, k, n_free, reference, wp_regularization, eps, damping_
         winv[i] = w[i]
         kk[i] = k[i]
         wp[i] += _projection_weight(w[i])
-    TW = T.T * wp
-    T_map = np.linalg.solve(TW @ T, TW)
-    J_v = J @ T_map
-    b = reference + J_v @ kk
-    y, sigma, lam2 = _damped_solve((J_v * winv) @ J_v.T, b, eps, damping_max)
-    nu = y @ J_v
-    dv = winv * nu
-    ddq = T_map @ (dv - kk)
-    return ddq, nu[:r], dv[:r], sigma, lam2
+    # the products are loops: at these sizes (n ≤ a few dozen) a BLAS call costs more than its arithmetic
+    TW = np.empty((n, rows))  # Tᵀ W_p
+    gram_t = np.empty((n, n))  # Tᵀ W_p T, symmetric positive definite (ρ_p > 0, T of full column rank)
+    for a in range(n):
+        for i in range(rows):
+            TW[a, i] = T[i, a] * wp[i]
+        for c in range(a + 1):
+            acc = 0.0
+            for i in range(rows):
+                acc += TW[a, i] * T[i, c]
+            gram_t[a, c] = gram_t[c, a] = acc
+    T_map = _spd_solve(gram_t, TW)  # T_c^# (n, rows), (45)
+    J_v = np.empty((m, rows))
+    b = np.empty(m)  # reference + J_v k
+    for i in range(m):
+        for c in range(rows):
+            acc = 0.0
+            for a in range(n):
+                acc += J[i, a] * T_map[a, c]
+            J_v[i, c] = acc
+        acc = reference[i]
+        for c in range(r):
+            acc += J_v[i, c] * kk[c]
+        b[i] = acc
+    gram = np.empty((m, m))  # J_v W⁻¹ J_vᵀ
+    for i in range(m):
+        for h in range(i + 1):
+            acc = 0.0
+            for c in range(rows):
+                acc += J_v[i, c] * winv[c] * J_v[h, c]
+            gram[i, h] = gram[h, i] = acc
+    y, sigma, lam2 = _damped_solve(gram, b, eps, damping_max)
+    rate = np.empty(rows)  # v̇ − k, v̇ = W⁻¹ ν, ν = J_vᵀ y
+    for c in range(rows):
+        acc = 0.0
+        for i in range(m):
+            acc += y[i] * J_v[i, c]
+        if c < r:
+            nu[c] = acc
+            dv[c] = winv[c] * acc
+        rate[c] = winv[c] * acc - kk[c]
+    for a in range(n):  # q̈ = T_c^# (v̇ − k), (47)
+        acc = 0.0
+        for c in range(rows):
+            acc += T_map[a, c] * rate[c]
+        ddq[a] = acc
+    return sigma, lam2
 
 
 @njit(cache=True)
-def realized_rate(A, ddq, k, v, lower, upper, reach):
+def _spd_solve(G, B):
+    """``G⁻¹ B`` for a symmetric positive definite G (n, n) and B (n, p): Cholesky G = L Lᵀ, in loops.
+
+    When a pivot is not positive (G not numerically positive definite, or not
+    finite) it is LAPACK's LU (``np.linalg.solve``), which raises
+    ``LinAlgError`` for a singular or non-finite G.
+    """
+    n, p = B.shape
+    L = np.zeros((n, n))
+    for j in range(n):
+        d = G[j, j]
+        for h in range(j):
+            d -= L[j, h] * L[j, h]
+        if not d > 0.0:
+            return np.linalg.solve(G, B)
+        pivot = sqrt(d)
+        L[j, j] = pivot
+        for i in range(j + 1, n):
+            acc = G[i, j]
+            for h in range(j):
+                acc -= L[i, h] * L[j, h]
+            L[i, j] = acc / pivot
+    X = B.copy()
+    for c in range(p):
+        for i in range(n):  # L Y = B
+            acc = X[i, c]
+            for h in range(i):
+                acc -= L[i, h] * X[h, c]
+            X[i, c] = acc / L[i, i]
+        for i in range(n - 1, -1, -1):  # Lᵀ X = Y
+            acc = X[i, c]
+            for h in range(i + 1, n):
+                acc -= L[h, i] * X[h, c]
+            X[i, c] = acc / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def realized_rate(A, ddq, k, v, lower, upper, reach, real):
     """The rate ``v̇ = A q̈ + k`` (37) each row gets (r,), the guard's gate and the rows outside their bounds.
 
     The step guard's cheap gate: a row can use more than its share of the room
     within one step only if ``v + reach v̇`` leaves [lower, upper]
     (``reach`` = dt / step_fraction). Also counts the rows whose virtual joint
     is already outside [lower, upper] (Theorem 1 assumes none: the weights
-    can stop such a row, not bring it back). Returns ``(v̇, gate, outside)``.
+    can stop such a row, not bring it back). Writes v̇ into ``real`` (r,); returns ``(gate, outside)``.
     """
-    real = A @ ddq + k
+    real[:] = A @ ddq + k
     gate = False
     outside = 0
     for i in range(real.shape[0]):
@@ -251,7 +331,7 @@ def realized_rate(A, ddq, k, v, lower, upper, reach):
             gate = True
         if v[i] < lower[i] or v[i] > upper[i]:
             outside += 1
-    return real, gate, outside
+    return gate, outside
 
 
 @njit(cache=True)
@@ -313,16 +393,16 @@ def spans_joint_space(A, rcond):
 
 
 @njit(cache=True)
-def double_integrator_step(q, dq, u, dt, half_dt2, start):
-    """One step of the double integrator on a vector space: ``(q⁺, q̇⁺, ‖q̇⁺‖², ‖q⁺ − start‖²)``.
+def double_integrator_step(q, dq, u, dt, half_dt2, start, q_next, dq_next):
+    """One step of the double integrator on a vector space into ``q_next``, ``dq_next``: ``(‖q̇⁺‖², ‖q⁺ − start‖²)``.
 
     ``q⁺ = q + dt q̇ + half_dt2 q̈`` and ``q̇⁺ = q̇ + dt q̈`` (q, q̇, u = q̈, start
     (n,); half_dt2 = ½ dt², or 0 for explicit Euler), each entry rounded as
-    numpy rounds ``q + dt * dq + half_dt2 * u``; new arrays. The squared norms
-    are for the loop's divergence checks (NaN when an entry is).
+    numpy rounds ``q + dt * dq + half_dt2 * u``, written into ``q_next``, ``dq_next`` (n,)
+    (the caller's fresh arrays). The squared norms are for the loop's divergence
+    checks (NaN when an entry is).
     """
     n = q.shape[0]
-    q_next, dq_next = np.empty(n), np.empty(n)
     vv = dd = 0.0
     for i in range(n):
         qi = q[i] + dt * dq[i] + half_dt2 * u[i]
@@ -330,7 +410,7 @@ def double_integrator_step(q, dq, u, dt, half_dt2, start):
         q_next[i], dq_next[i] = qi, vi
         vv += vi * vi
         dd += (qi - start[i]) * (qi - start[i])
-    return q_next, dq_next, vv, dd
+    return vv, dd
 
 
 @njit(cache=True)

@@ -77,8 +77,9 @@ def damped_least_norm(J: np.ndarray, y: np.ndarray, *, winv: np.ndarray | None =
 
     Compiled (:func:`redres.numerics.kernels.damped_least_norm`).
     """
-    x, sigma, lam2 = _compiled(J, y, _ones(J.shape[1]) if winv is None else winv, float(threshold),
-                               float(damping_max))
+    x = np.empty(J.shape[1])
+    sigma, lam2 = _compiled(J, y, _ones(J.shape[1]) if winv is None else winv, float(threshold),
+                            float(damping_max), x)
     return x, float(sigma), float(lam2)
 
 

@@ -56,11 +56,13 @@ class DoubleIntegrator:
                                                     self.names)
         vmax, dmax, vmax2, dmax2, start_q, travel = (self.vmax, self.dmax, self.vmax2, self.dmax2, self.start_q,
                                                      self.travel)
-        integrate = pin.integrate
+        integrate, empty, n = pin.integrate, np.empty, self.travel.size
 
         def advance(k: int, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             if flat and second:  # nq == nv: plain addition, exact, in one compiled pass (fresh arrays)
-                q, dq, vv, dd = double_integrator_step(q, dq, u, dt, half_dt2, start_q)
+                q_next, dq_next = empty(n), empty(n)
+                vv, dd = double_integrator_step(q, dq, u, dt, half_dt2, start_q, q_next, dq_next)
+                q, dq = q_next, dq_next
                 if not (vv <= vmax2):
                     check_state(k, t, dq, vmax, "q̇", "rad/s", "max_velocity", names)
                 if not (dd <= dmax2):
@@ -93,8 +95,9 @@ class DoubleIntegrator:
         """:meth:`advance`'s (q_{k+1}, q̇_{k+1}) by the same operations, without checks or travel."""
         dt, half_dt2 = self.dt, self.half_dt2
         if self.flat and self.second:
-            q, dq, _, _ = double_integrator_step(q, dq, u, dt, half_dt2, self.start_q)
-            return q, dq
+            q_next, dq_next = np.empty(q.size), np.empty(q.size)
+            double_integrator_step(q, dq, u, dt, half_dt2, self.start_q, q_next, dq_next)
+            return q_next, dq_next
         if self.flat:
             return q + dt * u, u.copy()
         if self.second:

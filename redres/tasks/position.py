@@ -6,11 +6,10 @@ Both are vector-valued: their error is ``x_d − x`` (the base class's) in metre
 from __future__ import annotations
 
 import numpy as np
-from pinocchio import LOCAL_WORLD_ALIGNED, getFrameClassicalAcceleration, getFrameJacobian
 
 from ..errors import InputError
 from ..kinematics import Robot
-from ..numerics.frame_maps import FrameViews, frame_views, relative_position_into
+from ..numerics.frame_maps import FrameViews, frame_views, point_jacobian_into, relative_position_into
 from .base import Task, _frame_name, moved_frame
 
 __all__ = ["FramePositionTask", "RelativePositionTask"]
@@ -25,14 +24,26 @@ class FramePositionTask(Task):
         super().__init__(robot)
         self.frame = _frame_name(frame, "FramePositionTask: frame")
         self.frame_id = moved_frame(robot, frame, "FramePositionTask")
+        self._J = np.zeros((3, robot.n))
+        self._views: FrameViews | None = None
 
     def evaluate(self):
-        """``(p (3,) [m], J_p (3, n), J̇_p q̇ (3,) [m/s²])`` of the frame, world-aligned."""
-        robot, fid = self.robot, self.frame_id
-        model, data = robot.model, robot.data  # Robot.frame_jacobian / frame_drift / frame_position, inlined
-        J = getFrameJacobian(model, data, fid, LOCAL_WORLD_ALIGNED)[:3]
-        drift = getFrameClassicalAcceleration(model, data, fid, LOCAL_WORLD_ALIGNED).linear
-        return data.oMf[fid].translation, J, drift
+        """``(p (3,) [m], J_p (3, n), J̇_p q̇ (3,) [m/s²])`` of the frame, world-aligned.
+
+        p is a live view of Pinocchio's placement of the frame, J_p the
+        frame's linear Jacobian from the joints' world Jacobians
+        (:func:`~redres.numerics.frame_maps.point_jacobian_into`: column j is
+        ``⁰J_lin,j + ⁰J_ang,j × p`` on the frame's support), J̇_p q̇ Pinocchio's
+        classical acceleration at q̈ = 0 (:meth:`Robot.frame_acceleration`). The
+        arrays are overwritten by the next update and evaluate.
+        """
+        robot = self.robot
+        views = self._views
+        if views is None or views.data is not robot.data:
+            views = self._views = frame_views(robot, self.frame_id)
+        p = views.position
+        point_jacobian_into(p, views.jacobians, views.support, self._J)
+        return p, self._J, robot.frame_acceleration(self.frame_id)[:3]
 
     def describe(self) -> dict:
         """The base description plus the frame name."""
