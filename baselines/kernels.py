@@ -9,7 +9,11 @@ arithmetic in the same order, in one compiled loop:
   :meth:`~redres_baselines.gpm.GPMResolver.null_acceleration`;
 - :func:`acceleration_bounds_into`: sns's shaped acceleration box, whose plain
   form is :func:`~redres_baselines.sns.acceleration_bounds`; :func:`inside_box`,
-  the test of an SNS iterate against it.
+  the test of an SNS iterate against it;
+- :func:`sns_solve_into`: the whole SNS iteration (one small Gram matrix, its
+  smallest eigenvalue and one solve per saturated joint), whose plain form is
+  :func:`~redres_baselines.sns.sns_solve` (with :func:`~redres_baselines.sns.task_scaling`):
+  the same products, the same LAPACK routines, the same decisions.
 
 The plain forms stay the reference (``tests/test_gpm.py``, ``tests/test_sns.py``
 check the kernels against them). They validate nothing: the resolvers call
@@ -21,9 +25,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-__all__ = ["null_acceleration_into", "acceleration_bounds_into", "inside_box"]
+__all__ = ["null_acceleration_into", "acceleration_bounds_into", "inside_box", "sns_solve_into"]
 
 
 @njit(cache=True)
@@ -113,3 +118,95 @@ def _minimum(a, b):
     if a != a or b != b:
         return a + b
     return a if a <= b else b
+
+
+@njit(cache=True)
+def _task_scaling(a, c, lower, upper, free):
+    """:func:`~redres_baselines.sns.task_scaling` (its tolerance 1e-12), joint by joint: ``(s, j)``."""
+    smin, smax, j, any_free = -math.inf, math.inf, -1, False
+    for i in range(a.shape[0]):
+        if not free[i]:
+            continue
+        if abs(a[i]) > 1e-12:
+            s1, s2 = (lower[i] - c[i]) / a[i], (upper[i] - c[i]) / a[i]
+            s_lo, s_hi = min(s1, s2), max(s1, s2)
+        else:  # a joint the task does not move: no limit on s if it is inside, no s at all otherwise
+            inside = c[i] >= lower[i] - 1e-9 and c[i] <= upper[i] + 1e-9
+            s_lo, s_hi = (-math.inf, math.inf) if inside else (math.inf, -math.inf)
+        smin = max(smin, s_lo)
+        if not any_free or s_hi < smax:  # the first smallest, as np.argmin
+            smax, j = s_hi, i
+        any_free = True
+    smin = max(0.0, smin) if any_free else 0.0
+    smax = min(smax, 1.0)
+    if smin > smax + 1e-12:
+        return -1.0, j
+    return smax, j
+
+
+@njit(cache=True)
+def sns_solve_into(J, b, offset, lower, upper, ddq0, rank_tol, tol, u_out, saturated):
+    """:func:`~redres_baselines.sns.sns_solve` compiled: u (n,) into ``u_out``, the saturated mask into ``saturated``.
+
+    ``ddq0`` (n,) the secondary vector (zeros for none). Returns ``(scale,
+    iterations, feasible, sigma, lost)``, ``lost`` True when the task was lost
+    at the first iteration (the plain form's ``sigma_min`` None).
+    """
+    m, n = J.shape
+    free = np.ones(n, dtype=np.bool_)
+    uN = ddq0.copy()  # saturated values / secondary term
+    JW = np.empty((m, n))
+    rhs = np.empty((m, 2))
+    a, c = np.empty(n), np.empty(n)
+    best_s, best_free, best_a, best_c, best_sigma = -1.0, np.empty(n, dtype=np.bool_), np.empty(n), np.empty(n), 0.0
+    last_c, last_sigma, have_last = np.empty(n), 0.0, False
+    it = 0
+    for it in range(1, n + 2):
+        for i in range(m):
+            for j in range(n):
+                JW[i, j] = J[i, j] * (1.0 if free[j] else 0.0)
+        M = JW @ JW.T
+        sigma = np.linalg.eigvalsh(M)[0] if m else 0.0
+        if sigma < rank_tol:
+            break
+        Ju = J @ uN
+        for i in range(m):
+            rhs[i, 0] = b[i]
+            rhs[i, 1] = offset[i] - Ju[i]
+        P = JW.T @ np.linalg.solve(M, rhs)  # (n, 2): (J W)⁺ b, (J W)⁺ (offset − J u_N)
+        inside = True
+        for j in range(n):
+            a[j] = P[j, 0]
+            c[j] = uN[j] + P[j, 1]  # saturated rows of (J W)⁺ are zero: they keep u_N
+            u = a[j] + c[j]
+            u_out[j] = u
+            if not (u >= lower[j] - tol and u <= upper[j] + tol):
+                inside = False
+        last_c[:] = c
+        last_sigma, have_last = sigma, True
+        if inside:
+            for j in range(n):
+                saturated[j] = not free[j]
+            return 1.0, it, True, sigma, False
+        s, jc = _task_scaling(a, c, lower, upper, free)
+        if s >= 0.0 and s > best_s:  # (best_s starts below every s ≥ 0)
+            best_s, best_sigma = s, sigma
+            best_free[:] = free
+            best_a[:] = a
+            best_c[:] = c
+        if jc < 0 or not free[jc]:
+            break
+        free[jc] = False
+        uN[jc] = upper[jc] if a[jc] > 0 else lower[jc]
+    if best_s >= 0.0:
+        for j in range(n):
+            u_out[j] = best_s * best_a[j] + best_c[j]
+            saturated[j] = not best_free[j]
+        return best_s, it, True, best_sigma, False
+    for j in range(n):
+        saturated[j] = not free[j]
+    if not have_last:  # the task was lost at the first iteration
+        u_out[:] = ddq0
+        return 0.0, it, False, 0.0, True
+    u_out[:] = last_c
+    return 0.0, it, False, last_sigma, False

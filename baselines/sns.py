@@ -93,9 +93,9 @@ from redres.resolver import Command, Problem, RedundancyResolver, StepInput, cli
 from redres.tunables import CLIK_GAINS, Tunable
 from redres.validation import check_gain, gain_vector, positive_number
 
-from .kernels import acceleration_bounds_into, inside_box
+from .kernels import acceleration_bounds_into, inside_box, sns_solve_into
 
-__all__ = ["SNSResolver", "SNSResult", "sns_solve", "acceleration_bounds", "task_scaling"]
+__all__ = ["SNSResolver", "SNSResult", "sns_solve", "sns_solve_compiled", "acceleration_bounds", "task_scaling"]
 
 
 @dataclass
@@ -192,6 +192,22 @@ def sns_solve(J: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
     return SNSResult(u, 0.0, ~free, it, False, sigma_last)
 
 
+def sns_solve_compiled(J: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
+                       offset: np.ndarray, ddq0: np.ndarray | None = None, rank_tol: float = 1e-10,
+                       tol: float = 1e-9) -> SNSResult:
+    """:func:`sns_solve` in one compiled call (:func:`~redres_baselines.kernels.sns_solve_into`), the step's form.
+
+    The same iteration, products and LAPACK routines as the plain form (which
+    ``tests/test_sns.py`` checks it against); ``offset`` (m,) is required.
+    """
+    n = J.shape[1]
+    u, saturated = np.empty(n), np.empty(n, dtype=np.bool_)
+    scale, iterations, feasible, sigma, lost = sns_solve_into(J, b, offset, lower, upper,
+                                                              np.zeros(n) if ddq0 is None else ddq0, rank_tol, tol,
+                                                              u, saturated)
+    return SNSResult(u, scale, saturated, iterations, feasible, None if lost else sigma)
+
+
 def acceleration_bounds(q, dq, q_min, q_max, dq_min, dq_max, dt: float, max_acceleration: float):
     """Flacco's shaped acceleration box (see the module docstring); all (n,), ±inf allowed.
 
@@ -273,13 +289,15 @@ class SNSResolver(RedundancyResolver):
         full = clik_acceleration(s, self._kp, self._kd)  # ẍ_r − J̇q̇
         ref = full + s.Jdot_dq  # ẍ_r: the part that is scaled
         ddq0 = -self.null_damping * s.dq if self.null_damping else None
-        res = sns_solve(s.J, ref, lower, upper, offset=-s.Jdot_dq, ddq0=ddq0, rank_tol=self.rank_tol, tol=self.tol)
+        res = sns_solve_compiled(s.J, ref, lower, upper, offset=-s.Jdot_dq, ddq0=ddq0, rank_tol=self.rank_tol,
+                                 tol=self.tol)
         fallback = 0
         if not res.feasible:
             # even s = 0 (only the drift J̇q̇ compensated) fits no saturation set:
             # scale the drift with the task, J q̈ = s (ẍ_r − J̇q̇)
             fallback = 1
-            res = sns_solve(s.J, full, lower, upper, ddq0=ddq0, rank_tol=self.rank_tol, tol=self.tol)
+            res = sns_solve_compiled(s.J, full, lower, upper, offset=np.zeros(full.size), ddq0=ddq0,
+                                     rank_tol=self.rank_tol, tol=self.tol)
             if not res.feasible:
                 # the bounds are hard, the task is lost for this step: the last
                 # iterate projected on the box (reported as fallback 2)

@@ -209,3 +209,41 @@ def test_the_compiled_box_is_the_plain_form_and_the_closed_loop_unchanged(monkey
     monkeypatch.setattr(sns_module, "inside_box",
                         lambda u, lo, hi, tol: bool((u >= lo - tol).all() and (u <= hi + tol).all()))
     np.testing.assert_array_equal(fast, run())  # the same operations in the same order: the same numbers
+
+
+def _agree(got, want):
+    """Two SNSResults with the same decisions (scale, saturated set, iterations) and q̈ to round-off."""
+    assert (got.feasible, got.iterations, got.saturated.tolist()) == (want.feasible, want.iterations,
+                                                                      want.saturated.tolist())
+    assert got.scale == pytest.approx(want.scale, rel=1e-12, abs=1e-14)
+    assert (got.sigma_min is None) == (want.sigma_min is None)
+    if want.sigma_min is not None:
+        assert got.sigma_min == pytest.approx(want.sigma_min, rel=1e-12, abs=1e-15)
+    np.testing.assert_allclose(got.ddq, want.ddq, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(want.ddq).max()))
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_the_compiled_sns_equals_the_plain_form(seed):
+    """Random problems (many saturate joints, some scale the task), with an offset and a secondary vector."""
+    from redres_baselines.sns import sns_solve_compiled
+
+    J, b, lo, hi = _random_problem(seed)
+    rng = np.random.default_rng(seed)
+    off, ddq0 = 0.02 * rng.standard_normal(3), (0.1 * rng.standard_normal(7) if seed % 2 else None)
+    want = sns_solve(J, b, lo, hi, offset=off, ddq0=ddq0)
+    _agree(sns_solve_compiled(J, b, lo, hi, offset=off, ddq0=ddq0), want)
+    if seed % 3 == 0:  # a task far beyond the box: the scale, or no feasible saturation set
+        big = 50.0 * b
+        _agree(sns_solve_compiled(J, big, lo, hi, offset=20.0 * off), sns_solve(J, big, lo, hi, offset=20.0 * off))
+
+
+def test_the_compiled_sns_reports_a_lost_task_and_infeasibility_as_the_plain_form():
+    from redres_baselines.sns import sns_solve_compiled
+
+    J = np.zeros((3, 7))  # no task at all: lost at the first iteration
+    lo, hi = -np.ones(7), np.ones(7)
+    _agree(sns_solve_compiled(J, np.ones(3), lo, hi, offset=np.zeros(3)), sns_solve(J, np.ones(3), lo, hi))
+    J = np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]])  # an offset no saturation set can meet
+    want = sns_solve(J, np.ones(2), -np.ones(3), np.ones(3), offset=np.array([10.0, -10.0]))
+    assert not want.feasible
+    _agree(sns_solve_compiled(J, np.ones(2), -np.ones(3), np.ones(3), offset=np.array([10.0, -10.0])), want)
