@@ -608,3 +608,36 @@ def test_the_warm_started_cascade_gives_the_back_ends_commands_in_closed_loop(mo
     plain, plain_calls = _hqp_commands(monkeypatch, False, priority)
     assert np.max(np.abs(warm - plain)) <= 1e-6 * (1.0 + np.max(np.abs(plain)))
     assert plain_calls > 500 and warm_calls < plain_calls / 20, (warm_calls, plain_calls)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_compiled_warm_start_equals_its_plain_form(seed):
+    """redres_baselines.hqp.warm: the compiled KKT solve and checks against the numpy steps, on right guesses,
+    guesses missing an active row, guesses forcing an inactive one, without equalities and without rows."""
+    from redres.qp import solve_qp
+    from redres_baselines.hqp.warm import active_rows, solve_from_guess, solve_from_guess_plain
+
+    rng = np.random.default_rng(100 + seed)
+    outcomes = set()
+    for trial in range(40):
+        nz, m, p = 6, 8, trial % 2
+        M = rng.standard_normal((nz, nz))
+        P, q = M.T @ M + 0.1 * np.eye(nz), rng.standard_normal(nz)
+        z0 = rng.standard_normal(nz)
+        G, A = rng.standard_normal((m, nz)), rng.standard_normal((p, nz))
+        h, b = G @ z0 + rng.uniform(0.0, 0.5, m), A @ z0
+        A, b = (A, b) if p else (None, None)
+        W = active_rows(solve_qp(P, q, G, h, A, b, solver="quadprog"), G, h, 1e-6)
+        inactive = np.setdiff1d(np.arange(m), W)
+        guesses = [W, W[1:], np.sort(np.append(W, inactive[:1]))]
+        for guess in guesses:
+            got, want = solve_from_guess(P, q, G, h, A, b, guess), solve_from_guess_plain(P, q, G, h, A, b, guess)
+            assert (got is None) == (want is None)
+            outcomes.add(got is None)
+            if want is not None:
+                np.testing.assert_allclose(got.x, want.x, rtol=1e-12, atol=1e-12)
+                np.testing.assert_allclose(got.z, want.z, rtol=1e-12, atol=1e-12)
+                assert (got.y is None) == (want.y is None)
+    assert outcomes == {True, False}
+    got = solve_from_guess(np.eye(3), np.ones(3), None, None, None, None, np.zeros(0, dtype=np.intp))
+    np.testing.assert_array_equal(got.x, -np.ones(3))

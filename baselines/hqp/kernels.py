@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["hqp_rows", "within", "below", "own_rows", "keep_rows", "mark_active", "kkt_solve",
-           "count_violated", "slack_into"]
+           "count_violated", "slack_into", "warm_start_into"]
 
 
 @njit(cache=True)
@@ -204,3 +204,58 @@ def slack_into(r, lower, upper, out):
     """``out = r − Π_[lower, upper](r)``: the inequality part of a level's slack."""
     for i in range(r.shape[0]):
         out[i] = r[i] - min(max(r[i], lower[i]), upper[i])
+
+
+@njit(cache=True)
+def warm_start_into(P, q, G, h, A, b, W, primal_tol, dual_tol, out):
+    """:func:`~redres_baselines.hqp.warm.solve_from_guess_plain` compiled: the KKT solve of the guessed active set.
+
+    P (nz, nz), q (nz,), G (m, nz), h (m,), A (p, nz), b (p,) (m, p may be 0),
+    W (k,) the guessed rows of G. Writes (z, λ, μ) (nz + k + p,) into ``out``
+    and returns 0 when the guess is the QP's active set (residual, λ ≥ 0 and
+    G z ≤ h within the tolerances, as the plain form checks them); 1: an
+    ill-conditioned system, 2: a negative multiplier, 3: a violated row. A
+    singular system raises ``LinAlgError`` (LAPACK gesv), as the plain form's solve.
+    """
+    nz, m, p, k = q.shape[0], G.shape[0], A.shape[0], W.shape[0]
+    size = nz + k + p
+    K = np.zeros((size, size))
+    rhs = np.empty(size)
+    for i in range(nz):
+        for j in range(nz):
+            K[i, j] = P[i, j]
+        rhs[i] = -q[i]
+    for t in range(k):
+        row = W[t]
+        for j in range(nz):
+            K[nz + t, j] = K[j, nz + t] = G[row, j]
+        rhs[nz + t] = h[row]
+    for t in range(p):
+        for j in range(nz):
+            K[nz + k + t, j] = K[j, nz + k + t] = A[t, j]
+        rhs[nz + k + t] = b[t]
+    sol = np.linalg.solve(K, rhs)
+    worst, scale = 0.0, 0.0
+    for i in range(size):  # the residual of the solve: an ill-conditioned system is the back-end's to decide
+        acc = -rhs[i]
+        for j in range(size):
+            acc += K[i, j] * sol[j]
+        worst = max(worst, abs(acc))
+        scale = max(scale, abs(rhs[i]))
+        out[i] = sol[i]
+    if not worst <= primal_tol * (1.0 + scale):
+        return 1
+    if k:
+        lowest, largest = np.inf, 0.0
+        for t in range(k):
+            lowest = min(lowest, sol[nz + t])
+            largest = max(largest, abs(sol[nz + t]))
+        if not lowest >= -dual_tol * (1.0 + largest):  # a row on its bound with λ ≈ 0 may stay
+            return 2
+    for i in range(m):
+        acc = 0.0
+        for j in range(nz):
+            acc += G[i, j] * sol[j]
+        if not acc <= h[i] + primal_tol * (1.0 + abs(h[i])):
+            return 3
+    return 0

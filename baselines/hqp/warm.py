@@ -27,7 +27,9 @@ import numpy as np
 from redres.numerics import lapack
 from redres.qp import QPSolution
 
-__all__ = ["PRIMAL_TOL", "DUAL_TOL", "solve_from_guess", "active_rows"]
+from .kernels import warm_start_into
+
+__all__ = ["PRIMAL_TOL", "DUAL_TOL", "solve_from_guess", "solve_from_guess_plain", "active_rows"]
 
 #: Relative violation of a row up to which the guessed set's solution counts as feasible (the back-ends' 1e-9).
 PRIMAL_TOL = 1e-9
@@ -54,8 +56,29 @@ def solve_from_guess(P: np.ndarray, q: np.ndarray, G: np.ndarray | None, h: np.n
 
     Shapes: P (nz, nz), q (nz,), G (m, nz), h (m,), A (p, nz), b (p,). The
     duals are returned as the back-ends return them: ``z`` (m,) ≥ 0, zero
-    off W, and ``y`` (p,).
+    off W, and ``y`` (p,). One compiled call
+    (:func:`~redres_baselines.hqp.kernels.warm_start_into`) of
+    :func:`solve_from_guess_plain`'s steps (``tests/test_hqp.py`` checks the two agree).
     """
+    nz = q.size
+    G, h = (np.zeros((0, nz)), np.zeros(0)) if G is None or h is None else (G, h)
+    A, b = (np.zeros((0, nz)), np.zeros(0)) if A is None or b is None else (A, b)
+    k, p = W.size, A.shape[0]
+    sol = np.empty(nz + k + p)
+    try:
+        status = warm_start_into(P, q, G, h, A, b, W, PRIMAL_TOL, DUAL_TOL, sol)
+    except np.linalg.LinAlgError:  # dependent active rows: the back-end decides
+        return None
+    if status:
+        return None
+    duals = np.zeros(G.shape[0])
+    duals[W] = sol[nz:nz + k]
+    return QPSolution(sol[:nz], duals, sol[nz + k:] if p else None, None, "solved", "active-set warm start")
+
+
+def solve_from_guess_plain(P: np.ndarray, q: np.ndarray, G: np.ndarray | None, h: np.ndarray | None,
+                           A: np.ndarray | None, b: np.ndarray | None, W: np.ndarray) -> QPSolution | None:
+    """:func:`solve_from_guess` in numpy, step by step: the reference form of the compiled one."""
     nz = q.size
     G, h = (np.zeros((0, nz)), np.zeros(0)) if G is None or h is None else (G, h)
     A, b = (np.zeros((0, nz)), np.zeros(0)) if A is None or b is None else (A, b)
