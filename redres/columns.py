@@ -165,7 +165,10 @@ _add("failed_step", "", "sample at which a run ended early (empty if it complete
 _add("error", "", "message of a run that did not complete", "study", "campaign")
 _add("us_per_step_median", "µs", "median resolver call time", "study", "campaign")
 _add("us_per_step_p95", "µs", "95th percentile of the resolver call time", "study", "campaign")
-_add("run_s", "s", "wall-clock time of the whole run", "campaign")
+_add("run_s", "s", "wall-clock time of the whole run (its set-up, closed loop and log; not its re-runs)", "campaign")
+_add("loop_s", "s", "wall-clock time of the run's closed loop (the simulation itself, with its log)", "campaign")
+_add("rerun_steps", "", "steps simulated by the run's fragility re-runs (0: not re-run)", "campaign")
+_add("rerun_loop_s", "s", "wall-clock time of the closed loops of the run's fragility re-runs", "campaign")
 # how far a campaign row's verdict can be trusted (redres.tolerance, redres.fragility, its code)
 _add("success_tolerance", "row", "the success tolerance the verdict used (redres.tolerance's label: one "
      "number in every unit, or FAMILY=VALUE,...)", "campaign")

@@ -24,6 +24,7 @@ suspect is never re-run.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -103,6 +104,9 @@ class FragilityCheck:
     verdict: str
     verdicts: tuple[str, ...] = ()
     reasons: tuple[str, ...] = ()
+    #: the re-runs' simulated steps and the wall time [s] of their closed loops (SimulationLog.loop_s)
+    rerun_steps: int = 0
+    rerun_loop_s: float = 0.0
 
 
 def check_fragile(build: Callable[[], ScenarioInstance], spec: MethodSpec, log: SimulationLog | None,
@@ -120,8 +124,12 @@ def check_fragile(build: Callable[[], ScenarioInstance], spec: MethodSpec, log: 
     if not (reasons or force) or seeds < 1 or status in ("unsupported", "unavailable", "error"):
         return FragilityCheck(False, own, (), reasons)
     verdicts = []
+    steps, loop_s = 0, 0.0
     for seed in range(seeds):
         other, other_status, _ = run_method(perturbed_build(build, seed, size), spec,
                                             None if plant is None else plant())
         verdicts.append(verdict(other, other_status, tolerance))
-    return FragilityCheck(any(v != own for v in verdicts), own, tuple(verdicts), reasons)
+        if other is not None:
+            steps += other.n_steps
+            loop_s += other.loop_s if math.isfinite(other.loop_s) else 0.0
+    return FragilityCheck(any(v != own for v in verdicts), own, tuple(verdicts), reasons, steps, loop_s)

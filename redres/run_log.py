@@ -68,6 +68,9 @@ class SimulationLog:
     #: the plant's own per-period outputs (:attr:`redres.plants.Plant.outputs`), each (N + 1, n):
     #: row k for the period from sample k (NaN at the last); e.g. ``dynamic``'s ``tau_applied``
     plant_outputs: dict[str, np.ndarray] = field(default_factory=dict)
+    #: wall-clock time [s] of the closed loop that made the log (:func:`redres.loop.drive` with the
+    #: logging, not the set-up); a measurement, not written to run files; NaN when not measured
+    loop_s: float = float("nan")
 
     def csv_header(self, columns) -> str:
         """The header of the run's CSV (see :func:`redres.run_files.csv_header`)."""

@@ -38,6 +38,7 @@ module never imports.
 from __future__ import annotations
 
 import numbers
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -232,6 +233,7 @@ def simulate(
     plant.check_robot(robot)
     log.plant_outputs = {name: np.full((N, n), np.nan) for name in plant.outputs}
     plant.record(log.plant_outputs)
+    start = time.perf_counter()
     try:
         drive(controller, plant, q, dq, steps, observers=(_Logger(log, constraints, resolver, dt), *observers))
     except PluginError:
@@ -249,6 +251,7 @@ def simulate(
         cause = exc.__cause__
         log.status, log.failed_step, log.failed_time = "failed", exc.step, exc.t
         log.error = f"{type(cause).__name__}: {cause}" if cause is not None else str(exc)
+    log.loop_s = time.perf_counter() - start
     log.settings["plant_params"] = plant.get_params()  # with what the plant drew (model-error)
     return log
 

@@ -354,3 +354,4 @@ def test_throughput_measurement_runs():
     row = frame.iloc[0]
     assert (row["workers"], row["runs"], row["speedup"]) == (1, 2, 1.0)
     assert row["wall_s"] > 0 and 0 < row["compute_s"] and 0 <= row["overhead"] < 1
+    assert 0 < row["loop_s"] < row["compute_s"] and row["wall_per_loop"] == row["wall_s"] / row["loop_s"]

@@ -536,8 +536,15 @@ def test_the_throughput_line_divides_the_stored_steps_by_the_runs_and_the_sessio
     runs = pd.DataFrame({"n_steps": [1000, 3000], "run_s": [0.5, 1.5], "us_per_step_median": [100.0, 100.0]})
     sessions = [{"computed": 2, "wall_s": 1.0, "workers": 2}, {"computed": 0, "wall_s": 9.0, "workers": 1}]
     line = throughput_line(runs, sessions)
-    assert "2000 simulated steps per second per worker inside the runs (20% of their time in the resolvers' " \
-           "steps); 2000 over the computing sessions'" in line  # 4000 steps in 2 s of runs and 1 s × 2 workers
+    assert line == ("Throughput: 2000 in the runs (20% of their time in the resolvers' steps); 2000 over the "
+                    "computing sessions' wall time × workers.")  # 4000 steps in 2 s of runs and 1 s × 2 workers
     unrecorded = throughput_line(runs, [{"computed": 2, "wall_s": "?"}])
-    assert "inside the runs" in unrecorded and "sessions" not in unrecorded
+    assert "in the runs" in unrecorded and "sessions" not in unrecorded
+    # with the loops' own times: the first run re-run twice (2000 steps in 0.8 s of loops)
+    looped = runs.assign(loop_s=[0.4, 1.2], rerun_steps=[2000, 0], rerun_loop_s=[0.8, 0.0])
+    line = throughput_line(looped, [{"computed": 2, "wall_s": 2.4, "workers": 2}])
+    assert "2500 simulated steps per second per worker in the closed loops (6000 steps, the fragility re-runs' " \
+           "included, in 2 s)" in line  # 6000 steps in 2.4 s of loops
+    assert "1250 over the computing sessions' wall time × workers: the campaign took 2.00× its closed loops' " \
+           "time" in line  # 6000 steps over 2.4 s × 2 workers
     assert "not recorded" in throughput_line(runs.drop(columns="run_s"), sessions)

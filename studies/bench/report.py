@@ -212,9 +212,12 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
     if throughput is None or throughput.empty:
         lines += ["Skipped (quick mode or scenario subset).", ""]
     else:
-        lines += ["The same small campaign (`redres_studies.campaign.measure_throughput`: 8 seeds of "
-                  "`case1` × ln, vjwln, 2 s each) on a local Dask cluster of 1 and 2 worker processes. "
-                  "*Overhead* is the time between a worker's consecutive tasks over the time spent in runs.", "",
+        lines += ["The same small campaign (`redres_studies.campaign.measure_throughput`: "
+                  f"{int(throughput['runs'].iloc[0]) // 2} seeds of `case1` × ln, vjwln, 2 s each) on a local "
+                  "Dask cluster of 1 and 2 worker processes. *Overhead* is the time between a worker's "
+                  "consecutive tasks over the time spent in runs; *loop_s* the time of the runs' closed loops "
+                  "(the simulation, with the fragility re-runs); *wall_per_loop* the wall time × workers over it.",
+                  "",
                   throughput.to_markdown(index=False, floatfmt=".3g"), ""]
     lines += _distance_section(distance)
     lines += _versus_section(versus, baseline, pink)

@@ -85,6 +85,12 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
         if len(two):
             target("campaign: 2 workers' speed-up over 1 worker", float(two["speedup"].iloc[0]), 1.6,
                    at_least=True)
+            target("campaign: 2 workers' speed-up over 1 worker (third rung)", float(two["speedup"].iloc[0]), 1.7,
+                   at_least=True)
+        one = throughput[throughput["workers"] == 1]
+        if len(one) and "wall_per_loop" in one:
+            target("campaign on 1 worker: wall time / its closed loops' time (third rung)",
+                   float(one["wall_per_loop"].iloc[0]), 1.25)
         target("campaign: scheduling overhead / compute, worst worker count",
                float(throughput["overhead"].max()), 0.05)
     if distance is not None and (distance["pairs"] == 20).any():

@@ -91,15 +91,18 @@ def session_line(s: dict) -> str:
 
 
 def throughput_line(runs: pd.DataFrame, sessions: list[dict]) -> str:
-    """Simulated steps per second per worker: in the runs themselves, and over the sessions' wall time.
+    """Simulated steps per second per worker: in the closed loops, in the runs, and over the sessions' wall time.
 
-    In the runs: Σ ``n_steps`` / Σ ``run_s`` (the closed loop with its set-up and
-    logging, not the fragility re-runs), with the share of that time the
-    resolvers' steps take (Σ ``n_steps`` × ``us_per_step_median``). Over the sessions: Σ ``n_steps`` / Σ
+    The closed loops: Σ (``n_steps`` + ``rerun_steps``) / Σ (``loop_s`` +
+    ``rerun_loop_s``), every step simulated (the fragility re-runs' too) over
+    the time of the loops that simulated them (with their logs). In the runs:
+    Σ ``n_steps`` / Σ ``run_s`` (a run's set-up, loop and log, not its
+    re-runs), with the share the resolvers' steps take (Σ ``n_steps`` ×
+    ``us_per_step_median``). Over the sessions: the same steps over Σ
     (``wall_s`` × ``workers``) of the sessions that computed runs, when every
-    one of them recorded both; the gap between the two is what a campaign
-    spends outside the runs it stores (fragility re-runs, verdicts, run
-    logs, scheduling, store writes, start-up).
+    one of them recorded both; its ratio to the loops' time is what the
+    campaign spends outside simulation (set-up, verdicts, run files,
+    scheduling, store writes, start-up, idle workers).
     """
     if "run_s" not in runs or "n_steps" not in runs:
         return "Throughput: not recorded (rows from before runs carried `run_s`)."
@@ -107,20 +110,32 @@ def throughput_line(runs: pd.DataFrame, sessions: list[dict]) -> str:
     steps = float(timed["n_steps"].sum())
     if not (len(timed) and steps):
         return "Throughput: no timed run."
+    parts = []
+    simulated, loops = float(runs["n_steps"].sum()), None
+    if {"loop_s", "rerun_steps", "rerun_loop_s"} <= set(runs.columns):
+        loop_s = runs["loop_s"].astype(float)
+        if np.isfinite(loop_s[runs["n_steps"] > 0]).all():
+            simulated += float(runs["rerun_steps"].fillna(0).sum())
+            loops = float(loop_s.fillna(0.0).sum() + runs["rerun_loop_s"].astype(float).fillna(0.0).sum())
+            parts.append(f"{simulated / loops:.0f} simulated steps per second per worker in the closed loops "
+                         f"({simulated:.0f} steps, the fragility re-runs' included, in {loops:.0f} s)")
     run_s = float(timed["run_s"].sum())
-    text = f"Throughput: {steps / run_s:.0f} simulated steps per second per worker inside the runs"
+    text = f"{steps / run_s:.0f} in the runs"
     if "us_per_step_median" in timed:  # the resolvers' own steps, of the run's time
         stepping = (timed["n_steps"] * timed["us_per_step_median"].astype(float)).sum() * 1e-6
         if np.isfinite(stepping):
             text += f" ({stepping / run_s:.0%} of their time in the resolvers' steps)"
+    parts.append(text)
     computing = [s for s in sessions if s.get("computed", 1)]
     worker_s = [float(s["wall_s"]) * float(s["workers"]) for s in computing
                 if isinstance(s.get("wall_s"), (int, float)) and isinstance(s.get("workers"), (int, float))]
     if computing and len(worker_s) == len(computing) and sum(worker_s) > 0:
-        total = float(runs["n_steps"].sum())
-        text += (f"; {total / sum(worker_s):.0f} over the computing sessions' wall time × workers (the rest: "
-                 "fragility re-runs, verdicts, run logs, scheduling, store writes, start-up)")
-    return text + "."
+        text = f"{simulated / sum(worker_s):.0f} over the computing sessions' wall time × workers"
+        if loops:
+            text += (f": the campaign took {sum(worker_s) / loops:.2f}× its closed loops' time (the rest: set-up, "
+                     "verdicts, run files, scheduling, store writes, start-up, idle workers)")
+        parts.append(text)
+    return "Throughput: " + "; ".join(parts) + "."
 
 
 def plant_labels(runs: pd.DataFrame) -> pd.DataFrame:

@@ -36,14 +36,14 @@ __all__ = ["KEY", "TIMING_COLUMNS", "SCENARIO_COLUMNS", "RESULT_COLUMNS", "Campa
 
 KEY = ("family", "robot", "seed", "method", "plant", "plant_params")
 #: Columns that differ between identical runs (wall-clock measurements).
-TIMING_COLUMNS = ("us_per_step_median", "us_per_step_p95", "run_s")
+TIMING_COLUMNS = ("us_per_step_median", "us_per_step_p95", "run_s", "loop_s", "rerun_loop_s")
 #: The run's own columns (besides ``max_violation_<constraint family>``).
 #: Names and units: :mod:`redres.columns` (``violated_rows`` and ``min_sigma``
 #: are the earlier names of ``n_violated_rows`` and ``sigma_min``, written beside them).
 RESULT_COLUMNS = (*KEY, "resolver", "params", "status", "iae", "max_error", "satisfied", "max_violation",
                   "time_violated", "n_violated_rows", "violated_rows", "violated", "sigma_min", "min_sigma",
                   "min_task_scale", "n_steps", "failed_step", "error",
-                  "success_tolerance", "fragile", "fragile_reasons", "fragile_verdicts", "code_hash")
+                  "success_tolerance", "fragile", "fragile_reasons", "fragile_verdicts", "rerun_steps", "code_hash")
 #: Scenario parameters every family records (a family adds its own after them).
 SCENARIO_COLUMNS = ("q0", "duration", "sim_duration", "dt", "radius")
 _FIRST = RESULT_COLUMNS + SCENARIO_COLUMNS

@@ -38,16 +38,18 @@ def _warm(family: str, methods: Sequence[str]) -> bool:
     return True
 
 
-def measure_throughput(workers: Sequence[int] = (1, 2), *, family: str = "case1", seeds: int = 8,
+def measure_throughput(workers: Sequence[int] = (1, 2), *, family: str = "case1", seeds: int = 16,
                        methods: Sequence[str] = ("ln", "vjwln"), duration: float = 2.0,
                        batch_size: int | None = None) -> pd.DataFrame:
     """One row per worker count: ``workers``, ``runs``, ``tasks``, ``wall_s``, ``compute_s``,
+    ``loop_s`` (the runs' closed loops, their fragility re-runs' included: the simulation itself),
     ``overhead`` (scheduling: the gaps between a worker's tasks over the time in runs),
     ``idle_fraction`` (1 − compute / (wall × workers): adds the last tasks' imbalance),
+    ``wall_per_loop`` (wall × workers / loop_s: everything a campaign spends per second of simulation),
     ``runs_per_s``, ``speedup`` (wall time of the first count / this one's).
 
-    The default campaign (8 seeds of ``case1`` × ln, vjwln, 2 s each) takes
-    a few seconds per worker count on a 2-core machine.
+    The default campaign (16 seeds of ``case1`` × ln, vjwln, 2 s each) takes
+    several seconds per worker count on a 2-core machine.
     """
     rows = []
     for k in workers:
@@ -56,9 +58,11 @@ def measure_throughput(workers: Sequence[int] = (1, 2), *, family: str = "case1"
             result = run_campaign(out, families=[family], seeds=seeds, methods=list(methods), duration=duration,
                                   client=client, batch_size=batch_size, report=False)
             t = result.timing
+            runs = result.runs
+            loops = float(runs["loop_s"].sum() + runs["rerun_loop_s"].sum())  # the closed loops' own time
             rows.append({"workers": k, "runs": result.computed, "tasks": t["tasks"], "wall_s": t["wall_s"],
-                         "compute_s": t["compute_s"], "overhead": t["overhead"],
-                         "idle_fraction": t["idle_fraction"],
+                         "compute_s": t["compute_s"], "loop_s": loops, "overhead": t["overhead"],
+                         "idle_fraction": t["idle_fraction"], "wall_per_loop": t["wall_s"] * k / loops,
                          "runs_per_s": result.computed / t["wall_s"]})
     frame = pd.DataFrame(rows)
     frame["speedup"] = frame["wall_s"].iloc[0] / frame["wall_s"]

@@ -107,8 +107,8 @@ def _empty_metrics(status: str, message: str) -> dict:
             "max_violation": np.nan, "time_violated": np.nan, "n_violated_rows": 0, "violated_rows": 0,
             "violated": "", "sigma_min": np.nan, "min_sigma": np.nan, "min_task_scale": np.nan, "n_steps": 0,
             "failed_step": np.nan,
-            "error": message, "fragile": False, "fragile_reasons": "", "fragile_verdicts": "",
-            "us_per_step_median": np.nan, "us_per_step_p95": np.nan}
+            "error": message, "fragile": False, "fragile_reasons": "", "fragile_verdicts": "", "rerun_steps": 0,
+            "us_per_step_median": np.nan, "us_per_step_p95": np.nan, "loop_s": np.nan, "rerun_loop_s": 0.0}
 
 
 def error_row(key: tuple, ctx: CampaignContext, message: str) -> dict:
@@ -143,7 +143,7 @@ def _row(key: tuple, ctx: CampaignContext) -> dict:
         metrics = run_metrics(log, ctx.tolerance)
         metrics.update(campaign_metrics(log, ctx.tolerance), status=status, error=message,
                        failed_step=np.nan if log.failed_step is None else float(log.failed_step))
-        metrics.update(timing_metrics(log))
+        metrics.update(timing_metrics(log), loop_s=log.loop_s)
         metrics.update(_fragility(key, ctx, log, status))
         if inst.robot.limits is not None:  # acc/jerk/torque ratios and the deployable verdict
             metrics.update(deployability_metrics(inst.robot, log.t, log.q, log.dq, log.ddq,
@@ -169,7 +169,8 @@ def _fragility(key: tuple, ctx: CampaignContext, log, status: str) -> dict:
     check = check_fragile(build, ctx.spec(method, family), log, status, ctx.tolerance, seeds=ctx.fragile_seeds,
                           plant=lambda: build_plant(plant, plant_params, seed))
     return {"fragile": check.fragile, "fragile_reasons": " ".join(check.reasons),
-            "fragile_verdicts": " ".join(check.verdicts)}
+            "fragile_verdicts": " ".join(check.verdicts), "rerun_steps": check.rerun_steps,
+            "rerun_loop_s": check.rerun_loop_s}
 
 
 def rerun_log(key: tuple, ctx: CampaignContext):
