@@ -172,7 +172,9 @@ class OnlineController:
     def _build_buffers(self) -> None:
         """What the resolver reads of the task and the trajectory, copied into one buffer per sample.
 
-        One concatenate fills it and one dot checks it is finite; it is handed
+        One compiled pass (:func:`~redres.numerics.loop_terms.pack_step_terms`)
+        fills it and returns the squared norms the checks read (numpy's
+        concatenate for terms that are not float64 in C order); it is handed
         out as read-only views made once.
         """
         n, m = self.robot.n, self.task.dim

@@ -158,7 +158,8 @@ class ConstraintSet:
         joint selections s, ``c = q̇_s``, ``τ = g q_s`` (q_s read at the joints'
         entries of the configuration, ``q_index``), ``τ̇ = g q̇_s`` with
         g the Proposition-1 gain (0 for a velocity box), ``k_c = 0`` and a
-        constant ``A``, so a few ``take``/``multiply`` calls fill all their rows.
+        constant ``A``, so one compiled pass (:func:`~redres.numerics.loop_terms.joint_box_terms_into`)
+        fills all their rows.
         Every other block goes through its own ``evaluate``, or, when its class
         overrides :meth:`Constraint.evaluate_into`, writes straight into views
         of the stacked buffers (cut here, once); a block with a constant

@@ -7,6 +7,8 @@
 - :mod:`.linalg`: SVD splits (pseudo-inverse, null space, rank) and the damped
   least norm built on the two modules above;
 - :mod:`.frame_maps`: frame-origin Jacobians and rates on views of Pinocchio's data;
+- :mod:`.loop_terms`: the loop's other terms (the quintic circle, the joint
+  boxes' terms and margins, the packing of a sample's terms for the resolver);
 - :mod:`.pair_rows`: the gradient, rate and drift of one distance row from coal's witness points.
 
 Everything here is numba-compiled (``cache=True``: once per machine) or a thin

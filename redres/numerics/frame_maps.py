@@ -1,7 +1,7 @@
 """Position maps of frames on live views of Pinocchio's data, with compiled kernels.
 
 For the task maps and constraints that run every control step on frame
-origins (:class:`~redres.tasks.RelativePositionTask`,
+origins (:class:`~redres.tasks.FramePositionTask`, :class:`~redres.tasks.RelativePositionTask`,
 :class:`~redres.constraints.SphereConstraint`). After
 :meth:`Robot.update <redres.kinematics.Robot.update>`, Pinocchio's data holds
 the frames' placements ``oMf`` and the joint Jacobians in the world frame
