@@ -14,11 +14,12 @@ Every report writer (``redres reproduce``, ``campaign``, ``robustness``,
 Rows are stale when a source that computes rows changed since their
 commit. The sources of :data:`RENDER_ONLY` only render reports from stored
 rows (tables, pages, headlines, quotes, these stamps) or replays from run
-logs (:mod:`redres.replay`): no function of theirs
+logs (:mod:`redres.replay`), and those under :data:`OUTSIDE_ROWS` (the
+benchmark) measure speed: no function of theirs
 runs while a worker computes a row (``tests/test_freshness.py`` traces a
 batch of every family and method to check it), so a change to one of them
-leaves the rows fresh and the report stale until it is re-rendered
-(``redres campaign --report-only``).
+leaves the rows fresh (a rendered report stale until it is re-rendered,
+``redres campaign --report-only``).
 
 :func:`check_freshness` compares a directory's stamps with the sources as
 they are now: a report is *stale* when a stamped source changed or vanished,
@@ -45,8 +46,8 @@ from redres.errors import InputError
 
 from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
 
-__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "TUNE_STORE_MARK", "RENDER_ONLY", "loaded_sources", "write_stamp",
-           "Freshness", "check_freshness", "stale_stamps", "rows_current", "register"]
+__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "TUNE_STORE_MARK", "RENDER_ONLY", "OUTSIDE_ROWS", "loaded_sources",
+           "write_stamp", "Freshness", "check_freshness", "stale_stamps", "rows_current", "register"]
 
 STAMP_SUFFIX = ".stamp.json"
 #: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
@@ -70,6 +71,10 @@ RENDER_ONLY = frozenset({
     "redres/replay/__init__.py", "redres/replay/command.py", "redres/replay/geometry.py",
     "redres/replay/overlay.py", "redres/replay/record.py", "redres/replay/viewer.py", "redres/replay/witness.py",
 })
+
+#: Folders of sources that never run while a worker computes a row either: the benchmark
+#: (``redres bench``, with its own stamp); a change there leaves a campaign's rows fresh.
+OUTSIDE_ROWS = ("studies/bench/",)
 
 
 def loaded_sources() -> list[str]:
@@ -151,7 +156,7 @@ def _rows_stale(code: str, root: Path | None, current_sources: str) -> str | Non
                           capture_output=True, text=True, timeout=30)
     if diff.returncode != 0:
         return f"{code} (unknown to this checkout)"
-    changed = [f for f in diff.stdout.splitlines() if f and f not in RENDER_ONLY]
+    changed = [f for f in diff.stdout.splitlines() if f and f not in RENDER_ONLY and not f.startswith(OUTSIDE_ROWS)]
     if code.endswith("+changes"):
         return f"{code} (uncommitted changes)"
     if not changed:

@@ -80,11 +80,13 @@ def test_throughput_targets_read_the_measured_table():
 
     rows = pd.DataFrame([{"method": "vjwln", "scenario": "table4", "status": "completed",
                           "us_per_step_median": 40.0}])
-    for speedup, verdict in ((1.8, "met"), (1.2, "NOT met")):
-        tp = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01},
-                           {"workers": 2, "speedup": speedup, "overhead": 0.02}])
+    for speedup, ratio, verdict in ((1.8, 1.1, "met"), (1.2, 1.4, "NOT met")):
+        tp = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01, "wall_per_loop": ratio},
+                           {"workers": 2, "speedup": speedup, "overhead": 0.02, "wall_per_loop": ratio}])
         table = targets(rows, None, tp).set_index("target")
         assert table.loc["campaign: 2 workers' speed-up over 1 worker", ""] == verdict
+        assert table.loc["campaign: 2 workers' speed-up over 1 worker (third rung)", ""] == verdict
+        assert table.loc["campaign on 1 worker: wall time / its closed loops' time (third rung)", ""] == verdict
         assert table.loc["campaign: scheduling overhead / compute, worst worker count", ""] == "met"
 
 
@@ -246,14 +248,15 @@ def test_the_summary_is_rendered_from_the_tables_and_again_from_the_stored_files
          "us_per_step_p95": 31.0, "loop_us_median": 65.0},
     ])
     rows.to_csv(tmp_path / "bench.csv", index=False)
-    throughput = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01},
-                               {"workers": 2, "speedup": 1.8, "overhead": 0.02}])
+    throughput = pd.DataFrame([{"workers": 1, "speedup": 1.0, "overhead": 0.01, "wall_per_loop": 1.1},
+                               {"workers": 2, "speedup": 1.8, "overhead": 0.02, "wall_per_loop": 1.2}])
     paths = write_summary(tmp_path, rows, {"throughput": throughput, "distance": None})
     assert [p.name for p in paths] == ["bench-summary.md", "bench-throughput.csv"]
     text = paths[0].read_text(encoding="utf-8")
     assert "`vjwln`: step 0.11×, closed loop 0.25× (0.20× Pink's loop)" in text
     assert "Case III's distance row 1.30× (`vjwln`), not measured (`ln`)" in text
-    assert "two Dask workers: 1.80× faster" in text and "`ln`: step not measured" in text
+    assert "two Dask workers: 1.80× faster than on one; on one, its wall time is 1.10× the time of its closed loops" \
+        in text and "`ln`: step not measured" in text
     assert "met" in text.splitlines()[-1]
     paths[0].unlink()
     assert render_summary(tmp_path).read_text(encoding="utf-8") == text

@@ -154,7 +154,7 @@ print(json.dumps({"rows": len(rows), "statuses": sorted({r["status"] for r in ro
 def test_no_render_only_source_runs_while_a_worker_computes_rows():
     """Every family of the committed campaigns and every method: the functions that ran, traced."""
     from redres_studies.campaign.methods import catalogue
-    from redres_studies.freshness import RENDER_ONLY
+    from redres_studies.freshness import OUTSIDE_ROWS, RENDER_ONLY
 
     families = "case1 case1-fast case1-vel dual-arm urdf urdf-deploy"
     done = subprocess.run([sys.executable, "-c", TRACE_BATCH, families], capture_output=True, text=True,
@@ -164,6 +164,7 @@ def test_no_render_only_source_runs_while_a_worker_computes_rows():
     assert report["rows"] == 6 * len(catalogue()) and report["statuses"] != ["error"], report
     assert "redres/simulate.py" in report["ran"] or "redres/loop.py" in report["ran"], report["ran"]
     assert set(report["ran"]) & RENDER_ONLY == set()
+    assert [f for f in report["ran"] if f.startswith(OUTSIDE_ROWS)] == []
 
 
 def test_a_stamp_lists_its_files_relative_to_itself_however_the_writer_names_them(tmp_path, monkeypatch):

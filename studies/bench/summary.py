@@ -72,7 +72,12 @@ def summary_markdown(df: pd.DataFrame, extras: dict[str, pd.DataFrame | None], b
         lines.append(f"- One distance row over 20 candidate pairs: {_x(ratio)} the `vjwln` step.")
     if throughput is not None and (throughput["workers"] == 2).any():
         two = throughput[throughput["workers"] == 2].iloc[0]
-        lines.append(f"- The small campaign on two Dask workers: {_x(float(two['speedup']))} faster than on one.")
+        text = f"- The small campaign on two Dask workers: {_x(float(two['speedup']))} faster than on one"
+        one = throughput[throughput["workers"] == 1]
+        if len(one) and "wall_per_loop" in one:
+            text += (f"; on one, its wall time is {_x(float(one['wall_per_loop'].iloc[0]))} the time of its closed "
+                     "loops (the simulation, fragility re-runs included)")
+        lines.append(text + ".")
     if pink_versus is not None and len(pink_versus):
         lines.append(f"- Pink's step, set up as at commit {baseline}: "
                      f"{_x(float(pink_versus['current_step_us'].median() / pink_versus['baseline_step_us'].median()))} "
