@@ -1,4 +1,4 @@
-"""Compiled element-wise steps of the ``gpm`` and ``sns`` baselines (numba); ``hqp``'s are in :mod:`.hqp.kernels`.
+"""Compiled steps of the ``gpm`` and ``sns`` baselines (numba); ``hqp``'s are in :mod:`.hqp.kernels`.
 
 Both baselines spent most of a step in chains of numpy calls on 7-entry
 vectors (about a µs each). Each kernel here does the same element-wise

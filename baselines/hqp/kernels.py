@@ -8,6 +8,10 @@ arithmetic, in the same order (so the same numbers), in compiled loops; the
 matrix-vector products stay with BLAS (``ndarray.dot``) in the callers, so that
 every row value r = C x is the one the straightforward form computes.
 
+:func:`warm_start_into` is the warm start's KKT solve and its checks
+(:mod:`redres_baselines.hqp.warm`): its residual and row values are loops,
+as they only decide whether a guessed active set holds.
+
 They validate nothing: :mod:`redres_baselines.hqp.cascade` and
 :mod:`redres_baselines.hqp` call them with arrays built once per run from
 checked levels. ``tests/test_cascade_kernels.py`` checks each against its numpy form.

@@ -4,7 +4,9 @@ vjwln's weights (43)–(44) and WLN solves (40)–(47), and the damped least
 norm the other WLN-type methods share. A step on a 7-joint arm is a few dozen operations on arrays of 3 to 30
 entries; through numpy each costs a call (about a µs), which made the step a
 chain of per-call overheads. These kernels do the same arithmetic, in the
-same order, in compiled loops and LAPACK calls (numba's ``np.linalg``). They
+same order, in compiled loops and LAPACK calls (numba's ``np.linalg``), but
+for the weighted path (45)–(47), which solves Tᵀ W_p T by Cholesky in loops
+(:func:`_spd_solve`): the same answer to round-off. They
 hold no state and validate nothing: the resolvers build consistent inputs
 once per run and read their outputs. The vectors a kernel produces are written
 into arrays its caller passes (fresh ones where the result leaves the

@@ -1,15 +1,16 @@
-"""Compiled kernels of the closed loop outside the resolver: the circle's samples and the joint boxes.
+"""Compiled kernels of the closed loop outside the resolver: the circle, the joint boxes, a sample's terms.
 
 A loop step around a resolver reads a desired trajectory, evaluates the
-constraints' terms (34)–(38) and logs their margins. For the common parts
-(the paper's quintic circle, the joint boxes (48)–(49)) each of these was a
-chain of small numpy calls (about a µs each) on 3 to 14 entries; these
-kernels do the same arithmetic in one compiled pass, into buffers their
-callers own, and validate nothing. The formulas are in the docstrings of
-:class:`redres.trajectories.QuinticCircle` and
-:meth:`redres.constraints.ConstraintSet.evaluate`;
-``tests/test_loop_fast_paths.py`` checks each kernel against the plain
-numpy form of the same equations.
+constraints' terms (34)–(38), packs what the resolver reads into one buffer
+and logs the margins. For the common parts (the paper's quintic circle, the
+joint boxes (48)–(49), a vector task's error) each of these was a chain of
+small numpy calls (about a µs each) on 3 to 14 entries; these kernels do the
+same arithmetic in one compiled pass, into buffers their callers own, and
+validate nothing. The formulas are in the docstrings of
+:class:`redres.trajectories.QuinticCircle`,
+:meth:`redres.constraints.ConstraintSet.evaluate` and
+:class:`redres.controller.OnlineController`; ``tests/test_loop_fast_paths.py``
+checks each kernel against the plain numpy form of the same equations.
 """
 
 from __future__ import annotations
