@@ -257,22 +257,25 @@ class _Recorder(LoopObserver):
         self.seen.append(s.x)
 
 
+class _Damped(RedundancyResolver):
+    """A damped CLIK step: enough to drive the loop in the tests of its buffers."""
+
+    name, order = "damped", 2
+
+    def reset(self, problem):
+        pass
+
+    def step(self, s):
+        return Command(-5.0 * s.dq + np.linalg.pinv(s.J) @ (s.ddx_d - s.Jdot_dq + 10.0 * s.e))
+
+
 def test_the_loop_hands_out_the_samples_terms_as_read_only_views():
-    class Damped(RedundancyResolver):
-        name, order = "damped", 2
-
-        def reset(self, problem):
-            pass
-
-        def step(self, s):
-            return Command(-5.0 * s.dq + np.linalg.pinv(s.J) @ (s.ddx_d - s.Jdot_dq + 10.0 * s.e))
-
     robot = paper_arm()
     task = FramePositionTask(robot, "tool")
     q0 = np.array([0.1, -0.5, 0.2, 1.2, 0.1, 0.6, 0.0])
     trajectory = QuinticCircle.through(task.value(q0), 0.05, duration=0.05)
     recorder = _Recorder(task, trajectory)
-    run_loop(robot, task, trajectory, Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 20,
+    run_loop(robot, task, trajectory, _Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 20,
              observers=(recorder,))
     assert len(recorder.seen) == 21
     assert all(x is recorder.seen[0] for x in recorder.seen)  # one view per run, overwritten each sample
@@ -371,15 +374,6 @@ class _Float32Position(Task):
 @pytest.mark.parametrize("task_kind", ["float64", "float32"])
 def test_the_loops_compiled_packing_equals_numpy_and_other_dtypes_take_numpys_path(task_kind):
     """The buffer the resolver reads: x, J, J̇q̇, x_d, ẋ_d, ẍ_d, e as given; ė = ẋ_d − J q̇ (rounding aside)."""
-    class Damped(RedundancyResolver):
-        name, order = "damped", 2
-
-        def reset(self, problem):
-            pass
-
-        def step(self, s):
-            return Command(-5.0 * s.dq + np.linalg.pinv(s.J) @ (s.ddx_d - s.Jdot_dq + 10.0 * s.e))
-
     class Check(LoopObserver):
         def __init__(self):
             self.samples = 0
@@ -399,6 +393,6 @@ def test_the_loops_compiled_packing_equals_numpy_and_other_dtypes_take_numpys_pa
     q0 = np.array([0.1, -0.5, 0.2, 1.2, 0.1, 0.6, 0.0])
     trajectory = QuinticCircle.through(np.asarray(task.value(q0), dtype=float), 0.05, duration=0.05)
     check = Check()
-    run_loop(robot, task, trajectory, Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 30,
+    run_loop(robot, task, trajectory, _Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 30,
              observers=(check,))
     assert check.samples == 31
