@@ -192,5 +192,6 @@ def test_the_loop_hands_resolvers_the_task_error(rng):
     assert log.status == "completed"
     for x, x_d, e, de, de_ref in seen[::50]:
         np.testing.assert_array_equal(e, rotation_error(x, x_d))
-        np.testing.assert_array_equal(de, de_ref)
+        # the loop forms J q̇ in a compiled pass; BLAS may sum in another order
+        np.testing.assert_allclose(de, de_ref, rtol=1e-12, atol=1e-15)
     assert log.orientation_error_norm.max() < 1e-3  # ln tracks the slerp
