@@ -1,5 +1,6 @@
 """Smoke test of ``redres bench`` (quick mode on a subset of scenarios)."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -262,3 +263,56 @@ def test_the_summary_is_rendered_from_the_tables_and_again_from_the_stored_files
     assert render_summary(tmp_path).read_text(encoding="utf-8") == text
     write_summary(tmp_path, rows, {})  # a run that did not measure the throughput drops the stale table
     assert not (tmp_path / "bench-throughput.csv").exists()
+
+
+def test_paired_ratios_time_both_sides_back_to_back_in_alternating_order(monkeypatch):
+    """Each round times both sides, numerator first on even rounds; the ratio is the median of the rounds'."""
+    from redres_studies.bench import paired
+    from redres_studies.bench.timing import BenchSettings
+
+    calls = []
+    speeds = iter([1.0, 1.0, 3.0, 3.0, 1.0, 1.0])  # the machine slows down in the second round
+
+    class FakeTimer:
+        def __init__(self, side, settings):
+            if side.scenario == "nowhere":
+                raise RuntimeError("cannot build")
+            self.side = side
+
+        def median_us(self):
+            calls.append(self.side.scenario)
+            return next(speeds) * (30.0 if self.side.scenario == "table5" else 20.0)
+
+    monkeypatch.setattr(paired, "_Timer", FakeTimer)
+    settings = BenchSettings.for_mode(True)
+    loop5, loop4 = paired.Side("ln", "table5", "loop"), paired.Side("ln", "table4", "loop")
+    table = paired.paired_ratios(settings, rounds=3, comparisons=((loop5, loop4),))
+    assert calls == ["table5", "table4", "table4", "table5", "table5", "table4"]
+    row = table.iloc[0]
+    assert row["ratio"] == row["ratio_min"] == row["ratio_max"] == 1.5  # the drift cancels in every round
+    assert row["numerator_us"] == 30.0 and row["denominator_us"] == 20.0 and row["message"] == ""
+    broken = paired.paired_ratios(settings, rounds=2,
+                                  comparisons=((paired.Side("ln", "nowhere", "loop"), loop4),))
+    assert np.isnan(broken["ratio"].iloc[0]) and "cannot build" in broken["message"].iloc[0]
+
+
+def test_a_target_between_two_rows_reads_the_paired_ratio_and_else_the_rows():
+    from redres_studies.bench.paired import Side, ratio_between
+    from redres_studies.bench.targets import targets
+
+    rows = pd.DataFrame([{"method": m, "scenario": sc, "status": "completed", "us_per_step_median": step,
+                          "loop_us_median": loop} for m, sc, step, loop in (
+        ("ln", "table4", 5.0, 10.0), ("ln", "table5", 6.0, 20.0), ("vjwln", "table4", 10.0, 20.0),
+        ("vjwln-robust", "table4", 14.0, 25.0))])
+    loop5, loop4 = Side("ln", "table5", "loop"), Side("ln", "table4", "loop")
+    assert ratio_between(rows, None, loop5, loop4) == 2.0  # the rows, timed at different moments
+    paired = pd.DataFrame([{"numerator": loop5.label, "denominator": loop4.label, "ratio": 1.4},
+                           {"numerator": "vjwln-robust step on table4", "denominator": "vjwln step on table4",
+                            "ratio": np.nan}])
+    assert ratio_between(rows, paired, loop5, loop4) == 1.4
+    table = targets(rows, None, paired=paired).set_index("target")
+    assert table.loc["ln closed loop on Table 5 (dual arm) / on Table 4", ""] == "met"  # 1.4, paired
+    assert table.loc["ln closed loop on Table 5 (dual arm) / on Table 4", "measured"] == "1.4"
+    assert table.loc["vjwln-robust step on Table 4 / vjwln's", "measured"] == "1.4"  # NaN paired: the rows' 14/10
+    assert targets(rows, None).set_index("target").loc["ln closed loop on Table 5 (dual arm) / on Table 4",
+                                                        ""] == "NOT met"

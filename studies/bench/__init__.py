@@ -29,6 +29,13 @@ Methodology (one process, one resolver at a time, :func:`time.perf_counter`):
    shared machine's preemptions hit random calls; a call slow in every run
    is slow by itself).
 
+5. *Paired ratios.* A ratio between two rows (two scenarios, or two
+   methods) compares moments of the run minutes apart, over which a shared
+   machine's speed drifts; :mod:`~.paired` times each ratio a target is set
+   on again in rounds, both sides back to back in alternating order, and the
+   targets read the median of the rounds' ratios (the rows keep their own
+   medians).
+
 The garbage collector is disabled inside timed blocks. Every method on every
 scenario is a row with its ``status``: ``completed``; ``unavailable`` (its
 plugin or a package it needs cannot be loaded); ``unsupported`` (it refuses
@@ -63,7 +70,7 @@ Table 4's scenario.
 
 Modules: ``scenarios`` (the scenarios), ``timing`` (one row: recording,
 replay, loop), ``profile`` and ``kernels`` (where a step spends its time),
-``costs`` (whole studies and commands), ``targets``, ``figures`` and
+``costs`` (whole studies and commands), ``paired`` (ratios timed side by side), ``targets``, ``figures`` and
 ``report`` (``bench.md``), ``run`` (:func:`run_bench`).
 """
 

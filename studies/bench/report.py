@@ -117,6 +117,23 @@ def _distance_section(distance: pd.DataFrame | None) -> list[str]:
                     distance.to_markdown(index=False, floatfmt=".3g"), ""]
 
 
+def _paired_section(paired: pd.DataFrame | None) -> list[str]:
+    """The ratios timed side by side (:func:`~redres_studies.bench.paired.paired_ratios`)."""
+    if paired is None or paired.empty:
+        return []
+    rounds = int(paired["rounds"].iloc[0])
+    return ["## Ratios timed side by side", "",
+            "The bench times each row once, at its own moment of a run of several minutes, and a shared "
+            "machine's speed drifts meanwhile. Each ratio below, between two rows (two scenarios, or two "
+            f"methods), is timed again in {rounds} rounds, both sides back to back in alternating order, each "
+            "as in the tables above (the whole run's blocks; *loop*: a fresh closed loop, *step*: the replay); "
+            "*ratio* is the median of the rounds' ratios, *min* and *max* their range, the µs the medians "
+            "over the rounds (`redres_studies.bench.paired`).", "",
+            paired.drop(columns=["rounds", *(["message"] if not paired["message"].astype(bool).any() else [])])
+            .rename(columns={"ratio_min": "min", "ratio_max": "max", "numerator_us": "numerator µs",
+                             "denominator_us": "denominator µs"}).to_markdown(index=False, floatfmt=".3g"), ""]
+
+
 def _versus_section(versus: pd.DataFrame | None, baseline: str, pink: pd.DataFrame | None) -> list[str]:
     """The side-by-side comparison with an earlier commit (:mod:`redres_studies.bench.versus`)."""
     lines = ["## Against an earlier commit, side by side", ""]
@@ -150,7 +167,7 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                  commands: dict[str, float] | None = None,
                  throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
                  baseline: str = "", pink: pd.DataFrame | None = None,
-                 distance: pd.DataFrame | None = None) -> Path:
+                 distance: pd.DataFrame | None = None, paired: pd.DataFrame | None = None) -> Path:
     """``out/bench.md`` from the benchmark rows (generated; no hand-written numbers)."""
     df = _with_ratios(df)
     lines = ["# redres bench: per-step compute cost", "",
@@ -220,9 +237,13 @@ def write_report(df: pd.DataFrame, out: Path, figures: dict[str, Path], settings
                   "",
                   throughput.to_markdown(index=False, floatfmt=".3g"), ""]
     lines += _distance_section(distance)
+    lines += _paired_section(paired)
     lines += _versus_section(versus, baseline, pink)
-    lines += ["## Targets", "", "The speed targets of the project's issues against this run:", "",
-              targets(df, commands, throughput, versus, baseline, pink, distance).to_markdown(index=False), ""]
+    lines += ["## Targets", "", "The speed targets of the project's issues against this run"
+              + (" (a ratio of two rows of the tables above: its paired rounds)" if paired is not None else "")
+              + ":", "",
+              targets(df, commands, throughput, versus, baseline, pink, distance, paired).to_markdown(index=False),
+              ""]
     lines += _profile_section(prof)
     lines.append("")
     path = out / "bench.md"

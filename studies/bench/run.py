@@ -16,6 +16,7 @@ from redres.resolver import available_resolvers, get_resolver_class
 
 from .costs import command_cost, distance_cost, study_cost
 from .figures import plots
+from .paired import paired_ratios
 from .profile import profile_vjwln
 from .report import write_report
 from .scenarios import REFERENCE, SCENARIOS, VARIANTS
@@ -132,6 +133,10 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
     if settings.study_cost and full:
         progress("one distance row (Case III) beside the vjwln step...")
         distance = distance_cost()
+    paired = None
+    if full:
+        progress("ratios between rows, timed side by side...")
+        paired = paired_ratios(settings, rounds=settings.paired_rounds)
     prof = None
     if full if profile is None else profile:
         try:
@@ -139,9 +144,9 @@ def run_bench(out: Path, quick: bool = False, *, scenarios: Sequence[str] | None
         except RedresError as exc:  # vjwln itself failing is reported, not fatal
             progress(f"vjwln profile failed: {exc}")
     md_path = write_report(df, out, figures, settings, studies, prof, time.perf_counter() - t_start, commands,
-                           throughput, side_by_side, baseline, pink, distance)
+                           throughput, side_by_side, baseline, pink, distance, paired)
     summary = write_summary(out, df, {"throughput": throughput, "distance": distance, "versus": side_by_side,
-                                      "pink": pink}, baseline)
+                                      "pink": pink, "paired": paired}, baseline)
     progress(f"wrote {csv_path}, {md_path}, {summary[0]}, {', '.join(str(p) for p in figures.values())}")
     from ..freshness import write_stamp
 

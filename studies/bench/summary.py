@@ -20,13 +20,14 @@ import pandas as pd
 
 from redres.atomic import atomic_path, write_text
 
+from .paired import Side, ratio_between
 from .scenarios import REFERENCE
 from .targets import targets, versus_speedup
 
 __all__ = ["EXTRAS", "summary_markdown", "write_summary", "render_summary"]
 
 #: The optional tables of a run, stored as ``bench-<name>.csv``.
-EXTRAS = ("throughput", "distance", "versus", "pink")
+EXTRAS = ("throughput", "distance", "versus", "pink", "paired")
 
 
 def _value(df: pd.DataFrame, method: str, scenario: str, column: str = "us_per_step_median") -> float:
@@ -49,20 +50,27 @@ def summary_markdown(df: pd.DataFrame, extras: dict[str, pd.DataFrame | None], b
     def loop(method, scenario="table4"):
         return _value(df, method, scenario, "loop_us_median")
 
+    paired = extras.get("paired")
+
+    def against(method, scenario, kind="loop", denominator=None):
+        """method on scenario over ``denominator`` (default the same method) on Table 4, paired when measured."""
+        return ratio_between(df, paired, Side(method, scenario, kind), Side(denominator or method, "table4", kind))
+
     lines = ["On Table 4's scenario (7 joints, 14 constraint rows), as ratios to Pink's step in the same run "
              "(medians over the whole run's blocks):", "",
              f"- `vjwln`: step {_x(step('vjwln'))}, closed loop {_x(loop('vjwln') / pink)} "
              f"({_x(loop('vjwln') / pink_loop)} Pink's loop); `vjwln-robust`'s step "
-             f"{_x(_value(df, 'vjwln-robust', 'table4') / _value(df, 'vjwln', 'table4'))} `vjwln`'s.",
+             f"{_x(against('vjwln-robust', 'table4', 'step', 'vjwln'))} `vjwln`'s.",
              f"- `ln`: step {_x(step('ln'))}, closed loop {_x(loop('ln') / pink)}.",
              f"- `hqp` with two levels: {_x(step('hqp'))} task first, {_x(step('hqp-constraints-first'))} "
              "constraints first (its p95 "
              f"{_x(_value(df, 'hqp-constraints-first', 'table4', 'us_per_step_p95') / _value(df, 'hqp-constraints-first', 'table4'))} "  # noqa: E501
              "its median).",
              f"- `sns`: {_x(step('sns'))}; `gpm`: {_x(step('gpm'))}; `dls`: {_x(step('dls'))}.",
-             f"- Closed loops against the same method's Table 4 loop: Table 5's dual arm {_x(loop('vjwln', 'table5') / loop('vjwln'))} "  # noqa: E501
-             f"(`vjwln`), {_x(loop('ln', 'table5') / loop('ln'))} (`ln`); Case III's distance row "
-             f"{_x(loop('vjwln', 'case3') / loop('vjwln'))} (`vjwln`), {_x(loop('ln', 'case3') / loop('ln'))} (`ln`).",
+             f"- Closed loops against the same method's Table 4 loop"
+             f"{' (timed side by side in rounds)' if paired is not None and len(paired) else ''}: Table 5's dual arm "
+             f"{_x(against('vjwln', 'table5'))} (`vjwln`), {_x(against('ln', 'table5'))} (`ln`); Case III's distance "
+             f"row {_x(against('vjwln', 'case3'))} (`vjwln`), {_x(against('ln', 'case3'))} (`ln`).",
              f"- `vjwln` at 28 joints: {_x(_value(df, 'vjwln', 'dof-28') / _value(df, 'vjwln', 'dof-7'))} its "
              "step at 7."]
     throughput, distance = extras.get("throughput"), extras.get("distance")
@@ -86,7 +94,7 @@ def summary_markdown(df: pd.DataFrame, extras: dict[str, pd.DataFrame | None], b
         lines.append(f"- `redres reproduce` of Tables 3–5 against commit {baseline}, side by side: "
                      f"{_x(versus_speedup(versus, one_command=True))} faster as one command, "
                      f"{_x(versus_speedup(versus))} each table alone (`--jobs 1`).")
-    table = targets(df, None, throughput, versus, baseline, pink_versus, distance)
+    table = targets(df, None, throughput, versus, baseline, pink_versus, distance, paired)
     measured = table[table[""] != "—"]
     met = int((measured[""] == "met").sum())
     missed = measured.loc[measured[""] != "met", "target"].tolist()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .paired import Side, ratio_between
 from .versus import ONE_COMMAND
 
 __all__ = ["targets", "versus_speedup"]
@@ -13,19 +14,25 @@ __all__ = ["targets", "versus_speedup"]
 def targets(df: pd.DataFrame, commands: dict[str, float] | None,
             throughput: pd.DataFrame | None = None, versus: pd.DataFrame | None = None,
             baseline: str = "", pink: pd.DataFrame | None = None,
-            distance: pd.DataFrame | None = None) -> pd.DataFrame:
+            distance: pd.DataFrame | None = None, paired: pd.DataFrame | None = None) -> pd.DataFrame:
     """The speed targets of the issues, each with the value this run measured.
 
     ``throughput`` is :func:`redres_studies.campaign.measure_throughput`'s table
     (one row per worker count), ``versus`` :func:`~redres_studies.bench.versus.reproduce_versus`'s
-    against the commit ``baseline``, ``pink`` :func:`~redres_studies.bench.versus.pink_versus`'s and
-    ``distance`` :func:`~redres_studies.bench.costs.distance_cost`'s, when they were measured.
+    against the commit ``baseline``, ``pink`` :func:`~redres_studies.bench.versus.pink_versus`'s,
+    ``distance`` :func:`~redres_studies.bench.costs.distance_cost`'s and ``paired``
+    :func:`~redres_studies.bench.paired.paired_ratios`', when they were measured. A target on the
+    ratio of two bench rows (two scenarios, or two methods) reads the paired ratio when it was
+    measured, else the ratio of the two rows.
     """
     def median(method, scenario, column="us_per_step_median"):
         if column not in df.columns:
             return np.nan
         sel = df[(df["method"] == method) & (df["scenario"] == scenario) & (df["status"] == "completed")]
         return float(sel[column].iloc[0]) if len(sel) else np.nan
+
+    def between(num: Side, den: Side) -> float:
+        return ratio_between(df, paired, num, den)
 
     rows = []
 
@@ -42,14 +49,15 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     target("vjwln closed loop on Table 4 / Pink's loop", median("vjwln", "table4", "loop_us_median") / pink4_loop,
            0.45)
     target("ln step on Table 4 / Pink's", median("ln", "table4") / pink4, 0.10)
-    target("vjwln-robust step on Table 4 / vjwln's", median("vjwln-robust", "table4") / vjwln4, 1.3)
+    target("vjwln-robust step on Table 4 / vjwln's",
+           between(Side("vjwln-robust", "table4", "step"), Side("vjwln", "table4", "step")), 1.3)
     target("hqp task-first (two levels) step on Table 4 / Pink's", median("hqp", "table4") / pink4, 1.0)
     target("hqp constraints-first (two levels) step on Table 4 / Pink's",
            median("hqp-constraints-first", "table4") / pink4, 1.0)
     target("vjwln step on Table 4 with acceleration limits (table4-acc) / on Table 4",
-           median("vjwln", "table4-acc") / vjwln4, 1.5)
+           between(Side("vjwln", "table4-acc", "step"), Side("vjwln", "table4", "step")), 1.5)
     target("vjwln closed loop on Table 5 / on Table 4",
-           median("vjwln", "table5", "loop_us_median") / median("vjwln", "table4", "loop_us_median"), 1.5)
+           between(Side("vjwln", "table5", "loop"), Side("vjwln", "table4", "loop")), 1.5)
     # the third rung: the loops against Pink's *step* (Pink's loop shares our loop's overhead)
     target("vjwln closed loop on Table 4 / Pink's step", median("vjwln", "table4", "loop_us_median") / pink4, 0.20)
     target("ln closed loop on Table 4 / Pink's step", median("ln", "table4", "loop_us_median") / pink4, 0.12)
@@ -61,11 +69,10 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     for method in ("sns", "gpm"):
         target(f"{method} step on Table 4 / Pink's", median(method, "table4") / pink4, 0.20)
     for method in ("vjwln", "ln"):
-        loop4 = median(method, "table4", "loop_us_median")
         for scenario, what in (("table5", "Table 5 (dual arm)"), ("case3", "Case III (a distance row)")):
             if (method, scenario) != ("vjwln", "table5"):  # that one is the second rung's row above
                 target(f"{method} closed loop on {what} / on Table 4",
-                       median(method, scenario, "loop_us_median") / loop4, 1.5)
+                       between(Side(method, scenario, "loop"), Side(method, "table4", "loop")), 1.5)
     target("OnlineController.step on Table 4 (vjwln), per call, each call's fastest of the repeats: p99 / median",
            median("vjwln", "table4", "call_best_us_p99") / median("vjwln", "table4", "call_best_us_median"), 3)
     target("OnlineController.step on Table 4 (vjwln), per call, one run (this machine's load included): "

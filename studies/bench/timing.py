@@ -42,13 +42,16 @@ class BenchSettings:
     study_cost: bool
     profile_steps: int
     call_repeats: int = 1  # runs of the controller-latency loop (each call's fastest is kept)
+    paired_rounds: int = 5  # rounds of the ratios timed side by side (redres_studies.bench.paired)
 
     @classmethod
     def for_mode(cls, quick: bool) -> BenchSettings:
         """The quick (smoke-test) or the full settings (the whole run of each scenario)."""
         if quick:
-            return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100, call_repeats=2)
-        return cls(warmup=200, blocks=None, block_steps=50, study_cost=True, profile_steps=2000, call_repeats=3)
+            return cls(warmup=20, blocks=8, block_steps=10, study_cost=False, profile_steps=100, call_repeats=2,
+                       paired_rounds=2)
+        return cls(warmup=200, blocks=None, block_steps=50, study_cost=True, profile_steps=2000, call_repeats=3,
+                   paired_rounds=5)
 
     def blocks_for(self, run_steps: int) -> int:
         """The number of timed blocks for a scenario of ``run_steps`` steps."""
