@@ -114,3 +114,22 @@ def test_a_tuned_campaign_says_whether_the_ranking_of_the_defaults_survives():
     text = "\n".join(ranking_lines(_tuned_runs(3e-3), order))
     assert "The ranking of the defaults survives tuning" in text and "`case1` 1" in text
     assert "survives tuning" in headline_text(_tuned_runs(3e-3), order, ["abc"], "1e-09")
+
+
+def test_the_headline_names_the_code_of_the_stored_rows_not_of_every_session():
+    """Rows computed again by a later session (--recompute-stale) no longer count the first session's code."""
+    from redres_studies.campaign.report_sections import row_codes
+
+    full = {"old": "1" * 40, "new": "2" * 40}
+    sessions = [{"code": "1111111", "code_hash": full["old"], "computed": 30},
+                {"code": "2222222", "code_hash": full["new"], "computed": 30},
+                {"code": "3333333", "code_hash": "3" * 40, "computed": 0}]  # a session that computed nothing
+    runs = _runs()
+    assert row_codes(runs.assign(code_hash=full["new"]), sessions) == ["2222222"]
+    mixed = runs.assign(code_hash=[full["old"]] * 10 + [full["new"]] * 20)
+    assert row_codes(mixed, sessions) == ["1111111", "2222222"]
+    assert row_codes(runs.assign(code_hash="4" * 40), sessions) == ["4444444"]  # a session not recorded: its prefix
+    assert row_codes(runs.assign(code_hash=[""] * 10 + [full["new"]] * 20), sessions) == ["2222222",
+                                                                                         "unrecorded code"]
+    assert row_codes(runs.drop(columns="code_hash", errors="ignore"), sessions) == ["1111111", "2222222"]
+    assert row_codes(runs.drop(columns="code_hash", errors="ignore"), [{"computed": 30}]) == []

@@ -462,8 +462,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     from .deploy_report import deployability_table, deployability_text
     from .headline import write_headline
 
-    codes = list(dict.fromkeys(s["code"] for s in settings.get("sessions", []) if s.get("computed")
-                               and s.get("code")))
+    codes = sections.row_codes(runs, settings.get("sessions", []))  # the code of the rows stored
     paths["headline.md"] = write_headline(  # the README quotes it
         out, *((by_plant, method_order) if len(plants) > 1 else (runs, order)), codes, tolerance.describe(),
         settings.get("families", {}), plants)

@@ -18,8 +18,27 @@ from .cells import md
 from .plants import plant_label
 from .stats import code_versions, fragile_runs, success_by_tolerance
 
-__all__ = ["code_lines", "tolerance_lines", "fragile_lines", "session_line", "throughput_line", "plant_labels",
+__all__ = ["row_codes", "code_lines", "tolerance_lines", "fragile_lines", "session_line", "throughput_line", "plant_labels",
            "plant_lines"]
+
+
+def row_codes(runs: pd.DataFrame, sessions: list[dict]) -> list[str]:
+    """The short commits of the code that computed the stored rows, for a headline's first line.
+
+    From the rows' ``code_hash`` (each named as its session named it, in the
+    sessions' order), not from every session that ever computed runs: a row
+    computed again (``--recompute-stale``) no longer counts its first code.
+    Rows that do not record their code name the sessions' codes (or none).
+    """
+    ran = [(s.get("code_hash"), s["code"]) for s in sessions if s.get("computed") and s.get("code")]
+    counts = code_versions(runs)
+    recorded = [c for c in counts.index if c != "not recorded"]
+    if not recorded:
+        return list(dict.fromkeys(code for _, code in ran))
+    short = {full: code for full, code in ran if full}
+    ordered = [full for full, _ in ran if full in recorded] + sorted(recorded)
+    codes = [short.get(full, full[:7]) for full in dict.fromkeys(ordered)]
+    return codes + (["unrecorded code"] if "not recorded" in counts.index else [])
 
 
 def code_lines(runs: pd.DataFrame, sessions: list[dict], current: str | None) -> list[str]:
