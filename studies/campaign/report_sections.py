@@ -18,8 +18,8 @@ from .cells import md
 from .plants import plant_label
 from .stats import code_versions, fragile_runs, success_by_tolerance
 
-__all__ = ["row_codes", "code_lines", "tolerance_lines", "fragile_lines", "session_line", "throughput_line", "plant_labels",
-           "plant_lines"]
+__all__ = ["row_codes", "code_lines", "tolerance_lines", "fragile_lines", "session_line", "throughput_line",
+           "plant_labels", "plant_lines"]
 
 
 def row_codes(runs: pd.DataFrame, sessions: list[dict]) -> list[str]:
@@ -30,9 +30,9 @@ def row_codes(runs: pd.DataFrame, sessions: list[dict]) -> list[str]:
     computed again (``--recompute-stale``) no longer counts its first code.
     Rows that do not record their code name the sessions' codes (or none).
     """
-    ran = [(s.get("code_hash"), s["code"]) for s in sessions if s.get("computed") and s.get("code")]
+    ran = [(str(s.get("code_hash") or ""), str(s["code"])) for s in sessions if s.get("computed") and s.get("code")]
     counts = code_versions(runs)
-    recorded = [c for c in counts.index if c != "not recorded"]
+    recorded = [str(c) for c in counts.index if c != "not recorded"]
     if not recorded:
         return list(dict.fromkeys(code for _, code in ran))
     short = {full: code for full, code in ran if full}
