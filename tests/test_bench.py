@@ -316,3 +316,16 @@ def test_a_target_between_two_rows_reads_the_paired_ratio_and_else_the_rows():
     assert table.loc["vjwln-robust step on Table 4 / vjwln's", "measured"] == "1.4"  # NaN paired: the rows' 14/10
     assert targets(rows, None).set_index("target").loc["ln closed loop on Table 5 (dual arm) / on Table 4",
                                                         ""] == "NOT met"
+
+
+def test_the_summary_reads_the_ratios_against_pink_from_the_paired_rounds():
+    from redres_studies.bench.summary import summary_markdown
+
+    rows = pd.DataFrame([{"method": m, "scenario": "table4", "status": "completed", "us_per_step_median": step,
+                          "us_per_step_p95": step, "loop_us_median": loop}
+                         for m, step, loop in (("pink", 100.0, 130.0), ("vjwln", 20.0, 30.0))])
+    assert "`vjwln`: step 0.20×, closed loop 0.30×" in summary_markdown(rows, {})  # the rows, timed apart
+    paired = pd.DataFrame([{"numerator": "vjwln step on table4", "denominator": "pink step on table4", "ratio": 0.1},
+                           {"numerator": "vjwln loop on table4", "denominator": "pink step on table4", "ratio": 0.15}])
+    text = summary_markdown(rows, {"paired": paired})
+    assert "`vjwln`: step 0.10×, closed loop 0.15×" in text and "timed side by side in rounds" in text

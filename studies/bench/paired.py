@@ -5,8 +5,8 @@ that lasts minutes. On a shared machine the speed drifts over that time,
 and a ratio of two rows timed minutes apart carries the drift: in one
 committed run, ``ln``'s closed loop on Table 3 (7 rows) took longer than on
 Table 4 (14 rows). A ratio the issues set a target on between two
-scenarios or two methods (not against Pink, which is timed beside each row)
-is measured here in ``rounds``: each round times both sides back to back,
+rows (two scenarios, or a method and another, Pink included) is measured
+here in ``rounds``: each round times both sides back to back,
 in alternating order, and the ratio is the median of the rounds' ratios.
 Each side is timed as in :func:`~redres_studies.bench.timing.time_resolver`
 (the whole run's blocks; "loop": a fresh closed loop, "step": a replay of
@@ -26,7 +26,7 @@ from redres.errors import RedresError
 from redres.resolver import Problem, make_resolver
 from redres.simulate import simulate
 
-from .scenarios import SCENARIOS
+from .scenarios import SCENARIOS, VARIANTS
 from .timing import BenchSettings, _replay_inputs, _time_loop, _time_replay
 
 __all__ = ["Side", "COMPARISONS", "paired_ratios", "ratio_between"]
@@ -45,8 +45,15 @@ class Side:
         return f"{self.method} {self.kind} on {self.scenario}"
 
 
+_PINK_STEP = Side("pink", "table4", "step")
+
 #: (numerator, denominator) of each ratio the issues set a target on between two bench rows.
 COMPARISONS: tuple[tuple[Side, Side], ...] = (
+    *((Side(method, "table4", "step"), _PINK_STEP)
+      for method in ("vjwln", "ln", "hqp", "hqp-constraints-first", "sns", "gpm", "dls")),
+    (Side("vjwln", "table4", "loop"), _PINK_STEP),
+    (Side("ln", "table4", "loop"), _PINK_STEP),
+    (Side("vjwln", "table4", "loop"), Side("pink", "table4", "loop")),
     (Side("vjwln", "table5", "loop"), Side("vjwln", "table4", "loop")),
     (Side("ln", "table5", "loop"), Side("ln", "table4", "loop")),
     (Side("vjwln", "case3", "loop"), Side("vjwln", "table4", "loop")),
@@ -67,7 +74,8 @@ class _Timer:
         B = settings.blocks_for(int(round(duration / inst.dt)))
         self.W, self.B, self.K = W, B, K
         self.cs = ConstraintSet(inst.constraints).bind(inst.robot)
-        self.resolver = make_resolver(side.method)
+        name, params = VARIANTS.get(side.method, (side.method, None))  # e.g. hqp-constraints-first
+        self.resolver = make_resolver(name, **(params or {}))
         self.inputs = None
         if side.kind == "step":
             steps = W + B * K

@@ -41,34 +41,33 @@ def _x(value: float) -> str:
 
 def summary_markdown(df: pd.DataFrame, extras: dict[str, pd.DataFrame | None], baseline: str = "") -> str:
     """The snippet (Markdown) of the bench table ``df`` and the optional ``extras`` (see :data:`EXTRAS`)."""
-    pink = _value(df, REFERENCE, "table4")
-    pink_loop = _value(df, REFERENCE, "table4", "loop_us_median")
-
-    def step(method):
-        return _value(df, method, "table4") / pink
-
-    def loop(method, scenario="table4"):
-        return _value(df, method, scenario, "loop_us_median")
-
     paired = extras.get("paired")
+    timed_apart = paired is None or paired.empty
 
-    def against(method, scenario, kind="loop", denominator=None):
+    def against(method, scenario, kind="loop", denominator=None, denominator_kind=None):
         """method on scenario over ``denominator`` (default the same method) on Table 4, paired when measured."""
-        return ratio_between(df, paired, Side(method, scenario, kind), Side(denominator or method, "table4", kind))
+        return ratio_between(df, paired, Side(method, scenario, kind),
+                             Side(denominator or method, "table4", denominator_kind or kind))
+
+    def step(method):  # over Pink's step
+        return against(method, "table4", "step", REFERENCE)
+
+    def loop(method, over=REFERENCE, kind="step"):  # the method's loop over Pink's step (or loop)
+        return against(method, "table4", "loop", over, kind)
 
     lines = ["On Table 4's scenario (7 joints, 14 constraint rows), as ratios to Pink's step in the same run "
-             "(medians over the whole run's blocks):", "",
-             f"- `vjwln`: step {_x(step('vjwln'))}, closed loop {_x(loop('vjwln') / pink)} "
-             f"({_x(loop('vjwln') / pink_loop)} Pink's loop); `vjwln-robust`'s step "
+             + ("(medians over the whole run's blocks):" if timed_apart else
+                "(medians over the whole run's blocks; each ratio timed side by side in rounds):"), "",
+             f"- `vjwln`: step {_x(step('vjwln'))}, closed loop {_x(loop('vjwln'))} "
+             f"({_x(loop('vjwln', REFERENCE, 'loop'))} Pink's loop); `vjwln-robust`'s step "
              f"{_x(against('vjwln-robust', 'table4', 'step', 'vjwln'))} `vjwln`'s.",
-             f"- `ln`: step {_x(step('ln'))}, closed loop {_x(loop('ln') / pink)}.",
+             f"- `ln`: step {_x(step('ln'))}, closed loop {_x(loop('ln'))}.",
              f"- `hqp` with two levels: {_x(step('hqp'))} task first, {_x(step('hqp-constraints-first'))} "
              "constraints first (its p95 "
              f"{_x(_value(df, 'hqp-constraints-first', 'table4', 'us_per_step_p95') / _value(df, 'hqp-constraints-first', 'table4'))} "  # noqa: E501
              "its median).",
              f"- `sns`: {_x(step('sns'))}; `gpm`: {_x(step('gpm'))}; `dls`: {_x(step('dls'))}.",
-             f"- Closed loops against the same method's Table 4 loop"
-             f"{' (timed side by side in rounds)' if paired is not None and len(paired) else ''}: Table 5's dual arm "
+             "- Closed loops against the same method's Table 4 loop: Table 5's dual arm "
              f"{_x(against('vjwln', 'table5'))} (`vjwln`), {_x(against('ln', 'table5'))} (`ln`); Case III's distance "
              f"row {_x(against('vjwln', 'case3'))} (`vjwln`), {_x(against('ln', 'case3'))} (`ln`).",
              f"- `vjwln` at 28 joints: {_x(_value(df, 'vjwln', 'dof-28') / _value(df, 'vjwln', 'dof-7'))} its "

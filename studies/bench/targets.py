@@ -34,6 +34,10 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
     def between(num: Side, den: Side) -> float:
         return ratio_between(df, paired, num, den)
 
+    def vs_pink(method: str, kind: str = "step") -> float:
+        """method's step (or loop) on Table 4 over Pink's step there."""
+        return between(Side(method, "table4", kind), Side("pink", "table4", "step"))
+
     rows = []
 
     def target(what, value, limit, unit="", at_least=False):
@@ -42,32 +46,29 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
         bound = f"{'≥' if at_least else '≤'} {limit:g}{unit}"
         rows.append({"target": what, "measured": f"{value:.3g}{unit}", "limit": bound, "": ok})
 
-    pink4, pink4_loop = median("pink", "table4"), median("pink", "table4", "loop_us_median")
-    vjwln4 = median("vjwln", "table4")
     # the second rung of the speed targets (ratios against Pink in this run)
-    target("vjwln step on Table 4 / Pink's", vjwln4 / pink4, 0.30)
-    target("vjwln closed loop on Table 4 / Pink's loop", median("vjwln", "table4", "loop_us_median") / pink4_loop,
-           0.45)
-    target("ln step on Table 4 / Pink's", median("ln", "table4") / pink4, 0.10)
+    target("vjwln step on Table 4 / Pink's", vs_pink("vjwln"), 0.30)
+    target("vjwln closed loop on Table 4 / Pink's loop",
+           between(Side("vjwln", "table4", "loop"), Side("pink", "table4", "loop")), 0.45)
+    target("ln step on Table 4 / Pink's", vs_pink("ln"), 0.10)
     target("vjwln-robust step on Table 4 / vjwln's",
            between(Side("vjwln-robust", "table4", "step"), Side("vjwln", "table4", "step")), 1.3)
-    target("hqp task-first (two levels) step on Table 4 / Pink's", median("hqp", "table4") / pink4, 1.0)
-    target("hqp constraints-first (two levels) step on Table 4 / Pink's",
-           median("hqp-constraints-first", "table4") / pink4, 1.0)
+    target("hqp task-first (two levels) step on Table 4 / Pink's", vs_pink("hqp"), 1.0)
+    target("hqp constraints-first (two levels) step on Table 4 / Pink's", vs_pink("hqp-constraints-first"), 1.0)
     target("vjwln step on Table 4 with acceleration limits (table4-acc) / on Table 4",
            between(Side("vjwln", "table4-acc", "step"), Side("vjwln", "table4", "step")), 1.5)
     target("vjwln closed loop on Table 5 / on Table 4",
            between(Side("vjwln", "table5", "loop"), Side("vjwln", "table4", "loop")), 1.5)
     # the third rung: the loops against Pink's *step* (Pink's loop shares our loop's overhead)
-    target("vjwln closed loop on Table 4 / Pink's step", median("vjwln", "table4", "loop_us_median") / pink4, 0.20)
-    target("ln closed loop on Table 4 / Pink's step", median("ln", "table4", "loop_us_median") / pink4, 0.12)
-    target("vjwln step on Table 4 / Pink's (third rung)", vjwln4 / pink4, 0.15)
+    target("vjwln closed loop on Table 4 / Pink's step", vs_pink("vjwln", "loop"), 0.20)
+    target("ln closed loop on Table 4 / Pink's step", vs_pink("ln", "loop"), 0.12)
+    target("vjwln step on Table 4 / Pink's (third rung)", vs_pink("vjwln"), 0.15)
     hqp_cf = median("hqp-constraints-first", "table4")
-    target("hqp constraints-first step on Table 4 / Pink's (third rung)", hqp_cf / pink4, 0.40)
+    target("hqp constraints-first step on Table 4 / Pink's (third rung)", vs_pink("hqp-constraints-first"), 0.40)
     target("hqp constraints-first step on Table 4: p95 / median",
            median("hqp-constraints-first", "table4", "us_per_step_p95") / hqp_cf, 2)
     for method in ("sns", "gpm"):
-        target(f"{method} step on Table 4 / Pink's", median(method, "table4") / pink4, 0.20)
+        target(f"{method} step on Table 4 / Pink's", vs_pink(method), 0.20)
     for method in ("vjwln", "ln"):
         for scenario, what in (("table5", "Table 5 (dual arm)"), ("case3", "Case III (a distance row)")):
             if (method, scenario) != ("vjwln", "table5"):  # that one is the second rung's row above
