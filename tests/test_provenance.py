@@ -169,3 +169,12 @@ def test_agreement_report_of_a_tiny_plan(tmp_path):
     text = paths["md"].read_text()
     assert "| iae" in text and "Runs not bit-identical, per method:" in text
     assert (tmp_path / "agreement.stamp.json").exists()
+
+
+def test_the_stamp_names_the_code_of_the_stored_rows_not_of_replaced_ones(tmp_path):
+    """A session whose rows a later --recompute-stale replaced no longer counts in the stamp's rows_code."""
+    write_report(tmp_path, _runs(code_b="c2").assign(code_hash="c2"), {**SETTINGS, "sessions": [
+        {"computed": 8, "code_hash": "c0", "command": "redres campaign x"},
+        {"computed": 8, "code_hash": "c2", "command": "redres campaign x --recompute-stale"}]})
+    stamp = json.loads((tmp_path / "campaign.stamp.json").read_text())
+    assert stamp["rows_code"] == ["c2"]

@@ -45,6 +45,7 @@ from .replays import worst_runs
 from .report_sections import plant_labels
 from .stats import (
     NOT_JUDGED,
+    code_versions,
     fragile_runs,
     judged,
     outcome,
@@ -470,8 +471,9 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     if not deploy.empty:  # the README quotes it
         paths["deployability.md"] = out / "deployability.md"
         write_text(paths["deployability.md"], deployability_text(deploy, ", ".join(codes) or None))
-    rows_code = [s.get("code_hash") or s.get("code") or "" for s in settings.get("sessions", [])
-                 if s.get("computed", 1)]
+    recorded = sorted(str(c) for c in code_versions(runs).index if c != "not recorded")
+    rows_code = recorded or [s.get("code_hash") or s.get("code") or "" for s in settings.get("sessions", [])
+                             if s.get("computed", 1)]  # the rows' own code, else (older rows) the sessions'
     tuning = sorted((out / TUNING_DIR).glob("*")) if (out / TUNING_DIR).is_dir() else []  # the tune it ran with
     paths["stamp"] = write_stamp(out, "campaign", [*paths.values(), out / "runs.parquet", out / "campaign.json",
                                                    *tuning], rows_code=rows_code)
