@@ -167,10 +167,16 @@ def summary_latex(summary: pd.DataFrame, tolerance: TolerancePolicy | None = Non
                       *(rf"% \usepackage{{{pkg}}}" for pkg in required_packages(text)), text]) + "\n"
 
 
+#: Columns of the summary table that only some families have.
+_OPTIONAL_LATEX = ("deployable [95 % CI]", "IAE orient. median [rad·s]")
+
+
 def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: TolerancePolicy) -> str:
     """One ``table*`` of display cells (see :func:`summary_latex`)."""
     index = pd.MultiIndex.from_arrays([table["family"] + " / " + table["robot"], table["method"]])
-    columns = [c for c in LATEX_COLUMNS if c in table.columns]
+    # a float leaves out an optional column none of its rows has (e.g. no robot of this family has a limit profile)
+    columns = [c for c in LATEX_COLUMNS if c in table.columns
+               and not (c in _OPTIONAL_LATEX and (table[c] == "—").all())]
     body = table[columns].set_axis(index).set_axis(
         pd.MultiIndex.from_tuples([LATEX_COLUMNS[c] for c in columns]), axis=1)
     notes = [f"Success: completed with every constraint kept (margin ≥ −tol; success tolerance "
@@ -180,11 +186,14 @@ def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: Tolera
              "over accepted runs; cost: median time of one resolver step."]
     # the deployable or the orientation IAE column makes the table wider than the page at the default spacing
     sep = "1pt" if "deployable [95 % CI]" in columns else "1.5pt" if "IAE orient. median [rad·s]" in columns else None
-    return latex_table(body, caption=f"Campaign summary{what}: how often each method succeeds",
+    text = latex_table(body, caption=f"Campaign summary{what}: how often each method succeeds",
                        label=label, wide=True, stub="Method", notes=notes,
                        legend={"unsupported": "the method accepted none of these scenarios",
                                "inf": "a margin that could not be evaluated"},
                        tabcolsep=sep)
+    if all(c in columns for c in _OPTIONAL_LATEX):  # both: wider than the page even at 1pt, two sizes smaller
+        text = text.replace("\\footnotesize\n", "\\tiny\n", 1)
+    return text
 
 
 def _pyplot():
