@@ -64,7 +64,8 @@ TUNE_STORE_MARK = "tune.json"
 #: Checkout paths of the sources that only render reports from stored rows (module docstring).
 RENDER_ONLY = frozenset({
     "studies/freshness.py", "studies/pages.py", "studies/quotes.py",
-    "studies/campaign/cells.py", "studies/campaign/deploy_report.py", "studies/campaign/headline.py",
+    "studies/campaign/cells.py", "studies/campaign/deploy_report.py", "studies/campaign/figures.py",
+    "studies/campaign/headline.py",
     "studies/campaign/page.py", "studies/campaign/plant_headline.py", "studies/campaign/report.py",
     "studies/campaign/report_sections.py", "studies/campaign/tuned_headline.py", "studies/campaign/tuned_report.py",
     # the 3D replays, drawn from run logs (no worker imports redres.replay)

@@ -31,7 +31,6 @@ import numpy as np
 import pandas as pd
 
 from redres.atomic import atomic_path, write_text
-from redres.deployability import RATIOS
 from redres.errors import InputError
 from redres.latex import latex_table, required_packages
 from redres.resolver import get_resolver_class
@@ -40,14 +39,13 @@ from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
 from . import report_sections as sections
 from .cells import fmt, md, pair_matrix, rate_cell, seed_ranges
+from .figures import campaign_figures, groups
 from .page import replay_links, write_page
 from .replays import worst_runs
 from .report_sections import plant_labels
 from .stats import (
-    NOT_JUDGED,
     code_versions,
     fragile_runs,
-    judged,
     outcome,
     paired_comparison,
     plant_comparison,
@@ -60,7 +58,7 @@ from .tuned import TUNED
 from .tuned_report import TUNING_DIR, tuned_section
 
 __all__ = ["write_report", "check_report_input", "REPORT_COLUMNS", "seed_ranges",
-           "display_table", "summary_latex", "plot_success", "plot_distribution",
+           "display_table", "summary_latex",
            "CSV_FORMAT", "worst_runs", "plant_labels", "declared_tolerance"]
 
 CSV_FORMAT = "%.6g"
@@ -196,84 +194,6 @@ def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: Tolera
     return text
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _groups(frame: pd.DataFrame) -> list[tuple[str, str]]:
-    return sorted({(f, r) for f, r in frame[["family", "robot"]].itertuples(index=False)})
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=80, format="png")
-    _pyplot().close(fig)
-    return path
-
-
-def plot_success(summary: pd.DataFrame, order: list[str], path: Path) -> Path:
-    """Success rate with its 95 % Wilson interval, per method, one panel per (family, robot)."""
-    plt = _pyplot()
-    groups = _groups(summary)
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
-                             squeeze=False, sharey=True)
-    for ax, (family, robot) in zip(axes[0], groups, strict=True):
-        sub = summary[(summary["family"] == family) & (summary["robot"] == robot)].set_index("method")
-        y = np.arange(len(order))
-        rate = np.array([sub["success_rate"].get(m, np.nan) for m in order], dtype=float)
-        low = np.array([sub["success_ci_low"].get(m, np.nan) for m in order], dtype=float)
-        high = np.array([sub["success_ci_high"].get(m, np.nan) for m in order], dtype=float)
-        # the interval's ends can sit a rounding error past a rate of 0 or 1
-        xerr = np.clip([rate - low, high - rate], 0.0, None)
-        ax.errorbar(rate, y, xerr=xerr, fmt="o", capsize=3)
-        ax.set_yticks(y, order)
-        ax.set_xlim(-0.02, 1.02)
-        ax.set_ylim(len(order) - 0.5, -0.5)  # first method on top (shared axis: set, not toggled)
-        ax.set_xlabel("success rate (95 % Wilson interval)")
-        ax.set_title(f"{family} / {robot}", fontsize=9)
-        ax.grid(axis="x", alpha=0.3)
-    return _save(fig, path)
-
-
-def plot_distribution(runs: pd.DataFrame, column: str, order: list[str], path: Path, *,
-                      successes_only: bool, label: str, floor: float, mark: float | None = None) -> Path:
-    """Box plots of ``column`` per method (log axis, values below ``floor`` drawn at it),
-    one panel per (family, robot); ``mark`` draws a dashed line (e.g. the tolerance)."""
-    plt = _pyplot()
-    result = outcome(runs)
-    keep = result.eq("success") if successes_only else ~result.isin(NOT_JUDGED)
-    frame = runs[keep]
-    groups = _groups(runs)
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 0.35 * len(order) + 1.6),
-                             squeeze=False, sharey=True)
-    for ax, (family, robot) in zip(axes[0], groups, strict=True):
-        sub = frame[(frame["family"] == family) & (frame["robot"] == robot)]
-        data, infinite = [], 0
-        for m in order:
-            values = sub.loc[sub["method"] == m, column].to_numpy(dtype=float)
-            infinite += int(np.isinf(values).sum())
-            data.append(np.maximum(values[np.isfinite(values)], floor))  # NaN: no log (failed early)
-        positions = [i for i, d in enumerate(data) if d.size]
-        if positions:
-            ax.boxplot([data[i] for i in positions], positions=positions, orientation="horizontal", widths=0.6)
-        if mark is not None:
-            ax.axvline(mark, color="k", ls="--", lw=0.8)
-        ax.set_xscale("log")
-        ax.set_yticks(range(len(order)), order)
-        ax.set_ylim(len(order) - 0.5, -0.5)
-        ax.set_xlabel(f"{label} (≤ {floor:g} drawn at {floor:g})")
-        note = f" ({infinite} unmeasurable, not shown)" if infinite else ""
-        ax.set_title(f"{family} / {robot}{note}", fontsize=9)
-        ax.grid(axis="x", alpha=0.3)
-    return _save(fig, path)
-
-
 def _hardware() -> str:
     from redres_studies.bench.report import hardware_line
 
@@ -345,7 +265,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
     lines += ["## Paired comparison (same seeds)", "",
               "Cell (A, B): seeds on which A succeeded and B did not. Counts, McNemar p-values and "
               "the IAE of both on the seeds both succeeded are in `paired.csv`.", ""]
-    for family, robot in _groups(runs):
+    for family, robot in groups(runs):
         sub = paired[(paired["family"] == family) & (paired["robot"] == robot)] if len(paired) else paired
         if len(sub):
             lines += [f"### {family} / {robot}", "", md(pair_matrix(sub, order)), ""]
@@ -447,22 +367,7 @@ def write_report(out: str | Path, runs: pd.DataFrame, settings: dict,
     write_text(paths["summary.md"], "# Campaign summary\n\n"
                f"Success tolerance: {tolerance.describe()}.\n\n" + md(table) + "\n")
     write_text(paths["summary.tex"], summary_latex(summary, tolerance))
-    figdir = out / "figures"
-    figures = {
-        "success rate": plot_success(summary, order, figdir / "success_rate.png"),
-        "IAE of successful runs": plot_distribution(runs, "iae", order, figdir / "iae.png",
-                                                    successes_only=True, label="IAE [m·s]", floor=1e-9),
-        "max. violation (dashed: the default success tolerance)": plot_distribution(
-            runs, "max_violation", order, figdir / "max_violation.png", successes_only=False,
-            label="max. violation", floor=1e-12, mark=tolerance.default),
-    }
-    if judged(runs):  # the ratio distributions of the runs with a verdict (dashed: the limit)
-        profiled = runs[runs["deployable"].notna()]
-        for ratio, kind in RATIOS.items():
-            if ratio in profiled and profiled[ratio].notna().any():
-                figures[f"{ratio} (largest |{kind.replace('_', ' ')}| / limit; dashed: 1)"] = plot_distribution(
-                    profiled, ratio, order, figdir / f"{ratio}.png", successes_only=False,
-                    label=ratio, floor=1e-6, mark=1.0)
+    figures = campaign_figures(runs, summary, order, tolerance, out / "figures")
     paths.update({f"figure: {k}": v for k, v in figures.items()})
     paths["index.html"] = write_page(out, runs, summary, paired, by_tolerance, order, tolerance, links,
                                      TOLERANCE_SWEEP)
