@@ -46,8 +46,8 @@ from redres.errors import InputError
 
 from .provenance import SOURCE_PACKAGES, file_hash, source_commit, source_files, sources_hash
 
-__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "TUNE_STORE_MARK", "RENDER_ONLY", "OUTSIDE_ROWS", "loaded_sources",
-           "write_stamp", "Freshness", "check_freshness", "stale_stamps", "rows_current", "register"]
+__all__ = ["STAMP_SUFFIX", "REPORT_SUFFIXES", "TUNE_STORE_MARK", "RENDER_ONLY", "OUTSIDE_ROWS", "MEASURES_SPEED",
+           "loaded_sources", "write_stamp", "Freshness", "check_freshness", "stale_stamps", "rows_current", "register"]
 
 STAMP_SUFFIX = ".stamp.json"
 #: The files a stamp must cover for a directory to count as stamped (figures and data beside them are listed
@@ -63,7 +63,7 @@ TUNE_STORE_MARK = "tune.json"
 
 #: Checkout paths of the sources that only render reports from stored rows (module docstring).
 RENDER_ONLY = frozenset({
-    "studies/freshness.py", "studies/pages.py", "studies/quotes.py",
+    "studies/freshness.py", "studies/machine.py", "studies/pages.py", "studies/quotes.py",
     "studies/campaign/cells.py", "studies/campaign/deploy_report.py", "studies/campaign/figures.py",
     "studies/campaign/headline.py",
     "studies/campaign/page.py", "studies/campaign/plant_headline.py", "studies/campaign/report.py",
@@ -76,6 +76,11 @@ RENDER_ONLY = frozenset({
 #: Folders of sources that never run while a worker computes a row either: the benchmark
 #: (``redres bench``, with its own stamp); a change there leaves a campaign's rows fresh.
 OUTSIDE_ROWS = ("studies/bench/",)
+
+#: The stamp kinds whose reports time code with the benchmark (``bench.md``, ``ROBUSTNESS.md``'s tracking
+#: section): their stamps list the benchmark's sources. Every process imports the benchmark with the CLI,
+#: but no other report uses it, so the others leave it out and an edit to it stales only these.
+MEASURES_SPEED = frozenset({"bench", "robustness"})
 
 
 def loaded_sources() -> list[str]:
@@ -105,10 +110,13 @@ def write_stamp(out: str | Path, kind: str, files: Iterable[str | Path], *, sour
     ``sources``: checkout paths of the computing sources (default :func:`loaded_sources`);
     ``root``: the checkout to hash them in (default: the installed packages);
     ``rows_code``: code identities of the sessions that computed the report's rows.
+    The default sources leave out :data:`OUTSIDE_ROWS` unless ``kind`` is one of :data:`MEASURES_SPEED`.
     """
     out = Path(out)
     available = source_files(root)
-    chosen = sorted(set(loaded_sources() if sources is None else sources))
+    if sources is None:
+        sources = [s for s in loaded_sources() if kind in MEASURES_SPEED or not s.startswith(OUTSIDE_ROWS)]
+    chosen = sorted(set(sources))
     missing = [s for s in chosen if s not in available]
     if missing:
         raise InputError(f"stamp of {kind!r}: no source file {missing[0]!r} (sources are under "

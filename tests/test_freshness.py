@@ -78,6 +78,21 @@ def test_stamps_default_to_the_loaded_sources_and_refuse_unknown_ones(tmp_path):
         check_freshness(tmp_path / "missing")
 
 
+def test_only_the_reports_that_measure_speed_list_the_benchmark_in_their_stamps(tmp_path):
+    import redres.metrics  # noqa: F401
+    import redres_studies.bench.paired  # noqa: F401  (the CLI imports it in every process)
+    from redres_studies.freshness import MEASURES_SPEED, OUTSIDE_ROWS
+
+    assert "studies/bench/paired.py" in loaded_sources()
+    listed = {kind: json.loads(write_stamp(tmp_path, kind, []).read_text())["sources"]
+              for kind in ("campaign", "agreement", *MEASURES_SPEED)}
+    assert MEASURES_SPEED == {"bench", "robustness"}
+    for kind, sources in listed.items():
+        has_bench = any(s.startswith(OUTSIDE_ROWS) for s in sources)
+        assert has_bench == (kind in MEASURES_SPEED), kind
+        assert "redres/metrics.py" in sources
+
+
 def test_a_change_to_a_render_only_source_leaves_the_rows_fresh(copy):
     from redres_studies.freshness import RENDER_ONLY
 

@@ -2,39 +2,20 @@
 
 from __future__ import annotations
 
-import os
-import platform
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from redres.atomic import write_text
-from redres.study import versions
 
+from ..machine import hardware_line
 from .scenarios import REFERENCE, SCENARIOS
 from .targets import targets, versus_speedup
 from .timing import BenchSettings
 from .versus import ONE_COMMAND
 
-__all__ = ["hardware_line", "write_report"]
-
-
-def hardware_line() -> str:
-    """CPU model (from /proc/cpuinfo), cores, Python, numpy, Pinocchio, Pink, qpsolvers versions."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.lower().startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    v = versions()
-    return (f"CPU: {cpu} ({os.cpu_count()} logical cores), {platform.system()} {platform.release()}; "
-            f"Python {v['python']}, numpy {v['numpy']}, Pinocchio {v['pin']}, pin-pink {v['pin-pink']}, "
-            f"qpsolvers {v['qpsolvers']}, proxsuite {v['proxsuite']}, redres {v['redres']}")
+__all__ = ["write_report"]
 
 
 def _with_ratios(df: pd.DataFrame) -> pd.DataFrame:

@@ -37,6 +37,7 @@ from redres.resolver import get_resolver_class
 from redres.study import versions
 from redres.tolerance import TOLERANCE_SWEEP, TolerancePolicy
 
+from ..machine import hardware_line
 from . import report_sections as sections
 from .cells import fmt, md, pair_matrix, rate_cell, seed_ranges
 from .figures import campaign_figures, groups
@@ -194,12 +195,6 @@ def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: Tolera
     return text
 
 
-def _hardware() -> str:
-    from redres_studies.bench.report import hardware_line
-
-    return hardware_line()
-
-
 def _versions() -> dict[str, str]:
     out = versions()
     for dist in ("dask", "distributed", "pyarrow", "tqdm"):
@@ -208,6 +203,12 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:  # pragma: no cover - dependencies
             out[dist] = "not installed"
     return out
+
+
+def _hardware() -> str:
+    """:func:`redres_studies.machine.hardware_line` under its earlier name (``agreement.py`` imports it;
+    that module counts as a row source, so it is pointed at ``machine`` at the next regeneration)."""
+    return hardware_line()
 
 
 def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
@@ -294,7 +295,7 @@ def _campaign_md(runs, summary, paired, unsolved, settings, order, figures, repl
               "", "## Methods", "",
               md(pd.DataFrame([{"method": m, **spec} for m, spec in settings.get("methods", {}).items()
                                 if m in order or any(o.startswith(f"{m} @ ") for o in order)]).fillna("")), "",
-              "## Machine and versions", "", "This report was rendered on: " + _hardware(), "",
+              "## Machine and versions", "", "This report was rendered on: " + hardware_line(), "",
               ", ".join(f"{k} {v}" for k, v in _versions().items()), "", "Sessions (each computing call, "
               "in order; campaign.json has each one's versions, CPU, BLAS and command line):", ""]
     lines += [sections.session_line(s) for s in sessions] + ["", sections.throughput_line(runs, sessions), ""]
