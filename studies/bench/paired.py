@@ -29,7 +29,7 @@ from redres.simulate import simulate
 from .scenarios import SCENARIOS, VARIANTS
 from .timing import BenchSettings, _replay_inputs, _time_loop, _time_replay
 
-__all__ = ["Side", "COMPARISONS", "paired_ratios", "ratio_between"]
+__all__ = ["Side", "PINK_STEP", "COMPARISONS", "paired_ratios", "ratio_between"]
 
 
 @dataclass(frozen=True)
@@ -45,14 +45,15 @@ class Side:
         return f"{self.method} {self.kind} on {self.scenario}"
 
 
-_PINK_STEP = Side("pink", "table4", "step")
+#: Pink's step on Table 4: the denominator of every "against Pink" target.
+PINK_STEP = Side("pink", "table4", "step")
 
 #: (numerator, denominator) of each ratio the issues set a target on between two bench rows.
 COMPARISONS: tuple[tuple[Side, Side], ...] = (
-    *((Side(method, "table4", "step"), _PINK_STEP)
+    *((Side(method, "table4", "step"), PINK_STEP)
       for method in ("vjwln", "ln", "hqp", "hqp-constraints-first", "sns", "gpm", "dls")),
-    (Side("vjwln", "table4", "loop"), _PINK_STEP),
-    (Side("ln", "table4", "loop"), _PINK_STEP),
+    (Side("vjwln", "table4", "loop"), PINK_STEP),
+    (Side("ln", "table4", "loop"), PINK_STEP),
     (Side("vjwln", "table4", "loop"), Side("pink", "table4", "loop")),
     (Side("vjwln", "table5", "loop"), Side("vjwln", "table4", "loop")),
     (Side("ln", "table5", "loop"), Side("ln", "table4", "loop")),

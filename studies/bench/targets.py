@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .paired import Side, ratio_between
+from .paired import PINK_STEP, Side, ratio_between
 from .versus import ONE_COMMAND
 
 __all__ = ["targets", "versus_speedup"]
@@ -36,7 +36,7 @@ def targets(df: pd.DataFrame, commands: dict[str, float] | None,
 
     def vs_pink(method: str, kind: str = "step") -> float:
         """method's step (or loop) on Table 4 over Pink's step there."""
-        return between(Side(method, "table4", kind), Side("pink", "table4", "step"))
+        return between(Side(method, "table4", kind), PINK_STEP)
 
     rows = []
 
