@@ -32,7 +32,8 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DependentConstraintsError
-from .numerics.kernels import exact_inverse, exact_pinv, spans_joint_space, wln_exact, wln_exact_rows, wln_weighted
+from .numerics.kernels import (exact_inverse, exact_pinv, spanning_rows_into, spans_joint_space, wln_exact,
+                               wln_exact_rows, wln_weighted)
 from .numerics.linalg import pinv_null
 
 __all__ = ["TcInverse", "ExactProjector", "ExactRows", "Weighted", "SCREEN_RCOND"]
@@ -174,9 +175,22 @@ class Weighted(TcInverse):
         self._wp_regularization = wp_regularization
         self._T = np.eye(n)  # [A_k; K_cᵀ] (r_k + n_free, n)
         self._n_free = n  # rows of the completion K_c
+        self._rows_copy = np.empty((0, n))  # T_c = A (r, n), when every row is kept and they span
 
     def prepare(self, A: np.ndarray, names: list[str]) -> TcInverse:
-        """T_c = A_k when its rows clearly span the joint space, else [A_k; K_cᵀ] (an SVD)."""
+        """T_c = A_k when its rows clearly span the joint space, else [A_k; K_cᵀ] (an SVD).
+
+        The common case (r ≥ n, no row set aside, the rows spanning) is one
+        compiled call (:func:`~redres.numerics.kernels.spanning_rows_into`) that
+        copies A into a buffer of this form; any other goes through the steps below.
+        """
+        if A.shape[0] >= self.n:
+            if self._rows_copy.shape != A.shape:
+                self._rows_copy = np.empty(A.shape)
+            if spanning_rows_into(A, self._tol2, SCREEN_RCOND, self._rows_copy) == 0:
+                self.aside, self._rows, self.rk = _NONE, _NONE, A.shape[0]
+                self._T, self._n_free = self._rows_copy, 0
+                return self
         Ak, _ = self._steerable(A)
         if self.rk >= self.n and spans_joint_space(Ak, SCREEN_RCOND):
             self._T, self._n_free = np.array(Ak), 0

@@ -261,3 +261,42 @@ def test_a_moving_ball_enters_the_rate_and_the_drift(rng):
     np.testing.assert_allclose((v(h) - v(-h)) / (2 * h), now.A @ ddq + now.kc + now.dtau, atol=1e-5)
     with pytest.raises(InputError, match="not an object fixed in the world"):
         DistanceConstraint(geom, link_pairs(geom, "joint", ["ball"]), 0.0, paths={"joint1_link0": path}).bind(robot)
+
+
+def test_the_distance_block_fills_the_stacked_terms_and_margins_in_place():
+    """Proposition 1's terms from the nearest rows (c = ḋ, A = ∇d, k_c = d̈₀, τ = k f, τ̇ = k ḋ), the margins
+    reusing the evaluation at the same q and t only, and a slot that empties reverting to an inactive row."""
+    robot, geom = _arm_with([Obstacle("ball", "sphere", (0.05,), [0.45, 0.45, 0.75])])  # near links 3 and 5
+    block = DistanceConstraint(geom, link_pairs(geom, "joint", ["ball"]), 0.03, rows=2, activation=0.4, gain=3.0)
+    cs = ConstraintSet([block]).bind(robot)
+    calls = []
+    compute = block.nearest.compute
+    block.nearest.compute = lambda *a: calls.append(a) or compute(*a)
+    rng = np.random.default_rng(4)
+    q, dq = Q0_CASE_I.copy(), rng.uniform(-0.5, 0.5, 7)
+    robot.update(q, dq)
+    cs.evaluate(q, dq, 0.0)
+    near = block.nearest
+    assert (near.pair >= 0).all()  # both rows hold a pair
+    np.testing.assert_array_equal(cs.c, near.rate)
+    np.testing.assert_array_equal(cs.A, near.gradient)
+    np.testing.assert_array_equal(cs.kc, near.drift)
+    np.testing.assert_array_equal(cs.tau, 3.0 * (near.distance - 0.03))
+    np.testing.assert_array_equal(cs.dtau, 3.0 * near.rate)
+    terms = block.evaluate(robot, q, dq, 0.0)
+    for name in ("c", "A", "kc", "tau", "dtau"):
+        np.testing.assert_array_equal(getattr(terms, name), getattr(cs, name))
+    calls.clear()
+    np.testing.assert_array_equal(cs.margins(q, dq, 0.0), near.distance - 0.03)
+    assert not calls  # the same q and t: the evaluation's distances
+    far = q.copy()
+    far[0] += np.pi  # the arm turned away from the ball
+    robot.update(far, dq)
+    margins = cs.margins(far, dq, 0.0)
+    assert len(calls) == 1 and (near.pair == -1).all()
+    np.testing.assert_array_equal(margins, 0.4 - 0.03)
+    np.testing.assert_array_equal(near.gradient, 0.0)
+    np.testing.assert_array_equal(near.rate, 0.0)
+    np.testing.assert_array_equal(near.drift, 0.0)
+    cs.margins(far, dq, 0.5)
+    assert len(calls) == 2  # another t (a ball could move): computed again

@@ -27,7 +27,8 @@ from redres.constraints import (
 )
 from redres.errors import SolverError
 from redres.numerics import lapack
-from redres.numerics.kernels import binding_and_residual, exact_inverse, exact_pinv, wln_exact, wln_exact_rows
+from redres.numerics.kernels import (binding_and_residual, exact_inverse, exact_pinv, spanning_rows_into, wln_exact,
+                                     wln_exact_rows)
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.robots import paper_arm
@@ -568,3 +569,35 @@ def test_the_cholesky_solve_of_the_weighted_path_equals_lapack_and_falls_back_to
     np.testing.assert_array_equal(_spd_solve(indefinite, np.eye(3)), np.linalg.solve(indefinite, np.eye(3)))
     with pytest.raises(np.linalg.LinAlgError):
         _spd_solve(np.zeros((3, 3)), np.eye(3))
+
+
+def test_spanning_rows_copies_rows_that_span_and_reports_a_vanishing_row_or_a_failed_screen():
+    """The weighted path's per-step set-up: T = A exactly (0), else T left as it was (1: a row ≤ tol2, 2: no span)."""
+    rng = np.random.default_rng(8)
+    A = rng.normal(size=(9, 7))
+    T = np.full((9, 7), 7.0)
+    assert spanning_rows_into(A, 1e-18, 1e-8, T) == 0
+    np.testing.assert_array_equal(T, A)
+    vanishing, T = A.copy(), np.full((9, 7), 7.0)
+    vanishing[4] = 1e-10
+    assert spanning_rows_into(vanishing, 1e-18, 1e-8, T) == 1
+    flat = A.copy()
+    flat[:, 6] = flat[:, 5]  # rank 6 < n: the rows leave a joint direction free
+    assert spanning_rows_into(flat, 1e-18, 1e-8, T) == 2
+    np.testing.assert_array_equal(T, 7.0)
+
+
+def test_the_weighted_form_sets_a_vanishing_row_aside_after_a_step_that_kept_every_row():
+    """A row that vanishes on a later step leaves the fast set-up for the plain one (set aside, T completed)."""
+    from redres.tc_inverse import Weighted
+
+    rng = np.random.default_rng(9)
+    form = Weighted(7, 1e-18, 1e-9)
+    A = rng.normal(size=(8, 7))
+    assert form.prepare(A, [f"r{i}" for i in range(8)]) is form and not form.aside.size and form.rk == 8
+    np.testing.assert_array_equal(form._T, A)
+    A[2] = 0.0
+    form.prepare(A, [f"r{i}" for i in range(8)])
+    np.testing.assert_array_equal(form.aside, [2])
+    assert form.rk == 7 and form._n_free == 0
+    np.testing.assert_array_equal(form._T, np.delete(A, 2, axis=0))

@@ -241,10 +241,6 @@ class NearestPairs:
         views = self._views
         if views.data is not robot.data or not views.live:  # new data (or copies): read it again
             views = self._views = _views(robot.data, gd)
-        self.distance.fill(self.activation)
-        self.gradient.fill(0.0)
-        self.rate.fill(0.0)
-        self.drift.fill(0.0)
         activation, results = self.activation, self._results
         slots, dist = self.pair.tolist(), [activation] * self.rows  # each row's pair and distance, as Python
         off = []
@@ -280,6 +276,12 @@ class NearestPairs:
             off.append(k)
         for k in off:
             gd.activateCollisionPair(k)
+        if len(off) < self.rows:  # the free slots' rows: at the activation distance, nothing to steer
+            for r in range(self.rows):
+                if slots[r] == _EMPTY:
+                    self.distance[r] = activation
+                    self.gradient[r].fill(0.0)
+                    self.rate[r] = self.drift[r] = 0.0
         return self
 
     def _row(self, r: int, k: int, d: float, views: _Views, dq: np.ndarray) -> None:

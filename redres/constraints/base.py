@@ -226,6 +226,14 @@ class Constraint(ABC):
     def margin(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
         """Signed distance (size,) to violating the user's constraint (< 0: violated)."""
 
+    def margin_into(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float, out: np.ndarray) -> None:
+        """:meth:`margin` written into ``out`` (size,), a view of the stacked margins.
+
+        What :class:`ConstraintSet` calls when a subclass overrides it (a block
+        whose margin needs no array of its own); this default copies from :meth:`margin`.
+        """
+        out[:] = self.margin(robot, q, dq, t)
+
     def dc_dq(self, robot: Robot, q: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
         """∂c/∂q (size, n), by central differences unless a subclass knows it.
 

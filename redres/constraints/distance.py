@@ -15,6 +15,7 @@ from ..collision import NearestPairs
 from ..collision.distance import object_pair
 from ..errors import InputError
 from ..kinematics import Robot
+from ..numerics.pair_rows import distance_terms_into
 from ..validation import MAX_ROWS, positive_integer, positive_number
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
 
@@ -102,25 +103,36 @@ class DistanceConstraint(Constraint):
         """Build the pairs' private geometry data for ``robot`` (once per run)."""
         super().bind(robot)
         self.nearest = NearestPairs(robot, self.geometry, self.pairs, self.size, self.activation, self.paths)
-        self._q = None  # the q of the last evaluation (margin reuses it); slots start empty each run
+        self._q, self._t = b"", None  # the q (as bytes) and t of the last evaluation (margin reuses it)
 
     def _compute(self, robot, q, dq, t):
         self.nearest.compute(robot, dq, t)
-        self._q, self._t = q.copy(), t
+        self._q, self._t = q.tobytes(), t  # the state evaluated, for margin_into's reuse
         return self.nearest
 
     def evaluate(self, robot, q, dq, t):
         """Terms of Proposition 1 on ``d − d_safe`` for the nearest pairs at (q, q̇)."""
+        terms = ConstraintTerms(np.empty(self.size), np.empty((self.size, robot.n)), np.empty(self.size),
+                                np.empty(self.size), np.empty(self.size))
+        self.evaluate_into(robot, q, dq, t, terms.c, terms.A, terms.kc, terms.tau, terms.dtau)
+        return terms
+
+    def evaluate_into(self, robot, q, dq, t, c, A, kc, tau, dtau):
+        """:meth:`evaluate`'s terms written into ``c``, ``kc``, ``tau``, ``dtau`` (rows,) and ``A`` (rows, n)."""
         p = self._compute(robot, q, dq, t)
-        f = p.distance - self.d_safe
-        c = p.rate.copy()
-        return ConstraintTerms(c, p.gradient, p.drift.copy(), self.gain * f, self.gain * c)
+        distance_terms_into(p.distance, p.gradient, p.rate, p.drift, self.d_safe, self.gain, c, A, kc, tau, dtau)
 
     def margin(self, robot, q, dq, t):
         """``d_i − d_safe`` (rows,) [m] (reuses the evaluation at the same q)."""
-        if self._q is None or t != self._t or not np.array_equal(q, self._q):
+        out = np.empty(self.size)
+        self.margin_into(robot, q, dq, t, out)
+        return out
+
+    def margin_into(self, robot, q, dq, t, out):
+        """:meth:`margin` written into ``out`` (rows,)."""
+        if t != self._t or q.tobytes() != self._q:  # not the q and t of the last evaluation
             self._compute(robot, q, dq, t)
-        return self.nearest.distance - self.d_safe
+        np.subtract(self.nearest.distance, self.d_safe, out=out)
 
     def world_spheres(self) -> list[dict]:
         """The spheres fixed in the world among the geometry's objects (for replays): name, center [m], radius [m]."""

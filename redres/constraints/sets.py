@@ -34,6 +34,11 @@ def _writes_into(block: Constraint) -> bool:
     return type(block).evaluate_into is not Constraint.evaluate_into
 
 
+def _margin_writes_into(block: Constraint) -> bool:
+    """Whether the block's class writes its margins into the stacked ones (overrides ``margin_into``)."""
+    return type(block).margin_into is not Constraint.margin_into
+
+
 @dataclass
 class JointBoxes:
     """The joint boxes of a constraint set, intersected per joint (n,) arrays.
@@ -242,9 +247,11 @@ class ConstraintSet:
 
     def _plan_margins(self) -> None:
         """Which rows :meth:`margins` computes itself: the plain joint boxes' (one kernel), the others by block."""
-        boxes = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True) if type(b).margin in _BOX_MARGINS]
-        self._margin_blocks = [(b, s) for b, s in zip(self.blocks, self.slices, strict=True)
-                               if type(b).margin not in _BOX_MARGINS]
+        pairs = list(zip(self.blocks, self.slices, strict=True))
+        boxes = [(cast("JointPositionLimits | JointVelocityLimits", b), s) for b, s in pairs if type(b).margin in _BOX_MARGINS]
+        others = [(b, s) for b, s in pairs if type(b).margin not in _BOX_MARGINS]
+        self._margin_into = [(b.margin_into, s) for b, s in others if _margin_writes_into(b)]
+        self._margin_blocks = [(b, s) for b, s in others if not _margin_writes_into(b)]
         self._margin_boxes: tuple | None = None
         if not boxes:
             return
@@ -280,6 +287,8 @@ class ConstraintSet:
         robot = cast(Robot, self.robot)
         for block, s in self._margin_blocks:
             out[s] = block.margin(robot, q, dq, t)
+        for margin_into, s in self._margin_into:
+            margin_into(robot, q, dq, t, out[s])
         return out
 
     def check_start(self, q: np.ndarray, dq: np.ndarray, t: float) -> None:

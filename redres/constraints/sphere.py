@@ -10,11 +10,10 @@ from __future__ import annotations
 from math import sqrt
 
 import numpy as np
-from pinocchio import LOCAL_WORLD_ALIGNED, getFrameJacobian
 
 from ..errors import InputError
 from ..kinematics import Robot
-from ..numerics.frame_maps import sphere_rates_into
+from ..numerics.frame_maps import frame_views, point_jacobian_into, sphere_rates_into
 from ..validation import as_vector, positive_number
 from .base import Constraint, ConstraintKind, ConstraintTerms, proposition1_gain
 
@@ -72,12 +71,18 @@ class SphereConstraint(Constraint):
         self.lower, self.upper = np.zeros(1), np.full(1, np.inf)
 
     def bind(self, robot: Robot) -> None:
-        """Resolve the frame against ``robot`` (once per run)."""
+        """Resolve the frame against ``robot`` and view its kinematics in the robot's data (once per run)."""
         super().bind(robot)
         self.frame_id = robot.frame_id(self.frame)
-        self._data = robot.data
-        self._position = robot.data.oMf[self.frame_id].translation  # a live view of that data
+        self._views = frame_views(robot, self.frame_id)  # live views of that data
+        self._Jp = np.zeros((3, robot.n))  # J_p, written at each evaluation
         self._direction = np.zeros(3)  # −s u, written at each evaluation
+
+    def _viewed(self, robot: Robot):
+        """The frame's views, made again if the robot's data was replaced since :meth:`bind`."""
+        if self._views.data is not robot.data:
+            self.bind(robot)
+        return self._views
 
     def evaluate(self, robot, q, dq, t):
         """Terms (50) at (q, q̇, t); zero ``c``, ``A`` and ``k_c`` within ``center_tolerance`` of the centre."""
@@ -88,33 +93,39 @@ class SphereConstraint(Constraint):
     def evaluate_into(self, robot, q, dq, t, c, A, kc, tau, dtau):
         """:meth:`evaluate`'s terms written into ``c``, ``A`` (1, n), ``kc``, ``tau``, ``dtau`` (1,).
 
-        ``τ`` and ``A`` go through numpy (a dot for ‖δ‖, the row ``A = −uᵀ J_p``
-        from Pinocchio's J_p), rounded as Pink's limits have always read them;
-        ``c``, ``k_c`` and ``τ̇`` come from one compiled kernel
-        (:func:`redres.numerics.frame_maps.sphere_rates_into`) with ṗ = J_p q̇ and the
-        drift a₀ of :meth:`Robot.frame_acceleration` (shared with a task on the
-        same frame).
+        ``τ`` from ``‖δ‖`` (numpy's dot, as :meth:`margin`); ``J_p`` from the
+        joints' world Jacobians (:func:`~redres.numerics.frame_maps.point_jacobian_into`,
+        Pinocchio's ``getFrameJacobian(..., LOCAL_WORLD_ALIGNED)[:3]`` to
+        round-off); ``c``, ``k_c``, ``τ̇`` and the direction from one compiled
+        kernel (:func:`~redres.numerics.frame_maps.sphere_rates_into`) with
+        ṗ = J_p q̇ and the drift a₀ of :meth:`Robot.frame_acceleration` (shared
+        with a task on the same frame); ``A = −s uᵀ J_p``.
         """
-        fid = self.frame_id
-        if self._data is not robot.data:  # the robot's data was replaced since bind: view the new one
-            self.bind(robot)
-        delta = self._position - self.center
-        dist = sqrt(delta.dot(delta))  # numpy's dot: the same rounding as the distance of margin()
+        views = self._viewed(robot)
+        delta = views.position - self.center
+        dist = sqrt(delta.dot(delta))
         sign = self._sign
         tau[0] = self.gain * sign * (self.radius - dist)
         if dist < self.center_tolerance:
             c[0] = kc[0] = dtau[0] = 0.0
             A.fill(0.0)
             return
-        Jp = getFrameJacobian(robot.model, robot.data, fid, LOCAL_WORLD_ALIGNED)[:3]
-        direction = self._direction
-        sphere_rates_into(delta, dist, sign, self.gain, Jp, dq, robot.frame_acceleration(fid), direction, c, kc, dtau)
+        Jp, direction = self._Jp, self._direction
+        point_jacobian_into(views.position, views.jacobians, views.support, Jp)
+        sphere_rates_into(delta, dist, sign, self.gain, Jp, dq, robot.frame_acceleration(self.frame_id), direction,
+                          c, kc, dtau)
         direction.dot(Jp, out=A[0])  # A = −s uᵀ J_p
 
     def margin(self, robot, q, dq, t):
         """``radius − ‖δ‖`` (1,) [m]: < 0 once the frame is outside the sphere (keep-out: the opposite)."""
-        delta = robot.frame_position(self.frame_id) - self.center
-        return np.array([self._sign * (self.radius - np.sqrt(delta @ delta))])
+        out = np.empty(1)
+        self.margin_into(robot, q, dq, t, out)
+        return out
+
+    def margin_into(self, robot, q, dq, t, out):
+        """:meth:`margin` written into ``out`` (1,)."""
+        delta = self._viewed(robot).position - self.center
+        out[0] = self._sign * (self.radius - sqrt(delta.dot(delta)))
 
     def drawing(self):
         """The sphere, about the constrained frame (see :meth:`Constraint.drawing`)."""

@@ -75,13 +75,14 @@ def point_jacobian_into(p, jacobians, support, J):
 
 
 @njit(cache=True)
-def relative_position_into(R, p_a, p_b, jacobians, on_a, on_b, dq, acc_a, acc_b, J, drift):
-    """J (3, n) and J̇q̇ (3,) of B's origin relative to A's, in A's axes (see RelativePositionTask).
+def relative_position_into(R, p_a, p_b, jacobians, on_a, on_b, dq, acc_a, acc_b, x, J, drift):
+    """x = Rᵀ (p_B − p_A) (3,), J (3, n) and J̇q̇ (3,) of B's origin relative to A's, in A's axes.
 
     ``R`` (3, 3) A's orientation; ``p_a``, ``p_b`` (3,) the origins;
     ``jacobians`` (6, n) ``⁰J``; ``on_a``, ``on_b`` (n,) the supports;
     ``dq`` (n,); ``acc_a``, ``acc_b`` (6,) the frames' classical accelerations
-    at q̈ = 0, world-aligned [linear; angular]. With d = p_B − p_A and ω, α of A:
+    at q̈ = 0, world-aligned [linear; angular] (see RelativePositionTask). With
+    d = p_B − p_A and ω, α of A:
 
         J = Rᵀ (J_pB − J_pA + S(d) J_ωA),  column j = (s_Bj − s_Aj) Rᵀ (⁰J_lin,j + ⁰J_ang,j × p_B),
         J̇q̇ = Rᵀ (d̈₀ + d × α − ω × (2ḋ − ω × d)),  d̈₀ = a_B − a_A.
@@ -122,6 +123,7 @@ def relative_position_into(R, p_a, p_b, jacobians, on_a, on_b, dq, acc_a, acc_b,
     g1 = acc_b[1] - acc_a[1] + (d2 * al0 - d0 * al2) - (w2 * h0 - w0 * h2)
     g2 = acc_b[2] - acc_a[2] + (d0 * al1 - d1 * al0) - (w0 * h1 - w1 * h0)
     for i in range(3):
+        x[i] = R[0, i] * d0 + R[1, i] * d1 + R[2, i] * d2
         drift[i] = R[0, i] * g0 + R[1, i] * g1 + R[2, i] * g2
 
 

@@ -395,6 +395,29 @@ def spans_joint_space(A, rcond):
 
 
 @njit(cache=True)
+def spanning_rows_into(A, tol2, rcond, T):
+    """Copy the rows A (r, n), r ≥ n, into ``T`` (r, n) when they can be T_c as they are; returns a status.
+
+    0: copied: every row's squared norm is above ``tol2`` and the rows clearly
+    span the joint space (:func:`spans_joint_space`). 1: a row's gradient
+    vanishes (the caller sets it aside), 2: the screen fails (the caller
+    completes T_c from an SVD); ``T`` is then left as it was. The per-step
+    form of the weighted path's set-up for rows that change every step.
+    """
+    r, n = A.shape
+    for i in range(r):
+        acc = 0.0
+        for j in range(n):
+            acc += A[i, j] * A[i, j]
+        if not acc > tol2:
+            return 1
+    if not spans_joint_space(A, rcond):
+        return 2
+    T[:, :] = A
+    return 0
+
+
+@njit(cache=True)
 def double_integrator_step(q, dq, u, dt, half_dt2, start, q_next, dq_next):
     """One step of the double integrator on a vector space into ``q_next``, ``dq_next``: ``(‖q̇⁺‖², ‖q⁺ − start‖²)``.
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["pair_row_into"]
+__all__ = ["distance_terms_into", "pair_row_into"]
 
 _CORE_FLOOR = 1e-9  # [m] floor of the core distance φ in the 1/φ terms
 _RANK_TOL = 1e-10  # a 2x2 H with det < _RANK_TOL·tr² is taken as rank one (parallel segments)
@@ -192,3 +192,21 @@ def pair_row_into(k, r, d, normal, p1, p2, radius, half, analytic, joints, geoms
             ndot = (perp[0] / phi, perp[1] / phi, perp[2] / phi)
             acc -= _sliding(k, half, geoms, frames, n, (c1, c2), (ang1, ang2), ndot, phi)
     distance[r], rate[r], drift[r] = d, ddist + moving, acc
+
+
+@njit(cache=True)
+def distance_terms_into(distance, gradient, rate, drift, d_safe, gain, c, A, kc, tau, dtau):
+    """Proposition 1's terms of distance rows ``f = d − d_safe ≥ 0`` with gain k, into the stacked buffers.
+
+    ``distance``, ``rate``, ``drift`` (rows,) d, ḋ, d̈ at q̈ = 0 and
+    ``gradient`` (rows, n) ∇d (:class:`~redres.collision.NearestPairs`' rows);
+    written: ``c = ḋ``, ``A = ∇d``, ``k_c = d̈₀``, ``τ = k (d − d_safe)``,
+    ``τ̇ = k ḋ`` (see :class:`~redres.constraints.DistanceConstraint`).
+    """
+    for i in range(distance.shape[0]):
+        c[i] = rate[i]
+        kc[i] = drift[i]
+        tau[i] = gain * (distance[i] - d_safe)
+        dtau[i] = gain * rate[i]
+        for j in range(gradient.shape[1]):
+            A[i, j] = gradient[i, j]

@@ -64,8 +64,8 @@ class RelativePositionTask(Task):
     For the dual arm (A's joints first) the columns of ``J`` are
     ``R_Aᵀ[−J_pA + S(d) J_ωA, J_pB]``.
 
-    Evaluated by one compiled kernel (:func:`redres.numerics.frame_maps.relative_position_into`)
-    on live views of Pinocchio's data: with the world (spatial) Jacobians
+    x, J and J̇q̇ come from one compiled kernel (:func:`redres.numerics.frame_maps.relative_position_into`)
+    on live views of Pinocchio's data, into buffers the task owns: with the world (spatial) Jacobians
     ``⁰J`` of the joints, column j of J is ``(s_Bj − s_Aj) R_Aᵀ (⁰J_lin,j +
     ⁰J_ang,j × p_B)`` (s the frames' supports): the relative velocity of B's
     origin seen from A, in A's axes; the velocities in the drift come from
@@ -85,7 +85,7 @@ class RelativePositionTask(Task):
             raise InputError(f"RelativePositionTask: frames {frame_a!r} and {frame_b!r} are on the same "
                              f"{'world' if joints[0] == 0 else 'link'}: no joint moves one relative to the other, "
                              "so their relative position cannot be tracked; expected frames on different links")
-        self._J, self._drift = np.zeros((3, robot.n)), np.zeros(3)
+        self._x, self._J, self._drift = np.zeros(3), np.zeros((3, robot.n)), np.zeros(3)
         self._views: tuple[FrameViews, FrameViews] | None = None
 
     def _bind(self) -> tuple[FrameViews, FrameViews]:
@@ -100,12 +100,10 @@ class RelativePositionTask(Task):
         if views is None or views[0].data is not robot.data:
             views = self._bind()
         a, b = views
-        R, p_a, p_b = a.rotation, a.position, b.position
-        x = R.T.dot(p_b - p_a)  # numpy's rounding, as before: the trajectories built from value() stay bitwise the same
-        relative_position_into(R, p_a, p_b, a.jacobians, a.support, b.support, robot.dq,
+        relative_position_into(a.rotation, a.position, b.position, a.jacobians, a.support, b.support, robot.dq,
                                robot.frame_acceleration(self.id_a), robot.frame_acceleration(self.id_b),
-                               self._J, self._drift)
-        return x, self._J, self._drift
+                               self._x, self._J, self._drift)
+        return self._x, self._J, self._drift
 
     def describe(self) -> dict:
         """The base description plus the two frame names."""
