@@ -32,8 +32,15 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DependentConstraintsError
-from .numerics.kernels import (exact_inverse, exact_pinv, spanning_rows_into, spans_joint_space, wln_exact,
-                               wln_exact_rows, wln_weighted)
+from .numerics.kernels import (
+    exact_inverse,
+    exact_pinv,
+    spanning_rows_into,
+    spans_joint_space,
+    wln_exact,
+    wln_exact_rows,
+    wln_weighted,
+)
 from .numerics.linalg import pinv_null
 
 __all__ = ["TcInverse", "ExactProjector", "ExactRows", "Weighted", "SCREEN_RCOND"]
@@ -173,9 +180,9 @@ class Weighted(TcInverse):
     def __init__(self, n: int, tol2: float, wp_regularization: float):
         super().__init__(n, tol2)
         self._wp_regularization = wp_regularization
-        self._T = np.eye(n)  # [A_k; K_cᵀ] (r_k + n_free, n)
+        self._T: np.ndarray = np.eye(n)  # [A_k; K_cᵀ] (r_k + n_free, n)
         self._n_free = n  # rows of the completion K_c
-        self._rows_copy = np.empty((0, n))  # T_c = A (r, n), when every row is kept and they span
+        self._rows_copy: np.ndarray = np.empty((0, n))  # T_c = A (r, n), when every row is kept and they span
 
     def prepare(self, A: np.ndarray, names: list[str]) -> TcInverse:
         """T_c = A_k when its rows clearly span the joint space, else [A_k; K_cᵀ] (an SVD).

@@ -27,8 +27,14 @@ from redres.constraints import (
 )
 from redres.errors import SolverError
 from redres.numerics import lapack
-from redres.numerics.kernels import (binding_and_residual, exact_inverse, exact_pinv, spanning_rows_into, wln_exact,
-                                     wln_exact_rows)
+from redres.numerics.kernels import (
+    binding_and_residual,
+    exact_inverse,
+    exact_pinv,
+    spanning_rows_into,
+    wln_exact,
+    wln_exact_rows,
+)
 from redres.qp import DEFAULT_SETTINGS, solve_qp
 from redres.resolver import Problem, StepInput, clik_acceleration, make_resolver
 from redres.robots import paper_arm

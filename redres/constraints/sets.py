@@ -248,7 +248,8 @@ class ConstraintSet:
     def _plan_margins(self) -> None:
         """Which rows :meth:`margins` computes itself: the plain joint boxes' (one kernel), the others by block."""
         pairs = list(zip(self.blocks, self.slices, strict=True))
-        boxes = [(cast("JointPositionLimits | JointVelocityLimits", b), s) for b, s in pairs if type(b).margin in _BOX_MARGINS]
+        boxes = [(cast("JointPositionLimits | JointVelocityLimits", b), s) for b, s in pairs
+                 if type(b).margin in _BOX_MARGINS]
         others = [(b, s) for b, s in pairs if type(b).margin not in _BOX_MARGINS]
         self._margin_into = [(b.margin_into, s) for b, s in others if _margin_writes_into(b)]
         self._margin_blocks = [(b, s) for b, s in others if not _margin_writes_into(b)]

@@ -76,7 +76,7 @@ def point_jacobian_into(p, jacobians, support, J):
 
 @njit(cache=True)
 def relative_position_into(R, p_a, p_b, jacobians, on_a, on_b, dq, acc_a, acc_b, x, J, drift):
-    """x = Rᵀ (p_B − p_A) (3,), J (3, n) and J̇q̇ (3,) of B's origin relative to A's, in A's axes.
+    """The position x = Rᵀ (p_B − p_A) (3,), J (3, n) and J̇q̇ (3,) of B's origin relative to A's, in A's axes.
 
     ``R`` (3, 3) A's orientation; ``p_a``, ``p_b`` (3,) the origins;
     ``jacobians`` (6, n) ``⁰J``; ``on_a``, ``on_b`` (n,) the supports;
