@@ -396,3 +396,31 @@ def test_the_loops_compiled_packing_equals_numpy_and_other_dtypes_take_numpys_pa
     run_loop(robot, task, trajectory, _Damped(), ConstraintSet([]).bind(robot), q0, np.zeros(7), 1e-3, 30,
              observers=(check,))
     assert check.samples == 31
+
+
+@pytest.mark.parametrize("frame", ["A_tool", "B_tool"])
+def test_sphere_rows_from_the_joint_jacobians_equal_pinocchios_frame_jacobian(frame):
+    """A = −s uᵀ J_p with J_p built from ⁰J equals the row from getFrameJacobian; c, k_c, τ, τ̇ and the margin
+    equal (50) written with Pinocchio's frame velocity and drift."""
+    robot = paper_dual_arm()
+    rng = np.random.default_rng(11)
+    for block in (SphereConstraint(frame, [0.3, -0.2, 0.6], 0.4, gain=2.0), KeepOutSphere(frame, [0.3, -0.2, 0.6], 0.1)):
+        cs = ConstraintSet([block]).bind(robot)
+        for _ in range(5):
+            q, dq = rng.uniform(-2.0, 2.0, 14), rng.uniform(-1.0, 1.0, 14)
+            robot.update(q, dq)
+            cs.evaluate(q, dq, 0.0)
+            fid = robot.frame_id(frame)
+            Jp = pin.getFrameJacobian(robot.model, robot.data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            delta = robot.data.oMf[fid].translation - block.center
+            dist = np.linalg.norm(delta)
+            u, s = delta / dist, block._sign
+            v = Jp @ dq
+            a0 = robot.frame_drift(fid).linear
+            scale = max(1.0, np.abs(Jp).max())
+            np.testing.assert_allclose(cs.A[0], -s * u @ Jp, rtol=0, atol=1e-14 * scale)
+            np.testing.assert_allclose(cs.c[0], -s * u @ v, rtol=0, atol=1e-13 * scale)
+            np.testing.assert_allclose(cs.kc[0], -s * ((v @ v - (u @ v) ** 2) / dist + u @ a0), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(cs.tau[0], block.gain * s * (block.radius - dist), rtol=1e-14, atol=1e-15)
+            np.testing.assert_allclose(cs.dtau[0], block.gain * cs.c[0], rtol=1e-15, atol=0)
+            np.testing.assert_allclose(cs.margins(q, dq, 0.0), [s * (block.radius - dist)], rtol=1e-14, atol=1e-15)
