@@ -404,7 +404,8 @@ def test_sphere_rows_from_the_joint_jacobians_equal_pinocchios_frame_jacobian(fr
     equal (50) written with Pinocchio's frame velocity and drift."""
     robot = paper_dual_arm()
     rng = np.random.default_rng(11)
-    for block in (SphereConstraint(frame, [0.3, -0.2, 0.6], 0.4, gain=2.0), KeepOutSphere(frame, [0.3, -0.2, 0.6], 0.1)):
+    center = [0.3, -0.2, 0.6]
+    for block in (SphereConstraint(frame, center, 0.4, gain=2.0), KeepOutSphere(frame, center, 0.1)):
         cs = ConstraintSet([block]).bind(robot)
         for _ in range(5):
             q, dq = rng.uniform(-2.0, 2.0, 14), rng.uniform(-1.0, 1.0, 14)
