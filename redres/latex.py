@@ -35,7 +35,7 @@ import pandas as pd
 from .errors import InputError
 
 __all__ = ["latex_table", "cell", "escape", "split_table_title", "required_packages", "SYMBOLS",
-           "COLUMN_WIDTH", "TEXT_WIDTH"]
+           "COLUMN_WIDTH", "TEXT_WIDTH", "FONT_SIZES"]
 
 #: IEEE two-column page: one column (3.5 in) and the text width [pt].
 COLUMN_WIDTH = 252
@@ -166,9 +166,13 @@ def _header(columns: list[tuple[str, str]], stub: str) -> list[str]:
     return lines
 
 
+#: The LaTeX font size commands a table may be set in (:func:`latex_table`'s ``size``), largest last.
+FONT_SIZES = ("tiny", "scriptsize", "footnotesize", "small", "normalsize")
+
+
 def latex_table(frame: pd.DataFrame, *, caption: str, label: str, wide: bool = False, stub: str = "",
                 notes: Sequence[str] = (), legend: Mapping[str, str] | None = None,
-                tabcolsep: str | None = None) -> str:
+                tabcolsep: str | None = None, size: str = "footnotesize") -> str:
     r"""A complete ``table`` (or ``table*``) float of display strings, with its package lines.
 
     Parameters
@@ -187,6 +191,8 @@ def latex_table(frame: pd.DataFrame, *, caption: str, label: str, wide: bool = F
     tabcolsep : half the least space between columns (a TeX length; default
         3pt in one column, where the table is spread to the column's width
         with ``tabular*``, and 4pt in a ``table*``).
+    size : the font size command of the float's text, without its backslash
+        (one of :data:`FONT_SIZES`; default ``footnotesize``).
 
     Returns
     -------
@@ -195,9 +201,11 @@ def latex_table(frame: pd.DataFrame, *, caption: str, label: str, wide: bool = F
     Raises
     ------
     InputError
-        More than two index levels, an empty table, or a cell that is not a
-        display string (see :func:`cell`).
+        More than two index levels, an empty table, a cell that is not a
+        display string (see :func:`cell`), or an unknown ``size``.
     """
+    if size not in FONT_SIZES:
+        raise InputError(f"size must be one of {', '.join(FONT_SIZES)}, got {size!r}")
     if frame.shape[0] == 0 or frame.shape[1] == 0:
         raise InputError(f"a LaTeX table needs at least one row and one column, got shape {frame.shape}")
     rows, columns = _levels(frame.index, "row"), _levels(frame.columns, "column")
@@ -233,7 +241,7 @@ def latex_table(frame: pd.DataFrame, *, caption: str, label: str, wide: bool = F
     env = "table*" if wide else "table"
     sep = tabcolsep or ("4pt" if wide else "3pt")
     float_ = [rf"\begin{{{env}}}[t]", r"\centering", rf"\caption{{{escape(caption)}}}",
-              rf"\label{{{label}}}", r"\footnotesize", rf"\setlength{{\tabcolsep}}{{{sep}}}", *body]
+              rf"\label{{{label}}}", "\\" + size, rf"\setlength{{\tabcolsep}}{{{sep}}}", *body]
     if text:
         float_ += [r"\par\smallskip", r"\raggedright", "\n".join(text), r"\par"]
     float_.append(rf"\end{{{env}}}")

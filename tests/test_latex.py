@@ -151,11 +151,16 @@ def test_grouped_rows_and_columns_and_a_legend_of_the_symbols_used():
     plain = latex_table(pd.DataFrame({"x": ["[1]"]}, index=["[a]"]), caption="C", label="l", wide=True)
     assert "{}[a] & [\\num{1}]" in plain and required_packages(plain) == ["booktabs", "siunitx"]
     assert r"\begin{table*}" in plain and r"\begin{tabular}{@{}lc@{}}" in plain
+    assert "\\footnotesize\n" in plain and "\\tiny" not in plain  # the default size
+    tiny = latex_table(pd.DataFrame({"x": ["1"]}, index=["a"]), caption="C", label="l", size="tiny")
+    assert "\\tiny\n" in tiny and "\\footnotesize" not in tiny
 
 
 def test_bad_tables_are_refused():
     with pytest.raises(InputError, match="at least one row"):
         latex_table(pd.DataFrame(), caption="C", label="l")
+    with pytest.raises(InputError, match="size must be one of tiny, .*got 'huge'"):
+        latex_table(pd.DataFrame({"x": ["1"]}, index=["a"]), caption="C", label="l", size="huge")
     three = pd.DataFrame({"x": ["1"]}, index=pd.MultiIndex.from_tuples([("a", "b", "c")]))
     with pytest.raises(InputError, match="two row levels, got 3"):
         latex_table(three, caption="C", label="l")

@@ -125,7 +125,7 @@ def _cell(rec: dict) -> str:
 
 def _markdown(frame: pd.DataFrame, reference: pd.DataFrame, moved: dict, families, seeds, duration,
               wall: float) -> str:
-    from .report import _hardware
+    from ..machine import hardware_line
 
     wide = frame.assign(cell=[_cell(r) for r in frame.to_dict("records")]).pivot(
         index="column", columns="variant", values="cell")[list(VARIANTS)]
@@ -152,7 +152,7 @@ def _markdown(frame: pd.DataFrame, reference: pd.DataFrame, moved: dict, familie
              f"Verdicts (`satisfied`) changed by the perturbed start: {flipped} of {len(reference)} runs; "
              "a campaign re-runs each run whose verdict could flip and marks it `fragile` "
              "(`redres.fragility`).", "",
-             "Machine: " + _hardware(), ""]
+             "Machine: " + hardware_line(), ""]
     return "\n".join(lines)
 
 

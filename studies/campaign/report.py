@@ -183,16 +183,15 @@ def _summary_float(table: pd.DataFrame, label: str, what: str, tolerance: Tolera
              "the runs a method accepted, with 95 % Wilson intervals; “solvable”: over the scenarios at "
              "least one method succeeded on. IAE over successful runs; max. violation: 95th percentile "
              "over accepted runs; cost: median time of one resolver step."]
-    # the deployable or the orientation IAE column makes the table wider than the page at the default spacing
+    # the deployable or the orientation IAE column makes the table wider than the page at the default spacing;
+    # both: wider even at 1pt, so two sizes smaller
+    both = all(c in columns for c in _OPTIONAL_LATEX)
     sep = "1pt" if "deployable [95 % CI]" in columns else "1.5pt" if "IAE orient. median [rad·s]" in columns else None
-    text = latex_table(body, caption=f"Campaign summary{what}: how often each method succeeds",
+    return latex_table(body, caption=f"Campaign summary{what}: how often each method succeeds",
                        label=label, wide=True, stub="Method", notes=notes,
                        legend={"unsupported": "the method accepted none of these scenarios",
                                "inf": "a margin that could not be evaluated"},
-                       tabcolsep=sep)
-    if all(c in columns for c in _OPTIONAL_LATEX):  # both: wider than the page even at 1pt, two sizes smaller
-        text = text.replace("\\footnotesize\n", "\\tiny\n", 1)
-    return text
+                       tabcolsep=sep, size="tiny" if both else "footnotesize")
 
 
 def _versions() -> dict[str, str]:
@@ -203,12 +202,6 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:  # pragma: no cover - dependencies
             out[dist] = "not installed"
     return out
-
-
-def _hardware() -> str:
-    """:func:`redres_studies.machine.hardware_line` under its earlier name (``agreement.py`` imports it;
-    that module counts as a row source, so it is pointed at ``machine`` at the next regeneration)."""
-    return hardware_line()
 
 
 def _replay_lines(replays: list[tuple[dict, Path]], out: Path) -> list[str]:
